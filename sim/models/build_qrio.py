@@ -1,0 +1,230 @@
+"""Generate ``qrio.xml``, the MJCF of the thesis' QRIO-like humanoid (section 3.4).
+
+Run ``python -m sim.models.build_qrio`` to rewrite the file; ``tests/test_model.py`` checks that
+the committed file is exactly what this generator produces.
+
+Sources: joint names and limits from Table 3.3 (``sim.joints``), masses from Table 3.1, link
+lengths from Table 3.2. Figure 3.4, which placed the lengths on the body, is missing from the text,
+so each length is read as follows (x forward, y left, z up, all in metres):
+
+- LEG1 0.048: lateral offset of each hip-yaw axis from the waist centre.
+- LEG2 0.024: drop from the waist origin to the hip-yaw link.
+- LEG3 0.013: drop from the hip-yaw link to the intersecting hip roll/pitch axes.
+- LEG4 0.116: thigh, hip pitch axis to knee axis.
+- LEG5 0.104: shank, knee axis to ankle axes.
+- LEG6 0.048: ankle axes to sole.
+- WAIST1 0.032: waist origin to the torso pitch axis (back_1).
+- WAIST2 0.013: torso pitch axis to the torso roll axis (back_2), above it.
+- BACK1 0.081: torso pitch axis to the shoulder axes.
+- ARM1 0.105: lateral offset of each shoulder from the trunk centre.
+- ARM2 0.082: upper arm, shoulder to elbow.
+- ARM3 0.012: forward offset of the elbow axis from the upper-arm line.
+- ARM4 0.142: forearm with hand, elbow to fingertip.
+- BODY1 0.048: shoulder axes to the neck-yaw axis.
+- HEAD1 0.033: neck-yaw to neck-pitch axis.
+- HEAD2 0.080: neck-pitch axis to the top of the head.
+- BODY2 0.315: read as the height of the upper body from the hip axes to the top of the head.
+  It is not a free length here: the chain above gives 0.311 m (1% short), and the whole robot
+  stands 0.579 m tall, QRIO's published 0.58 m.
+
+Links without a mass in Table 3.1 (the intermediate links of 2-DOF hips, ankles, shoulders, torso
+and neck) are not bodies: their two hinges sit in one MuJoCo body, which is how MuJoCo models
+intersecting axes, so the masses add up to exactly 6.373 kg.
+
+Joint sign conventions (positive direction): back_1 bends the trunk forward; back_2 rolls it to
+the robot's right; hip_2 swings the thigh forward (flexion); knee flexes; ankle_1 lifts the toes;
+hip_3 moves the leg outward (abduction) on either side; hip_1 turns the toes outward; ankle_2
+tilts the sole's outer edge up (mirrored like hip_3); shoulder_1 raises the arm forward; shoulder_2
+raises it sideways (0 = hanging); elbow flexes forward; neck turns left; neck_tilt looks down.
+A crouch with hip_2 = a, knee = 2a, ankle_1 = a keeps trunk and soles level.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from sim.joints import BY_NAME
+
+MODEL_PATH = Path(__file__).with_name("qrio.xml")
+
+# Table 3.2 [m]
+L = {
+    "ARM1": 0.105, "ARM2": 0.082, "ARM3": 0.012, "ARM4": 0.142, "BACK1": 0.081,
+    "BODY1": 0.048, "BODY2": 0.315, "HEAD1": 0.033, "HEAD2": 0.08, "LEG1": 0.048,
+    "LEG2": 0.024, "LEG3": 0.013, "LEG4": 0.116, "LEG5": 0.104, "LEG6": 0.048,
+    "WAIST1": 0.032, "WAIST2": 0.013,
+}
+# Table 3.1 [kg]
+MASS = {
+    "body": 3.05, "waist": 0.325, "hip": 0.009, "thigh": 0.325, "shank": 0.4, "foot": 0.115,
+    "upper_arm": 0.2, "lower_arm": 0.25, "head": 0.4,
+}
+SOLE_LENGTH = 0.10  # [m] foot box, x
+SOLE_WIDTH = 0.06  # [m] foot box, y
+SOLE_THICKNESS = 0.02  # [m]
+
+# Servo. Static loads on this 6.4 kg robot peak near 3 N m (ankle pitch with the ZMP 5 cm from
+# the ankle: 62.5 N x 0.05 m; stance hip roll: 5.5 kg x g x 0.048 m). kp = 100 N m/rad keeps that
+# load's tracking error near 0.03 rad; the 8 N m limit leaves 2.5x headroom for dynamics, as a
+# small hobby-class servo would. kv = 2 N m s/rad damps the heaviest swinging chain (a leg,
+# about 0.03 kg m^2 with armature) near critical (2 sqrt(kp I) = 3.5) and overdamps the light
+# arms, which implicitfast integrates stably at 1 ms. Armature 0.005 kg m^2 is a geared rotor's
+# reflected inertia (1e-7 kg m^2 x 220^2); damping 0.05 N m s/rad is gear-train friction.
+KP = 100.0
+KV = 2.0
+TORQUE_LIMIT = 8.0
+ARMATURE = 0.005
+DAMPING = 0.05
+
+TIMESTEP = 0.001  # [s] physics step; the runner's control period is one step
+
+
+@dataclass(frozen=True)
+class Hinge:
+    """A hinge joint placed in a body frame: name, axis (body frame) and anchor (body frame) [m]."""
+
+    name: str
+    axis: tuple[float, float, float]
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{v:.6g}" if v != 0 else "0" for v in values)
+
+
+def box_inertia(mass: float, size: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Principal inertia [kg m^2] of a solid box of full edge lengths ``size`` [m]."""
+    x, y, z = size
+    return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)
+
+
+class _Writer:
+    """Accumulates indented MJCF lines; keeps the generator readable and the output stable."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.depth = 0
+
+    def add(self, text: str) -> None:
+        self.lines.append("  " * self.depth + text)
+
+    def open(self, text: str) -> None:
+        self.add(text)
+        self.depth += 1
+
+    def close(self, tag: str) -> None:
+        self.depth -= 1
+        self.add(f"</{tag}>")
+
+
+def _body_open(w: _Writer, name: str, pos, mass: float, com, size, hinges=(), rgba="0.85 0.85 0.88 1"):
+    """Open a body with an explicit inertial (a box of ``size`` centred at ``com``) and a visual box."""
+    w.open(f'<body name="{name}" pos="{_fmt(pos)}">')
+    inertia = box_inertia(mass, size)
+    w.add(f'<inertial pos="{_fmt(com)}" mass="{mass:.6g}" diaginertia="{_fmt(inertia)}"/>')
+    for h in hinges:
+        spec = BY_NAME[h.name]
+        w.add(
+            f'<joint name="{h.name}" axis="{_fmt(h.axis)}" pos="{_fmt(h.pos)}" '
+            f'range="{spec.lower:.6g} {spec.upper:.6g}"/>'
+        )
+    half = tuple(s / 2 for s in size)
+    w.add(f'<geom name="{name}_vis" type="box" pos="{_fmt(com)}" size="{_fmt(half)}" rgba="{rgba}"/>')
+
+
+def _leg(w: _Writer, side: str) -> None:
+    s = 1.0 if side == "left" else -1.0
+    p = f"{side}_"
+    _body_open(w, f"{p}hip", (0, s * L["LEG1"], -L["LEG2"]), MASS["hip"], (0, 0, -L["LEG3"] / 2),
+               (0.02, 0.02, L["LEG3"]), [Hinge(f"{p}hip_1", (0, 0, s))])
+    _body_open(w, f"{p}thigh", (0, 0, -L["LEG3"]), MASS["thigh"], (0, 0, -L["LEG4"] / 2),
+               (0.05, 0.045, L["LEG4"]), [Hinge(f"{p}hip_3", (s, 0, 0)), Hinge(f"{p}hip_2", (0, -1, 0))])
+    _body_open(w, f"{p}shank", (0, 0, -L["LEG4"]), MASS["shank"], (0, 0, -L["LEG5"] / 2),
+               (0.05, 0.045, L["LEG5"]), [Hinge(f"{p}knee", (0, 1, 0))])
+    foot_com = (0, 0, -L["LEG6"] + SOLE_THICKNESS / 2)
+    _body_open(w, f"{p}foot", (0, 0, -L["LEG5"]), MASS["foot"], foot_com,
+               (SOLE_LENGTH, SOLE_WIDTH, SOLE_THICKNESS),
+               [Hinge(f"{p}ankle_1", (0, -1, 0)), Hinge(f"{p}ankle_2", (s, 0, 0))], rgba="0.3 0.3 0.35 1")
+    half = (SOLE_LENGTH / 2, SOLE_WIDTH / 2, SOLE_THICKNESS / 2)
+    # The only colliding geoms of the robot: a box sole gives a contact at each touching corner.
+    w.add(f'<geom name="{p}sole" class="sole" type="box" pos="{_fmt(foot_com)}" size="{_fmt(half)}"/>')
+    w.add(f'<site name="{p}sole_site" pos="0 0 {-L["LEG6"]:.6g}" size="0.005"/>')
+    for _ in range(4):
+        w.close("body")
+
+
+def _arm(w: _Writer, side: str) -> None:
+    s = 1.0 if side == "left" else -1.0
+    p = f"{side}_"
+    _body_open(w, f"{p}upper_arm", (0, s * L["ARM1"], L["BACK1"]), MASS["upper_arm"],
+               (0, 0, -L["ARM2"] / 2), (0.04, 0.04, L["ARM2"]),
+               [Hinge(f"{p}shoulder_1", (0, -1, 0)), Hinge(f"{p}shoulder_2", (s, 0, 0))])
+    _body_open(w, f"{p}lower_arm", (L["ARM3"], 0, -L["ARM2"]), MASS["lower_arm"],
+               (0, 0, -L["ARM4"] / 2), (0.04, 0.04, L["ARM4"]), [Hinge(f"{p}elbow", (0, -1, 0))])
+    w.close("body")
+    w.close("body")
+
+
+def standing_height() -> float:
+    """Height [m] of the waist origin above the soles with every joint at zero."""
+    return L["LEG2"] + L["LEG3"] + L["LEG4"] + L["LEG5"] + L["LEG6"]
+
+
+def build_mjcf() -> str:
+    """Return the MJCF text of the robot on a ground plane (the floor geom is named ``floor``)."""
+    w = _Writer()
+    w.open('<mujoco model="qrio_like">')
+    w.add("<!-- Generated by sim/models/build_qrio.py; edit that file, not this one. -->")
+    w.add('<compiler angle="radian" autolimits="true"/>')
+    w.add(f'<option timestep="{TIMESTEP}" integrator="implicitfast" cone="pyramidal"/>')
+    w.open("<default>")
+    w.add(f'<joint type="hinge" armature="{ARMATURE}" damping="{DAMPING}" limited="true"/>')
+    w.add('<geom contype="0" conaffinity="0" density="0"/>')
+    w.add(f'<position kp="{KP:g}" kv="{KV:g}" forcelimited="true" '
+          f'forcerange="{-TORQUE_LIMIT:g} {TORQUE_LIMIT:g}" ctrllimited="true"/>')
+    w.open('<default class="sole">')
+    w.add('<geom contype="1" conaffinity="0" condim="3" friction="1.0 0.005 0.0001" rgba="0.2 0.2 0.25 1"/>')
+    w.close("default")
+    w.close("default")
+    w.open("<visual>")
+    w.add('<global offwidth="1280" offheight="800"/>')
+    w.close("visual")
+    w.open("<worldbody>")
+    w.add('<light name="sun" pos="0 0 3" dir="0 0 -1" directional="true"/>')
+    # The floor may be tilted at run time (geom_quat) for the slope experiment.
+    w.add('<geom name="floor" type="plane" size="5 5 0.05" contype="0" conaffinity="1" '
+          'condim="3" friction="1.0 0.005 0.0001" rgba="0.55 0.6 0.65 1"/>')
+    _body_open(w, "waist", (0, 0, standing_height()), MASS["waist"], (0, 0, 0), (0.08, 0.12, 0.04))
+    w.add('<freejoint name="root"/>')
+    _leg(w, "left")
+    _leg(w, "right")
+    trunk_size = (0.10, 0.16, 0.12)
+    _body_open(w, "body", (0, 0, L["WAIST1"]), MASS["body"], (0, 0, 0.055), trunk_size,
+               [Hinge("back_1", (0, 1, 0)), Hinge("back_2", (1, 0, 0), (0, 0, L["WAIST2"]))],
+               rgba="0.9 0.9 0.92 1")
+    w.add('<site name="trunk_site" pos="0 0 0.055" size="0.005"/>')
+    _arm(w, "left")
+    _arm(w, "right")
+    _body_open(w, "head", (0, 0, L["BACK1"] + L["BODY1"]), MASS["head"], (0, 0, L["HEAD1"] + 0.04),
+               (0.09, 0.09, 0.08), [Hinge("neck", (0, 0, 1)), Hinge("neck_tilt", (0, 1, 0), (0, 0, L["HEAD1"]))])
+    w.close("body")  # head
+    w.close("body")  # body
+    w.close("body")  # waist
+    w.close("worldbody")
+    w.open("<actuator>")
+    for name in BY_NAME:
+        w.add(f'<position name="{name}" joint="{name}" ctrlrange="{BY_NAME[name].lower:.6g} {BY_NAME[name].upper:.6g}"/>')
+    w.close("actuator")
+    w.close("mujoco")
+    return "\n".join(w.lines) + "\n"
+
+
+def main() -> None:
+    MODEL_PATH.write_text(build_mjcf())
+    print(f"wrote {MODEL_PATH}")
+
+
+if __name__ == "__main__":
+    main()

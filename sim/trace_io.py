@@ -1,0 +1,48 @@
+"""Writing a run's per-step trace as CSV (one row per control step, SI units, ground frame)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from pathlib import Path
+
+from sim.joints import JOINT_NAMES
+from sim.runner import Trace
+
+
+def trace_columns() -> list[str]:
+    """Column names of :func:`write_trace_csv`, in order."""
+    cols = ["t", "zmp_x", "zmp_y", "zmp_simple_x", "zmp_simple_y", "com_x", "com_y", "com_z",
+            "cop_x", "cop_y", "margin", "fzmp_x", "fzmp_y", "fzmp_margin", "flag",
+            "correction_x", "correction_y", "force_left", "force_right", "flat_left", "flat_right",
+            "trunk_x", "trunk_y", "trunk_z"]
+    cols += [f"target_{n}" for n in JOINT_NAMES] + [f"actual_{n}" for n in JOINT_NAMES]
+    return cols
+
+
+def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
+    """Write ``trace`` to ``path`` atomically (temp file in the same folder, then rename)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(trace_columns())
+            for i in range(len(trace.t)):
+                row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
+                       trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
+                       *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
+                       int(trace.flat[i, 1]), *trace.trunk[i]]
+                w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
+                           + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _py(v):
+    return v.item() if hasattr(v, "item") else v

@@ -1,0 +1,230 @@
+"""Zero-moment point, centre of mass and centre of pressure of a MuJoCo multibody (thesis 2.5).
+
+All points are expressed in the ground plane's frame (:class:`GroundFrame`): x along the walking
+direction on the plane, z along the plane's normal, origin on the plane. On flat ground this is
+the world frame. Every function here reads an ``MjData`` whose kinematics, ``cvel`` and ``cacc``
+are current (``mj_step`` followed by ``mj_rnePostConstraint``: after ``mj_step`` these describe
+the state at the start of the step, consistent with the contact forces of that step).
+
+The ZMP is the point of the ground about which the moment of gravity, inertial forces and external
+forces has no horizontal component (Eq. 2.8 / 2.13). With ``N`` the moment about the frame origin
+and ``F`` the force the ground must supply, ``x = -N_y / F_z`` and ``y = N_x / F_z``; Eqs. 2.9-2.12
+and 2.14-2.15 are this with some terms dropped. Keeping every term gives the point where the
+contact forces act (the CoP), which is the check the tests make.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GroundFrame:
+    """The ground plane's frame in the world.
+
+    Attributes:
+        rotation: (3, 3) matrix whose columns are the plane's x, y, z axes in world coordinates.
+        slope: Downhill slope along +x [rad] that produced ``rotation``.
+    """
+
+    rotation: np.ndarray
+    slope: float = 0.0
+
+    @classmethod
+    def from_slope(cls, slope: float) -> "GroundFrame":
+        """A plane through the world origin that descends along +x by ``slope`` [rad]."""
+        if not math.isfinite(slope) or abs(slope) >= 0.5:
+            raise ValueError(f"slope must be a finite angle below 0.5 rad in magnitude, got {slope!r}")
+        c, s = math.cos(slope), math.sin(slope)
+        # Rotation about world +y by +slope tilts the plane's normal towards +x: downhill ahead.
+        rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        return cls(rotation=rot, slope=float(slope))
+
+    @property
+    def quat(self) -> np.ndarray:
+        """(4,) world-from-ground quaternion (w, x, y, z), for the floor geom."""
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, self.rotation.flatten())
+        return q
+
+    def to_ground(self, v: np.ndarray) -> np.ndarray:
+        """Express world vectors (..., 3) in the ground frame (both share the origin)."""
+        return v @ self.rotation
+
+    def to_world(self, v: np.ndarray) -> np.ndarray:
+        """Express ground-frame vectors (..., 3) in the world frame."""
+        return v @ self.rotation.T
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """Per-link quantities of Eq. 2.6 in the ground frame, for the robot's nb links.
+
+    Attributes:
+        mass: (nb,) [kg].
+        pos: (nb, 3) centre-of-mass positions r_i [m].
+        acc: (nb, 3) centre-of-mass accelerations minus gravity, r''_i - g [m/s^2]
+            (at rest this is +9.81 along the plane's normal on flat ground).
+        hdot: (nb, 3) rate of each link's spin angular momentum, I_i w'_i + w_i x I_i w_i [N m].
+    """
+
+    mass: np.ndarray
+    pos: np.ndarray
+    acc: np.ndarray
+    hdot: np.ndarray
+
+
+class MultibodyZmp:
+    """Computes link states and ZMP estimates for one model (indices and masses cached).
+
+    Args:
+        model: The robot model; every body but the world counts as a link.
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.body_ids = np.arange(1, model.nbody)
+        self.mass = model.body_mass[1:].copy()
+        self.total_mass = float(self.mass.sum())
+        self.inertia = model.body_inertia[1:].copy()  # (nb, 3) principal, in the inertial frame
+        self.root = int(model.body_rootid[1])
+        self._inertia_rows = self.inertia.T.copy()
+
+    def body_state(self, data: mujoco.MjData, frame: GroundFrame) -> BodyState:
+        """Link CoM positions, accelerations and spin momentum rates from ``cvel``/``cacc``."""
+        # Rows are x, y, z components over links: each product is one numpy call on (nb,)
+        # rows, 3x faster than np.cross/einsum on (nb, 3) (measured: 32 us vs 150 us a step).
+        origin = data.subtree_com[self.root]
+        cvel = data.cvel[1:].T
+        cacc = data.cacc[1:].T
+        pos_w = data.xipos[1:]
+        rho = pos_w.T - origin[:, None]
+        omega, alpha = cvel[:3], cacc[:3]
+        # Spatial (com-based) to classical point acceleration, as mj_objectAcceleration does.
+        vel = cvel[3:] + _cross(omega, rho)
+        acc_w = cacc[3:] + _cross(alpha, rho) + _cross(omega, vel)
+        # Spin momentum rate in each link's inertial frame, then back to world.
+        rmat = data.ximat[1:].reshape(-1, 3, 3)
+        w_b = np.matmul(omega.T[:, None, :], rmat)[:, 0, :].T
+        a_b = np.matmul(alpha.T[:, None, :], rmat)[:, 0, :].T
+        hdot_b = self._inertia_rows * a_b + _cross(w_b, self._inertia_rows * w_b)
+        hdot_w = np.matmul(rmat, hdot_b.T[:, :, None])[:, :, 0]
+        rot = frame.rotation
+        return BodyState(mass=self.mass, pos=pos_w @ rot, acc=acc_w.T @ rot, hdot=hdot_w @ rot)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (3, k) arrays."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
+def ground_wrench(state: BodyState, *, rotational: bool = True,
+                  external: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """The wrench the ground must supply for the links' motion (Eqs. 2.6, 2.13).
+
+    Args:
+        state: Link quantities in the ground frame.
+        rotational: Keep the I w' + w x I w terms (Eqs. 2.11-2.12); False gives Eq. 2.9-2.10.
+        external: (point (3,), force (3,)) pairs in the ground frame [m, N], e.g. wind on the
+            trunk (Eqs. 2.14-2.15).
+
+    Returns:
+        (moment about the frame origin (3,) [N m], force (3,) [N]).
+    """
+    f = state.mass[:, None] * state.acc
+    force = f.sum(axis=0)
+    # sum_i r_i x f_i from one 3x3 product (np.cross on (nb, 3) costs ~15 us; this ~2 us).
+    rf = state.pos.T @ f
+    moment = np.array((rf[1, 2] - rf[2, 1], rf[2, 0] - rf[0, 2], rf[0, 1] - rf[1, 0]))
+    if rotational:
+        moment = moment + state.hdot.sum(axis=0)
+    for point, fext in external:
+        force = force - fext
+        moment = moment - np.cross(point, fext)
+    return moment, force
+
+
+def zmp_from_wrench(moment: np.ndarray, force: np.ndarray) -> tuple[float, float]:
+    """The point of the plane z = 0 about which ``moment`` has no horizontal part [m].
+
+    Returns (nan, nan) when the normal force is not positive (nothing presses on the ground,
+    e.g. in free fall): the ZMP does not exist then.
+    """
+    fz = float(force[2])
+    if not fz > 1e-6:
+        return math.nan, math.nan
+    return -float(moment[1]) / fz, float(moment[0]) / fz
+
+
+def zmp(state: BodyState, *, rotational: bool = True, external=()) -> tuple[float, float]:
+    """ZMP [m] in the ground frame; ``rotational=False`` is the thesis' simplified Eq. 2.9-2.10."""
+    return zmp_from_wrench(*ground_wrench(state, rotational=rotational, external=external))
+
+
+def center_of_mass(data: mujoco.MjData, frame: GroundFrame, root: int = 1) -> np.ndarray:
+    """(3,) whole-robot centre of mass [m] in the ground frame."""
+    return data.subtree_com[root] @ frame.rotation
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Foot-ground contacts of one step, in the ground frame.
+
+    Attributes:
+        points: (k, 2) contact positions on the plane [m].
+        normal: (k,) normal forces [N].
+        foot: (k,) index of the foot in the ``feet`` tuple given to :func:`foot_contacts`.
+    """
+
+    points: np.ndarray
+    normal: np.ndarray
+    foot: np.ndarray
+
+    def cop(self, mask: np.ndarray | None = None) -> tuple[float, float] | None:
+        """Centre of pressure [m] of all (or the masked) contacts; None without load."""
+        n = self.normal if mask is None else self.normal[mask]
+        total = float(n.sum())
+        if total <= 1e-9:
+            return None
+        p = self.points if mask is None else self.points[mask]
+        c = n @ p / total
+        return float(c[0]), float(c[1])
+
+    def foot_force(self, index: int) -> float:
+        """Total normal force [N] on one foot."""
+        return float(self.normal[self.foot == index].sum())
+
+
+def foot_contacts(model: mujoco.MjModel, data: mujoco.MjData, frame: GroundFrame,
+                  floor: int, feet: tuple[int, ...]) -> Contacts:
+    """Contacts between the floor geom and the foot geoms, with MuJoCo's normal forces.
+
+    Reads the contact array at once instead of looping over ``data.contact[i]`` (measured hot
+    path). The normal force of a pyramidal-cone contact is the sum of its pyramid edge forces,
+    as ``mj_contactForce`` decodes it.
+    """
+    ncon = data.ncon
+    if ncon == 0:
+        empty = np.zeros((0, 2))
+        return Contacts(points=empty, normal=np.zeros(0), foot=np.zeros(0, dtype=int))
+    con = data.contact
+    geom = con.geom
+    other = np.where(geom[:, 0] == floor, geom[:, 1], geom[:, 0])
+    on_floor = (geom[:, 0] == floor) | (geom[:, 1] == floor)
+    foot = np.full(ncon, -1)
+    for k, g in enumerate(feet):
+        foot[other == g] = k
+    keep = on_floor & (foot >= 0) & (con.efc_address >= 0)
+    adr = con.efc_address[keep]
+    dim = con.dim[keep]
+    if model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL:
+        normal = np.array([data.efc_force[a:a + max(1, 2 * (n - 1))].sum() for a, n in zip(adr, dim)])
+    else:
+        normal = data.efc_force[adr]
+    pts = con.pos[keep] @ frame.rotation
+    return Contacts(points=pts[:, :2].copy(), normal=np.asarray(normal, dtype=float), foot=foot[keep])

@@ -1,0 +1,76 @@
+"""Headless runs of the shipped motions on the real model."""
+
+import numpy as np
+import pytest
+
+from sim.motion import Motion, PlayItem, Sequence, read_motion
+from sim.runner import RunConfig, count_episodes, run
+
+SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
+                "distance_m", "duration_s", "steps"]
+
+
+def test_standing_5_s_no_fall_no_drift_zmp_under_com(motions_dir):
+    result = run(read_motion(motions_dir / "stand.xml"))
+    s, tr = result.summary, result.trace
+    assert not s.fell and s.duration_s >= 5.0
+    assert s.fzmp_episodes == 0
+    assert np.linalg.norm(tr.trunk[-1] - tr.trunk[0]) < 0.01
+    # Standing still, the ZMP is the CoM's ground projection (measured: 0.53 mm at worst).
+    assert np.max(np.hypot(*(tr.zmp - tr.com[:, :2]).T)) < 0.002
+
+
+def test_sway_runs_without_a_fall_and_lifts_each_foot(motions_dir):
+    result = run(read_motion(motions_dir / "sway.xml"))
+    tr = result.trace
+    assert not result.summary.fell
+    assert list(result.summary.to_dict()) == SUMMARY_KEYS
+    # Each foot is scheduled off the ground once and really carries no load then.
+    for foot in (0, 1):
+        lifted = ~tr.flat[:, foot]
+        assert count_episodes(lifted) == 1
+        assert np.median(tr.foot_force[lifted, foot]) < 0.5
+        assert np.median(tr.foot_force[lifted, 1 - foot]) > 55.0
+
+
+def test_two_identical_runs_give_identical_summaries(motions_dir):
+    motion = read_motion(motions_dir / "sway.xml")
+    config = RunConfig(wind=(0.3, 0.0, 0.0))
+    a, b = run(motion, config), run(motion, config)
+    assert a.summary == b.summary
+    assert np.array_equal(a.trace.zmp, b.trace.zmp)
+
+
+def test_a_motion_that_tips_the_robot_is_flagged_and_the_fall_stops_the_run():
+    # Throw the torso forward in 0.15 s and hold: the robot tips over its toes.
+    seq = Sequence.explicit("THROW", (0.15, 2.0), {"back_1": (1.2, 1.2), "left_shoulder_1": (3.0, 3.0),
+                                                   "right_shoulder_1": (3.0, 3.0)})
+    motion = Motion(joints=("back_1", "left_shoulder_1", "right_shoulder_1"), sequences=(seq,))
+    result = run(motion)
+    s = result.summary
+    assert s.fell
+    assert s.steps < 2600
+    assert s.fzmp_episodes >= 1 and s.min_margin_m < -0.01
+    first = int(np.argmax(result.trace.flag))
+    assert first < s.steps - 100  # flagged well before the run ends in the fall
+
+
+def test_wind_and_slope_move_the_zmp(motions_dir):
+    stand = read_motion(motions_dir / "stand.xml")
+    calm = run(stand).trace
+    wind = run(stand, RunConfig(wind=(-1.0, 0.0, 0.0))).trace
+    slope = run(stand, RunConfig(slope=0.063)).trace
+    x_calm = np.median(calm.zmp[:, 0])
+    assert np.median(wind.zmp[:, 0]) < x_calm - 0.003  # head wind pushes the ZMP back
+    assert np.median(slope.zmp[:, 0]) > x_calm + 0.003  # downhill leans it forward
+
+
+@pytest.mark.parametrize("bad", [dict(wind=(1.0, float("nan"), 0.0)), dict(slope=0.5), dict(wind=(1.0, 2.0))])
+def test_bad_run_config_is_refused(bad):
+    with pytest.raises(ValueError):
+        RunConfig(**bad)
+
+
+def test_count_episodes():
+    assert count_episodes(np.array([0, 1, 1, 0, 1, 0, 0, 1], dtype=bool)) == 3
+    assert count_episodes(np.zeros(0, dtype=bool)) == 0
