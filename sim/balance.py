@@ -45,7 +45,7 @@ import mujoco
 import numpy as np
 
 from sim import support
-from sim.zmp import BodyState, Contacts, GroundFrame, MultibodyZmp, foot_contacts, ground_wrench, zmp_from_wrench
+from sim.zmp import BodyState, Contacts, GroundFrame, MultibodyZmp, cross3, foot_contacts, ground_wrench, zmp_from_wrench
 
 NAN2 = (math.nan, math.nan)
 
@@ -190,9 +190,9 @@ class BalanceMeter:
         mrr = (rho.T * mass) @ rho
         inertia = np.trace(mrr) * np.eye(3) - mrr + self._spin_inertia(data)
         total = self.zmp_model.total_mass
-        n_c = moment - np.cross(c, force)
+        n_c = moment - cross3(c, force)
         n_flat = n_c - inertia @ alpha
-        f_flat = force - np.cross(alpha, total * (com - c))
+        f_flat = force - cross3(alpha, total * (com - c))
         fz = float(f_flat[2])
         if not fz > 1e-6:
             return (float(c[0]), float(c[1]))

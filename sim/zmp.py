@@ -145,8 +145,15 @@ def ground_wrench(state: BodyState, *, rotational: bool = True,
         moment = moment + state.hdot.sum(axis=0)
     for point, fext in external:
         force = force - fext
-        moment = moment - np.cross(point, fext)
+        moment = moment - cross3(point, fext)
     return moment, force
+
+
+def cross3(a, b) -> np.ndarray:
+    """Cross product of two 3-vectors (np.cross costs ~20 us on this machine; this ~2 us)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 def zmp_from_wrench(moment: np.ndarray, force: np.ndarray) -> tuple[float, float]:
@@ -223,7 +230,11 @@ def foot_contacts(model: mujoco.MjModel, data: mujoco.MjData, frame: GroundFrame
     adr = con.efc_address[keep]
     dim = con.dim[keep]
     if model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL:
-        normal = np.array([data.efc_force[a:a + max(1, 2 * (n - 1))].sum() for a, n in zip(adr, dim)])
+        if dim.size and (dim == dim[0]).all():  # the usual case: one gather for all contacts
+            rows = max(1, 2 * (int(dim[0]) - 1))
+            normal = data.efc_force[adr[:, None] + np.arange(rows)].sum(axis=1)
+        else:
+            normal = np.array([data.efc_force[a:a + max(1, 2 * (n - 1))].sum() for a, n in zip(adr, dim)])
     else:
         normal = data.efc_force[adr]
     pts = con.pos[keep] @ frame.rotation
