@@ -75,9 +75,9 @@ def test_constant_horizontal_push_moves_zmp_by_f_h_over_mg(robot, force):
     lean = center_of_mass(d, robot.frame)[0] - com0
     # The push at trunk height h moves the ZMP by about F h / (m g), the same way as the push;
     # the servos' compliance lets the robot lean into it too, which adds the CoM's shift
-    # (measured: 15.7 mm in all for 12.3 mm of F h / (m g) at 2 N).
+    # (measured: 14.4 mm in all, 2.2 mm of it lean, for 12.3 mm of F h / (m g) at 2 N).
     assert math.copysign(1, x - x0) == math.copysign(1, force)
-    assert x - x0 == pytest.approx(expected, rel=0.35)
+    assert x - x0 == pytest.approx(expected, rel=0.25)
     assert (x - x0) - lean == pytest.approx(expected, rel=0.06)  # residual sway: measured 3.6%
     # ... and that ZMP (Eq. 2.14 with the applied force) is where the contact forces act.
     assert math.dist(zmp(state, external=((point, push),)), _contacts(robot, d).cop()) < 5e-4

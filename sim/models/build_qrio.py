@@ -66,14 +66,16 @@ SOLE_WIDTH = 0.06  # [m] foot box, y
 SOLE_THICKNESS = 0.02  # [m]
 
 # Servo. Static loads on this 6.4 kg robot peak near 3 N m (ankle pitch with the ZMP 5 cm from
-# the ankle: 62.5 N x 0.05 m; stance hip roll: 5.5 kg x g x 0.048 m). kp = 100 N m/rad keeps that
-# load's tracking error near 0.03 rad; the 8 N m limit leaves 2.5x headroom for dynamics, as a
-# small hobby-class servo would. kv = 2 N m s/rad damps the heaviest swinging chain (a leg,
-# about 0.03 kg m^2 with armature) near critical (2 sqrt(kp I) = 3.5) and overdamps the light
-# arms, which implicitfast integrates stably at 1 ms. Armature 0.005 kg m^2 is a geared rotor's
-# reflected inertia (1e-7 kg m^2 x 220^2); damping 0.05 N m s/rad is gear-train friction.
-KP = 100.0
-KV = 2.0
+# the ankle: 62.5 N x 0.05 m; stance hip roll in single support: 5.5 kg x g x 0.048 m = 2.6 N m).
+# kp = 300 N m/rad keeps that load's error near 0.01 rad: at kp = 100 the stance hip roll sagged
+# 0.04 rad in single support, which dropped the swing foot 8-10 mm and made it strike early.
+# The 8 N m limit leaves 2.5x headroom for dynamics, as a small hobby-class servo would.
+# kv = 3 N m s/rad (a 10 ms lag, kv/kp) damps a swinging leg (about 0.03 kg m^2 with armature,
+# 2 sqrt(kp I) = 6) at half of critical and overdamps the light arms; implicitfast integrates both
+# stably at 1 ms. Armature 0.005 kg m^2 is a geared rotor's reflected inertia (1e-7 kg m^2 x
+# 220^2); damping 0.05 N m s/rad is gear-train friction.
+KP = 300.0
+KV = 3.0
 TORQUE_LIMIT = 8.0
 ARMATURE = 0.005
 DAMPING = 0.05

@@ -5,7 +5,7 @@
   <default>
     <joint type="hinge" armature="0.005" damping="0.05" limited="true"/>
     <geom contype="0" conaffinity="0" density="0"/>
-    <position kp="100" kv="2" forcelimited="true" forcerange="-8 8" ctrllimited="true"/>
+    <position kp="300" kv="3" forcelimited="true" forcerange="-8 8" ctrllimited="true"/>
     <default class="sole">
       <geom contype="1" conaffinity="0" condim="3" friction="1.0 0.005 0.0001" rgba="0.2 0.2 0.25 1"/>
     </default>
