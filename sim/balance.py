@@ -102,6 +102,13 @@ class BalanceMeter:
         model: The robot model (needs geoms ``floor``, ``left_sole``, ``right_sole``).
         frame: The ground plane's frame.
         config: FZMP flag settings.
+
+    HOT PATH: the runner calls :meth:`measure_fields` every 1 ms step. On the target machine
+    every small numpy call costs ~1-2 us and every MjData field access ~0.2-0.6 us, so the step
+    is a handful of numpy calls (the link sums come from MuJoCo's own Newton-Euler, see
+    :meth:`sim.zmp.MultibodyZmp.wrench_sums`) and plain float arithmetic on ``.tolist()``
+    results; the per-link numpy path (:meth:`sim.zmp.MultibodyZmp.body_state`) is the reference
+    the tests compare it with.
     """
 
     FEET = ("left", "right")
@@ -116,6 +123,27 @@ class BalanceMeter:
         self.foot_bodies = tuple(int(model.geom_bodyid[g]) for g in self.sole_geoms)
         half = model.geom_size[self.sole_geoms[0]]
         self.sole_half = (float(half[0]), float(half[1]))
+        # Per-model constants of the hot path.
+        rot = frame.rotation
+        self._level = bool(np.array_equal(rot, np.eye(3)))  # flat ground: no rotations at all
+        self._rot = rot.tolist()  # rows: world axis k in ground coordinates is _rot[k]
+        # efc rows of a contact by its dimension: a pyramidal cone has 2 (dim - 1) edges (one
+        # row for a frictionless contact), an elliptic one has the normal force in its first row.
+        pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        self._efc_rows = [max(1, 2 * (dim - 1)) if pyramidal else 1 for dim in range(7)]
+        self._rect_is_hull = min(self.sole_half) > 1e-6  # a sole's 4 corners are their own hull
+        # Foot index of each geom pair (-1: not a floor-sole contact), as nested lists.
+        pair_foot = [[-1] * model.ngeom for _ in range(model.ngeom)]
+        for k, g in enumerate(self.sole_geoms):
+            pair_foot[self.floor][g] = pair_foot[g][self.floor] = k
+        self._pair_foot = pair_foot
+        self._data = None
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Cache flat views of ``data``'s fixed-size arrays (see MultibodyZmp._bind)."""
+        self._data = data
+        self._sole_xpos = [data.geom_xpos[g] for g in self.sole_geoms]
+        self._sole_xmat = [data.geom_xmat[g] for g in self.sole_geoms]
 
     def contacts(self, data: mujoco.MjData) -> Contacts:
         """The foot-ground contacts of the current step."""
@@ -138,54 +166,161 @@ class BalanceMeter:
             flat_feet: Which feet should be flat (``sim.stance``); None: the feet in contact.
             external: (point, force) pairs in the ground frame [m, N] applied to the robot.
         """
+        return BalanceRecord(*self.measure_fields(data, flat_feet, external))
+
+    def measure_fields(self, data: mujoco.MjData, flat_feet: tuple[bool, bool] | None = None,
+                       external: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> tuple:
+        """:meth:`measure` without building the record: its fields as a tuple, in order.
+
+        For the runner's loop (building the frozen dataclass costs ~3 us a step).
+        """
+        if data is not self._data:
+            self._bind(data)
+        if not self.zmp_model.single_tree:
+            return self._measure_per_link(data, flat_feet, external)
+        force, moment, simple, com = self.zmp_model.wrench_sums(data)
+        if not self._level:
+            force, moment, simple, com = (self._to_ground(v) for v in (force, moment, simple, com))
+        return self._finish(data, force, moment, simple, com, flat_feet, external)
+
+    def _measure_per_link(self, data, flat_feet, external) -> tuple:
+        """:meth:`measure_fields` from the per-link numpy path (models with several trees)."""
         state = self.zmp_model.body_state(data, self.frame)
-        moment, force = ground_wrench(state, external=external)
-        zmp = zmp_from_wrench(moment, force)
-        zmp_simple = zmp_from_wrench(*ground_wrench(state, rotational=False))
+        moment, force = ground_wrench(state)
+        simple, _ = ground_wrench(state, rotational=False)
         com = (state.mass @ state.pos) / self.zmp_model.total_mass
-        con = self.contacts(data)
-        cop = con.cop() or NAN2
-        polygon = support.convex_hull(con.points)
+        return self._finish(data, force.tolist(), moment.tolist(), simple.tolist(), com.tolist(),
+                            flat_feet, external)
+
+    def _to_ground(self, v: list[float]) -> list[float]:
+        """A world vector in ground coordinates (R^T v, as ``v @ rotation``), in floats."""
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = self._rot
+        x, y, z = v
+        return [x * a0 + y * b0 + z * c0, x * a1 + y * b1 + z * c1, x * a2 + y * b2 + z * c2]
+
+    def _finish(self, data, force, moment, simple, com, flat_feet, external) -> tuple:
+        """Everything after the link sums (ground frame, float lists): ZMPs, contacts, polygons,
+        FZMP. Returns the fields of :class:`BalanceRecord` in order."""
+        f0, f1, f2 = force
+        m0, m1, m2 = moment
+        for point, fext in external:  # Eqs. 2.14-2.15: the ground need not supply these
+            px, py, pz = float(point[0]), float(point[1]), float(point[2])
+            e0, e1, e2 = float(fext[0]), float(fext[1]), float(fext[2])
+            f0, f1, f2 = f0 - e0, f1 - e1, f2 - e2
+            m0, m1, m2 = m0 - (py * e2 - pz * e1), m1 - (pz * e0 - px * e2), m2 - (px * e1 - py * e0)
+        zmp = (-m1 / f2, m0 / f2) if f2 > 1e-6 else NAN2  # zmp_from_wrench, inline
+        fz = force[2]
+        zmp_simple = (-simple[1] / fz, simple[0] / fz) if fz > 1e-6 else NAN2
+        com = (com[0], com[1], com[2])
+
+        points, by_foot, normals, forces, cop = self._contact_pass(data)
+        polygon = support.convex_hull_of(points)
         margin = support.signed_distance(zmp, polygon) if zmp[0] == zmp[0] else -math.inf
-        forces = (con.foot_force(0), con.foot_force(1))
         if flat_feet is None:
             flat_feet = (forces[0] > 0.0, forces[1] > 0.0)
-        corners = []
-        for k in (0, 1):
-            if flat_feet[k]:
-                corners.extend(self.sole_rectangle(data, k))
-        flat_polygon = support.convex_hull(corners)
+        flat_polygon = self._flat_polygon(flat_feet)
+        # The anchor: the more loaded of the feet that should be flat and carry load.
         loaded = [k for k in (0, 1) if flat_feet[k] and forces[k] > 1e-6]
         if loaded:
-            anchor = max(loaded, key=lambda k: forces[k])
-            fzmp = self._held_flat_point(data, state, moment, force, com, con, anchor)
+            anchor = loaded[0] if len(loaded) == 1 or forces[0] >= forces[1] else 1
+            if support.spans_area(by_foot[anchor]):
+                # The sole touches over an area, so it is not rotating about an edge: what cacc
+                # shows of its rotation is contact-solver rocking (measured up to 7 mm of FZMP
+                # jitter). Holding it flat takes nothing out: the FZMP is the ZMP.
+                fzmp = zmp
+            else:
+                fzmp = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com,
+                                             by_foot[anchor], normals[anchor], anchor)
         else:
-            fzmp = zmp if zmp[0] == zmp[0] else (float(com[0]), float(com[1]))
+            fzmp = zmp if zmp[0] == zmp[0] else (com[0], com[1])
         fzmp_margin, nearest = support.margin(fzmp, flat_polygon)
         flag = (not loaded) or fzmp_margin < -self.config.tolerance
         if nearest is not None and fzmp_margin < 0:
             correction = (nearest[0] - fzmp[0], nearest[1] - fzmp[1])
         else:
             correction = (0.0, 0.0)
-        return BalanceRecord(
-            zmp=zmp, zmp_simple=zmp_simple, com=(float(com[0]), float(com[1]), float(com[2])),
-            cop=cop, polygon=polygon, margin=margin, flat_polygon=flat_polygon, fzmp=fzmp,
-            fzmp_margin=fzmp_margin, flag=bool(flag), correction=correction, foot_force=forces,
-        )
+        return (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin,
+                bool(flag), correction, forces)
 
-    def _held_flat_point(self, data, state: BodyState, moment, force, com, con: Contacts, anchor: int):
-        """The FZMP: zero-moment point with the anchor foot's rotation taken out (first order)."""
-        mask = con.foot == anchor
-        pivot2 = con.cop(mask)
-        c = np.array((pivot2[0], pivot2[1], 0.0))
-        if len(support.convex_hull(con.points[mask])) > 2:
-            # The sole touches over an area, so it is not rotating about an edge: what cacc shows
-            # of its rotation is contact-solver rocking (measured up to 7 mm of FZMP jitter).
-            return zmp_from_wrench(moment, force)
-        alpha = data.cacc[self.foot_bodies[anchor], :3] @ self.frame.rotation
+    def _contact_pass(self, data: mujoco.MjData) -> tuple[list, tuple, tuple, tuple, tuple]:
+        """The floor-sole contacts, read as :func:`sim.zmp.foot_contacts` reads them (the normal
+        force of a pyramidal contact is the sum of its pyramid edge forces), in one pass over
+        plain lists: a numpy call per field and per sum would cost more than the whole loop.
+
+        Returns:
+            (points, by_foot, normals, foot forces, cop): the contact points (x, y) on the
+            ground plane [m]; for each foot, its points and their normal forces [N]; the total
+            normal force on each foot, and the centre of pressure (nan without load).
+        """
+        points = []
+        by_foot = ([], [])
+        normals = ([], [])
+        force = [0.0, 0.0]
+        total = sx = sy = 0.0
+        con = data.contact  # every field access builds an array: read each once
+        if len(con):
+            pos = con.pos if self._level else con.pos @ self.frame.rotation
+            efc = data.efc_force.tolist()
+            pair_foot = self._pair_foot
+            rows = self._efc_rows
+            for (g1, g2), adr, dim, (x, y, _) in zip(con.geom.tolist(), con.efc_address.tolist(),
+                                                     con.dim.tolist(), pos.tolist()):
+                k = pair_foot[g1][g2]
+                if k < 0 or adr < 0:
+                    continue
+                n = sum(efc[adr:adr + rows[dim]])
+                p = (x, y)
+                points.append(p)
+                by_foot[k].append(p)
+                normals[k].append(n)
+                force[k] += n
+                total += n
+                sx += n * x
+                sy += n * y
+            # A nan or inf coordinate makes sx + sy non-finite; then look for it, as
+            # support.convex_hull would.
+            if not math.isfinite(sx + sy) and not math.isfinite(sum([x + y for x, y in points])):
+                raise ValueError("points must be finite (got nan or inf)")
+        cop = (sx / total, sy / total) if total > 1e-9 else NAN2
+        return points, by_foot, normals, (force[0], force[1]), cop
+
+    def _flat_polygon(self, flat_feet: tuple[bool, bool]) -> tuple[tuple[float, float], ...]:
+        """Hull of the full sole rectangles of the feet that should be flat, as
+        :meth:`sole_rectangle` gives them (from cached views: that method costs ~3 us a foot)."""
+        if not (flat_feet[0] or flat_feet[1]):
+            return ()
+        corners = []
+        for k in (0, 1):
+            if flat_feet[k]:
+                centre = self._sole_xpos[k].tolist()
+                m = self._sole_xmat[k].tolist()  # row-major 3x3: the sole's length axis is column 0
+                axis = [m[0], m[3], m[6]]
+                if not math.isfinite(sum(centre) + sum(axis)):  # as support.convex_hull refuses
+                    raise ValueError("points must be finite (got nan or inf)")
+                if not self._level:
+                    centre, axis = self._to_ground(centre), self._to_ground(axis)
+                yaw = math.atan2(axis[1], axis[0])
+                corners.extend(support.rectangle((centre[0], centre[1]), yaw, *self.sole_half))
+        if len(corners) == 4 and self._rect_is_hull:
+            # One sole: its corners, CCW, are the hull once started at the lowest (x, y) one
+            # (what convex_hull returns; ~0.5 us instead of ~2.5 us).
+            k = corners.index(min(corners))
+            return tuple(corners[k:] + corners[:k])
+        return support.convex_hull_of(corners)
+
+    def _held_flat_point(self, data, moment, force, com, points, normals,
+                         anchor: int) -> tuple[float, float]:
+        """The FZMP: zero-moment point with the anchor foot's rotation taken out (first order),
+        for an anchor foot whose contacts (``points``, ``normals``) lie on a line."""
+        n = np.array(normals)
+        pivot = n @ np.array(points) / float(n.sum())  # the anchor foot's centre of pressure
+        c = np.array((pivot[0], pivot[1], 0.0))
+        moment, force, com = np.array(moment), np.array(force), np.array(com)
+        rot = self.frame.rotation
+        alpha = data.cacc[self.foot_bodies[anchor], :3] @ rot
         alpha = np.array((alpha[0], alpha[1], 0.0))
-        rho = state.pos - c
-        mass = state.mass
+        rho = data.xipos[1:] @ rot - c
+        mass = self.zmp_model.mass
         # Whole-robot inertia about the pivot: sum of m (|rho|^2 E - rho rho^T) + link spin inertias.
         mrr = (rho.T * mass) @ rho
         inertia = np.trace(mrr) * np.eye(3) - mrr + self._spin_inertia(data)

@@ -14,6 +14,8 @@ A state that diverges (non-finite numbers, or MuJoCo's own instability warning) 
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Protocol
@@ -183,35 +185,80 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     data.xfrc_applied[robot.trunk, :3] = wind
     meter = BalanceMeter(model, robot.frame, config.balance)
     rot = robot.frame.rotation
-    wind_g = wind @ rot
+    level = bool(np.array_equal(rot, np.eye(3)))
+    wind_g = tuple((wind @ rot).tolist())
     has_wind = bool(np.any(wind != 0.0))
 
+    # HOT LOOP (one pass per 1 ms step). MjData views are fetched once (each fetch costs
+    # ~0.2-0.6 us a step), the balance measures come as plain tuples (meter.measure_fields) and
+    # go into one preallocated row per step; the trace's arrays are cut from it at the end.
     steps = len(t)
-    tr = _empty_trace(t, steps)
-    trunk0 = data.xipos[robot.trunk] @ rot
-    waist0 = data.xpos[robot.base] @ rot
+    ctrl, qpos, qacc = data.ctrl, data.qpos, data.qacc
+    trunk_pos = data.xipos[robot.trunk]
+    bad_qacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # a live view of the counter
+    zero_v = np.zeros(model.nv)
+    flat_rows = [tuple(r) for r in flat.tolist()]
+    qpos_log = np.empty((steps, model.nq))
+    q_cmd_log = np.empty((steps, q_t.shape[1])) if controller is not None else None
+    rows = np.empty((steps, len(_ROW)))
+    polygons = [None] * steps
+    flat_polygons = [None] * steps
+    fallen = _FallCheck(data, robot, config)
     fell = False
     n = 0
-    for i in range(steps):
-        q_cmd = q_t[i] if controller is None else controller.command(i, float(t[i]), q_t[i])
-        data.ctrl[:] = q_cmd
-        tr.q_actual[i] = data.qpos[robot.qpos_index]
-        mujoco.mj_step(model, data)
-        mujoco.mj_rnePostConstraint(model, data)
-        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qacc).all():
-            raise Diverged(f"simulation diverged at t = {t[i]:.3f} s (non-finite acceleration)")
-        external = ((data.xipos[robot.trunk] @ rot, wind_g),) if has_wind else ()
-        rec = meter.measure(data, (bool(flat[i, 0]), bool(flat[i, 1])), external)
-        _store(tr, i, q_cmd, rec, data.xipos[robot.trunk] @ rot)
-        if controller is not None:
-            controller.observe(i, float(t[i]), rec, data)
-        n = i + 1
-        if _fallen(data, robot, waist0, config):
-            fell = True
-            break
-    tr.flat[:] = flat
-    trace = tr.truncate(n)
+    with _no_cyclic_gc():
+        for i in range(steps):
+            if controller is None:
+                q_cmd = q_t[i]
+            else:
+                q_cmd = q_cmd_log[i] = controller.command(i, float(t[i]), q_t[i])
+            ctrl[:] = q_cmd
+            qpos_log[i] = qpos
+            mujoco.mj_step(model, data)
+            mujoco.mj_rnePostConstraint(model, data)
+            # qacc . 0 is nan exactly when some entry is nan or inf (0.3 us; isfinite().all() ~0.9 us).
+            if bad_qacc.number > 0 or not qacc.dot(zero_v) == 0.0:
+                raise Diverged(f"simulation diverged at t = {t[i]:.3f} s (non-finite acceleration)")
+            trunk = trunk_pos.tolist() if level else (trunk_pos @ rot).tolist()
+            external = ((trunk, wind_g),) if has_wind else ()
+            fields = meter.measure_fields(data, flat_rows[i], external)
+            (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin, flag,
+             correction, foot_force) = fields
+            rows[i] = (*zmp, *zmp_simple, *com, *cop, margin, *fzmp, fzmp_margin, flag, *correction,
+                       *foot_force, *trunk)
+            polygons[i] = polygon
+            flat_polygons[i] = flat_polygon
+            if controller is not None:
+                controller.observe(i, float(t[i]), BalanceRecord(*fields), data)
+            n = i + 1
+            if fallen():
+                fell = True
+                break
+    q_target = q_cmd_log[:n] if controller is not None else q_t[:n]
+    trace = _trace(t[:n], q_target, qpos_log[:n, robot.qpos_index], rows[:n], flat[:n],
+                   polygons[:n], flat_polygons[:n])
     return RunResult(trace=trace, summary=summarize(trace, fell, dt))
+
+
+# Columns of the runner's per-step row: Trace field -> its columns.
+_ROW = ("zmp", "zmp", "zmp_simple", "zmp_simple", "com", "com", "com", "cop", "cop", "margin",
+        "fzmp", "fzmp", "fzmp_margin", "flag", "correction", "correction", "foot_force",
+        "foot_force", "trunk", "trunk", "trunk")
+
+
+def _trace(t, q_target, q_actual, rows, flat, polygon, flat_polygon) -> Trace:
+    """The Trace of a run from its per-step rows (columns as in ``_ROW``)."""
+    cols = {}
+    for k, name in enumerate(_ROW):
+        cols.setdefault(name, []).append(k)
+    arrays = {}
+    for name, ks in cols.items():
+        block = rows[:, ks[0]:ks[-1] + 1]
+        arrays[name] = np.ascontiguousarray(block if len(ks) > 1 else block[:, 0])
+    arrays["flag"] = arrays["flag"] != 0.0
+    return Trace(t=t.copy(), q_target=np.array(q_target), q_actual=np.ascontiguousarray(q_actual),
+                 flat=np.array(flat, dtype=bool), polygon=list(polygon),
+                 flat_polygon=list(flat_polygon), **arrays)
 
 
 def summarize(trace: Trace, fell: bool, dt: float) -> Summary:
@@ -230,38 +277,44 @@ def summarize(trace: Trace, fell: bool, dt: float) -> Summary:
     )
 
 
-def _fallen(data: mujoco.MjData, robot: Robot, waist0: np.ndarray, config: RunConfig) -> bool:
-    rot = robot.frame.rotation
-    height = float(data.xpos[robot.base] @ rot[:, 2])
-    if height < config.fall_height * float(waist0[2]):
-        return True
-    up = data.xmat[robot.base].reshape(3, 3)[:, 2] @ rot[:, 2]
-    return math.acos(max(-1.0, min(1.0, float(up)))) > config.fall_tilt
+@contextlib.contextmanager
+def _no_cyclic_gc():
+    """Pause Python's cyclic garbage collector (reference counting still frees everything).
+
+    The loop allocates ~60 small lists and tuples a step and keeps the polygons, so the collector
+    would run every dozen steps and rescan the growing trace: measured ~15 us a step of an
+    ~80 us step. Nothing the loop makes is cyclic; the collector resumes (if it was on) after.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
-def _empty_trace(t: np.ndarray, steps: int) -> Trace:
-    z = np.zeros
-    return Trace(
-        t=t.copy(), q_target=z((steps, 22)), q_actual=z((steps, 22)), zmp=z((steps, 2)),
-        zmp_simple=z((steps, 2)), com=z((steps, 3)), cop=z((steps, 2)), margin=z(steps),
-        fzmp=z((steps, 2)), fzmp_margin=z(steps), flag=np.zeros(steps, dtype=bool),
-        correction=z((steps, 2)), foot_force=z((steps, 2)), flat=np.zeros((steps, 2), dtype=bool),
-        trunk=z((steps, 3)), polygon=[None] * steps, flat_polygon=[None] * steps,
-    )
+class _FallCheck:
+    """The fall test of the module docstring, on cached views and floats (the numpy version of
+    these few dot products cost ~4 us a step)."""
 
+    def __init__(self, data: mujoco.MjData, robot: Robot, config: RunConfig) -> None:
+        self._xpos = data.xpos[robot.base]
+        self._xmat = data.xmat[robot.base]
+        self._normal = robot.frame.rotation[:, 2].tolist()  # the ground's normal, world frame
+        self._min_height = config.fall_height * self._height()
+        self._max_tilt = config.fall_tilt
 
-def _store(tr: Trace, i: int, q_cmd: np.ndarray, rec: BalanceRecord, trunk: np.ndarray) -> None:
-    tr.q_target[i] = q_cmd
-    tr.zmp[i] = rec.zmp
-    tr.zmp_simple[i] = rec.zmp_simple
-    tr.com[i] = rec.com
-    tr.cop[i] = rec.cop
-    tr.margin[i] = rec.margin
-    tr.fzmp[i] = rec.fzmp
-    tr.fzmp_margin[i] = rec.fzmp_margin
-    tr.flag[i] = rec.flag
-    tr.correction[i] = rec.correction
-    tr.foot_force[i] = rec.foot_force
-    tr.trunk[i] = trunk
-    tr.polygon[i] = rec.polygon
-    tr.flat_polygon[i] = rec.flat_polygon
+    def _height(self) -> float:
+        nx, ny, nz = self._normal
+        x, y, z = self._xpos.tolist()
+        return x * nx + y * ny + z * nz
+
+    def __call__(self) -> bool:
+        """Whether the waist is now below its minimum height or tilted too far."""
+        if self._height() < self._min_height:
+            return True
+        nx, ny, nz = self._normal
+        m = self._xmat.tolist()  # row-major 3x3: the waist's z axis is column 2
+        up = m[2] * nx + m[5] * ny + m[8] * nz
+        return math.acos(max(-1.0, min(1.0, up))) > self._max_tilt

@@ -27,12 +27,14 @@ __all__ = [
     "SupportPolygon",
     "contains",
     "convex_hull",
+    "convex_hull_of",
     "correction_vector",
     "margin",
     "nearest_boundary_point",
     "polygon_area",
     "rectangle",
     "signed_distance",
+    "spans_area",
 ]
 
 Point = tuple[float, float]
@@ -169,8 +171,15 @@ def convex_hull(points: Iterable[Sequence[float]] | Any) -> tuple[Point, ...]:
     Raises:
         ValueError: if the points are not ``(x, y)`` pairs or contain nan / inf.
     """
-    pts = _as_points(points)
-    pts.sort()
+    return convex_hull_of(_as_points(points))
+
+
+def convex_hull_of(pts: list[Point]) -> tuple[Point, ...]:
+    """:func:`convex_hull` of a list of ``(x, y)`` tuples of finite Python floats, without the
+    conversion and checks (the caller guarantees them; they cost ~2 us of the ~8 us on 8
+    points).
+    """
+    pts = sorted(pts)
     if len(pts) < 2:
         return tuple(pts)
     eps2 = _EPS2
@@ -223,6 +232,36 @@ def convex_hull(points: Iterable[Sequence[float]] | Any) -> tuple[Point, ...]:
     ):
         return _cleanup(hull)
     return tuple(hull)
+
+
+def spans_area(pts: list[Point]) -> bool:
+    """``len(convex_hull_of(pts)) > 2`` (the points are not all on one segment), mostly without
+    building the hull (~1 us instead of ~2.5 us for 4 points).
+
+    Three points whose triangle is higher than 1e-9 m over its longest side settle it: the hull
+    only drops points within EPS of its edges, so with n points every point lies within n * EPS
+    of the hull, and a hull that is a segment would keep every triangle under 2 n EPS high.
+    Otherwise (nearly collinear points, or many points) the hull decides.
+    """
+    n = len(pts)
+    if n < 3:
+        return False
+    if n <= 64:  # 2 * 64 * EPS < 1e-9
+        x0, y0 = pts[0]
+        for x1, y1 in pts[1:]:
+            ex = x1 - x0
+            ey = y1 - y0
+            e2 = ex * ex + ey * ey
+            if e2 > 1e-18:
+                for x2, y2 in pts[1:]:
+                    fx = x2 - x0
+                    fy = y2 - y0
+                    c = ex * fy - ey * fx  # twice the triangle's area
+                    longest2 = max(e2, fx * fx + fy * fy, (x2 - x1) ** 2 + (y2 - y1) ** 2)
+                    if c * c > 1e-18 * longest2:  # height c / longest > 1e-9
+                        return True
+                break
+    return len(convex_hull_of(pts)) > 2
 
 
 # --------------------------------------------------------------------------------------------

@@ -92,6 +92,74 @@ class MultibodyZmp:
         self.inertia = model.body_inertia[1:].copy()  # (nb, 3) principal, in the inertial frame
         self.root = int(model.body_rootid[1])
         self._inertia_rows = self.inertia.T.copy()
+        # MuJoCo's com-based quantities of every link are about subtree_com[root] only when all
+        # links hang from one root; link_wrenches() relies on it.
+        self.single_tree = bool((model.body_rootid[1:] == self.root).all())
+        # cfrc_int[i] sums (link wrench - external wrench) over body i's subtree; row i of
+        # this matrix is +1 at i and -1 at each child of i, so it undoes those subtree sums.
+        nb = model.nbody - 1
+        unsum = np.eye(nb)
+        for child in range(2, model.nbody):
+            parent = int(model.body_parentid[child])
+            if parent >= 1:
+                unsum[parent - 1, child - 1] = -1.0
+        self._unsum = unsum
+        self._data = None
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Cache views of ``data``'s fixed-size arrays (they alias MjData's memory, so they stay
+        current; fetching them through MjData costs ~0.2-0.6 us each per step). Keeps a
+        reference to ``data`` so a view never outlives its buffer."""
+        self._data = data
+        self._cfrc_int = data.cfrc_int[1:]
+        self._cfrc_ext = data.cfrc_ext[1:]
+        self._origin = data.subtree_com[self.root]
+        self._xipos = data.xipos[1:]
+        nb = len(self.mass)
+        self._links = np.empty((nb, 6))
+        self._basis = np.ones((nb, 4))  # columns: 1, x_i, y_i, z_i
+        self._basis_t = self._basis.T
+
+    def link_wrenches(self, data: mujoco.MjData) -> np.ndarray:
+        """(nb, 6) each link's Newton-Euler wrench from MuJoCo, world axes: rows are
+        (torque about the CoM, force) with force = m_i (r''_i - g) of Eq. 2.6 and torque =
+        (r_i - com) x m_i (r''_i - g) + I_i w'_i + w_i x I_i w_i.
+
+        ``mj_rnePostConstraint`` computes per link cinert * cacc + cvel x* (cinert * cvel) (the
+        spatial form of those terms, with gravity as cacc of the world = -g), subtracts the
+        link's external wrench cfrc_ext and sums the result over subtrees into cfrc_int; this
+        undoes the subtree sums and adds cfrc_ext back. Same quantities as :meth:`body_state`
+        (measured equal to 1e-13), computed in C: two numpy calls instead of ~30.
+        """
+        if data is not self._data:
+            self._bind(data)
+        links = np.matmul(self._unsum, self._cfrc_int, out=self._links)
+        return np.add(links, self._cfrc_ext, out=links)
+
+    def wrench_sums(self, data: mujoco.MjData) -> tuple[list[float], list[float], list[float], list[float]]:
+        """The sums of Eq. 2.13 over the links, from :meth:`link_wrenches`, in the world frame.
+
+        Returns:
+            (F, N, N_simple, com) as float lists [N, N m, N m, m]: F = sum_i m_i (r''_i - g);
+            N = sum_i r_i x m_i (r''_i - g) + I_i w'_i + w_i x I_i w_i, about the world origin
+            (Eqs. 2.11-2.13); N_simple = sum_i r_i x m_i (r''_i - g), the thesis' Eq. 2.9-2.10
+            without link inertia; com, the robot's centre of mass (subtree_com of the root).
+        """
+        if not self.single_tree:
+            raise ValueError("wrench_sums needs every link in one kinematic tree")
+        links = self.link_wrenches(data)
+        basis = self._basis
+        basis[:, 1:] = self._xipos
+        # One (4, nb) @ (nb, 6) product: row 0 sums the link wrenches, rows 1-3 are
+        # sum_i r_i f_i^T, whose antisymmetric part is sum_i r_i x f_i (np.cross on (nb, 3)
+        # costs ~15 us; the whole of this method ~4 us).
+        (t0, t1, t2, f0, f1, f2), r0, r1, r2 = (self._basis_t @ links).tolist()
+        com = self._origin.tolist()
+        c0, c1, c2 = com
+        # The torques are about the CoM: carry them to the origin, N = com x F + sum_i torque_i.
+        moment = [c1 * f2 - c2 * f1 + t0, c2 * f0 - c0 * f2 + t1, c0 * f1 - c1 * f0 + t2]
+        simple = [r1[5] - r2[4], r2[3] - r0[5], r0[4] - r1[3]]
+        return [f0, f1, f2], moment, simple, com
 
     def body_state(self, data: mujoco.MjData, frame: GroundFrame) -> BodyState:
         """Link CoM positions, accelerations and spin momentum rates from ``cvel``/``cacc``."""
