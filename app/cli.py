@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
@@ -49,7 +50,93 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--interp", default="simple", help=f"interpolation: {', '.join(METHODS)}")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument("--trace", metavar="CSV", help="also write the per-step trace as CSV")
+    serve = sub.add_parser("serve", help="run the HTTP API (and, later, the browser view)")
+    serve.add_argument("--no-view", action="store_true", help="run the API alone, without the view")
+    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    serve.add_argument("--api-port", type=_port, default=8000, help="API port (default 8000)")
+    serve.add_argument("--workspace", default="workspace", metavar="DIR",
+                       help="where edited motions, results and the run history live "
+                            "(default ./workspace)")
     return parser
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {value}")
+    return value
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    """Run the API with uvicorn until interrupted (SIGINT/SIGTERM shut it down cleanly)."""
+    if not args.no_view:
+        raise UsageError("the browser view is not built yet; run 'counterbalance serve --no-view' "
+                         "for the API alone")
+    import uvicorn
+
+    from app.errors import AppError
+    from app.main import create_app
+    from app.storage import Storage
+
+    workspace = Path(args.workspace)
+    try:  # fail early, with one line, on a workspace that cannot be made or is in use
+        probe = Storage(workspace)
+        probe.acquire()
+        probe.release()
+    except AppError as exc:
+        raise UsageError(str(exc)) from None
+    app = create_app(workspace, warm=True)
+    # timeout_graceful_shutdown: an open event stream must not hold the shutdown until its job ends
+    config = uvicorn.Config(app, host=args.host, port=args.api_port, log_level="warning",
+                            access_log=False, timeout_graceful_shutdown=2)
+    server = _make_server(config, app)
+    _announce(server, args.host)
+    # uvicorn handles SIGINT/SIGTERM itself (graceful shutdown: the lifespan stops the worker),
+    # then re-raises the signal to the handler it found. Ours ignores that second delivery, so the
+    # process ends normally (status 0, atexit and multiprocessing clean-up run).
+    previous = {sig: signal.signal(sig, _after_shutdown) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        server.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0 if server.started else 2
+
+
+def _make_server(config, app):
+    """uvicorn's server, telling the app when a shutdown starts so that its event streams end
+    (uvicorn waits for open responses before it runs the lifespan shutdown)."""
+    import uvicorn
+
+    from app.main import request_stop
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig, frame) -> None:
+            request_stop(app)
+            super().handle_exit(sig, frame)
+
+    return Server(config)
+
+
+def _after_shutdown(signum: int, frame: object) -> None:
+    """The signal uvicorn re-raises once it has shut down: nothing left to do."""
+
+
+def _announce(server, host: str) -> None:
+    """Print the API's URL once uvicorn listens (the port may be 0: the OS picks one)."""
+    original = server.startup
+
+    async def startup(sockets=None):
+        await original(sockets=sockets)
+        if server.started:
+            port = server.servers[0].sockets[0].getsockname()[1] if server.servers else "?"
+            shown = f"[{host}]" if ":" in host else host
+            print(f"counterbalance API: http://{shown}:{port} (docs at /docs)", flush=True)
+
+    server.startup = startup
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -83,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         if args.command == "run":
             return _cmd_run(args)
+        if args.command == "serve":
+            return _cmd_serve(args)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

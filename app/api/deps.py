@@ -1,0 +1,68 @@
+"""Shared dependencies of the routers, and the one place domain errors become HTTP errors."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Coroutine
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from fastapi.routing import APIRoute
+from pydantic import BaseModel
+
+from sim.errors import MotionError
+
+from app.errors import (AppError, Conflict, InvalidInput, NotFound, PreconditionFailed, QueueFull,
+                        TooLarge)
+from app.session import Session
+
+STATUS: tuple[tuple[type[Exception], int], ...] = (
+    (NotFound, 404),
+    (PreconditionFailed, 412),
+    (TooLarge, 413),
+    (InvalidInput, 422),
+    (MotionError, 422),
+    (Conflict, 409),
+    (QueueFull, 429),
+)
+
+
+def http_error(exc: Exception) -> HTTPException:
+    """The HTTP error for a domain error: its status and its one-line message as ``detail``."""
+    for cls, status in STATUS:
+        if isinstance(exc, cls):
+            headers = {"Retry-After": "5"} if status == 429 else None
+            return HTTPException(status_code=status, detail=str(exc), headers=headers)
+    return HTTPException(status_code=500, detail=f"{type(exc).__name__}: {exc}")
+
+
+class DomainRoute(APIRoute):
+    """An APIRoute whose handler maps ``AppError`` and ``MotionError`` to HTTP errors."""
+
+    def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
+        handler = super().get_route_handler()
+
+        async def route_handler(request: Request) -> Response:
+            try:
+                return await handler(request)
+            except (AppError, MotionError) as exc:
+                raise http_error(exc) from None
+
+        return route_handler
+
+
+def router(**kwargs: Any) -> APIRouter:
+    """An APIRouter using ``DomainRoute``."""
+    return APIRouter(route_class=DomainRoute, **kwargs)
+
+
+def given_fields(body: BaseModel) -> dict[str, Any]:
+    """The fields a client sent (not null): a partial update for the session layer."""
+    return {k: v for k, v in body.model_dump(exclude_unset=True).items() if v is not None}
+
+
+def get_session(request: Request) -> Session:
+    """The app's session (set up in ``app.main``'s lifespan)."""
+    return request.app.state.session
+
+
+SessionDep = Annotated[Session, Depends(get_session)]

@@ -1,0 +1,16 @@
+"""/api/health: liveness, the job queue and worker, the job kinds available now."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app import kinds
+from app.api.deps import SessionDep, router
+
+api = router(prefix="/api", tags=["health"])
+
+
+@api.get("/health", summary="Liveness, queue, worker and available job kinds")
+def health(session: SessionDep) -> dict[str, Any]:
+    return {"status": "ok", "workspace": str(session.storage.root), **session.jobs.status(),
+            "kinds": kinds.availability()}

@@ -1,0 +1,138 @@
+"""/api/jobs: submit, list, state, progress events (SSE), cancel, trace, files."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Annotated, Any
+
+from fastapi import Path, Query, Request
+from fastapi.responses import FileResponse, StreamingResponse
+from pydantic import BaseModel, ConfigDict, Field
+from starlette.concurrency import run_in_threadpool
+
+from app import kinds
+from app.api.deps import SessionDep, given_fields, router
+from app.api.settings import EnvironmentBody, SettingsBody
+from app.errors import InvalidInput, NotFound
+from app.storage import TERMINAL_STATES, finite
+from app.traces import read_trace
+
+api = router(prefix="/api/jobs", tags=["jobs"])
+
+JobId = Annotated[int, Path(ge=1, le=2**53, description="job id")]
+EVENT_POLL_S = 0.1
+HEARTBEAT_S = 10.0
+
+
+class JobBody(BaseModel):
+    """A job to run: its kind, the motion (default: the session's), overrides for this job."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}")
+    motion: str | None = Field(None, description="motion name; the session's motion if omitted")
+    preset: str | None = Field(None, description="experiment preset (experiment jobs only)")
+    environment: EnvironmentBody | None = Field(None, description="overrides for this job only")
+    settings: SettingsBody | None = Field(None, description="overrides for this job only")
+
+
+def _public(snapshot: dict[str, Any]) -> dict[str, Any]:
+    return finite({k: v for k, v in snapshot.items() if k != "version"})
+
+
+@api.post("", status_code=202, summary="Queue a job (202 with its id; 429 when the queue is full)")
+def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
+    snapshot = session.submit(body.kind, motion=body.motion, preset=body.preset,
+                              environment=given_fields(body.environment) if body.environment else None,
+                              settings=given_fields(body.settings) if body.settings else None)
+    return _public(snapshot)
+
+
+@api.get("", summary="Jobs, newest first")
+def list_jobs(session: SessionDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+              offset: Annotated[int, Query(ge=0)] = 0) -> list[dict[str, Any]]:
+    return [_public(s) for s in session.jobs.list(limit=limit, offset=offset)]
+
+
+@api.get("/{job_id}", summary="A job: state, progress, summary, error, files")
+async def get_job(job_id: JobId, session: SessionDep) -> dict[str, Any]:
+    # on the event loop: a live job is answered from memory, an older one from SQLite (one row)
+    return _public(session.jobs.get(job_id))
+
+
+@api.post("/{job_id}/cancel", status_code=202,
+          summary="Cancel a job (queued: at once; running: the worker stops it)")
+def cancel(job_id: JobId, session: SessionDep) -> dict[str, Any]:
+    return _public(session.jobs.cancel(job_id))
+
+
+def _event(name: str, data: dict[str, Any]) -> str:
+    return f"event: {name}\ndata: {json.dumps(_public(data))}\n\n"
+
+
+@api.get("/{job_id}/events",
+         summary="Progress as server-sent events ('progress', then 'end'; 'close' if the server stops)",
+         response_class=StreamingResponse,
+         responses={200: {"content": {"text/event-stream": {}}}})
+async def events(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
+    first = session.jobs.get(job_id)  # 404 before the stream starts
+    stopping = request.app.state.stopping
+
+    async def stream():
+        snapshot, version, quiet = first, None, 0.0
+        while True:
+            if snapshot["version"] != version or version is None:
+                version = snapshot["version"]
+                name = "end" if snapshot["state"] in TERMINAL_STATES else "progress"
+                yield _event(name, snapshot)
+                quiet = 0.0
+                if name == "end":
+                    return
+            elif quiet >= HEARTBEAT_S:
+                yield ": keep-alive\n\n"
+                quiet = 0.0
+            await asyncio.sleep(EVENT_POLL_S)
+            quiet += EVENT_POLL_S
+            if await request.is_disconnected():
+                return
+            snapshot = session.jobs.get(job_id)
+            if stopping.is_set():
+                yield _event("close", snapshot)  # the server is shutting down
+                return
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+@api.get("/{job_id}/trace", summary="Per-step data as JSON columns (every stride-th step)")
+async def trace(job_id: JobId, session: SessionDep,
+                stride: Annotated[int, Query(ge=1, le=100_000)] = 1,
+                columns: Annotated[str | None, Query(description="comma-separated column names")] = None,
+                ) -> dict[str, Any]:
+    snapshot = session.jobs.get(job_id)
+    if "trace.csv" not in snapshot["files"]:
+        raise NotFound(f"job {job_id} has no trace (state: {snapshot['state']})")
+    wanted = [c for c in columns.split(",") if c] if columns else None
+    path = session.storage.job_file(job_id, "trace.csv", snapshot["files"])
+    data = await run_in_threadpool(read_trace, path)
+    names = list(data)
+    if wanted is not None:
+        unknown = [c for c in wanted if c not in data]
+        if unknown:
+            raise InvalidInput(f"columns: unknown column {unknown[0]!r} (known: {', '.join(names[:6])}, ...)",
+                               field="columns")
+        names = wanted
+    steps = len(data["t"]) if "t" in data else 0
+    return {"job": job_id, "steps": steps, "stride": stride,
+            "columns": {c: data[c][::stride] for c in names}}
+
+
+@api.get("/{job_id}/files/{name}", summary="A file of the job (e.g. trace.csv, summary.json)",
+         response_class=FileResponse)
+def job_file(job_id: JobId, name: str, session: SessionDep) -> FileResponse:
+    snapshot = session.jobs.get(job_id)
+    path = session.storage.job_file(job_id, name, snapshot["files"])
+    media = {"csv": "text/csv", "json": "application/json", "xml": "application/xml",
+             "png": "image/png", "svg": "image/svg+xml"}.get(path.suffix.lstrip("."),
+                                                            "application/octet-stream")
+    return FileResponse(path, media_type=media, filename=name)

@@ -1,0 +1,143 @@
+"""/api/motions: list, read (JSON with an ETag), write whole, edit one via point, copy, XML."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import Header, Path, Request, Response
+from pydantic import BaseModel, ConfigDict, Field
+from starlette.concurrency import run_in_threadpool
+
+from app.api.deps import SessionDep, router
+from app.motion_json import motion_from_data, motion_to_data
+from app.storage import NAME_PATTERN, StoredMotion, check_name
+
+api = router(prefix="/api/motions", tags=["motions"])
+
+Name = Annotated[str, Path(description=f"motion name: a file stem matching {NAME_PATTERN}")]
+IfMatch = Annotated[str | None, Header(description="ETag the write is based on (412 if stale)")]
+IfNoneMatch = Annotated[str | None, Header(description="'*': only create, never overwrite")]
+
+
+class MotionItem(BaseModel):
+    name: str
+    origin: str = Field(description="which file is served: 'workspace' (edited) or 'template'")
+    template: bool = Field(description="a shipped template of this name exists in motions/")
+    edited: bool = Field(description="a workspace file of this name exists (shadowing the template)")
+
+
+class SequenceBody(BaseModel):
+    model_config = ConfigDict(extra="ignore")
+    id: str
+    comment: str = ""
+    time_type: str = "explicit"
+    times: list[float] | None = None
+    intervals: list[float] | None = None
+    values: dict[str, list[float]]
+
+
+class PlayItemBody(BaseModel):
+    seq: str
+    repeat: int = 1
+
+
+class MotionBody(BaseModel):
+    """A whole motion, as ``GET /api/motions/{name}`` gives it (extra fields are ignored)."""
+
+    model_config = ConfigDict(extra="ignore")
+    joints: list[str]
+    sequences: list[SequenceBody]
+    play: list[PlayItemBody] | None = None
+
+
+class PointBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    value: float | None = Field(None, description="new joint value [rad]")
+    time: float | None = Field(None, description="new via-point time from the SEQ start [s]")
+
+
+class CopyBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    to: str = Field(description=f"new motion name ({NAME_PATTERN})")
+
+
+def _data(stored: StoredMotion) -> dict[str, Any]:
+    return {"name": stored.name, "origin": stored.origin, "template": stored.has_template,
+            "edited": stored.origin == "workspace", "etag": stored.etag,
+            **motion_to_data(stored.motion)}
+
+
+def _answer(response: Response, stored: StoredMotion, created: bool = False) -> dict[str, Any]:
+    response.headers["ETag"] = stored.etag
+    if created:
+        response.status_code = 201
+        response.headers["Location"] = f"/api/motions/{stored.name}"
+    return _data(stored)
+
+
+@api.get("", response_model=list[MotionItem], summary="List motions (templates and edits)")
+def list_motions(session: SessionDep) -> list[dict[str, Any]]:
+    return [{"name": m.name, "origin": m.origin, "template": m.template, "edited": m.edited}
+            for m in session.storage.list_motions()]
+
+
+@api.get("/{name}", summary="A motion as JSON, with its ETag")
+def get_motion(name: Name, session: SessionDep, response: Response) -> dict[str, Any]:
+    return _answer(response, session.storage.read_motion(name))
+
+
+@api.put("/{name}", summary="Write a whole motion (JSON); If-Match honoured",
+         responses={201: {"description": "created"}, 412: {"description": "stale If-Match"}})
+def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Response,
+               if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
+    check_name(name)
+    motion = motion_from_data(body.model_dump(), source=name)
+    stored, created = session.storage.save_motion(name, motion, if_match=if_match,
+                                                  if_none_match=if_none_match)
+    return _answer(response, stored, created)
+
+
+@api.patch("/{name}/sequences/{seq}/joints/{joint}/points/{index}",
+           summary="Change one via point's value and/or time; If-Match honoured")
+def patch_point(name: Name, seq: str, joint: str, index: int, body: PointBody,
+                session: SessionDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
+    def change(motion: Any) -> Any:
+        return motion.with_point(seq, joint, index, value=body.value, time=body.time)
+
+    return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
+
+
+@api.post("/{name}/copy", status_code=201, summary="Copy a motion to a new workspace name")
+def copy_motion(name: Name, body: CopyBody, session: SessionDep, response: Response) -> dict[str, Any]:
+    stored = session.storage.copy_motion(name, body.to)
+    response.headers["Location"] = f"/api/motions/{stored.name}"
+    response.headers["ETag"] = stored.etag
+    return _data(stored)
+
+
+@api.delete("/{name}", summary="Delete a workspace motion (its template, if any, shows again)")
+def delete_motion(name: Name, session: SessionDep, if_match: IfMatch = None) -> dict[str, Any]:
+    template_left = session.storage.delete_motion(name, if_match=if_match)
+    return {"name": name, "deleted": True, "template": template_left}
+
+
+@api.get("/{name}/xml", summary="Download the motion file (Figure 4.1 XML)",
+         response_class=Response, responses={200: {"content": {"application/xml": {}}}})
+def get_xml(name: Name, session: SessionDep) -> Response:
+    stored = session.storage.read_motion(name)
+    return Response(stored.raw, media_type="application/xml",
+                    headers={"ETag": stored.etag,
+                             "Content-Disposition": f'attachment; filename="{stored.name}.xml"'})
+
+
+@api.put("/{name}/xml", summary="Upload a motion file (raw XML body, validated by the reader)",
+         openapi_extra={"requestBody": {"required": True,
+                                        "content": {"application/xml": {"schema": {"type": "string"}}}}})
+async def put_xml(name: Name, request: Request, session: SessionDep, response: Response,
+                  if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
+    check_name(name)
+    raw = await request.body()
+    stored, created = await run_in_threadpool(session.storage.save_motion_xml, name, raw,
+                                              if_match=if_match, if_none_match=if_none_match)
+    return _answer(response, stored, created)
+

@@ -1,0 +1,63 @@
+"""A motion as JSON-ready data and back (the API's and the view's representation).
+
+``motion_to_data`` gives::
+
+    {"joints": [...DEFINE order...],
+     "sequences": [{"id", "comment", "time_type": "explicit" | "interval",
+                    "times": [s, from the SEQ start], "intervals": [s] | null,
+                    "values": {joint: [rad, one per via point]}}],
+     "play": [{"seq", "repeat"}] | null,        (as written; null: each SEQ once, in order)
+     "play_order": [{"seq", "repeat"}],          (what is played)
+     "duration_s": total played time}
+
+``motion_from_data`` builds and validates a ``sim.motion.Motion`` from the same shape (``times``
+is used for explicit SEQs, ``intervals`` for interval ones; ``play_order`` and ``duration_s`` are
+ignored). Invalid content raises ``MotionError`` with the motion reader's messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from sim.errors import MotionError
+from sim.motion import Motion, PlayItem, Sequence
+
+
+def motion_to_data(motion: Motion) -> dict[str, Any]:
+    return {
+        "joints": list(motion.joints),
+        "sequences": [{"id": s.id, "comment": s.comment, "time_type": s.time_type,
+                       "times": list(s.times),
+                       "intervals": list(s.intervals) if s.intervals is not None else None,
+                       "values": {name: list(v) for name, v in s.values.items()}}
+                      for s in motion.sequences],
+        "play": ([{"seq": p.seq, "repeat": p.repeat} for p in motion.play]
+                 if motion.play is not None else None),
+        "play_order": [{"seq": p.seq, "repeat": p.repeat} for p in motion.play_order()],
+        "duration_s": motion.duration(),
+    }
+
+
+def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
+    """Build a validated Motion. Raises MotionError naming ``source``, the SEQ and the joint."""
+    sequences = []
+    for i, seq in enumerate(data["sequences"]):
+        sid = seq["id"]
+        comment = seq.get("comment") or ""
+        values = seq["values"]
+        if seq.get("time_type", "explicit") == "interval":
+            intervals = seq.get("intervals")
+            if not intervals:
+                raise MotionError(f"{source}: SEQ {sid!r}: an interval TIME_DEF needs 'intervals' "
+                                  f"(sequences[{i}].intervals)")
+            sequences.append(Sequence.interval(sid, intervals, values, comment))
+        else:
+            times = seq.get("times")
+            if times is None:
+                raise MotionError(f"{source}: SEQ {sid!r}: an explicit TIME_DEF needs 'times' "
+                                  f"(sequences[{i}].times)")
+            sequences.append(Sequence.explicit(sid, times, values, comment))
+    play = data.get("play")
+    items = None if play is None else tuple(PlayItem(p["seq"], p.get("repeat", 1)) for p in play)
+    return Motion(tuple(data["joints"]), tuple(sequences), items, source=source)

@@ -1,0 +1,521 @@
+"""Storage: shipped motion templates, the workspace of edits and results, and the run history.
+
+Workspace layout (``counterbalance serve --workspace DIR``; the default is ``./workspace``, i.e.
+``DEFAULT_WORKSPACE`` resolved against the directory the server is started from)::
+
+    DIR/
+      motions/<name>.xml        edited, copied and uploaded motions (they shadow a template)
+      jobs/<id>/                one folder per job: motion.xml (what it played), trace.csv,
+                                summary.json, and whatever else its kind writes
+      history.sqlite3           run history: one row per job (settings, state, summary, files)
+      session.json              the session's loaded motion, environment and correction settings
+      .lock                     held (flock) by the one server working on this workspace
+
+Rules:
+
+* The shipped motions in ``motions/`` at the repository root are templates and are never
+  written. Editing a template writes the edit to ``DIR/motions/<name>.xml``; a workspace motion
+  shadows the template of the same name, and deleting it brings the template back.
+* Motion names are file stems matching ``[A-Za-z0-9_-]{1,64}``, so no name can leave the
+  workspace. Job file names match ``[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}`` and must be files the
+  job recorded.
+* Every write is atomic: a temp file in the same directory, flush + fsync, ``os.replace``, then
+  an fsync of the directory. A crash mid-write leaves the old file or the new one, never a
+  broken one (stray ``.*.tmp`` files are removed when a server opens the workspace).
+* Motion versions are identified by an ETag: the SHA-256 of the file's bytes. A write given an
+  ``If-Match`` that no longer matches is refused (``PreconditionFailed``) and changes nothing.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import math
+import os
+import re
+import sqlite3
+import stat
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sim.errors import MotionError
+from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
+
+from app.errors import Conflict, InvalidInput, NotFound, PreconditionFailed, TooLarge, WorkspaceBusy
+
+TEMPLATES_DIR = Path(__file__).resolve().parents[1] / "motions"
+"""The shipped motions (templates), never written."""
+
+DEFAULT_WORKSPACE = Path("workspace")
+"""Default workspace, relative to the current directory (CLI ``--workspace DIR``)."""
+
+NAME_PATTERN = r"[A-Za-z0-9_-]{1,64}"
+_NAME = re.compile(NAME_PATTERN + r"\Z")
+_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}\Z")
+
+TERMINAL_STATES = ("done", "failed", "cancelled")
+ACTIVE_STATES = ("queued", "running")
+
+
+# --------------------------------------------------------------------------------------------
+# Names and atomic files
+
+
+def check_name(name: object, *, field: str = "name", what: str = "motion name") -> str:
+    """Return ``name`` if it is an allowed file stem, else raise InvalidInput naming the field."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        shown = repr(name) if len(repr(name)) <= 70 else repr(name)[:66] + "...'"
+        raise InvalidInput(f"{field}: {what} {shown} is not allowed (use 1 to 64 letters, "
+                           "digits, '_' or '-')", field=field)
+    return name
+
+
+def check_file_name(name: object) -> str:
+    """Return ``name`` if it is an allowed job file name (no path, no leading dot)."""
+    if not isinstance(name, str) or not _FILE_NAME.match(name) or ".." in name:
+        raise InvalidInput(f"name: file name {name!r} is not allowed (letters, digits, '_', '-' "
+                           "and '.', not starting with '.')", field="name")
+    return name
+
+
+def atomic_write(path: str | os.PathLike[str], data: bytes, *, mode: int = 0o644) -> None:
+    """Write ``data`` to ``path`` atomically (temp file + fsync + os.replace + directory fsync).
+
+    On any failure the previous file is untouched and the temp file is removed.
+    """
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+    _fsync_dir(target.parent)
+
+
+def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """``atomic_write`` of ``obj`` as JSON (non-finite numbers become null)."""
+    atomic_write(path, json.dumps(finite(obj), indent=2).encode("utf-8") + b"\n")
+
+
+def finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN or infinity)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    return obj
+
+
+def _fsync_dir(directory: Path) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def etag_of(raw: bytes) -> str:
+    """Strong ETag of a motion file's bytes."""
+    return '"' + hashlib.sha256(raw).hexdigest()[:32] + '"'
+
+
+def _tags(header: str) -> list[str]:
+    return [t.strip() for t in header.split(",") if t.strip()]
+
+
+def check_preconditions(current: str | None, *, if_match: str | None = None,
+                        if_none_match: str | None = None, what: str = "motion") -> None:
+    """RFC 9110 If-Match / If-None-Match against the current ETag (None: no such resource).
+
+    Raises:
+        PreconditionFailed: the write would overwrite a version the client has not seen.
+    """
+    if if_match is not None:
+        tags = _tags(if_match)
+        if current is None:
+            raise PreconditionFailed(f"If-Match: {what} does not exist (nothing to match)")
+        if "*" not in tags and current not in tags:  # strong comparison: W/ tags never match
+            raise PreconditionFailed(f"If-Match: {what} has changed (its ETag is now {current}); "
+                                     "reload it and apply the change again")
+    if if_none_match is not None and current is not None:
+        tags = _tags(if_none_match)
+        if "*" in tags or current in tags:
+            raise PreconditionFailed(f"If-None-Match: {what} already exists (ETag {current})")
+
+
+# --------------------------------------------------------------------------------------------
+# Motions
+
+
+@dataclass(frozen=True)
+class StoredMotion:
+    """One motion as stored.
+
+    Attributes:
+        name: File stem.
+        origin: ``"workspace"`` (an edit or a motion of the workspace) or ``"template"``.
+        has_template: Whether a shipped template of this name exists.
+        motion: The parsed, validated motion.
+        raw: The file's bytes.
+        etag: ``etag_of(raw)``.
+    """
+
+    name: str
+    origin: str
+    has_template: bool
+    motion: Motion
+    raw: bytes
+    etag: str
+
+
+@dataclass(frozen=True)
+class MotionInfo:
+    """A motion in the listing: ``template`` (a shipped file exists), ``edited`` (a workspace
+    file exists, shadowing the template if there is one)."""
+
+    name: str
+    template: bool
+    edited: bool
+
+    @property
+    def origin(self) -> str:
+        return "workspace" if self.edited else "template"
+
+
+class Storage:
+    """The templates directory, a workspace directory and its run history.
+
+    Args:
+        workspace: The workspace directory (created if missing).
+        templates: Directory of the shipped motions (read only).
+    """
+
+    def __init__(self, workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
+                 templates: str | os.PathLike[str] = TEMPLATES_DIR) -> None:
+        self.root = Path(workspace).resolve()
+        self.templates = Path(templates).resolve()
+        self.motions_dir = self.root / "motions"
+        self.jobs_dir = self.root / "jobs"
+        for d in (self.root, self.motions_dir, self.jobs_dir):
+            d.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        self._lock_fd: int | None = None
+        self.history = History(self.root / "history.sqlite3")
+
+    # -- exclusive use ----------------------------------------------------------------------
+
+    def acquire(self) -> None:
+        """Claim the workspace for this server (flock on ``.lock``) and tidy stray temp files.
+
+        Raises:
+            WorkspaceBusy: another live server holds it.
+        """
+        if self._lock_fd is not None:
+            return
+        fd = os.open(self.root / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "?"
+            os.close(fd)
+            raise WorkspaceBusy(f"workspace {self.root} is in use by another server (pid {holder})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self._lock_fd = fd
+        for stray in self.motions_dir.glob(".*.tmp"):
+            stray.unlink(missing_ok=True)
+
+    def release(self) -> None:
+        """Give the workspace up (closes the lock file)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+        self.history.close()
+
+    # -- motions ----------------------------------------------------------------------------
+
+    def _template_path(self, name: str) -> Path:
+        return self.templates / f"{name}.xml"
+
+    def _workspace_path(self, name: str) -> Path:
+        return self.motions_dir / f"{name}.xml"
+
+    def list_motions(self) -> list[MotionInfo]:
+        """Every motion name, sorted, with where it lives. Files with other names are ignored."""
+        def stems(directory: Path) -> set[str]:
+            return {p.stem for p in directory.glob("*.xml") if _NAME.match(p.stem) and p.is_file()}
+        shipped, edited = stems(self.templates), stems(self.motions_dir)
+        return [MotionInfo(n, n in shipped, n in edited) for n in sorted(shipped | edited)]
+
+    def exists(self, name: str) -> bool:
+        check_name(name)
+        return self._workspace_path(name).is_file() or self._template_path(name).is_file()
+
+    def read_motion(self, name: str) -> StoredMotion:
+        """The workspace motion ``name``, else the template.
+
+        Raises:
+            InvalidInput: a bad name. NotFound: no such motion. MotionError: an invalid file.
+        """
+        check_name(name)
+        has_template = self._template_path(name).is_file()
+        for origin, path in (("workspace", self._workspace_path(name)),
+                             ("template", self._template_path(name))):
+            raw = _read_bounded(path, name)
+            if raw is not None:
+                motion = parse_motion(raw, source=name)
+                return StoredMotion(name, origin, has_template, motion, raw, etag_of(raw))
+        raise NotFound(f"motion {name!r} not found")
+
+    def current_etag(self, name: str) -> str | None:
+        """ETag of the file served as ``name`` (workspace, else template), None if neither exists.
+
+        The file is hashed, not parsed, so even an unreadable motion can be overwritten.
+        """
+        check_name(name)
+        for path in (self._workspace_path(name), self._template_path(name)):
+            raw = _read_bounded(path, name)
+            if raw is not None:
+                return etag_of(raw)
+        return None
+
+    def save_motion(self, name: str, motion: Motion, *, if_match: str | None = None,
+                    if_none_match: str | None = None) -> tuple[StoredMotion, bool]:
+        """Write ``motion`` to the workspace as ``name`` (serialized as Figure 4.1 XML).
+
+        Returns:
+            The stored motion and whether the name is new (no template, no workspace file).
+        """
+        return self._write(name, motion_to_bytes(motion), motion, if_match, if_none_match)
+
+    def save_motion_xml(self, name: str, raw: bytes, *, if_match: str | None = None,
+                        if_none_match: str | None = None) -> tuple[StoredMotion, bool]:
+        """Validate an uploaded XML document with the motion reader and store it as it is."""
+        check_name(name)
+        if len(raw) > MAX_FILE_BYTES:
+            raise TooLarge(f"motion XML is {len(raw)} bytes, over the {MAX_FILE_BYTES}-byte limit")
+        motion = parse_motion(raw, source=name)
+        return self._write(name, bytes(raw), motion, if_match, if_none_match)
+
+    def update_motion(self, name: str, change: Callable[[Motion], Motion], *,
+                      if_match: str | None = None) -> StoredMotion:
+        """Read, change and write ``name`` under the lock, so concurrent edits cannot interleave."""
+        with self._lock:
+            current = self.read_motion(name)
+            check_preconditions(current.etag, if_match=if_match, what=f"motion {name!r}")
+            changed = change(current.motion)
+            stored, _ = self._write(name, motion_to_bytes(changed), changed, None, None)
+            return stored
+
+    def copy_motion(self, name: str, to: str) -> StoredMotion:
+        """Copy motion ``name`` (as served: edit or template) to the new workspace name ``to``."""
+        check_name(to, field="to")
+        with self._lock:
+            source = self.read_motion(name)
+            if self.exists(to):
+                raise Conflict(f"to: motion {to!r} already exists")
+            stored, _ = self._write(to, source.raw, source.motion, None, None)
+            return stored
+
+    def delete_motion(self, name: str, *, if_match: str | None = None) -> bool:
+        """Remove the workspace file of ``name``. Returns whether a template remains under it.
+
+        Raises:
+            NotFound: no workspace file (templates cannot be deleted).
+        """
+        with self._lock:
+            current = self.read_motion(name)
+            if current.origin != "workspace":
+                raise NotFound(f"motion {name!r} has no workspace file to delete (templates are "
+                               "never deleted)")
+            check_preconditions(current.etag, if_match=if_match, what=f"motion {name!r}")
+            self._workspace_path(name).unlink()
+            _fsync_dir(self.motions_dir)
+            return current.has_template
+
+    def _write(self, name: str, raw: bytes, motion: Motion, if_match: str | None,
+               if_none_match: str | None) -> tuple[StoredMotion, bool]:
+        check_name(name)
+        with self._lock:
+            current = self.current_etag(name)
+            check_preconditions(current, if_match=if_match, if_none_match=if_none_match,
+                                what=f"motion {name!r}")
+            atomic_write(self._workspace_path(name), raw)
+            stored = StoredMotion(name, "workspace", self._template_path(name).is_file(), motion,
+                                  raw, etag_of(raw))
+            return stored, current is None
+
+    # -- session state ----------------------------------------------------------------------
+
+    def load_session_state(self) -> dict[str, Any]:
+        """The saved session state, or {} if none (or unreadable)."""
+        try:
+            data = json.loads((self.root / "session.json").read_text("utf-8"))
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def save_session_state(self, state: dict[str, Any]) -> None:
+        atomic_write_json(self.root / "session.json", state)
+
+    # -- job files --------------------------------------------------------------------------
+
+    def job_dir(self, job_id: int) -> Path:
+        """The folder of job ``job_id`` (created)."""
+        path = self.jobs_dir / str(int(job_id))
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+
+    def job_file(self, job_id: int, name: str, recorded: list[str]) -> Path:
+        """Path of a file of a job; only the files the job recorded are served.
+
+        Raises:
+            InvalidInput: a name with a path or other characters. NotFound: no such file.
+        """
+        check_file_name(name)
+        path = self.jobs_dir / str(int(job_id)) / name
+        if name not in recorded or not path.is_file():
+            raise NotFound(f"job {job_id} has no file {name!r} (files: {', '.join(recorded) or 'none'})")
+        return path
+
+
+def _read_bounded(path: Path, name: str) -> bytes | None:
+    """The bytes of a regular file (None if it does not exist), refusing oversized files."""
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise MotionError(f"{name}: cannot read file: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        return None
+    with open(path, "rb") as handle:
+        raw = handle.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise MotionError(f"{name}: file is over the {MAX_FILE_BYTES}-byte limit (MAX_FILE_BYTES)")
+    return raw
+
+
+# --------------------------------------------------------------------------------------------
+# Run history
+
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS jobs (
+    id        INTEGER PRIMARY KEY AUTOINCREMENT,
+    kind      TEXT NOT NULL,
+    motion    TEXT NOT NULL,
+    preset    TEXT,
+    request   TEXT NOT NULL,          -- JSON: environment and settings the job ran with
+    state     TEXT NOT NULL,          -- queued | running | done | failed | cancelled
+    progress  TEXT,                   -- JSON: fraction, iteration, fzmp_count (last known)
+    summary   TEXT,                   -- JSON: the keys of `counterbalance run --json`
+    error     TEXT,
+    files     TEXT NOT NULL DEFAULT '[]',  -- JSON list of file names in jobs/<id>/
+    created   REAL NOT NULL,
+    started   REAL,
+    finished  REAL
+);
+"""
+_JSON_COLUMNS = ("request", "progress", "summary", "files")
+_COLUMNS = ("id", "kind", "motion", "preset", "request", "state", "progress", "summary", "error",
+            "files", "created", "started", "finished")
+
+
+class History:
+    """The SQLite run history: one row per job. Thread-safe (one connection, one lock)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                yield self._db
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
+
+    def insert(self, *, kind: str, motion: str, preset: str | None, request: dict) -> int:
+        """A new queued job; returns its id (ids are never reused)."""
+        with self._tx() as db:
+            cur = db.execute(
+                "INSERT INTO jobs (kind, motion, preset, request, state, created) "
+                "VALUES (?, ?, ?, ?, 'queued', ?)",
+                (kind, motion, preset, json.dumps(finite(request)), time.time()))
+            return int(cur.lastrowid)
+
+    def update(self, job_id: int, **fields: Any) -> None:
+        """Set columns of a job (JSON columns are given as Python objects)."""
+        if not fields:
+            return
+        unknown = set(fields) - set(_COLUMNS)
+        if unknown:
+            raise ValueError(f"unknown history columns {sorted(unknown)}")
+        values = [json.dumps(finite(v)) if k in _JSON_COLUMNS and v is not None else v
+                  for k, v in fields.items()]
+        assignments = ", ".join(f"{k} = ?" for k in fields)
+        with self._tx() as db:
+            db.execute(f"UPDATE jobs SET {assignments} WHERE id = ?", (*values, int(job_id)))
+
+    def get(self, job_id: int) -> dict[str, Any] | None:
+        with self._lock:
+            row = self._db.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE id = ?",
+                                   (int(job_id),)).fetchone()
+        return None if row is None else _row(row)
+
+    def list(self, *, limit: int = 100, offset: int = 0) -> list[dict[str, Any]]:
+        """Jobs, newest first."""
+        with self._lock:
+            rows = self._db.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs ORDER BY id DESC "
+                                    "LIMIT ? OFFSET ?", (int(limit), int(offset))).fetchall()
+        return [_row(r) for r in rows]
+
+    def interrupt_active(self, reason: str) -> int:
+        """Mark jobs left queued or running by a server that stopped as failed; returns how many."""
+        with self._tx() as db:
+            cur = db.execute("UPDATE jobs SET state = 'failed', error = ?, finished = ? "
+                             "WHERE state IN ('queued', 'running')", (reason, time.time()))
+            return cur.rowcount
+
+
+def _row(row: tuple) -> dict[str, Any]:
+    out = dict(zip(_COLUMNS, row))
+    for key in _JSON_COLUMNS:
+        out[key] = json.loads(out[key]) if out[key] is not None else None
+    return out

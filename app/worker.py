@@ -1,0 +1,380 @@
+"""The worker process that runs jobs, and the server's handle on it.
+
+One worker, started with the multiprocessing "spawn" context, runs one job at a time so the
+physics never runs on the request path and a crash in it cannot take the server down.
+
+Messages (plain dicts, worker -> server, on the ``events`` queue):
+
+* ``{"type": "ready", "pid": ...}`` once the worker has imported the simulation;
+* ``{"type": "started", "job": id}``;
+* ``{"type": "progress", "job": id, "fraction": f, "iteration": i, "fzmp_count": n}``: checked
+  every ``PROGRESS_STEPS`` control steps (50 ms of simulated time at the 1 ms step), sent when the
+  FZMP count changed or ``PROGRESS_MIN_INTERVAL_S`` has passed since the last one;
+* a final ``{"type": "done" | "failed" | "cancelled", "job": id, ...}`` (done carries
+  ``summary`` and ``files``; failed carries ``error``).
+
+Cancelling: the server sets the shared ``cancel`` Event; the progress adapter checks it at each
+report and raises ``JobCancelled``, and the worker answers ``cancelled`` and waits for the next
+job. If the worker does not answer within a grace period (a job stuck in a long computation), the
+server terminates the process and starts a fresh one for the next job.
+"""
+
+from __future__ import annotations
+
+import inspect
+import multiprocessing as mp
+import os
+import queue
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+PROGRESS_STEPS = 50
+"""Control steps between progress checks (50 ms of simulated time at the 1 ms step)."""
+PROGRESS_MIN_INTERVAL_S = 0.02
+"""Least wall time between two progress messages with the same FZMP count: the physics runs
+much faster than real time, and 50 messages a second are plenty for a progress bar."""
+
+
+class JobCancelled(Exception):
+    """Raised inside a job when its cancellation was requested."""
+
+
+# --------------------------------------------------------------------------------------------
+# Worker side
+
+
+class Reporter:
+    """Sends a job's progress to the server and turns a cancel request into ``JobCancelled``.
+
+    Args:
+        emit: Sends one message (``queue.put`` in the worker; ``list.append`` in tests).
+        cancelled: Returns True once the job is to stop.
+        job_id: The job the messages belong to.
+    """
+
+    def __init__(self, emit: Callable[[dict], None], cancelled: Callable[[], bool], job_id: int,
+                 *, min_interval_s: float = PROGRESS_MIN_INTERVAL_S) -> None:
+        self._emit = emit
+        self._cancelled = cancelled
+        self.job_id = job_id
+        self._min_interval = float(min_interval_s)
+        self._last: tuple[float, int, int] | None = None  # (wall time, iteration, fzmp_count)
+
+    def should_stop(self) -> bool:
+        return bool(self._cancelled())
+
+    def __call__(self, fraction: float, iteration: int = 0, fzmp_count: int = 0) -> None:
+        if self._cancelled():
+            raise JobCancelled()
+        now = time.monotonic()
+        last = self._last
+        if (last is not None and (last[1], last[2]) == (iteration, fzmp_count)
+                and now - last[0] < self._min_interval):
+            return
+        self._last = (now, iteration, fzmp_count)
+        self._emit({"type": "progress", "job": self.job_id,
+                    "fraction": min(1.0, max(0.0, float(fraction))),
+                    "iteration": int(iteration), "fzmp_count": int(fzmp_count)})
+
+
+class ProgressAdapter:
+    """A ``sim.runner.Controller`` that changes nothing and reports progress.
+
+    ``command`` returns the motion's target unchanged; ``observe`` counts FZMP episodes (rising
+    edges of the flag, the thesis' count) and reports every ``every`` steps.
+
+    Args:
+        report: A ``Reporter``.
+        total_steps: Recorded steps the run will take (for the fraction).
+        iteration: Iteration number to report.
+        every: Steps between reports.
+    """
+
+    def __init__(self, report: Reporter, total_steps: int, *, iteration: int = 0,
+                 every: int = PROGRESS_STEPS) -> None:
+        self._report = report
+        self._total = max(1, int(total_steps))
+        self._every = max(1, int(every))
+        self.iteration = iteration
+        self.episodes = 0
+        self._flag = False
+
+    def command(self, step: int, t: float, q_target: Any) -> Any:
+        return q_target
+
+    def observe(self, step: int, t: float, record: Any, data: Any) -> None:
+        flag = bool(record.flag)
+        if flag and not self._flag:
+            self.episodes += 1
+        self._flag = flag
+        if (step + 1) % self._every == 0:
+            self._report((step + 1) / self._total, self.iteration, self.episodes)
+
+
+class _Robots:
+    """Loaded robots by slope, kept for the worker's life (loading compiles the model)."""
+
+    def __init__(self) -> None:
+        self._cache: dict[float, Any] = {}
+
+    def get(self, slope: float) -> Any:
+        from sim.robot import Robot
+
+        if slope not in self._cache:
+            if len(self._cache) >= 4:
+                self._cache.clear()
+            self._cache[slope] = Robot.load(slope)
+        return self._cache[slope]
+
+
+_ROBOTS = _Robots()
+
+
+def run_config(task: dict) -> Any:
+    """The ``sim.runner.RunConfig`` of a task's environment and settings."""
+    from sim.runner import RunConfig
+
+    env, settings = task["environment"], task["settings"]
+    extra = {"wind_mode": env["mode"]} if env.get("mode", "force") != "force" else {}
+    return RunConfig(wind=tuple(env["wind"]), slope=float(env["slope"]),
+                     interp=settings["interp"], **extra)
+
+
+def _run_regular(fn: Callable, motion: Any, config: Any, task: dict, report: Reporter) -> Any:
+    from sim.runner import motion_targets
+
+    robot = _ROBOTS.get(config.slope)
+    targets = motion_targets(motion, config, float(robot.model.opt.timestep))
+    adapter = ProgressAdapter(report, len(targets[0]))
+    return fn(motion, config, controller=adapter, robot=robot, targets=targets)
+
+
+def _run_generic(fn: Callable, motion: Any, config: Any, task: dict, report: Reporter) -> Any:
+    settings = task["settings"]
+    offered = {"config": config, "joints": tuple(settings["joints"]), "alpha": settings["alpha"],
+               "zeta": settings["zeta"], "iterations": settings["iterations"],
+               "jacobian": settings["jacobian"], "preset": task.get("preset"),
+               "out_dir": Path(task["out_dir"]), "progress": report,
+               "should_stop": report.should_stop}
+    first = motion
+    if task["kind"] == "experiment":
+        first, offered["motion"] = task.get("preset"), motion
+    params = inspect.signature(fn).parameters.values()
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        names = {p.name for p in params}
+        offered = {k: v for k, v in offered.items() if k in names}
+    return fn(first, **offered)
+
+
+def _part(result: Any, name: str) -> Any:
+    """``result.name`` or ``result.actual.name`` (attributes or mapping keys), else None."""
+    for holder in (result, _get(result, "actual")):
+        found = _get(holder, name)
+        if found is not None:
+            return found
+    return None
+
+
+def _get(obj: Any, name: str) -> Any:
+    if obj is None:
+        return None
+    if isinstance(obj, dict):
+        return obj.get(name)
+    return getattr(obj, name, None)
+
+
+def _summary_dict(summary: Any) -> dict:
+    if hasattr(summary, "to_dict"):
+        summary = summary.to_dict()
+    if not isinstance(summary, dict):
+        raise TypeError(f"the job's result has no summary (got {type(summary).__name__})")
+    return dict(summary)
+
+
+def _check_finite_trace(trace: Any) -> None:
+    """A trace whose joint angles are not finite is a divergence the runner did not catch."""
+    import numpy as np
+
+    q = getattr(trace, "q_actual", None)
+    if q is not None and len(q) and not np.isfinite(q).all():
+        from sim.runner import Diverged
+
+        raise Diverged("simulation diverged (non-finite joint angles in the trace)")
+
+
+def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bool], *,
+            min_interval_s: float = PROGRESS_MIN_INTERVAL_S) -> dict:
+    """Run one job and return its final message (done, failed or cancelled). Never raises.
+
+    Args:
+        task: ``job_id``, ``kind``, ``motion`` (name), ``motion_xml`` (bytes), ``preset``,
+            ``environment``, ``settings``, ``out_dir``.
+        emit: Sends a progress message.
+        cancelled: Returns True once the job is to stop.
+        min_interval_s: Least wall time between progress messages (``Reporter``).
+    """
+    job_id = task["job_id"]
+    try:
+        from app import kinds
+        from sim.motion import parse_motion
+        from sim.trace_io import write_trace_csv
+
+        report = Reporter(emit, cancelled, job_id, min_interval_s=min_interval_s)
+        try:
+            fn = kinds.resolve(task["kind"])
+        except LookupError as exc:
+            return _failed(job_id, f"job kind {task['kind']!r} is not available: {exc}")
+        out = Path(task["out_dir"])
+        out.mkdir(parents=True, exist_ok=True)
+        motion = parse_motion(task["motion_xml"], source=task["motion"])
+        config = run_config(task)
+        runner = _run_regular if task["kind"] == "regular" else _run_generic
+        result = runner(fn, motion, config, task, report)
+        summary = _summary_dict(_part(result, "summary"))
+        trace = _part(result, "trace")
+        files: list[str] = []  # motion.xml is the server's (written when the job was queued)
+        if trace is not None:
+            _check_finite_trace(trace)
+            write_trace_csv(trace, out / "trace.csv")
+            files.append("trace.csv")
+        if hasattr(result, "to_dict") and result is not None and task["kind"] != "regular":
+            _write_json(out / "result.json", result.to_dict())
+            files.append("result.json")
+        _write_json(out / "summary.json", summary)
+        files.append("summary.json")
+        files += sorted(p.name for p in out.iterdir()
+                        if p.is_file() and not p.name.startswith(".")
+                        and p.name not in files and p.name != "motion.xml")
+        return {"type": "done", "job": job_id, "summary": summary, "files": files,
+                "progress": {"fraction": 1.0, "iteration": 0,
+                             "fzmp_count": int(summary.get("fzmp_episodes", 0))}}
+    except JobCancelled:
+        return {"type": "cancelled", "job": job_id}
+    except Exception as exc:  # every failure ends the job with its reason; the worker goes on
+        if any(cls.__name__ == "Diverged" for cls in type(exc).__mro__):  # sim.runner.Diverged
+            return _failed(job_id, f"diverged: {exc}")
+        if isinstance(exc, (ValueError, LookupError)) and str(exc):
+            return _failed(job_id, str(exc).splitlines()[0])
+        last = traceback.extract_tb(exc.__traceback__)[-1:]
+        where = f" at {Path(last[0].filename).name}:{last[0].lineno}" if last else ""
+        return _failed(job_id, f"{type(exc).__name__}{where}: {str(exc).splitlines()[0] if str(exc) else ''}")
+
+
+def _failed(job_id: int, error: str) -> dict:
+    return {"type": "failed", "job": job_id, "error": error}
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    from app.storage import atomic_write_json
+
+    atomic_write_json(path, obj)
+
+
+def worker_main(tasks: Any, events: Any, cancel: Any) -> None:
+    """The worker process: import the simulation, then run tasks until told to stop (None).
+
+    It also stops when its parent (the server) is gone.
+    """
+    import sim.runner  # noqa: F401  (warm: the first job does not pay for the imports)
+    import sim.trace_io  # noqa: F401
+
+    events.put({"type": "ready", "pid": os.getpid()})
+    parent = mp.parent_process()
+    while True:
+        try:
+            task = tasks.get(timeout=1.0)
+        except queue.Empty:
+            if parent is not None and not parent.is_alive():
+                return
+            continue
+        if task is None:
+            return
+        events.put({"type": "started", "job": task["job_id"]})
+        events.put(execute(task, events.put, cancel.is_set))
+
+
+# --------------------------------------------------------------------------------------------
+# Server side
+
+
+class WorkerHandle:
+    """The server's handle on one worker process (its queues and cancel Event are its own).
+
+    The process starts when the handle is made. After ``kill`` or ``stop`` the handle is spent:
+    the job manager makes a new one for the next job.
+    """
+
+    def __init__(self) -> None:
+        ctx = mp.get_context("spawn")
+        self.tasks = ctx.Queue()
+        self.events = ctx.Queue()
+        self.cancel_event = ctx.Event()
+        self.process = ctx.Process(target=worker_main, args=(self.tasks, self.events, self.cancel_event),
+                                   name="counterbalance-worker", daemon=True)
+        self.process.start()
+        self.pid: int | None = self.process.pid
+        self.exitcode: int | None = None
+        self._spent = False
+
+    def alive(self) -> bool:
+        return not self._spent and self.process.is_alive()
+
+    def exit_reason(self) -> str:
+        """How the process ended, for a job's error message."""
+        code = self.exitcode if self._spent else self.process.exitcode
+        if code is None:
+            return "is still running"
+        if code < 0:
+            import signal
+
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            return f"was killed by {name}"
+        return f"exited with status {code}"
+
+    def submit(self, task: dict) -> None:
+        self.cancel_event.clear()
+        self.tasks.put(task)
+
+    def poll(self, timeout: float) -> dict | None:
+        if self._spent:
+            return None
+        try:
+            return self.events.get(timeout=timeout)
+        except (queue.Empty, EOFError, OSError, ValueError):
+            return None
+
+    def cancel(self) -> None:
+        self.cancel_event.set()
+
+    def stop(self, timeout: float = 0.5) -> None:
+        """Ask the worker to finish, wait up to ``timeout`` s, then ``kill`` it."""
+        if self.alive():
+            try:
+                self.cancel_event.set()
+                self.tasks.put(None)
+            except (OSError, ValueError):
+                pass
+            self.process.join(timeout)
+        self.kill()
+
+    def kill(self) -> None:
+        """End the process now (SIGTERM, then SIGKILL), reap it and release its queues."""
+        if self._spent:
+            return
+        for end in (self.process.terminate, self.process.kill):
+            if self.process.is_alive():
+                end()
+                self.process.join(1.0)
+        self.exitcode = self.process.exitcode
+        for q in (self.tasks, self.events):
+            q.cancel_join_thread()
+            q.close()
+        if self.exitcode is not None:
+            self.process.close()
+        self._spent = True

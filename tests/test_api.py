@@ -1,0 +1,445 @@
+"""The API through the real HTTP stack (TestClient, one app per module) and the real physics."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import warnings
+
+import pytest
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    from fastapi.testclient import TestClient
+
+from sim.motion import MAX_FILE_BYTES, parse_motion
+
+from app import kinds
+from app.main import create_app
+from app.storage import History
+from tests.test_api_support import (LONG, SHORT, SUMMARY_KEYS, TEMPLATES, hold_motion, wait_for,
+                                    wait_job, wait_running)
+
+
+def _digest(path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture(scope="module")
+def templates_before():
+    return {p.name: _digest(p) for p in TEMPLATES.glob("*.xml")}
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory, templates_before):
+    workspace = tmp_path_factory.mktemp("workspace")
+    with TestClient(create_app(workspace, warm=True)) as c:
+        c.workspace = workspace
+        assert c.put("/api/motions/short/xml", content=SHORT).status_code == 201
+        assert c.put("/api/motions/long/xml", content=LONG).status_code == 201
+        yield c
+    # the shipped templates are byte-identical after every edit of the module
+    assert {p.name: _digest(p) for p in TEMPLATES.glob("*.xml")} == templates_before
+
+
+def _run(client, body=None, timeout=60.0) -> dict:
+    r = client.post("/api/jobs", json={"kind": "regular", "motion": "short", **(body or {})})
+    assert r.status_code == 202, r.text
+    return wait_job(client, r.json()["id"], timeout=timeout)
+
+
+# -- health, motions -----------------------------------------------------------------------------
+
+
+def test_health_reports_queue_worker_and_kinds(client):
+    body = client.get("/api/health").json()
+    assert body["status"] == "ok" and body["limit"] == 8 and body["kinds"]["regular"] is True
+    assert set(body["kinds"]) == {"regular", "learn", "compensate", "actual", "pipeline", "experiment"}
+    assert wait_for(lambda: client.get("/api/health").json()["worker"]["alive"])
+
+
+def test_list_motions_names_templates_and_edits(client):
+    items = {m["name"]: m for m in client.get("/api/motions").json()}
+    assert items["stand"]["template"] is True
+    assert items["short"] == {"name": "short", "origin": "workspace", "template": False, "edited": True}
+
+
+def test_get_motion_as_json_with_etag(client):
+    r = client.get("/api/motions/sway")
+    assert r.status_code == 200
+    body = r.json()
+    assert r.headers["etag"] == body["etag"] and body["origin"] in ("template", "workspace")
+    assert body["joints"][0] == "left_hip_3"
+    seq = body["sequences"][1]
+    assert seq["id"] == "LIFT_RIGHT" and seq["time_type"] == "interval"
+    assert seq["times"] == pytest.approx([0.6, 1.0, 2.0]) and seq["values"]["right_knee"] == [0.8, 0.8, 0.5]
+    assert [p["seq"] for p in body["play_order"]][:2] == ["SHIFT_LEFT", "LIFT_RIGHT"]
+    assert body["duration_s"] > 0
+
+
+def test_xml_download_is_the_template_file(client):
+    r = client.get("/api/motions/stand/xml")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("application/xml")
+    assert r.content == (TEMPLATES / "stand.xml").read_bytes()
+    assert r.headers["etag"] == client.get("/api/motions/stand").headers["etag"]
+
+
+def test_patch_a_template_writes_the_workspace_and_not_the_template(client):
+    before = (TEMPLATES / "sway.xml").read_bytes()
+    etag = client.get("/api/motions/sway").headers["etag"]
+    r = client.patch("/api/motions/sway/sequences/LIFT_RIGHT/joints/right_knee/points/1",
+                     json={"value": 0.7, "time": 1.1}, headers={"If-Match": etag})
+    assert r.status_code == 200, r.text
+    seq = r.json()["sequences"][1]
+    assert seq["values"]["right_knee"][1] == 0.7 and seq["times"][1] == 1.1
+    assert seq["time_type"] == "explicit" and r.json()["origin"] == "workspace"
+    assert r.headers["etag"] != etag
+    assert (TEMPLATES / "sway.xml").read_bytes() == before
+    assert (client.workspace / "motions" / "sway.xml").is_file()
+    listed = {m["name"]: m for m in client.get("/api/motions").json()}["sway"]
+    assert listed["template"] and listed["edited"]
+
+
+def test_a_stale_patch_gets_412_and_loses_nothing(client):
+    old = client.get("/api/motions/sway").headers["etag"]
+    ok = client.patch("/api/motions/sway/sequences/CENTER/joints/left_hip_3/points/0",
+                      json={"value": 0.01}, headers={"If-Match": old})
+    assert ok.status_code == 200
+    stale = client.patch("/api/motions/sway/sequences/CENTER/joints/left_hip_3/points/0",
+                         json={"value": 0.02}, headers={"If-Match": old})
+    assert stale.status_code == 412 and "has changed" in stale.json()["detail"]
+    now = client.get("/api/motions/sway").json()
+    assert now["sequences"][-1]["values"]["left_hip_3"] == [0.01]
+    assert now["etag"] == ok.headers["etag"]
+
+
+@pytest.mark.parametrize("path, body, words", [
+    ("SHIFT_LEFT/joints/left_hip_3/points/0", {"value": 1.5}, ["SEQ 'SHIFT_LEFT'", "JOINT 'left_hip_3'", "limits"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/1", {"time": 1.0}, ["SEQ 'SHIFT_LEFT'", "strictly increasing"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/5", {"value": 0.0}, ["via point 5 does not exist"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/-1", {"value": 0.0}, ["via point -1 does not exist"]),
+    ("SHIFT_LEFT/joints/left_knee/points/0", {"value": 0.0}, ["JOINT 'left_knee'", "not named in this SEQ"]),
+    ("SHIFT_LEFT/joints/left_kne/points/0", {"value": 0.0}, ["unknown joint", "did you mean"]),
+    ("NOPE/joints/left_hip_3/points/0", {"value": 0.0}, ["SEQ 'NOPE'", "no such SEQ"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/0", {}, ["needs a value or a time"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/0", {"value": "x"}, ["body.value"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/0", {"speed": 1}, ["body.speed"]),
+    ("SHIFT_LEFT/joints/left_hip_3/points/zero", {"value": 0.0}, ["path.index"]),
+])
+def test_bad_edits_answer_422_naming_the_field(client, path, body, words):
+    before = client.get("/api/motions/sway").json()
+    r = client.patch(f"/api/motions/sway/sequences/{path}", json=body)
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    for word in words:
+        assert word in detail
+    assert client.get("/api/motions/sway").json() == before
+
+
+def test_non_finite_values_are_refused(client):
+    r = client.patch("/api/motions/sway/sequences/CENTER/joints/left_hip_3/points/0",
+                     content='{"value": NaN}', headers={"Content-Type": "application/json"})
+    assert r.status_code == 422 and "non-finite value" in r.json()["detail"]
+
+
+def test_put_a_whole_motion_create_update_and_stale(client):
+    body = client.get("/api/motions/stand").json()
+    body["sequences"][0]["values"]["back_1"] = [0.1]
+    created = client.put("/api/motions/stand_lean", json=body)
+    assert created.status_code == 201 and created.headers["location"] == "/api/motions/stand_lean"
+    etag = created.headers["etag"]
+    body["sequences"][0]["values"]["back_1"] = [0.2]
+    ok = client.put("/api/motions/stand_lean", json=body, headers={"If-Match": etag})
+    assert ok.status_code == 200 and ok.json()["sequences"][0]["values"]["back_1"] == [0.2]
+    body["sequences"][0]["values"]["back_1"] = [0.3]
+    stale = client.put("/api/motions/stand_lean", json=body, headers={"If-Match": etag})
+    assert stale.status_code == 412 and "If-Match" in stale.json()["detail"]
+    assert client.get("/api/motions/stand_lean").json()["sequences"][0]["values"]["back_1"] == [0.2]
+    again = client.put("/api/motions/stand_lean", json=body, headers={"If-None-Match": "*"})
+    assert again.status_code == 412 and "already exists" in again.json()["detail"]
+    missing = client.put("/api/motions/nothing_here", json=body, headers={"If-Match": etag})
+    assert missing.status_code == 412 and "does not exist" in missing.json()["detail"]
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda b: b["sequences"][0].update(times=[0.0]), ["stand_bad", "SEQ 'HOLD'", "first time must be > 0"]),
+    (lambda b: b["sequences"][0]["values"].update(back_1=[0.1, 0.2]), ["JOINT 'back_1'", "2 values"]),
+    (lambda b: b.update(joints=["back_9"]), ["DEFINE", "unknown joint"]),
+    (lambda b: b.update(play=[{"seq": "GONE", "repeat": 1}]), ["PLAY", "unknown SEQ"]),
+    (lambda b: b["sequences"][0].update(time_type="interval", intervals=None), ["intervals"]),
+    (lambda b: b.pop("sequences"), ["body.sequences"]),
+])
+def test_put_an_invalid_motion_is_422_with_the_reader_message(client, change, words):
+    body = client.get("/api/motions/stand").json()
+    change(body)
+    r = client.put("/api/motions/stand_bad", json=body)
+    assert r.status_code == 422, r.text
+    for word in words:
+        assert word in r.json()["detail"]
+    assert client.get("/api/motions/stand_bad").status_code == 404
+
+
+def test_copy_delete_and_names(client):
+    r = client.post("/api/motions/stand/copy", json={"to": "stand_copy"})
+    assert r.status_code == 201 and r.json()["name"] == "stand_copy" and r.json()["origin"] == "workspace"
+    assert client.get("/api/motions/stand_copy/xml").content == (TEMPLATES / "stand.xml").read_bytes()
+    clash = client.post("/api/motions/stand/copy", json={"to": "sway"})
+    assert clash.status_code == 409 and "already exists" in clash.json()["detail"]
+    bad = client.post("/api/motions/stand/copy", json={"to": "../evil"})
+    assert bad.status_code == 422 and bad.json()["detail"].startswith("to: motion name")
+    assert client.delete("/api/motions/stand_copy").json()["template"] is False
+    assert client.get("/api/motions/stand_copy").status_code == 404
+    gone = client.delete("/api/motions/stand")
+    assert gone.status_code == 404 and "templates are never deleted" in gone.json()["detail"]
+
+
+@pytest.mark.parametrize("url, status, words", [
+    ("/api/motions/walk_nowhere", 404, "motion 'walk_nowhere' not found"),
+    ("/api/motions/bad.name", 422, "motion name 'bad.name' is not allowed"),
+    ("/api/motions/" + "a" * 65, 422, "is not allowed"),
+    ("/api/motions/..%2F..%2Fpyproject", 404, "Not Found"),
+    ("/api/motions/%2e%2e", 422, "not allowed"),
+    ("/api/jobs/999999", 404, "job 999999 not found"),
+    ("/api/jobs/abc", 422, "path.job_id"),
+    ("/api/jobs/0", 422, "path.job_id"),
+    ("/api/jobs/999999/trace", 404, "job 999999 not found"),
+    ("/api/jobs/999999/events", 404, "job 999999 not found"),
+    ("/api/jobs/999999/files/trace.csv", 404, "job 999999 not found"),
+])
+def test_bad_and_unknown_names_and_ids(client, url, status, words):
+    r = client.get(url)
+    assert r.status_code == status, r.text
+    assert words in r.json()["detail"]
+
+
+def test_xml_upload_validates_like_the_reader(client):
+    dtd = '<?xml version="1.0"?><!DOCTYPE x [<!ENTITY e "x">]><GLOBAL_DEF/>'
+    r = client.put("/api/motions/evil/xml", content=dtd)
+    assert r.status_code == 422 and "DTDs and entities are not allowed" in r.json()["detail"]
+    over = hold_motion(1.0).replace("2.0", "0.2")
+    r = client.put("/api/motions/evil/xml", content=SHORT.replace("back_1\"> 0 0", "back_1\"> 0 9"))
+    assert r.status_code == 422 and "evil: SEQ 'HOLD': JOINT 'back_1'" in r.json()["detail"]
+    assert client.get("/api/motions/evil").status_code == 404
+    ok = client.put("/api/motions/evil/xml", content=over)
+    assert ok.status_code == 201 and parse_motion(client.get("/api/motions/evil/xml").content)
+
+
+def test_bodies_over_the_limit_are_413(client):
+    big = b"x" * (MAX_FILE_BYTES + 1)
+    r = client.put("/api/motions/huge/xml", content=big)
+    assert r.status_code == 413 and "over the 2000000-byte limit" in r.json()["detail"]
+
+    def chunks():  # no Content-Length: the size is counted as the body streams
+        for _ in range(3):
+            yield b"y" * 1_000_000
+    r = client.put("/api/motions/huge/xml", content=chunks())
+    assert r.status_code == 413 and "over the 2000000-byte limit" in r.json()["detail"]
+    r = client.put("/api/settings", content=b'{"alpha": 0.5' + b" " * MAX_FILE_BYTES + b"}",
+                   headers={"Content-Type": "application/json"})
+    assert r.status_code == 413
+    assert client.get("/api/motions/huge").status_code == 404
+
+
+# -- settings, environment, session --------------------------------------------------------------
+
+
+def test_settings_get_put_and_refusals(client):
+    assert client.get("/api/settings").json()["interp"] == "simple"
+    r = client.put("/api/settings", json={"joints": ["back_1", "left_hip_3"], "alpha": 0.3,
+                                          "iterations": 4, "jacobian": "online-analytic"})
+    assert r.status_code == 200 and r.json()["alpha"] == 0.3 and r.json()["zeta"] == 0.005
+    assert client.get("/api/settings").json()["joints"] == ["back_1", "left_hip_3"]
+    for body, words in [({"alpha": 0}, "settings.alpha: must be in (0, 1]"),
+                        ({"alpha": 1.5}, "settings.alpha"), ({"zeta": -1}, "settings.zeta"),
+                        ({"iterations": 51}, "settings.iterations: must be an integer 1..50"),
+                        ({"joints": ["back_3"]}, "settings.joints: unknown joint 'back_3'"),
+                        ({"joints": []}, "settings.joints"),
+                        ({"interp": "spline"}, "settings.interp: unknown value 'spline'"),
+                        ({"jacobian": "magic"}, "settings.jacobian"),
+                        ({"gain": 1}, "body.gain")]:
+        r = client.put("/api/settings", json=body)
+        assert r.status_code == 422 and words in r.json()["detail"], (body, r.text)
+    assert client.get("/api/settings").json()["alpha"] == 0.3
+
+
+def test_environment_get_put_and_refusals(client):
+    r = client.put("/api/environment", json={"wind": [-0.2, 0, 0], "slope": 0.05})
+    assert r.status_code == 200 and r.json() == {"wind": [-0.2, 0.0, 0.0], "mode": "force", "slope": 0.05}
+    assert client.get("/api/environment").json()["slope"] == 0.05
+    for body, words in [({"slope": 0.5}, "environment.slope"), ({"wind": [1, 2]}, "environment.wind"),
+                        ({"wind": [1e9, 0, 0]}, "environment.wind[0]"),
+                        ({"mode": "storm"}, "environment.mode: unknown value 'storm'")]:
+        r = client.put("/api/environment", json=body)
+        assert r.status_code == 422 and words in r.json()["detail"], (body, r.text)
+    assert client.put("/api/environment", json={"wind": [0, 0, 0], "slope": 0}).status_code == 200
+
+
+def test_session_loads_a_motion(client):
+    assert client.put("/api/session", json={"motion": "short"}).json()["motion"] == "short"
+    assert client.get("/api/session").json()["motion"] == "short"
+    assert client.put("/api/session", json={"motion": "nope"}).status_code == 404
+    assert client.put("/api/session", json={"motion": "no/pe"}).status_code == 422
+
+
+# -- jobs ----------------------------------------------------------------------------------------
+
+
+def test_a_regular_job_gives_the_run_summary_trace_and_files(client):
+    job = _run(client)
+    assert job["state"] == "done" and job["error"] is None, job
+    summary = job["summary"]
+    assert list(summary) == SUMMARY_KEYS
+    assert summary["fzmp_episodes"] == 0 and summary["fell"] is False
+    assert summary["steps"] == 1001 and summary["duration_s"] == pytest.approx(1.001)
+    assert abs(summary["distance_m"]) < 0.01 and summary["min_margin_m"] > 0
+    assert job["progress"]["fraction"] == 1.0
+    assert job["files"] == ["motion.xml", "trace.csv", "summary.json"]
+
+    trace = client.get(f"/api/jobs/{job['id']}/trace", params={"stride": 10}).json()
+    assert trace["steps"] == 1001 and trace["stride"] == 10
+    cols = trace["columns"]
+    assert len(cols["t"]) == 101 and cols["t"][1] == pytest.approx(0.01) and "fzmp_margin" in cols
+    assert len(cols) == 68
+    few = client.get(f"/api/jobs/{job['id']}/trace", params={"columns": "t,flag"}).json()
+    assert set(few["columns"]) == {"t", "flag"} and set(few["columns"]["flag"]) == {0}
+    r = client.get(f"/api/jobs/{job['id']}/trace", params={"columns": "t,nope"})
+    assert r.status_code == 422 and "unknown column 'nope'" in r.json()["detail"]
+
+    csv = client.get(f"/api/jobs/{job['id']}/files/trace.csv")
+    assert csv.status_code == 200 and csv.text.startswith("t,zmp_x") and len(csv.text.splitlines()) == 1002
+    saved = client.get(f"/api/jobs/{job['id']}/files/summary.json").json()
+    assert saved == summary
+    assert client.get(f"/api/jobs/{job['id']}/files/motion.xml").text == SHORT
+    for name, status in (("%2e%2e", 422), (".hidden", 422), ("other.csv", 404), ("a%2Fb", 404)):
+        assert client.get(f"/api/jobs/{job['id']}/files/{name}").status_code == status
+    assert any(j["id"] == job["id"] for j in client.get("/api/jobs").json())
+
+
+def test_a_job_plays_the_environment_overrides(client):
+    job = _run(client, {"environment": {"wind": [3.0, 0, 0]}, "settings": {"interp": "akima"}})
+    assert job["state"] == "done" and job["environment"]["wind"] == [3.0, 0.0, 0.0]
+    assert job["settings"]["interp"] == "akima"
+    assert job["summary"]["distance_m"] > 0.0005  # pushed forward
+    assert client.get("/api/environment").json()["wind"] == [0.0, 0.0, 0.0]  # session unchanged
+
+
+def test_events_stream_progress_until_the_end(client):
+    r = client.post("/api/jobs", json={"kind": "regular", "motion": "short"})
+    job_id = r.json()["id"]
+    events = []
+    with client.stream("GET", f"/api/jobs/{job_id}/events") as stream:
+        assert stream.headers["content-type"].startswith("text/event-stream")
+        name = None
+        for line in stream.iter_lines():
+            if line.startswith("event: "):
+                name = line[7:]
+            elif line.startswith("data: "):
+                events.append((name, json.loads(line[6:])))
+    assert events[-1][0] == "end" and events[-1][1]["state"] == "done"
+    fractions = [e["progress"]["fraction"] for _, e in events]
+    assert fractions == sorted(fractions) and len(events) >= 3
+    assert all(set(e["progress"]) == {"fraction", "iteration", "fzmp_count"} for _, e in events)
+    with client.stream("GET", f"/api/jobs/{job_id}/events") as stream:  # an ended job: one event
+        lines = [line for line in stream.iter_lines() if line]
+    assert lines[0] == "event: end" and len(lines) == 2
+
+
+def test_job_refusals(client, monkeypatch):
+    for body, status, words in [
+        ({"kind": "dance", "motion": "short"}, 422, "kind: unknown job kind 'dance'"),
+        ({"kind": "regular", "motion": "missing"}, 404, "motion 'missing' not found"),
+        ({"kind": "regular", "motion": "a/b"}, 422, "motion: motion name"),
+        ({"kind": "regular", "motion": "short", "preset": "exp1"}, 422, "only experiment jobs take a preset"),
+        ({"kind": "regular", "motion": "short", "settings": {"alpha": 2}}, 422, "settings.alpha"),
+        ({"kind": "regular", "motion": "short", "environment": {"slope": 1}}, 422, "environment.slope"),
+        ({"motion": "short"}, 422, "body.kind"),
+    ]:
+        r = client.post("/api/jobs", json=body)
+        assert r.status_code == status and words in r.json()["detail"], (body, r.text)
+    if not kinds.wind_mode_available("aero"):
+        r = client.post("/api/jobs", json={"kind": "regular", "motion": "short",
+                                           "environment": {"mode": "aero"}})
+        assert r.status_code == 422 and "wind mode 'aero' is not available yet" in r.json()["detail"]
+    # a kind whose simulation function does not exist (as pipeline before sim.counterbalance)
+    monkeypatch.setitem(kinds.KINDS, "pipeline",
+                        kinds.KindSpec("pipeline", "sim.not_written_yet", "pipeline", "test"))
+    r = client.post("/api/jobs", json={"kind": "pipeline", "motion": "short"})
+    assert r.status_code == 422
+    assert r.json()["detail"].startswith("job kind 'pipeline' is not available yet")
+    assert client.get("/api/health").json()["kinds"]["pipeline"] is False
+
+
+def test_cancel_a_running_job_then_the_worker_runs_the_next(client):
+    job_id = client.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    wait_running(client, job_id)
+    pid = client.get("/api/health").json()["worker"]["pid"]
+    r = client.post(f"/api/jobs/{job_id}/cancel")
+    assert r.status_code == 202 and r.json()["cancel_requested"] is True
+    job = wait_job(client, job_id, timeout=10)
+    assert job["state"] == "cancelled" and job["summary"] is None
+    again = client.post(f"/api/jobs/{job_id}/cancel")
+    assert again.status_code == 409 and "already ended" in again.json()["detail"]
+    assert client.post("/api/jobs/999999/cancel").status_code == 404
+    assert _run(client)["state"] == "done"
+    assert client.get("/api/health").json()["worker"]["pid"] == pid  # stopped by the Event
+
+
+def test_a_full_queue_answers_429(client):
+    running = client.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    wait_running(client, running)
+    queued = [client.post("/api/jobs", json={"kind": "regular", "motion": "short"}) for _ in range(8)]
+    assert all(r.status_code == 202 and r.json()["state"] == "queued" for r in queued)
+    full = client.post("/api/jobs", json={"kind": "regular", "motion": "short"})
+    assert full.status_code == 429 and "job queue is full (8 waiting jobs)" in full.json()["detail"]
+    assert full.headers["retry-after"]
+    assert client.get("/api/health").json()["waiting"] == 8
+    for r in queued:
+        assert client.post(f"/api/jobs/{r.json()['id']}/cancel").json()["state"] == "cancelled"
+    client.post(f"/api/jobs/{running}/cancel")
+    assert wait_job(client, running, timeout=10)["state"] == "cancelled"
+
+
+def test_a_worker_that_dies_fails_its_job_and_the_server_goes_on(client):
+    job_id = client.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    wait_running(client, job_id)
+    health = client.get("/api/health").json()
+    os.kill(health["worker"]["pid"], signal.SIGKILL)
+    job = wait_job(client, job_id, timeout=10)
+    assert job["state"] == "failed" and "worker process was killed by SIGKILL" in job["error"]
+    assert _run(client)["state"] == "done"
+    assert client.get("/api/health").json()["worker"]["restarts"] >= health["worker"]["restarts"] + 1
+
+
+def test_an_edit_and_a_job_survive_a_restart(tmp_path):
+    with TestClient(create_app(tmp_path)) as first:
+        assert first.put("/api/motions/short/xml", content=SHORT).status_code == 201
+        r = first.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/1", json={"value": 0.05})
+        assert r.status_code == 200
+        job = _run(first)
+        assert first.put("/api/settings", json={"alpha": 0.25}).status_code == 200
+    # a job a crashed server left running
+    History(tmp_path / "history.sqlite3").insert(kind="regular", motion="short", preset=None, request={})
+    with TestClient(create_app(tmp_path)) as second:
+        assert second.get("/api/motions/short").json()["sequences"][0]["values"]["back_1"] == [0.0, 0.05]
+        again = second.get(f"/api/jobs/{job['id']}").json()
+        assert again["state"] == "done" and again["summary"] == job["summary"]
+        assert second.get(f"/api/jobs/{job['id']}/trace").json()["steps"] == job["summary"]["steps"]
+        assert second.get(f"/api/jobs/{job['id']}/files/trace.csv").status_code == 200
+        left = second.get("/api/jobs").json()[0]
+        assert left["state"] == "failed" and left["error"].startswith("interrupted")
+        assert second.get("/api/settings").json()["alpha"] == 0.25
+        assert second.post(f"/api/jobs/{job['id']}/cancel").status_code == 409
+
+
+def test_openapi_and_docs(client):
+    spec = client.get("/openapi.json").json()
+    for path in ("/api/health", "/api/motions", "/api/motions/{name}", "/api/motions/{name}/xml",
+                 "/api/motions/{name}/copy",
+                 "/api/motions/{name}/sequences/{seq}/joints/{joint}/points/{index}",
+                 "/api/settings", "/api/environment", "/api/jobs", "/api/jobs/{job_id}",
+                 "/api/jobs/{job_id}/events", "/api/jobs/{job_id}/cancel",
+                 "/api/jobs/{job_id}/trace", "/api/jobs/{job_id}/files/{name}"):
+        assert path in spec["paths"], path
+    assert client.get("/docs").status_code == 200

@@ -1,0 +1,154 @@
+"""`counterbalance serve --no-view` as a user runs it: a real uvicorn process on a free port."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import httpx
+import pytest
+
+from tests.test_api_support import LONG, ROOT, SHORT, SUMMARY_KEYS, wait_job, wait_running
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """One `python -m app serve --no-view` process and an HTTP client for it."""
+
+    def __init__(self, workspace) -> None:
+        self.port = _free_port()
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "app", "serve", "--no-view", "--api-port", str(self.port),
+             "--workspace", str(workspace)],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.line = self.proc.stdout.readline().strip()
+        assert self.line, self.proc.stderr.read()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.http = httpx.Client(base_url=self.url, timeout=10)
+
+    def stop(self) -> bool:
+        """SIGTERM; True if the server shut down cleanly: status 0, nothing on stderr (no leaked
+        semaphores either) and its worker process gone."""
+        worker = self.http.get("/api/health").json()["worker"]["pid"]
+        self.http.close()
+        self.proc.send_signal(signal.SIGTERM)
+        code = self.proc.wait(20)
+        self.proc.stdout.close()
+        self.stderr = self.proc.stderr.read()
+        self.proc.stderr.close()
+        return code == 0 and (worker is None or _gone(worker)) and not self.stderr
+
+
+def _gone(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            return any(line.split()[1] in ("Z", "X") for line in fh if line.startswith("State:"))
+    except FileNotFoundError:
+        return True
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    return tmp_path_factory.mktemp("served")
+
+
+@pytest.fixture(scope="module")
+def server(workspace):
+    s = Server(workspace)
+    yield s
+    if s.proc.poll() is None:
+        s.stop()
+
+
+def test_serve_prints_its_url_and_binds_loopback(server):
+    assert server.line == f"counterbalance API: http://127.0.0.1:{server.port} (docs at /docs)"
+    assert server.http.get("/api/health").json()["status"] == "ok"
+    assert server.http.get("/docs").status_code == 200
+
+
+def test_a_job_runs_through_the_real_server(server):
+    assert server.http.put("/api/motions/short/xml", content=SHORT).status_code == 201
+    r = server.http.post("/api/jobs", json={"kind": "regular", "motion": "short"})
+    assert r.status_code == 202
+    job = wait_job(server.http, r.json()["id"])
+    assert job["state"] == "done" and list(job["summary"]) == SUMMARY_KEYS
+    assert job["summary"]["fell"] is False and job["summary"]["fzmp_episodes"] == 0
+    with server.http.stream("GET", f"/api/jobs/{job['id']}/events") as stream:
+        assert [line for line in stream.iter_lines() if line][0] == "event: end"
+
+
+def test_killing_the_worker_fails_the_job_and_the_server_keeps_serving(server):
+    assert server.http.put("/api/motions/long/xml", content=LONG).status_code == 201
+    job_id = server.http.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    wait_running(server.http, job_id)
+    os.kill(server.http.get("/api/health").json()["worker"]["pid"], signal.SIGKILL)
+    job = wait_job(server.http, job_id, timeout=10)
+    assert job["state"] == "failed" and "killed by SIGKILL" in job["error"]
+    assert server.http.get("/api/health").status_code == 200
+
+
+def test_a_second_server_on_the_same_workspace_is_refused(server, workspace):
+    out = subprocess.run([sys.executable, "-m", "app", "serve", "--no-view", "--api-port",
+                          str(_free_port()), "--workspace", str(workspace)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "is in use by another server (pid" in lines[0]
+    assert server.http.get("/api/health").status_code == 200
+
+
+def test_an_edit_and_a_result_survive_a_restart(server, workspace):
+    etag = server.http.get("/api/motions/short").headers["etag"]
+    r = server.http.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/0",
+                          json={"value": 0.02}, headers={"If-Match": etag})
+    assert r.status_code == 200
+    done = [j for j in server.http.get("/api/jobs").json() if j["state"] == "done"][0]
+    # a job running, with a client watching its event stream, while the server is stopped
+    running = server.http.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    wait_running(server.http, running)
+    seen: list[str] = []
+
+    def watch() -> None:
+        with httpx.stream("GET", f"{server.url}/api/jobs/{running}/events", timeout=30) as stream:
+            try:
+                seen.extend(line for line in stream.iter_lines() if line)
+            except httpx.HTTPError:
+                seen.append("closed")
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    time.sleep(0.3)
+    start = time.monotonic()
+    assert server.stop(), server.stderr
+    assert time.monotonic() - start < 10
+    watcher.join(10)
+    assert not watcher.is_alive() and seen[0] == "event: progress" and seen[-2] == "event: close"
+    again = Server(workspace)
+    try:
+        assert again.http.get("/api/motions/short").json()["sequences"][0]["values"]["back_1"][0] == 0.02
+        job = again.http.get(f"/api/jobs/{done['id']}").json()
+        assert job["state"] == "done" and job["summary"] == done["summary"]
+        assert again.http.get(f"/api/jobs/{done['id']}/files/trace.csv").status_code == 200
+        stopped = again.http.get(f"/api/jobs/{running}").json()
+        assert stopped["state"] == "failed" and stopped["error"].startswith("interrupted")
+    finally:
+        assert again.stop(), again.stderr
+
+
+def test_serve_without_no_view_says_the_view_is_not_built():
+    start = time.monotonic()
+    out = subprocess.run([sys.executable, "-m", "app", "serve"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "browser view is not built yet" in lines[0]
+    assert time.monotonic() - start < 30

@@ -1,0 +1,56 @@
+"""Helpers shared by the API, session, storage and job tests (no tests of its own)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+ROOT = Path(__file__).resolve().parents[1]
+TEMPLATES = ROOT / "motions"
+SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
+                "distance_m", "duration_s", "steps"]
+TERMINAL = ("done", "failed", "cancelled")
+
+
+def hold_motion(seconds: float, seq: str = "HOLD") -> str:
+    """A motion that holds the initial pose for ``seconds`` (two via points)."""
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<GLOBAL_DEF><DEFINE>'
+            '<JOINT_DEF number="0"> back_1 </JOINT_DEF></DEFINE><MOTION_DEF>'
+            f'<SEQ id="{seq}" comment="hold"><JOINT id="back_1"> 0 0 </JOINT>'
+            f'<TIME_DEF type="explicit"> {seconds / 2!r} {seconds!r} </TIME_DEF></SEQ>'
+            '</MOTION_DEF></GLOBAL_DEF>\n')
+
+
+SHORT = hold_motion(0.5)       # about 0.5 s of wall time per job
+LONG = hold_motion(60.0)       # only ever cancelled or killed
+
+
+def wait_for(predicate: Callable[[], Any], timeout: float = 30.0, interval: float = 0.05) -> Any:
+    """Poll until ``predicate()`` is truthy; return its value, or fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {predicate}")
+        time.sleep(interval)
+
+
+def wait_job(client: Any, job_id: int, states: tuple[str, ...] = TERMINAL,
+             timeout: float = 60.0) -> dict:
+    """Poll GET /api/jobs/{id} until its state is one of ``states``; return the job."""
+    def check() -> dict | None:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        return job if job["state"] in states else None
+    return wait_for(check, timeout)
+
+
+def wait_running(client: Any, job_id: int, timeout: float = 60.0) -> dict:
+    """Wait until the job runs and has reported progress."""
+    def check() -> dict | None:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        assert job["state"] in ("queued", "running"), job
+        return job if job["state"] == "running" and job["progress"]["fraction"] > 0 else None
+    return wait_for(check, timeout)
