@@ -38,6 +38,7 @@ to that polygon.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -131,6 +132,18 @@ class BalanceMeter:
         # row for a frictionless contact), an elliptic one has the normal force in its first row.
         pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
         self._efc_rows = [max(1, 2 * (dim - 1)) if pyramidal else 1 for dim in range(7)]
+        # Without explicit <pair>s a floor-sole contact's dimension is fixed by the geoms: the
+        # higher-priority geom's condim, or the larger of the two (MuJoCo's documented rule), so
+        # its rows are known and con.dim need not be read each step (~1 us).
+        self._foot_rows = None
+        if model.npair == 0:
+            dims = []
+            for g in self.sole_geoms:
+                p_floor, p_sole = model.geom_priority[self.floor], model.geom_priority[g]
+                c_floor, c_sole = int(model.geom_condim[self.floor]), int(model.geom_condim[g])
+                dims.append(max(c_floor, c_sole) if p_floor == p_sole else
+                            c_floor if p_floor > p_sole else c_sole)
+            self._foot_rows = tuple(self._efc_rows[d] for d in dims)
         self._rect_is_hull = min(self.sole_half) > 1e-6  # a sole's 4 corners are their own hull
         # Foot index of each geom pair (-1: not a floor-sole contact), as nested lists.
         pair_foot = [[-1] * model.ngeom for _ in range(model.ngeom)]
@@ -142,8 +155,13 @@ class BalanceMeter:
     def _bind(self, data: mujoco.MjData) -> None:
         """Cache flat views of ``data``'s fixed-size arrays (see MultibodyZmp._bind)."""
         self._data = data
-        self._sole_xpos = [data.geom_xpos[g] for g in self.sole_geoms]
-        self._sole_xmat = [data.geom_xmat[g] for g in self.sole_geoms]
+        # Both soles' rows in one view (geom ids lo, hi: the slice lo:hi+1:hi-lo), so one
+        # .tolist() reads both poses.
+        lo, hi = sorted(self.sole_geoms)
+        rows = slice(lo, hi + 1, hi - lo)
+        self._soles_xpos = data.geom_xpos[rows]
+        self._soles_xmat = data.geom_xmat[rows]
+        self._sole_row = (0, 1) if self.sole_geoms[0] == lo else (1, 0)
 
     def contacts(self, data: mujoco.MjData) -> Contacts:
         """The foot-ground contacts of the current step."""
@@ -172,7 +190,7 @@ class BalanceMeter:
                        external: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> tuple:
         """:meth:`measure` without building the record: its fields as a tuple, in order.
 
-        For the runner's loop (building the frozen dataclass costs ~3 us a step).
+        For the runner's loop (building the frozen dataclass costs ~1.5 us a step).
         """
         if data is not self._data:
             self._bind(data)
@@ -213,24 +231,25 @@ class BalanceMeter:
         zmp_simple = (-simple[1] / fz, simple[0] / fz) if fz > 1e-6 else NAN2
         com = (com[0], com[1], com[2])
 
-        points, by_foot, normals, forces, cop = self._contact_pass(data)
-        polygon = support.convex_hull_of(points)
-        margin = support.signed_distance(zmp, polygon) if zmp[0] == zmp[0] else -math.inf
+        by_foot, forces, cop = self._contact_pass(data)
+        polygon = support.convex_hull_of(by_foot[0] + by_foot[1])  # order-free: the hull sorts
+        margin = support.margin(zmp, polygon)[0] if zmp[0] == zmp[0] else -math.inf
         if flat_feet is None:
             flat_feet = (forces[0] > 0.0, forces[1] > 0.0)
         flat_polygon = self._flat_polygon(flat_feet)
         # The anchor: the more loaded of the feet that should be flat and carry load.
-        loaded = [k for k in (0, 1) if flat_feet[k] and forces[k] > 1e-6]
+        loaded_l = flat_feet[0] and forces[0] > 1e-6
+        loaded_r = flat_feet[1] and forces[1] > 1e-6
+        loaded = loaded_l or loaded_r
         if loaded:
-            anchor = loaded[0] if len(loaded) == 1 or forces[0] >= forces[1] else 1
+            anchor = 0 if loaded_l and (not loaded_r or forces[0] >= forces[1]) else 1
             if support.spans_area(by_foot[anchor]):
                 # The sole touches over an area, so it is not rotating about an edge: what cacc
                 # shows of its rotation is contact-solver rocking (measured up to 7 mm of FZMP
                 # jitter). Holding it flat takes nothing out: the FZMP is the ZMP.
                 fzmp = zmp
             else:
-                fzmp = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com,
-                                             by_foot[anchor], normals[anchor], anchor)
+                fzmp = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com, anchor)
         else:
             fzmp = zmp if zmp[0] == zmp[0] else (com[0], com[1])
         fzmp_margin, nearest = support.margin(fzmp, flat_polygon)
@@ -240,21 +259,19 @@ class BalanceMeter:
         else:
             correction = (0.0, 0.0)
         return (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin,
-                bool(flag), correction, forces)
+                flag, correction, forces)
 
-    def _contact_pass(self, data: mujoco.MjData) -> tuple[list, tuple, tuple, tuple, tuple]:
+    def _contact_pass(self, data: mujoco.MjData) -> tuple[tuple, tuple, tuple]:
         """The floor-sole contacts, read as :func:`sim.zmp.foot_contacts` reads them (the normal
         force of a pyramidal contact is the sum of its pyramid edge forces), in one pass over
         plain lists: a numpy call per field and per sum would cost more than the whole loop.
 
         Returns:
-            (points, by_foot, normals, foot forces, cop): the contact points (x, y) on the
-            ground plane [m]; for each foot, its points and their normal forces [N]; the total
-            normal force on each foot, and the centre of pressure (nan without load).
+            (by_foot, foot forces, cop): each foot's contact points (x, y) on the ground plane
+            [m], the total normal force on each foot [N], and the centre of pressure (nan
+            without load).
         """
-        points = []
         by_foot = ([], [])
-        normals = ([], [])
         force = [0.0, 0.0]
         total = sx = sy = 0.0
         con = data.contact  # every field access builds an array: read each once
@@ -262,38 +279,42 @@ class BalanceMeter:
             pos = con.pos if self._level else con.pos @ self.frame.rotation
             efc = data.efc_force.tolist()
             pair_foot = self._pair_foot
-            rows = self._efc_rows
-            for (g1, g2), adr, dim, (x, y, _) in zip(con.geom.tolist(), con.efc_address.tolist(),
-                                                     con.dim.tolist(), pos.tolist()):
+            foot_rows = self._foot_rows
+            if foot_rows is None:
+                rows = [self._efc_rows[dim] for dim in con.dim.tolist()]
+            else:  # -1: the contact's rows are its foot's, see __init__
+                rows = itertools.repeat(-1)
+            for (g1, g2), adr, (x, y, _), r in zip(con.geom.tolist(), con.efc_address.tolist(),
+                                                   pos.tolist(), rows):
                 k = pair_foot[g1][g2]
                 if k < 0 or adr < 0:
                     continue
-                n = sum(efc[adr:adr + rows[dim]])
-                p = (x, y)
-                points.append(p)
-                by_foot[k].append(p)
-                normals[k].append(n)
+                n = sum(efc[adr:adr + (foot_rows[k] if r < 0 else r)])
+                by_foot[k].append((x, y))
                 force[k] += n
                 total += n
                 sx += n * x
                 sy += n * y
             # A nan or inf coordinate makes sx + sy non-finite; then look for it, as
             # support.convex_hull would.
-            if not math.isfinite(sx + sy) and not math.isfinite(sum([x + y for x, y in points])):
-                raise ValueError("points must be finite (got nan or inf)")
+            if not math.isfinite(sx + sy):
+                if not math.isfinite(sum([x + y for x, y in by_foot[0] + by_foot[1]])):
+                    raise ValueError("points must be finite (got nan or inf)")
         cop = (sx / total, sy / total) if total > 1e-9 else NAN2
-        return points, by_foot, normals, (force[0], force[1]), cop
+        return by_foot, (force[0], force[1]), cop
 
     def _flat_polygon(self, flat_feet: tuple[bool, bool]) -> tuple[tuple[float, float], ...]:
         """Hull of the full sole rectangles of the feet that should be flat, as
         :meth:`sole_rectangle` gives them (from cached views: that method costs ~3 us a foot)."""
         if not (flat_feet[0] or flat_feet[1]):
             return ()
+        centres = self._soles_xpos.tolist()
+        mats = self._soles_xmat.tolist()
         corners = []
         for k in (0, 1):
             if flat_feet[k]:
-                centre = self._sole_xpos[k].tolist()
-                m = self._sole_xmat[k].tolist()  # row-major 3x3: the sole's length axis is column 0
+                centre = centres[self._sole_row[k]]
+                m = mats[self._sole_row[k]]  # row-major 3x3: the sole's length axis is column 0
                 axis = [m[0], m[3], m[6]]
                 if not math.isfinite(sum(centre) + sum(axis)):  # as support.convex_hull refuses
                     raise ValueError("points must be finite (got nan or inf)")
@@ -308,12 +329,12 @@ class BalanceMeter:
             return tuple(corners[k:] + corners[:k])
         return support.convex_hull_of(corners)
 
-    def _held_flat_point(self, data, moment, force, com, points, normals,
-                         anchor: int) -> tuple[float, float]:
+    def _held_flat_point(self, data, moment, force, com, anchor: int) -> tuple[float, float]:
         """The FZMP: zero-moment point with the anchor foot's rotation taken out (first order),
-        for an anchor foot whose contacts (``points``, ``normals``) lie on a line."""
-        n = np.array(normals)
-        pivot = n @ np.array(points) / float(n.sum())  # the anchor foot's centre of pressure
+        for an anchor foot whose contacts lie on a line (an edge or a corner). Rare: the foot
+        is tipping, so this reads the contacts again with the per-field numpy reader."""
+        con = self.contacts(data)
+        pivot = con.cop(con.foot == anchor)  # the anchor foot's centre of pressure
         c = np.array((pivot[0], pivot[1], 0.0))
         moment, force, com = np.array(moment), np.array(force), np.array(com)
         rot = self.frame.rotation

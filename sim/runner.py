@@ -281,9 +281,10 @@ def summarize(trace: Trace, fell: bool, dt: float) -> Summary:
 def _no_cyclic_gc():
     """Pause Python's cyclic garbage collector (reference counting still frees everything).
 
-    The loop allocates ~60 small lists and tuples a step and keeps the polygons, so the collector
-    would run every dozen steps and rescan the growing trace: measured ~15 us a step of an
-    ~80 us step. Nothing the loop makes is cyclic; the collector resumes (if it was on) after.
+    The loop allocates dozens of small lists and tuples a step and keeps the polygons, so the
+    collector would run every ~50 steps and rescan what the trace keeps: measured 3-4 us a step
+    (~230 collections in a sway run). Nothing the loop makes is cyclic; the collector resumes,
+    if it was on, when the loop ends.
     """
     was_enabled = gc.isenabled()
     gc.disable()

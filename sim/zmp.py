@@ -6,6 +6,12 @@ the world frame. Every function here reads an ``MjData`` whose kinematics, ``cve
 are current (``mj_step`` followed by ``mj_rnePostConstraint``: after ``mj_step`` these describe
 the state at the start of the step, consistent with the contact forces of that step).
 
+Two routes give the same link sums: :meth:`MultibodyZmp.body_state` with :func:`ground_wrench`
+evaluates Eqs. 2.6-2.13 link by link in numpy (the reference), and
+:meth:`MultibodyZmp.wrench_sums` takes each link's wrench from MuJoCo's own Newton-Euler pass
+(``mj_rnePostConstraint``'s ``cfrc_int``), which the per-step balance measures use (~4 us against
+~70 us; equal to 1e-13).
+
 The ZMP is the point of the ground about which the moment of gravity, inertial forces and external
 forces has no horizontal component (Eq. 2.8 / 2.13). With ``N`` the moment about the frame origin
 and ``F`` the force the ground must supply, ``x = -N_y / F_z`` and ``y = N_x / F_z``; Eqs. 2.9-2.12
@@ -129,7 +135,8 @@ class MultibodyZmp:
         spatial form of those terms, with gravity as cacc of the world = -g), subtracts the
         link's external wrench cfrc_ext and sums the result over subtrees into cfrc_int; this
         undoes the subtree sums and adds cfrc_ext back. Same quantities as :meth:`body_state`
-        (measured equal to 1e-13), computed in C: two numpy calls instead of ~30.
+        (measured equal to 1e-13), computed in C: two numpy calls instead of ~30. The array is
+        reused by the next call; copy it to keep it.
         """
         if data is not self._data:
             self._bind(data)

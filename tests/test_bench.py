@@ -65,14 +65,12 @@ def test_contact_pass_reads_what_foot_contacts_reads(robot):
     meter = BalanceMeter(m, robot.frame)
     for d in _swaying_states(robot):
         ref = foot_contacts(m, d, robot.frame, meter.floor, meter.sole_geoms)
-        points, by_foot, normals, forces, cop = meter._contact_pass(d)
-        assert np.array_equal(np.array(points).reshape(-1, 2), ref.points)
+        by_foot, forces, cop = meter._contact_pass(d)
         assert forces == pytest.approx((ref.foot_force(0), ref.foot_force(1)), abs=1e-12)
         assert cop == pytest.approx(ref.cop() or (math.nan, math.nan), abs=1e-12, nan_ok=True)
         for k in (0, 1):
-            mask = ref.foot == k
-            assert np.array_equal(np.array(by_foot[k]).reshape(-1, 2), ref.points[mask])
-            assert np.allclose(normals[k], ref.normal[mask], rtol=0, atol=1e-12)
+            assert np.array_equal(np.array(by_foot[k]).reshape(-1, 2), ref.points[ref.foot == k])
+        assert len(by_foot[0]) + len(by_foot[1]) == len(ref.points)
 
 
 def test_flat_polygon_equals_the_hull_of_the_sole_rectangles(robot):
