@@ -46,7 +46,7 @@ import mujoco
 import numpy as np
 
 from sim import support
-from sim.zmp import BodyState, Contacts, GroundFrame, MultibodyZmp, cross3, foot_contacts, ground_wrench, zmp_from_wrench
+from sim.zmp import Contacts, GroundFrame, MultibodyZmp, cross3, foot_contacts, ground_wrench
 
 NAN2 = (math.nan, math.nan)
 
