@@ -17,9 +17,11 @@ angular acceleration ``alpha``, the robot's whole-body moment of inertia about t
 reaction that far beyond the edge, so the FZMP leaves the soles by a distance proportional to the
 unbalanced moment (Fig. 2.5b), from the first step of the rotation.
 
-The rotation counts only while the support foot's contacts lie on a line (an edge or a corner):
-a sole touching over an area cannot be rotating about an edge, and the small rocking MuJoCo's soft
-contacts give a flat foot would otherwise jitter the FZMP by millimetres.
+The rotation counts only while all the foot-ground contacts lie on a line (the support polygon
+has collapsed to an edge or a corner): contacts spanning an area hold the robot, whether one sole
+lies flat or two feet touch on two edges (a trailing heel coming up in double support is no
+fall), and the small rocking MuJoCo's soft contacts give a flat foot would otherwise jitter the
+FZMP by millimetres.
 
 Computed here to first order at the onset of rotation (the support foot's angular velocity is
 small then; the velocity-product terms of the rigid rotation are dropped): with the pivot c at the
@@ -243,10 +245,11 @@ class BalanceMeter:
         loaded = loaded_l or loaded_r
         if loaded:
             anchor = 0 if loaded_l and (not loaded_r or forces[0] >= forces[1]) else 1
-            if support.spans_area(by_foot[anchor]):
-                # The sole touches over an area, so it is not rotating about an edge: what cacc
-                # shows of its rotation is contact-solver rocking (measured up to 7 mm of FZMP
-                # jitter). Holding it flat takes nothing out: the FZMP is the ZMP.
+            if len(polygon) > 2:
+                # The contacts span an area, so the robot is not rotating about an edge (in
+                # double support the two feet hold it even while one heel comes up): what cacc
+                # shows of the anchor's rotation is contact-solver rocking (measured up to 7 mm
+                # of FZMP jitter) or one foot rolling. Holding it flat takes nothing out.
                 fzmp = zmp
             else:
                 fzmp = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com, anchor)

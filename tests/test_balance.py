@@ -106,3 +106,4 @@ def test_support_polygon_of_both_feet_and_of_one_foot(robot):
     flat_left = meter.measure(d, (True, False))
     ys = [p[1] for p in flat_left.flat_polygon]
     assert min(ys) == pytest.approx(0.018, abs=0.002) and max(ys) == pytest.approx(0.078, abs=0.002)
+
