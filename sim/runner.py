@@ -25,6 +25,7 @@ import numpy as np
 
 from sim.balance import BalanceConfig, BalanceMeter, BalanceRecord
 from sim.errors import SimError
+from sim.gait_metrics import gait_figures
 from sim.interpolate import Trajectory
 from sim.motion import Motion
 from sim.robot import Robot, initial_pose
@@ -90,6 +91,9 @@ class Summary:
         distance_m: Forward travel of the trunk along the ground's x axis [m].
         duration_s: Recorded time [s].
         steps: Recorded control steps.
+        steps_taken: Foot touch-downs (``sim.gait_metrics``).
+        heading_drift_deg: Heading change of the walk [deg] (``sim.gait_metrics``).
+        foot_slip_m: Largest slide of a stance foot [m] (``sim.gait_metrics``).
     """
 
     fzmp_episodes: int
@@ -100,6 +104,9 @@ class Summary:
     distance_m: float
     duration_s: float
     steps: int
+    steps_taken: int = 0
+    heading_drift_deg: float = 0.0
+    foot_slip_m: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -126,10 +133,11 @@ class Trace:
     trunk: np.ndarray
     polygon: list
     flat_polygon: list
+    base: np.ndarray | None = None  # (n, 7) waist position and quaternion, world frame
 
     def truncate(self, n: int) -> "Trace":
         """The first ``n`` steps."""
-        kw = {k: (v[:n]) for k, v in self.__dict__.items()}
+        kw = {k: (v[:n] if v is not None else None) for k, v in self.__dict__.items()}
         return Trace(**kw)
 
 
@@ -237,7 +245,8 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     q_target = q_cmd_log[:n] if controller is not None else q_t[:n]
     trace = _trace(t[:n], q_target, qpos_log[:n, robot.qpos_index], rows[:n], flat[:n],
                    polygons[:n], flat_polygons[:n])
-    return RunResult(trace=trace, summary=summarize(trace, fell, dt))
+    trace.base = np.ascontiguousarray(qpos_log[:n, :7])
+    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot))
 
 
 # Columns of the runner's per-step row: Trace field -> its columns.
@@ -261,10 +270,15 @@ def _trace(t, q_target, q_actual, rows, flat, polygon, flat_polygon) -> Trace:
                  flat_polygon=list(flat_polygon), **arrays)
 
 
-def summarize(trace: Trace, fell: bool, dt: float) -> Summary:
-    """The run summary of a trace."""
+def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None) -> Summary:
+    """The run summary of a trace (with the gait figures when ``robot`` and ``trace.base`` are given)."""
     steps = len(trace.t)
     flagged = int(np.count_nonzero(trace.flag))
+    gait = {}
+    if robot is not None and trace.base is not None:
+        fig = gait_figures(robot.model, trace, robot.qpos_index, robot.sole_sites, robot.frame.rotation, dt)
+        gait = dict(steps_taken=fig.steps_taken, heading_drift_deg=fig.heading_drift_deg,
+                    foot_slip_m=fig.foot_slip_m)
     return Summary(
         fzmp_episodes=count_episodes(trace.flag),
         fzmp_steps=flagged,
@@ -274,6 +288,7 @@ def summarize(trace: Trace, fell: bool, dt: float) -> Summary:
         distance_m=float(trace.trunk[-1, 0] - trace.trunk[0, 0]) if steps else 0.0,
         duration_s=round(steps * dt, 6),
         steps=steps,
+        **gait,
     )
 
 

@@ -9,7 +9,7 @@ from typing import Any, Callable
 ROOT = Path(__file__).resolve().parents[1]
 TEMPLATES = ROOT / "motions"
 SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
-                "distance_m", "duration_s", "steps"]
+                "distance_m", "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m"]
 TERMINAL = ("done", "failed", "cancelled")
 
 

@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell", "distance_m",
-        "duration_s", "steps"]
+        "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m"]
 
 
 def _cli(*args):

@@ -7,7 +7,7 @@ from sim.motion import Motion, PlayItem, Sequence, read_motion
 from sim.runner import RunConfig, count_episodes, run
 
 SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
-                "distance_m", "duration_s", "steps"]
+                "distance_m", "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m"]
 
 
 def test_standing_5_s_no_fall_no_drift_zmp_under_com(motions_dir):
