@@ -12,6 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
+from app import gait_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -57,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--workspace", default="workspace", metavar="DIR",
                        help="where edited motions, results and the run history live "
                             "(default ./workspace)")
+    gait_cmd.add_parser(sub)
     return parser
 
 
@@ -172,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_run(args)
         if args.command == "serve":
             return _cmd_serve(args)
+        if args.command == "gait":
+            return gait_cmd.run(args)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

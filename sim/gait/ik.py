@@ -1,0 +1,116 @@
+"""Whole-body inverse kinematics of a gait plan with mink (feet poses, CoM, upright trunk).
+
+Each plan sample is solved by a few warm-started differential IK iterations of mink's QP, with
+the joint limits of Table 3.3 as constraints, until the feet and CoM errors are below
+``tolerance``. The free base is part of the configuration, so the solution is the joint angles
+of the whole robot that put the soles on their footprints and the CoM on the planned path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mink
+import mujoco
+import numpy as np
+
+from sim.joints import JOINT_INDEX, JOINT_NAMES
+from sim.robot import Robot
+
+ARM_AND_HEAD = ("left_shoulder_1", "left_shoulder_2", "left_elbow", "right_shoulder_1",
+                "right_shoulder_2", "right_elbow", "neck", "neck_tilt")
+
+
+@dataclass(frozen=True)
+class IkResult:
+    """Joint angles (n, 22) [rad] in ``JOINT_NAMES`` order, and the worst task error [m]."""
+
+    q: np.ndarray
+    max_error: float
+
+
+class WholeBodyIk:
+    """Feet + CoM + upright-trunk IK for the QRIO-like robot.
+
+    Args:
+        robot: The robot (its model is used on flat ground).
+        q_rest: (22,) posture the IK regularises towards [rad].
+        torso: Whether the torso joints may move to place the CoM.
+    """
+
+    def __init__(self, robot: Robot, q_rest: np.ndarray, *, torso: bool = True) -> None:
+        self.robot = robot
+        model = robot.model
+        self.model = model
+        self.config = mink.Configuration(model)
+        data = mujoco.MjData(model)
+        robot.place(data, q_rest)
+        self.config.update(data.qpos.copy())
+        self.feet = {
+            side: mink.FrameTask(f"{side}_sole_site", "site", position_cost=1.0, orientation_cost=1.0)
+            for side in ("left", "right")
+        }
+        self.com = mink.ComTask(cost=np.array([1.0, 1.0, 1.0]))
+        self.pelvis = mink.FrameTask("waist", "body", position_cost=0.0, orientation_cost=0.5)
+        self.trunk = mink.FrameTask("body", "body", position_cost=0.0, orientation_cost=0.05 if torso else 2.0)
+        cost = np.full(model.nv, 1e-3)
+        cost[:6] = 0.0
+        dof = robot.dof_index
+        for name in ARM_AND_HEAD:
+            cost[dof[JOINT_INDEX[name]]] = 0.5
+        if not torso:
+            for name in ("back_1", "back_2"):
+                cost[dof[JOINT_INDEX[name]]] = 10.0
+        self.posture = mink.PostureTask(model, cost=cost)
+        self.posture.set_target(self.config.q.copy())
+        self.pelvis.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
+        self.trunk.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
+        self.limits = [mink.ConfigurationLimit(model)]
+        self.tasks = [self.feet["left"], self.feet["right"], self.com, self.pelvis, self.trunk, self.posture]
+
+    def com_position(self) -> np.ndarray:
+        """(3,) CoM of the current IK configuration [m]."""
+        return self.config.data.subtree_com[1].copy()
+
+    def sole_position(self, side: str) -> np.ndarray:
+        """(3,) sole-centre position of the current IK configuration [m]."""
+        return self.config.data.site(f"{side}_sole_site").xpos.copy()
+
+    def solve(self, left: np.ndarray, right: np.ndarray, com: np.ndarray, *, iterations: int = 30,
+              tolerance: float = 1e-5) -> float:
+        """Move the configuration to the targets; returns the remaining worst error [m]."""
+        eye = mink.SO3.identity()
+        self.feet["left"].set_target(mink.SE3.from_rotation_and_translation(eye, left))
+        self.feet["right"].set_target(mink.SE3.from_rotation_and_translation(eye, right))
+        self.com.set_target(com)
+        err = np.inf
+        for _ in range(iterations):
+            vel = mink.solve_ik(self.config, self.tasks, 1.0, "daqp", damping=1e-6, limits=self.limits)
+            self.config.integrate_inplace(vel, 1.0)
+            err = max(
+                float(np.linalg.norm(self.sole_position("left") - left)),
+                float(np.linalg.norm(self.sole_position("right") - right)),
+                float(np.linalg.norm(self.com_position() - com)),
+            )
+            if err < tolerance:
+                break
+        return err
+
+    def joints(self) -> np.ndarray:
+        """(22,) joint angles of the current configuration, ``JOINT_NAMES`` order [rad]."""
+        q = self.config.q[self.robot.qpos_index].copy()
+        lo = np.array([self.model.jnt_range[self.model.joint(n).id][0] for n in JOINT_NAMES])
+        hi = np.array([self.model.jnt_range[self.model.joint(n).id][1] for n in JOINT_NAMES])
+        return np.clip(q, lo, hi)
+
+
+def solve_plan(robot: Robot, q_rest: np.ndarray, left: np.ndarray, right: np.ndarray, com: np.ndarray,
+               *, torso: bool = True) -> IkResult:
+    """Joint angles for every sample of (n, 3) feet and CoM targets [m]."""
+    ik = WholeBodyIk(robot, q_rest, torso=torso)
+    out = np.empty((len(com), 22))
+    worst = 0.0
+    for k in range(len(com)):
+        worst = max(worst, ik.solve(left[k], right[k], com[k]))
+        out[k] = ik.joints()
+    return IkResult(q=out, max_error=worst)
