@@ -17,7 +17,7 @@ from sim.errors import SimError
 from sim.interpolate import METHODS
 
 MOTIONS_DIR = Path(__file__).resolve().parents[1] / "motions"
-DEFAULT_MOTION = "stand.xml"
+DEFAULT_MOTION = "walk.xml"
 
 
 class UsageError(Exception):
