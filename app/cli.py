@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import gait_cmd
+from app import experiment_cmd, gait_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -59,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where edited motions, results and the run history live "
                             "(default ./workspace)")
     gait_cmd.add_parser(sub)
+    experiment_cmd.add_parser(sub, _finite)
     return parser
 
 
@@ -176,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_serve(args)
         if args.command == "gait":
             return gait_cmd.run(args)
+        if args.command == "experiment":
+            return experiment_cmd.run(args, UsageError)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

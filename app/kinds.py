@@ -46,7 +46,7 @@ KINDS: dict[str, KindSpec] = {k.name: k for k in (
     KindSpec("actual", "sim.counterbalance", "actual", "play the corrected motion MG'"),
     KindSpec("pipeline", "sim.counterbalance", "pipeline",
              "regular, learning, compensation iterations and actual run"),
-    KindSpec("experiment", "sim.experiments", "run_experiment",
+    KindSpec("experiment", "app.experiment_files", "run_and_save",
              "one of chapter 5's experiment presets", needs_preset=True),
 )}
 

@@ -17,7 +17,8 @@ angular acceleration ``alpha``, the robot's whole-body moment of inertia about t
 reaction that far beyond the edge, so the FZMP leaves the soles by a distance proportional to the
 unbalanced moment (Fig. 2.5b), from the first step of the rotation.
 
-The rotation counts only while all the foot-ground contacts lie on a line (the support polygon
+The rotation counts only while it lifts the sole (its centre accelerates away from the ground),
+and only while all the foot-ground contacts lie on a line (the support polygon
 has collapsed to an edge or a corner): contacts spanning an area hold the robot, whether one sole
 lies flat or two feet touch on two edges (a trailing heel coming up in double support is no
 fall), and the small rocking MuJoCo's soft contacts give a flat foot would otherwise jitter the
@@ -28,8 +29,7 @@ small then; the velocity-product terms of the rigid rotation are dropped): with 
 support foot's CoP, the whole robot's inertia I_c about c, the foot's horizontal angular
 acceleration alpha, and the ground wrench (N_c, F) of the actual motion,
 
-    N_flat = N_c - I_c alpha,   F_flat = F - alpha x M (com - c),
-    FZMP   = c + (-N_flat_y, N_flat_x) / F_flat_z.
+    N_flat = N_c - I_c alpha,   FZMP = c + (-N_flat_y, N_flat_x) / F_z.
 
 The FZMP flag fires when the FZMP is outside the polygon of the soles that should be flat
 (``sim.stance``: the full sole rectangles where the feet are, not just their touching corners) by
@@ -343,16 +343,23 @@ class BalanceMeter:
         rot = self.frame.rotation
         alpha = data.cacc[self.foot_bodies[anchor], :3] @ rot
         alpha = np.array((alpha[0], alpha[1], 0.0))
+        # Only a rotation that lifts the sole off the ground is a tip: the sole's centre must
+        # accelerate away from the plane. A foot rocking back down onto its sole (or braking a
+        # rock) rotates the other way, and holding it flat would put the FZMP on the sole's own
+        # side, hundreds of millimetres off (measured on walk.xml before this check).
+        centre = data.geom_xpos[self.sole_geoms[anchor]] @ rot
+        if float(cross3(alpha, centre - c)[2]) <= 0.0:
+            return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
         rho = data.xipos[1:] @ rot - c
         mass = self.zmp_model.mass
         # Whole-robot inertia about the pivot: sum of m (|rho|^2 E - rho rho^T) + link spin inertias.
         mrr = (rho.T * mass) @ rho
         inertia = np.trace(mrr) * np.eye(3) - mrr + self._spin_inertia(data)
-        total = self.zmp_model.total_mass
         n_c = moment - cross3(c, force)
         n_flat = n_c - inertia @ alpha
-        f_flat = force - cross3(alpha, total * (com - c))
-        fz = float(f_flat[2])
+        # First order: the normal force of the actual motion. (Dividing by the held-flat normal
+        # force instead sent the FZMP kilometres away whenever a jolt made it near zero.)
+        fz = float(force[2])
         if not fz > 1e-6:
             return (float(c[0]), float(c[1]))
         return (float(c[0] - n_flat[1] / fz), float(c[1] + n_flat[0] / fz))

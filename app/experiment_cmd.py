@@ -1,0 +1,72 @@
+"""``counterbalance experiment``: the chapter 5 experiments (or a custom one), from one command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from sim.counterbalance import JACOBIAN_MODES
+
+
+def add_parser(sub, finite) -> None:
+    from sim.experiments import PRESETS
+
+    p = sub.add_parser("experiment", help="run the ZMP Jacobian Counterbalance on a chapter 5 preset or a motion")
+    p.add_argument("name", nargs="?", help=f"preset: {', '.join(PRESETS)}, or 'all' for the four of chapter 5")
+    p.add_argument("--iterations", type=int, default=5, help="most compensation iterations (default 5)")
+    p.add_argument("--alpha", type=finite, default=0.5, help="fraction of each correction taken (default 0.5)")
+    p.add_argument("--jacobian", default="table-analytic", help=f"one of {', '.join(JACOBIAN_MODES)}")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--out", metavar="DIR", help="write the corrected motion, corrections, CSVs and figures here")
+    p.add_argument("--motion", help="a motion file instead of a preset")
+    p.add_argument("--joints", help="comma-separated joints to correct (with --motion)")
+    p.add_argument("--wind", nargs=3, type=finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0))
+    p.add_argument("--slope", type=finite, default=0.0)
+
+
+def _line(d: dict) -> str:
+    reg, act = d["regular"], d["actual"]
+    return (f"{d['name']}: {reg['fzmp_episodes']} -> {act['fzmp_episodes']} FZMP episodes "
+            f"({reg['fzmp_steps']} -> {act['fzmp_steps']} steps), fell {act['fell']}, "
+            f"{len(d['iterations'])} iterations, {d['wall_time_s']:.1f} s")
+
+
+def run(args: argparse.Namespace, usage_error) -> int:
+    from app.experiment_files import run_and_save
+    from sim.experiments import PRESETS, custom_preset
+
+    if args.jacobian not in JACOBIAN_MODES:
+        raise usage_error(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
+    if args.motion:
+        if args.name:
+            raise usage_error("give a preset name or --motion, not both")
+        if not args.joints:
+            raise usage_error("--motion needs --joints a,b,...")
+        presets = [custom_preset(args.motion, [j.strip() for j in args.joints.split(",") if j.strip()],
+                                 wind=args.wind, slope=args.slope)]
+    elif args.name == "all":
+        presets = [PRESETS[n] for n in ("exp1", "exp2", "exp3", "exp4")]
+    elif args.name in PRESETS:
+        presets = [PRESETS[args.name]]
+    else:
+        raise usage_error(f"unknown experiment {args.name!r}; presets are {', '.join(PRESETS)}, or 'all'")
+    results = []
+    for preset in presets:
+        out = Path(args.out) / preset.name if args.out and len(presets) > 1 else (Path(args.out) if args.out else None)
+
+        def progress(fraction, iteration=0, fzmp_count=0, _name=preset.name):
+            print(f"\r{_name}: {fraction * 100:5.1f}%  iteration {iteration}  FZMP episodes {fzmp_count}   ",
+                  end="", file=sys.stderr, flush=True)
+
+        exp = run_and_save(preset, out_dir=out, iterations=args.iterations, alpha=args.alpha,
+                           jacobian=args.jacobian, progress=progress)
+        print(file=sys.stderr)
+        results.append(exp.to_dict())
+    if args.json:
+        print(json.dumps(results[0] if len(results) == 1 else results, indent=2))
+    else:
+        for d in results:
+            print(_line(d))
+    return 0

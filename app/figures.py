@@ -1,0 +1,100 @@
+"""Pictures of an experiment, after the thesis' figures (PNG, matplotlib's Agg backend).
+
+- ``joints.png`` (Fig. 5.2): the corrected joints' targets, regular run vs actual run.
+- ``adjustments.png`` (Fig. 5.3): the accumulated correction of each joint after each iteration.
+- ``zmp.png`` (Fig. 5.4): CoM and ZMP/FZMP x and y over time, the flat-sole polygon's extent
+  shaded, the fictitious-ZMP steps marked, regular vs actual.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim.joints import JOINT_INDEX  # noqa: E402
+
+
+def _extent(polygons, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.array([min((p[axis] for p in poly), default=np.nan) for poly in polygons])
+    hi = np.array([max((p[axis] for p in poly), default=np.nan) for poly in polygons])
+    return lo, hi
+
+
+def joints_figure(exp, path: Path) -> None:
+    res = exp.result
+    fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.2 * len(res.joints)), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], res.joints):
+        k = JOINT_INDEX[name]
+        ax.plot(res.regular.trace.t, res.regular.trace.q_target[:, k], lw=0.8, label="regular")
+        ax.plot(res.actual.trace.t, res.actual.trace.q_target[:, k], lw=0.8, label="actual (corrected)")
+        ax.set_ylabel(f"{name} [rad]")
+        ax.legend(loc="upper right", fontsize=7)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{exp.name}: corrected joints, regular vs actual (Fig. 5.2)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def adjustments_figure(exp, path: Path) -> None:
+    res = exp.result
+    t = res.regular.trace.t
+    base = res.regular.trace.q_target
+    fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.2 * len(res.joints)), sharex=True, squeeze=False)
+    from sim.counterbalance import motion_trajectory  # noqa: F401  (documentation link)
+    for ax, name in zip(axes[:, 0], res.joints):
+        k = JOINT_INDEX[name]
+        for it in res.iterations:
+            if it.traj_targets is None:
+                continue
+            n = min(len(t), len(it.traj_targets))
+            ax.plot(t[:n], it.traj_targets[:n, k] - base[:n, k], lw=0.7,
+                    label=f"it {it.index}{'' if it.accepted else ' (fell)'}")
+        ax.set_ylabel(f"d{name} [rad]")
+        ax.legend(loc="upper right", fontsize=6, ncol=3)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{exp.name}: accumulated adjustments per iteration (Fig. 5.3)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def zmp_figure(exp, path: Path) -> None:
+    res = exp.result
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
+    for col, (label, run) in enumerate((("regular", res.regular), ("actual", res.actual))):
+        tr = run.trace
+        for row, axis in enumerate(("x", "y")):
+            ax = axes[row, col]
+            lo, hi = _extent(tr.flat_polygon, row)
+            ax.fill_between(tr.t, lo, hi, color="c", alpha=0.2, lw=0, label="flat-sole polygon")
+            ax.plot(tr.t, tr.com[:, row], "k", lw=0.8, label="CoM")
+            ax.plot(tr.t, tr.zmp[:, row], color="purple", lw=0.6, label="ZMP")
+            flagged = tr.flag
+            ax.plot(tr.t[flagged], tr.fzmp[flagged, row], "r.", ms=2, label="FZMP (flagged)")
+            ax.set_ylabel(f"{axis} [m]")
+            ax.set_title(f"{label}: {run.summary.fzmp_episodes} FZMP episodes", fontsize=9)
+            if row == 0 and col == 0:
+                ax.legend(loc="upper left", fontsize=7)
+            span = np.nanmax(hi) - np.nanmin(lo)
+            ax.set_ylim(np.nanmin(lo) - 0.3 * span, np.nanmax(hi) + 0.3 * span)
+    for ax in axes[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(f"{exp.name}: CoM and ZMP, regular vs actual (Fig. 5.4)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def save_figures(exp, out: Path) -> list[Path]:
+    """Write the three figures into ``out``; returns their paths."""
+    paths = [out / "joints.png", out / "adjustments.png", out / "zmp.png"]
+    joints_figure(exp, paths[0])
+    adjustments_figure(exp, paths[1])
+    zmp_figure(exp, paths[2])
+    return paths
