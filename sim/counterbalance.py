@@ -67,6 +67,8 @@ class CorrectionConfig:
         rollout_delta: Target change of the rollout Jacobian [rad].
         max_step: Largest correction of one joint at one step [rad] (a guard against a
             near-singular J; the thesis' extreme corrections of section 6.3).
+        max_dp: Longest ZMP correction used [m]; longer ones are shortened to it (an FZMP far
+            outside says the foot is tipping fast, but a linear J means nothing that far out).
         live: Command each correction during the compensation run, as the thesis did. Off by
             default: a correction commanded for one 1 ms step is a torque spike to the servo
             (kp x dq), which on this model threw the robot (measured: 6 FZMP episodes in the
@@ -88,6 +90,7 @@ class CorrectionConfig:
     rollout_horizon: float = 0.06
     rollout_delta: float = 0.02
     max_step: float = 0.05
+    max_dp: float = 0.03
     live: bool = False
 
     def __post_init__(self) -> None:
@@ -105,7 +108,8 @@ class CorrectionConfig:
             raise ValueError(f"jacobian must be one of {JACOBIAN_MODES}, got {self.jacobian!r}")
         if self.inverse not in INVERSES:
             raise ValueError(f"inverse must be one of {INVERSES}, got {self.inverse!r}")
-        for name in ("damping", "sample_dt", "spacing", "lead", "rollout_horizon", "rollout_delta", "max_step"):
+        for name in ("damping", "sample_dt", "spacing", "lead", "rollout_horizon", "rollout_delta", "max_step",
+                     "max_dp"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
@@ -196,6 +200,8 @@ class _Observer:
         self.times: list[float] = []
         self.offsets: list[np.ndarray] = []
         self.pending: np.ndarray | None = None
+        self.leg_columns = np.array([k for k, name in enumerate(setup.joints) if BY_NAME[name].group.endswith("_leg")],
+                                    dtype=int)
 
     def command(self, step, t, q_target):
         if self.pending is None:
@@ -215,10 +221,18 @@ class _Observer:
         norm = float(np.hypot(*dp))
         if norm == 0.0:  # flagged for lack of load: there is no direction to correct in
             return
+        if norm > self.cfg.max_dp:
+            dp = dp * (self.cfg.max_dp / norm)
         if self.table is not None:
             j = self.table.lookup(data.qpos[self.robot.qpos_index])
         else:
             j = self.source(step, record, data)
+        if self.leg_columns.size and min(record.foot_force) > 10.0:
+            # Both feet loaded: the legs close a chain through the ground, and one leg joint alone
+            # cannot sway the body without fighting the other leg (a held-foot column would say
+            # it can: correcting exp2's hip rolls in double support threw the robot every time).
+            j = j.copy()
+            j[:, self.leg_columns] = 0.0
         inv = pinv(j) if self.cfg.inverse == "pinv" else damped_pinv(j, self.cfg.damping)
         qdot = inv @ dp
         dq = qdot if norm < self.cfg.zeta else self.alpha * qdot
@@ -405,7 +419,8 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         update, obs = play(new_traj, alpha=alpha, table=table, learn=settings.table, live=False)
         progress(min(1.0, (1 + (2 if settings.live else 1) * index) / total), iteration=index,
                  fzmp_count=update.summary.fzmp_episodes)
-        ok = not update.summary.fell
+        # Kept if it does not fall, or, when the motion it corrects fell, if it falls later.
+        ok = not update.summary.fell or (cur.summary.fell and update.summary.steps > cur.summary.steps)
         iterations.append(Iteration(index, alpha, corr, comp_run.summary, update.summary, ok,
                                     update.trace.q_target))
         if ok:
@@ -436,5 +451,73 @@ def _shape(corr: "Corrections", settings: CorrectionConfig, dt: float) -> "Corre
 
 
 def _better(a: Summary, b: Summary) -> bool:
-    """Whether run ``a`` is better balanced than ``b``: no fall, fewer episodes, fewer steps."""
-    return (a.fell, a.fzmp_episodes, a.fzmp_steps) < (b.fell, b.fzmp_episodes, b.fzmp_steps)
+    """Whether run ``a`` is better balanced than ``b``: no fall (or, both fallen, a later fall),
+    then fewer episodes, then fewer flagged steps."""
+    if a.fell != b.fell:
+        return not a.fell
+    if a.fell and a.steps != b.steps:
+        return a.steps > b.steps
+    return (a.fzmp_episodes, a.fzmp_steps) < (b.fzmp_episodes, b.fzmp_steps)
+
+
+# Entry points of the API's job kinds (app/kinds.py): fn(motion, **kwargs).
+
+@dataclass
+class LearnResult:
+    """A learning run: the regular run of the motion and the (q_a, J) table it filled."""
+
+    run: RunResult
+    table: JacobianTable
+
+    @property
+    def summary(self) -> Summary:
+        return self.run.summary
+
+    @property
+    def trace(self):
+        return self.run.trace
+
+    def to_dict(self) -> dict:
+        return {"summary": self.summary.to_dict(), "table_entries": int(len(self.table.keys))}
+
+
+def _settings(joints=None, alpha=None, zeta=None, iterations=None, jacobian=None) -> CorrectionConfig:
+    base = CorrectionConfig()
+    return replace(base, **{k: v for k, v in dict(joints=tuple(joints) if joints else None, alpha=alpha, zeta=zeta,
+                                                   iterations=iterations, jacobian=jacobian).items()
+                            if v is not None})
+
+
+def pipeline(motion: Motion, config: RunConfig | None = None, *, joints=None, alpha=None, zeta=None,
+             iterations=None, jacobian=None, progress=None) -> CounterbalanceResult:
+    """Regular, learning, compensation iterations and actual run (Figure 4.5)."""
+    return counterbalance(motion, config, _settings(joints, alpha, zeta, iterations, jacobian), progress=progress)
+
+
+def compensate(motion: Motion, config: RunConfig | None = None, **kwargs) -> CounterbalanceResult:
+    """The compensation iterations with their Jacobian updates; the same loop as :func:`pipeline`
+    (whose actual run is the last update run, so nothing more is simulated)."""
+    return pipeline(motion, config, **kwargs)
+
+
+def learn(motion: Motion, config: RunConfig | None = None, *, joints=None, jacobian=None,
+          progress=None) -> LearnResult:
+    """The learning run: play ``motion`` and store (q_a, J) every ``sample_dt``."""
+    config = config or RunConfig()
+    settings = _settings(joints=joints, jacobian=jacobian)
+    robot = Robot.load(config.slope)
+    dt = float(robot.model.opt.timestep)
+    setup = JacobianSetup.create(robot.model, settings.joints)
+    traj, _ = motion_trajectory(motion, config.interp)
+    t, q_t = _targets(traj, config, dt)
+    obs = _Observer(_JacobianSource(robot, setup, settings, q_t, config), robot, setup, settings,
+                    alpha=settings.alpha, table=None, learn=True, live=False, dt=dt)
+    result = run(None, config, controller=obs, robot=robot, targets=(t, q_t))
+    if progress is not None:
+        progress(1.0, iteration=0, fzmp_count=result.summary.fzmp_episodes)
+    return LearnResult(run=result, table=obs.new_table())
+
+
+def actual(motion: Motion, config: RunConfig | None = None, **_ignored) -> RunResult:
+    """The actual run: play the (corrected) motion MG' as it is."""
+    return run(motion, config or RunConfig())

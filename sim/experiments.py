@@ -38,7 +38,7 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("exp2", "walk.xml", ("back_1", "left_hip_3", "right_hip_3"), thesis="about 10 -> 5"),
     Preset("exp3", "walk.xml", ("back_1", "back_2"), slope=0.063, thesis="52 -> 33"),
     Preset("exp4", "walk_tuned.xml", ("back_1", "back_2"), wind=(-0.2, 0.0, 0.0), thesis="27 -> 4-5"),
-    Preset("exp4-strong", "walk_tuned.xml", ("back_1", "back_2"), wind=(-3.0, 0.0, 0.0),
+    Preset("exp4-strong", "walk_tuned.xml", ("back_1", "back_2"), wind=(-2.2, 0.0, 0.0),
            thesis="27 -> 4-5 (at 0.2 N)"),
 )}
 

@@ -1,0 +1,91 @@
+"""The counterbalance loop on the real model: a shortened experiment cuts the FZMP episodes."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.counterbalance import CorrectionConfig, Corrections, counterbalance, merge, motion_trajectory
+from sim.joints import JOINT_INDEX
+from sim.motion import motion_to_bytes, parse_motion, read_motion
+from sim.runner import RunConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def exp1_short(motions_dir):
+    motion = read_motion(motions_dir / "walk.xml")
+    return motion, counterbalance(motion, RunConfig(), CorrectionConfig(joints=("back_1", "back_2"), iterations=3))
+
+
+def test_a_shortened_exp1_cuts_the_episodes_of_its_regular_run(exp1_short):
+    _, res = exp1_short
+    regular, actual = res.regular.summary, res.actual.summary
+    assert regular.fzmp_episodes >= 5
+    assert actual.fzmp_episodes < regular.fzmp_episodes
+    assert not actual.fell
+    assert 1 <= len(res.iterations) <= 3
+
+
+def test_only_the_selected_joints_are_corrected(exp1_short, motions_dir):
+    motion, res = exp1_short
+    original, _ = motion_trajectory(motion)
+    # Figure B.3 merges whole-body via points: every joint keeps its value at the original via
+    # times, and only the selected joints are offset at the correction times.
+    at_via = res.trajectory.sample(original.times) - original.values
+    others = [k for name, k in JOINT_INDEX.items() if name not in ("back_1", "back_2")]
+    assert np.abs(at_via[:, others]).max() < 1e-12
+    at_corr = res.trajectory.sample(res.corrections.times) - original.sample(res.corrections.times)
+    assert np.abs(at_corr[:, others]).max() < 1e-12
+    assert set(res.corrections.joints) == {"back_1", "back_2"} and len(res.corrections.times) > 0
+
+
+def test_the_corrected_motion_is_a_valid_motion_file_that_replays_the_actual_run(exp1_short):
+    _, res = exp1_short
+    again = parse_motion(motion_to_bytes(res.corrected), source="corrected.xml")
+    traj, _ = motion_trajectory(again)
+    t = res.actual.trace.t
+    assert np.allclose(traj.sample(t), res.trajectory.sample(t), atol=1e-9)
+
+
+def test_merge_adds_correction_via_points_as_figure_b3(motions_dir):
+    traj, _ = motion_trajectory(read_motion(motions_dir / "walk.xml"))
+    corr = Corrections(("back_1",), np.array([2.0101, 5.0]), np.array([[0.1], [-0.05]]))
+    new = merge(traj, corr)
+    k = JOINT_INDEX["back_1"]
+    assert new(2.0101)[k] == pytest.approx(traj(2.0101)[k] + 0.1)
+    assert new(5.0)[k] == pytest.approx(traj(5.0)[k] - 0.05)
+    assert len(new.times) == len(traj.times) + 2 - int(np.isclose(traj.times, 5.0).any())
+    assert np.allclose(new.sample(traj.times[:10]), traj.values[:10])
+
+
+def test_bad_settings_are_refused():
+    for bad in (dict(alpha=0.0), dict(joints=("back_9",)), dict(jacobian="lookup"), dict(iterations=0)):
+        with pytest.raises(ValueError):
+            CorrectionConfig(**bad)
+
+
+def test_experiment_command_writes_its_files_and_json(tmp_path):
+    out = tmp_path / "exp"
+    proc = subprocess.run([sys.executable, "-m", "app", "experiment", "exp1", "--iterations", "1", "--json",
+                           "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(proc.stdout)
+    assert {"name", "joints", "regular", "iterations", "actual", "corrected_motion", "wall_time_s"} <= set(d)
+    assert d["joints"] == ["back_1", "back_2"] and len(d["iterations"]) == 1
+    for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "joints.png",
+                 "adjustments.png", "zmp.png"):
+        assert (out / name).stat().st_size > 100, name
+    read_motion(out / "corrected.xml")
+
+
+def test_experiment_command_refuses_bad_input():
+    for args, word in ((["experiment", "exp9"], "unknown experiment"),
+                       (["experiment", "--motion", "motions/walk.xml"], "--joints"),
+                       (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode")):
+        proc = subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
+        assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
