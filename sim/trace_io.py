@@ -38,6 +38,7 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
                            + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes it 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
