@@ -27,7 +27,7 @@ def _contacts(robot, d):
 
 
 def test_zmp_matches_cop_during_flat_footed_torso_and_arm_sway(robot):
-    """Newton-Euler with every term kept: the ZMP is the CoP. Measured: median 0.03 mm, max 1.1 mm."""
+    """Newton-Euler with every term kept: the ZMP is the CoP. Measured: median 0.003 mm, max 0.02 mm."""
     m = robot.model
     d = _settled(robot)
     mz = MultibodyZmp(m)
@@ -47,8 +47,8 @@ def test_zmp_matches_cop_during_flat_footed_torso_and_arm_sway(robot):
         assert cop is not None and d.ncon == 8, "feet must stay flat in this motion"
         errors.append(math.dist(zmp(state), cop))
         simple_errors.append(math.dist(zmp(state, rotational=False), cop))
-    assert np.median(errors) < 1e-4
-    assert max(errors) < 1.5e-3
+    assert np.median(errors) < 1e-5
+    assert max(errors) < 1e-4
     # The thesis' simplified ZMP (no link inertia terms) is visibly off during the same sway.
     assert max(simple_errors) > 3 * max(errors)
 
