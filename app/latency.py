@@ -1,6 +1,6 @@
 """Latency of ``GET /api/jobs/{id}`` while a job runs, against a real ``counterbalance serve``.
 
-    python -m app.latency [--requests 200] [--motion stand] [--url http://127.0.0.1:8000]
+    python -m app.latency [--requests 200] [--motion walk] [--url http://127.0.0.1:8000]
 
 Without ``--url`` it starts ``counterbalance serve --no-view`` on a free loopback port with a
 temporary workspace and stops it afterwards. It queues a regular job of the motion, waits until
@@ -72,7 +72,7 @@ def measure(url: str, *, requests: int, motion: str) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m app.latency", description=__doc__.splitlines()[0])
     parser.add_argument("--requests", type=int, default=200)
-    parser.add_argument("--motion", default="stand")
+    parser.add_argument("--motion", default="walk")
     parser.add_argument("--url", help="an already running server (loopback only)")
     args = parser.parse_args(argv)
     if args.url:
