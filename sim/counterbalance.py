@@ -415,6 +415,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
             if comp.alpha != alpha or (table is not None and comp.table is not table):
                 comp_run, comp = play(cur_traj, alpha=alpha, table=table, learn=False, live=False)
         corr = _shape(comp.corrections(), settings, dt)
+        corr = _single_support_legs(corr, comp_run.trace, comp.leg_columns, dt)
         new_traj = merge(cur_traj, corr)
         update, obs = play(new_traj, alpha=alpha, table=table, learn=settings.table, live=False)
         progress(min(1.0, (1 + (2 if settings.live else 1) * index) / total), iteration=index,
@@ -440,6 +441,18 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
     return CounterbalanceResult(joints=setup.joints, regular=regular, iterations=iterations, actual=best,
                                 trajectory=best_traj, corrected=corrected, corrections=accepted,
                                 settings=settings)
+
+
+def _single_support_legs(corr: "Corrections", trace, leg_columns: np.ndarray, dt: float) -> "Corrections":
+    """Drop the leg joints' part of correction points that land in double support (both soles
+    scheduled flat): there one leg joint alone cannot sway the body, see _Observer."""
+    if not leg_columns.size or not len(corr.times):
+        return corr
+    idx = np.clip(np.round(corr.times / dt).astype(int), 0, len(trace.flat) - 1)
+    both = trace.flat[idx].all(axis=1)
+    offsets = corr.offsets.copy()
+    offsets[np.ix_(both, leg_columns)] = 0.0
+    return Corrections(corr.joints, corr.times, offsets)
 
 
 def _shape(corr: "Corrections", settings: CorrectionConfig, dt: float) -> "Corrections":
