@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import mujoco
@@ -51,6 +52,7 @@ from sim import support
 from sim.zmp import Contacts, GroundFrame, MultibodyZmp, cross3, foot_contacts, ground_wrench
 
 NAN2 = (math.nan, math.nan)
+ALPHA_WINDOW = 5  # [steps] the support foot's angular acceleration is averaged over this many
 
 
 @dataclass(frozen=True)
@@ -164,6 +166,25 @@ class BalanceMeter:
         self._soles_xpos = data.geom_xpos[rows]
         self._soles_xmat = data.geom_xmat[rows]
         self._sole_row = (0, 1) if self.sole_geoms[0] == lo else (1, 0)
+        self._feet_cvel = [data.cvel[b] for b in self.foot_bodies]
+        self._omega = deque(maxlen=ALPHA_WINDOW + 1)  # (time, (w_left, w_right)) of recent steps
+
+    def _remember_omega(self, data: mujoco.MjData) -> None:
+        """Keep the feet's angular velocities of the last ALPHA_WINDOW steps (once per step)."""
+        t = data.time
+        if not self._omega or self._omega[-1][0] != t:
+            self._omega.append((t, (self._feet_cvel[0][:3].tolist(), self._feet_cvel[1][:3].tolist())))
+
+    def _foot_alpha(self, data: mujoco.MjData, foot: int) -> np.ndarray:
+        """The foot's angular acceleration (world frame) averaged over the last ALPHA_WINDOW steps.
+
+        A contact impulse kicks one step's ``cacc`` of a light foot rocking on an edge by tens of
+        rad/s^2; averaged over 5 ms it is the rotation the robot is really making (single 1-2 ms
+        FZMP spikes metres away were most of the walk_tuned.xml count under a strong wind)."""
+        if len(self._omega) < 2:
+            return data.cacc[self.foot_bodies[foot], :3].copy()
+        (t0, w0), (t1, w1) = self._omega[0], self._omega[-1]
+        return (np.array(w1[foot]) - np.array(w0[foot])) / (t1 - t0)
 
     def contacts(self, data: mujoco.MjData) -> Contacts:
         """The foot-ground contacts of the current step."""
@@ -196,6 +217,7 @@ class BalanceMeter:
         """
         if data is not self._data:
             self._bind(data)
+        self._remember_omega(data)
         if not self.zmp_model.single_tree:
             return self._measure_per_link(data, flat_feet, external)
         force, moment, simple, com = self.zmp_model.wrench_sums(data)
@@ -341,7 +363,7 @@ class BalanceMeter:
         c = np.array((pivot[0], pivot[1], 0.0))
         moment, force, com = np.array(moment), np.array(force), np.array(com)
         rot = self.frame.rotation
-        alpha = data.cacc[self.foot_bodies[anchor], :3] @ rot
+        alpha = self._foot_alpha(data, anchor) @ rot
         alpha = np.array((alpha[0], alpha[1], 0.0))
         # Only a rotation that lifts the sole off the ground is a tip: the sole's centre must
         # accelerate away from the plane. A foot rocking back down onto its sole (or braking a

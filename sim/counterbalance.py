@@ -67,6 +67,8 @@ class CorrectionConfig:
         rollout_delta: Target change of the rollout Jacobian [rad].
         max_step: Largest correction of one joint at one step [rad] (a guard against a
             near-singular J; the thesis' extreme corrections of section 6.3).
+        width: Each correction is spread over the motion's via points within this many seconds
+            of it (raised cosine; 0 is Figure B.3 exactly, see :func:`merge`).
         max_dp: Longest ZMP correction used [m]; longer ones are shortened to it (an FZMP far
             outside says the foot is tipping fast, but a linear J means nothing that far out).
         live: Command each correction during the compensation run, as the thesis did. Off by
@@ -87,6 +89,7 @@ class CorrectionConfig:
     sample_dt: float = 0.02
     spacing: float = 0.02
     lead: float = 0.1
+    width: float = 0.1
     rollout_horizon: float = 0.06
     rollout_delta: float = 0.02
     max_step: float = 0.05
@@ -108,7 +111,7 @@ class CorrectionConfig:
             raise ValueError(f"jacobian must be one of {JACOBIAN_MODES}, got {self.jacobian!r}")
         if self.inverse not in INVERSES:
             raise ValueError(f"inverse must be one of {INVERSES}, got {self.inverse!r}")
-        for name in ("damping", "sample_dt", "spacing", "lead", "rollout_horizon", "rollout_delta", "max_step",
+        for name in ("damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon", "rollout_delta", "max_step",
                      "max_dp"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
@@ -331,8 +334,15 @@ def _limits(q: np.ndarray) -> np.ndarray:
     return np.clip(q, lo, hi)
 
 
-def merge(traj: Trajectory, corr: Corrections) -> Trajectory:
-    """MG -> MG': Figure B.3's adjustment with the correction via points, within joint limits."""
+def merge(traj: Trajectory, corr: Corrections, width: float = 0.0) -> Trajectory:
+    """MG -> MG': Figure B.3's adjustment with the correction via points, within joint limits.
+
+    With ``width`` > 0 [s] each correction is also spread over the motion's own via points
+    within ``width`` of it, by a raised-cosine weight (1 at the correction, 0 at ``width``): on a
+    motion with via points every 40 ms a lone correction point is a 40 ms blip the servos barely
+    follow, while the thesis' motions, with via points 0.5 s apart, turned it into a broad lean.
+    ``width`` = 0 is Figure B.3 exactly.
+    """
     if len(corr.times) == 0:
         return traj
     cols = [JOINT_NAMES.index(j) for j in corr.joints]
@@ -341,9 +351,21 @@ def merge(traj: Trajectory, corr: Corrections) -> Trajectory:
     tc, off = tc[keep], corr.offsets[keep]
     if len(tc) == 0:
         return traj
+    base = traj
+    if width > 0:
+        # Spread first (on the motion's own via points), then merge the correction points on the
+        # spread motion so they keep exactly their own offset on top of their neighbours' share.
+        values = traj.values.copy()
+        d = np.abs(traj.times[:, None] - tc[None, :])  # (m, p)
+        w = np.where(d < width, 0.5 * (1 + np.cos(np.pi * d / width)), 0.0)
+        values[:, cols] += w @ off
+        base = Trajectory(traj.times, _limits(values), method=traj.method)
+        share = np.where(np.abs(tc[:, None] - tc[None, :]) < width,
+                         0.5 * (1 + np.cos(np.pi * np.abs(tc[:, None] - tc[None, :]) / width)), 0.0)
+        off = share @ off - base.sample(tc)[:, cols] + traj.sample(tc)[:, cols]
     dq = np.zeros((len(tc), traj.values.shape[1]))
     dq[:, cols] = off
-    adjusted = traj.adjust(tc, dq)
+    adjusted = base.adjust(tc, dq)
     return Trajectory(adjusted.times, _limits(adjusted.values), method=traj.method)
 
 
@@ -416,7 +438,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
                 comp_run, comp = play(cur_traj, alpha=alpha, table=table, learn=False, live=False)
         corr = _shape(comp.corrections(), settings, dt)
         corr = _single_support_legs(corr, comp_run.trace, comp.leg_columns, dt)
-        new_traj = merge(cur_traj, corr)
+        new_traj = merge(cur_traj, corr, settings.width)
         update, obs = play(new_traj, alpha=alpha, table=table, learn=settings.table, live=False)
         progress(min(1.0, (1 + (2 if settings.live else 1) * index) / total), iteration=index,
                  fzmp_count=update.summary.fzmp_episodes)
