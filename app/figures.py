@@ -46,7 +46,6 @@ def adjustments_figure(exp, path: Path) -> None:
     t = res.regular.trace.t
     base = res.regular.trace.q_target
     fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.2 * len(res.joints)), sharex=True, squeeze=False)
-    from sim.counterbalance import motion_trajectory  # noqa: F401  (documentation link)
     for ax, name in zip(axes[:, 0], res.joints):
         k = JOINT_INDEX[name]
         for it in res.iterations:
@@ -56,7 +55,10 @@ def adjustments_figure(exp, path: Path) -> None:
             ax.plot(t[:n], it.traj_targets[:n, k] - base[:n, k], lw=0.7,
                     label=f"it {it.index}{'' if it.accepted else ' (fell)'}")
         ax.set_ylabel(f"d{name} [rad]")
-        ax.legend(loc="upper right", fontsize=6, ncol=3)
+        if res.iterations:
+            ax.legend(loc="upper right", fontsize=6, ncol=3)
+        else:
+            ax.text(0.5, 0.5, "no iteration: the regular run had no FZMP", transform=ax.transAxes, ha="center")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{exp.name}: accumulated adjustments per iteration (Fig. 5.3)")
     fig.tight_layout()
