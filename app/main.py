@@ -98,7 +98,8 @@ def request_stop(app: FastAPI) -> None:
 def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
                templates: str | os.PathLike[str] = TEMPLATES_DIR,
                max_queue: int = DEFAULT_MAX_QUEUE, warm: bool = False,
-               cancel_grace_s: float = 3.0, max_body_bytes: int = MAX_BODY_BYTES) -> FastAPI:
+               cancel_grace_s: float = 3.0, max_body_bytes: int = MAX_BODY_BYTES,
+               view: dict[str, Any] | None = None) -> FastAPI:
     """The API app on ``workspace`` (see ``app.storage`` for its layout).
 
     Args:
@@ -108,6 +109,8 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         warm: Start the worker process at start-up rather than at the first job.
         cancel_grace_s: Time a cancelled job may take before its worker is killed.
         max_body_bytes: Largest request body.
+        view: Also start the browser view on the same session: keyword arguments of
+            ``web.view.start_view`` (``host``, ``port``, ``default_motion``); None: the API alone.
     """
 
     @asynccontextmanager
@@ -117,9 +120,15 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
                                               cancel_grace_s=cancel_grace_s))
         session.start(warm=warm)
         app.state.session = session
+        app.state.view = None
         try:
+            if view is not None:
+                from web.view import start_view
+                app.state.view = start_view(session, **view)
             yield
         finally:
+            if app.state.view is not None:
+                app.state.view.close()
             session.close()
 
     app = FastAPI(title="counterbalance", version="0.1.0", lifespan=lifespan,

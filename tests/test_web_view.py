@@ -1,0 +1,86 @@
+"""The view bound to a session, without a browser: edits go to the session, session changes
+come back to the GUI, a trace replays (one scene update per frame)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from app.storage import Storage
+from app.session import Session
+from sim.motion import read_motion
+from sim.runner import RunConfig, run
+from sim.trace_io import write_trace_csv
+from app.traces import read_trace
+from web.view import Replay, View
+
+USER = SimpleNamespace(client=object())  # an event from a browser (not our own assignment)
+
+
+@pytest.fixture
+def view(tmp_path):
+    session = Session(Storage(tmp_path / "ws"))  # jobs never started: no worker process
+    session.storage.acquire()
+    v = View(session, port=0)
+    yield v
+    v.close()
+    session.storage.release()
+
+
+def test_gui_edits_go_through_the_session(view):
+    s = view.session
+    s.load_motion("sway")
+    view._sync_from_session(force=True)
+    seq = view.g_seq.value
+    joint = view.g_joint.value
+    view.g_value.value = view.g_value.value + 0.05
+    expected = view.g_value.value
+    view._on_apply_point(USER)
+    motion = s.storage.read_motion("sway").motion
+    got = next(q for q in motion.sequences if q.id == seq).values[joint][0]
+    assert got == pytest.approx(expected)
+    view.g_joints["neck"].value = True  # our own assignment: ignored
+    assert "neck" not in s.settings.joints
+    view._on_joint_box(USER)
+    assert "neck" in s.settings.joints
+    view.g_wind.value = (-1.0, 0.0, 0.0)
+    view._on_environment(USER)
+    assert s.environment.wind == (-1.0, 0.0, 0.0)
+
+
+def test_an_invalid_edit_is_refused_and_the_gui_shows_the_session_again(view):
+    for box in view.g_joints.values():
+        box.value = False
+    view._on_joint_box(USER)  # no joint at all: refused by the session
+    assert view.session.settings.joints == ("back_1", "back_2")
+    assert view.g_joints["back_1"].value and view.g_joints["back_2"].value
+
+
+def test_api_side_changes_show_in_the_gui(view):
+    view.session.set_settings({"joints": ["left_hip_3"], "alpha": 0.25})
+    view.session.set_environment({"wind": [0.0, 2.0, 0.0], "slope": 0.05})
+    view._sync_from_session()
+    assert view.g_joints["left_hip_3"].value and not view.g_joints["back_1"].value
+    assert view.g_alpha.value == 0.25 and tuple(view.g_wind.value) == (0.0, 2.0, 0.0)
+    assert view.scene.robot.frame.slope == pytest.approx(0.05)
+
+
+def test_a_trace_replays_one_atomic_update_per_frame(view, tmp_path, motions_dir):
+    motion = read_motion(motions_dir / "stand.xml")
+    result = run(motion, RunConfig(tail_s=0.0))
+    path = tmp_path / "trace.csv"
+    write_trace_csv(result.trace.truncate(400), path)
+    view.replay = Replay({"id": 1, "environment": {"wind": [-1.0, 0, 0], "slope": 0.0}},
+                         read_trace(path))
+    before = view.scene.updates
+    for i in (0, 100, 399):
+        view.show_frame(i)
+    assert view.scene.updates == before + 3
+    contacts, polygon = view.scene.contacts()
+    assert len(contacts) == 8 and len(polygon) >= 4  # both soles flat: all corners touch
+    # the trunk's centre of mass is where the trace has it
+    trunk = view.scene.robot.frame.to_ground(view.scene.data.xipos[view.scene.robot.trunk])
+    assert np.allclose(trunk, view.replay.trunk[399], atol=1e-6)
+    assert view.scene.h_wind.visible

@@ -1,0 +1,163 @@
+"""The 3D scene: the robot from the MuJoCo model (mjviser), the ground, the balance overlays.
+
+The robot's geometry comes from mjviser's ``ViserMujocoScene`` (batched handles, one per group of
+identical bodies). Its camera tracking moves the whole scene by minus the root body's position,
+which our overlays would have to follow; it is turned off here so that everything is drawn in the
+world frame (the camera is pointed at the robot instead).
+
+Replay from a trace: the trace CSV holds the joint angles and the trunk's centre of mass but not
+the waist's pose, so a frame is posed by ``Robot.place`` (soles on the plane, waist upright) and
+then moved rigidly so that the trunk's centre of mass is where the trace has it. The contact
+points are the sole corners within ``CONTACT_TOL`` of the plane; the support polygon is their
+hull (the flat soles' rectangles when none is that close).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+import viser
+
+from sim.robot import Robot
+from web import overlays as ov
+
+CONTACT_TOL = 0.005
+"""Height above the plane [m] below which a sole corner counts as a contact point."""
+
+
+class RobotScene:
+    """The viser scene of one server: robot, ground and overlays.
+
+    Args:
+        server: The viser server.
+        slope: Ground slope [rad] (downhill along +x).
+    """
+
+    def __init__(self, server: viser.ViserServer, slope: float = 0.0) -> None:
+        from mjviser import ViserMujocoScene
+        from mjviser.conversions import get_body_name
+
+        self.server = server
+        self.robot = Robot.load(slope)
+        self.data = mujoco.MjData(self.robot.model)
+        self.mj = ViserMujocoScene(server, self.robot.model, num_envs=1)
+        self.mj.camera_tracking_enabled = False
+        floor = self.robot.model.geom("floor")
+        self._floor_name = f"/fixed_bodies/{get_body_name(self.robot.model, floor.bodyid[0])}/floor"
+        self._soles = [self.robot.model.geom(n).id for n in ("left_sole", "right_sole")]
+        self.updates = 0
+        """Scene updates sent (one ``server.atomic()`` block each)."""
+        s = server.scene
+        self.h_zmp = s.add_line_segments("/overlay/zmp", np.zeros((2, 2, 3)), ov.PURPLE, thickness=0.004)
+        self.h_zmp_text = s.add_label("/overlay/zmp/text", "ZMP", font_screen_scale=0.8)
+        self.h_com = s.add_line_segments("/overlay/com", np.zeros((2, 2, 3)), ov.BLACK, thickness=0.004)
+        self.h_com_drop = s.add_line_segments("/overlay/com_drop", np.zeros((1, 2, 3)), ov.BLACK,
+                                              thickness=0.0015)
+        self.h_com_text = s.add_label("/overlay/com/text", "CoM", font_screen_scale=0.8)
+        self.h_com_ground = s.add_icosphere("/overlay/com_ground", radius=0.006, color=ov.BLACK)
+        self.h_cop = s.add_icosphere("/overlay/cop", radius=0.006, color=ov.GREEN)
+        self.h_fzmp = s.add_icosphere("/overlay/fzmp", radius=0.009, color=ov.ORANGE)
+        self.h_polygon = s.add_line_segments("/overlay/polygon", np.zeros((1, 2, 3)), ov.CYAN,
+                                             thickness=0.003)
+        self.h_contacts = s.add_point_cloud("/overlay/contacts", np.zeros((1, 3)),
+                                            np.array([ov.ORANGE], dtype=np.uint8), point_size=0.006)
+        self.h_wind = s.add_arrows("/overlay/wind", np.zeros((1, 2, 3)), ov.YELLOW,
+                                   shaft_radius=0.006, head_radius=0.014, head_length=0.03,
+                                   visible=False)
+        self.h_trail = s.add_line_segments("/overlay/trail", np.zeros((1, 2, 3)), ov.PURPLE,
+                                           thickness=0.0015)
+        self.pose(self._initial())
+
+    # -- environment ----------------------------------------------------------------------------
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return self.robot.frame.rotation
+
+    def set_slope(self, slope: float) -> None:
+        """Tilt the ground (and the frame overlays are drawn in)."""
+        if abs(float(slope) - self.robot.frame.slope) < 1e-12:
+            return
+        robot = Robot.load(slope)
+        self.robot = robot
+        self.data = mujoco.MjData(robot.model)
+        self.server.scene.add_grid(self._floor_name, infinite_grid=True, fade_distance=50.0,
+                                   shadow_opacity=0.2, plane_opacity=0.4,
+                                   wxyz=robot.frame.quat)
+
+    # -- posing ---------------------------------------------------------------------------------
+
+    def _initial(self) -> np.ndarray:
+        from sim.robot import initial_pose
+        return initial_pose()
+
+    def pose(self, q: Sequence[float], trunk: Sequence[float] | None = None) -> None:
+        """Pose the model's data (not yet shown): joints ``q`` (22,), trunk CoM at ``trunk``
+        (ground frame) if given."""
+        self.robot.place(self.data, np.asarray(q, dtype=float))
+        if trunk is not None and all(np.isfinite(trunk)):
+            target = self.robot.frame.to_world(np.asarray(trunk, dtype=float))
+            self.data.qpos[:3] += target - self.data.xipos[self.robot.trunk]
+            mujoco.mj_kinematics(self.robot.model, self.data)
+
+    def contacts(self, flat: Sequence[bool] = (True, True)) -> tuple[list, list]:
+        """(contact points, support polygon) of the posed data, ground frame (x, y)."""
+        model, data = self.robot.model, self.data
+        corners = []
+        for k, g in enumerate(self._soles):
+            size = model.geom_size[g]
+            rect = ov.sole_rectangle(data.geom_xpos[g], data.geom_xmat[g], (size[0], size[1]))
+            rect = rect - data.geom_xmat[g].reshape(3, 3)[:, 2] * size[2]  # the sole's underside
+            corners.append((k, self.robot.frame.to_ground(rect)))
+        touching = [c[:2] for _, rect in corners for c in rect if c[2] < CONTACT_TOL]
+        if touching:
+            return touching, ov.convex_hull_xy(touching)
+        flat_pts = [c[:2] for k, rect in corners if flat[k] for c in rect]
+        return [], ov.convex_hull_xy(flat_pts)
+
+    # -- drawing --------------------------------------------------------------------------------
+
+    def show(self, overlay: ov.Overlay | None, trail: np.ndarray | None = None) -> None:
+        """Send the posed robot and ``overlay`` to every client in one atomic update."""
+        with self.server.atomic():
+            self.mj.update_from_mjdata(self.data)
+            if overlay is not None:
+                self._draw(overlay, trail)
+        self.updates += 1
+
+    def _draw(self, o: ov.Overlay, trail: np.ndarray | None) -> None:
+        self.h_zmp.points = o.zmp_cross
+        self.h_zmp.colors = np.broadcast_to(np.array(o.zmp_color, np.uint8), (2, 2, 3)).copy()
+        self.h_zmp_text.position = o.zmp_cross[0][1] + (0.0, 0.0, 0.01)
+        self.h_zmp_text.text = o.zmp_text
+        self.h_com.points = o.com_cross
+        self.h_com_drop.points = o.com_drop
+        self.h_com_text.position = o.com_drop[0][0] + (0.02, 0.0, 0.0)
+        self.h_com_text.text = o.com_text
+        self.h_com_ground.position = o.com_ground
+        if o.cop is not None:
+            self.h_cop.position = o.cop
+        self.h_cop.visible = o.cop is not None
+        if o.fzmp is not None:
+            self.h_fzmp.position = o.fzmp
+            self.h_fzmp.color = o.fzmp_color
+        self.h_fzmp.visible = o.fzmp is not None
+        segs = ov.loop_segments(o.polygon)
+        self.h_polygon.visible = len(segs) > 0
+        if len(segs):
+            self.h_polygon.points = segs
+        self.h_contacts.visible = len(o.contacts) > 0
+        if len(o.contacts):
+            self.h_contacts.points = o.contacts.astype(np.float32)
+            self.h_contacts.colors = np.broadcast_to(np.array(ov.ORANGE, np.uint8),
+                                                     (len(o.contacts), 3)).copy()
+        self.h_wind.visible = o.wind is not None
+        if o.wind is not None:
+            self.h_wind.points = o.wind[None]
+        if trail is not None and len(trail) >= 2:
+            self.h_trail.points = np.stack([trail[:-1], trail[1:]], axis=1)
+            self.h_trail.visible = True
+        else:
+            self.h_trail.visible = False
