@@ -50,7 +50,7 @@ def test_zmp_is_purple_and_turns_red_while_flagged():
     assert flagged.zmp_color == ov.RED and flagged.fzmp_color == ov.RED and flagged.flag
 
 
-@pytest.mark.parametrize("force", [(-0.2, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 2.0, 0.0), (1.0, 1.0, 0.0)])
+@pytest.mark.parametrize("force", [(-0.2, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.2, 0.0), (1.0, 1.0, 0.0)])
 def test_wind_arrow_length_is_proportional_to_the_force(force):
     o = ov.overlay_from_record(record(), wind=force, trunk=(0.0, 0.0, 0.3))
     start, end = o.wind

@@ -36,6 +36,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--motion", default="sway")
+    parser.add_argument("--no-pose-counter", action="store_true",
+                        help="do not run the page-side counter of shown frames")
     parser.add_argument("--size", type=int, nargs=2, default=(1280, 800), metavar=("W", "H"),
                         help="browser viewport [px] (software WebGL: smaller renders faster)")
     args = parser.parse_args()
@@ -72,7 +74,10 @@ def main() -> int:
                     const b = e.querySelector('input[type=checkbox]'); if (b) { b.click(); return; } }
                 }""")
                 page.wait_for_timeout(1000)
-                page.evaluate("""() => { window.__poses = 0; let last = null;
+                if args.no_pose_counter:
+                    page.evaluate("window.__skip = true")
+                page.evaluate("""() => { window.__poses = 0;
+                  if (window.__skip) return; let last = null;
                   const box = [...document.querySelectorAll('input')].filter(i => i.offsetParent)
                                 .pop();  // the replay's Time [s] number box (last input)
                   const tick = () => { if (box.value !== last) { last = box.value; window.__poses++; }

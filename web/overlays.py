@@ -31,9 +31,9 @@ LIFT = 0.002
 """Height of ground overlays above the plane [m]."""
 CROSS_HALF = 0.03
 """Half the length of a crosshair's arms [m]."""
-WIND_M_PER_N = 0.1
+WIND_M_PER_N = 0.25
 """Length of the wind arrow per newton of force [m/N]."""
-WIND_MAX_M = 0.5
+WIND_MAX_M = 0.4
 """Longest wind arrow drawn [m] (a larger force is drawn at this length)."""
 
 

@@ -145,7 +145,7 @@ class View:
             self.g_play = gui.add_checkbox("Play", False)
             self.g_rate = gui.add_markdown("")
             self.g_speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
-            self.g_scrub = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.001, initial_value=0.0)
+            self.g_scrub = gui.add_slider("Replay time [s]", min=0.0, max=1.0, step=0.001, initial_value=0.0)
             self.g_scrub.on_update(self._on_scrub)
 
     def _notify(self, title: str, body: str, event=None, color: str | None = None) -> None:
