@@ -51,10 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--interp", default="simple", help=f"interpolation: {', '.join(METHODS)}")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument("--trace", metavar="CSV", help="also write the per-step trace as CSV")
-    serve = sub.add_parser("serve", help="run the HTTP API (and, later, the browser view)")
+    serve = sub.add_parser("serve", help="run the HTTP API and the browser view")
     serve.add_argument("--no-view", action="store_true", help="run the API alone, without the view")
     serve.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     serve.add_argument("--api-port", type=_port, default=8000, help="API port (default 8000)")
+    serve.add_argument("--view-port", type=_port, default=8080,
+                       help="browser view port (default 8080)")
     serve.add_argument("--workspace", default="workspace", metavar="DIR",
                        help="where edited motions, results and the run history live "
                             "(default ./workspace)")
@@ -74,10 +76,8 @@ def _port(text: str) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    """Run the API with uvicorn until interrupted (SIGINT/SIGTERM shut it down cleanly)."""
-    if not args.no_view:
-        raise UsageError("the browser view is not built yet; run 'counterbalance serve --no-view' "
-                         "for the API alone")
+    """Run the API with uvicorn (and the view, unless --no-view) until interrupted
+    (SIGINT/SIGTERM shut it down cleanly)."""
     import uvicorn
 
     from app.errors import AppError
@@ -91,7 +91,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         probe.release()
     except AppError as exc:
         raise UsageError(str(exc)) from None
-    app = create_app(workspace, warm=True)
+    view = None if args.no_view else {"host": args.host, "port": args.view_port,
+                                       "default_motion": Path(DEFAULT_MOTION).stem}
+    app = create_app(workspace, warm=True, view=view)
     # timeout_graceful_shutdown: an open event stream must not hold the shutdown until its job ends
     config = uvicorn.Config(app, host=args.host, port=args.api_port, log_level="warning",
                             access_log=False, timeout_graceful_shutdown=2)

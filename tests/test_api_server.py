@@ -144,11 +144,9 @@ def test_an_edit_and_a_result_survive_a_restart(server, workspace):
         assert again.stop(), again.stderr
 
 
-def test_serve_without_no_view_says_the_view_is_not_built():
-    start = time.monotonic()
-    out = subprocess.run([sys.executable, "-m", "app", "serve"], cwd=ROOT, capture_output=True,
-                         text=True, timeout=60)
+def test_serve_refuses_a_bad_view_port():
+    out = subprocess.run([sys.executable, "-m", "app", "serve", "--view-port", "99999"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "browser view is not built yet" in lines[0]
-    assert time.monotonic() - start < 30
+    assert len(lines) == 1 and "port" in lines[0]

@@ -1,0 +1,181 @@
+"""The browser view in a real headless Chromium against `counterbalance serve` run as a process.
+
+Needs Python Playwright (the driver only, never `playwright install`) and Debian's chromium at
+/usr/bin/chromium (`.ci/run` installs it); see ../shared/browser-testing.md.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+pytest.importorskip("playwright")
+from playwright.sync_api import sync_playwright  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--no-first-run"]
+
+pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM),
+                                reason=f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait(predicate, timeout: float, what: str, every: float = 0.2):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture()
+def served(tmp_path):
+    api, view = _free_port(), _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "serve", "--api-port", str(api), "--view-port", str(view),
+         "--workspace", str(tmp_path / "ws")],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    try:
+        while len([x for x in lines if x.startswith("counterbalance ")]) < 2:
+            line = proc.stdout.readline()
+            assert line, proc.stderr.read()
+            lines.append(line.strip())
+        urls = [x for x in lines if x.startswith("counterbalance ")]
+        assert any(f":{view}" in x and "view" in x for x in urls), urls
+        assert any(f":{api}" in x and "API" in x for x in urls), urls
+        http = httpx.Client(base_url=f"http://127.0.0.1:{api}", timeout=10)
+        yield http, f"http://127.0.0.1:{view}/"
+        http.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+def _control(page, label: str):
+    """The element a viser GUI label names (its `for` target)."""
+    target = page.locator(f"label:text-is('{label}')").first.get_attribute("for")
+    return page.locator(f"[id='{target}']")
+
+
+_TICK_JS = """label => {
+  const all = [...document.querySelectorAll('p, label, span, div')];
+  const text = all.find(e => e.textContent.trim() === label && e.offsetParent !== null
+                             && !e.closest('[role=option]'));
+  for (let e = text; e; e = e.parentElement) {
+    const box = e.querySelector('input[type=checkbox]');
+    if (box) { box.click(); return true; }
+  }
+  return false;
+}"""
+
+
+def _tick(page, label: str) -> None:
+    """Click the checkbox of the GUI row labelled ``label``."""
+    assert page.evaluate(_TICK_JS, label), f"no checkbox row {label!r}"
+
+
+def _type(locator, text: str) -> None:
+    locator.click()
+    locator.press("Control+a")
+    locator.fill(text)
+    locator.press("Enter")
+    locator.blur()
+
+
+def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
+    http, url = served
+    assert http.get("/api/settings").status_code == 200
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.goto(url)
+            page.get_by_text("Apply via point").wait_for(timeout=30000)
+            page.wait_for_timeout(1000)
+
+            # a via point: FIRST_STEP back_1[0] of walk, through the slider's number box
+            before = http.get("/api/motions/walk").json()
+            seq = next(s for s in before["sequences"] if s["id"] == "FIRST_STEP")
+            old = seq["values"]["back_1"][0]
+            new = round(old + 0.1, 2)
+            value_box = _control(page, "Value [rad]").locator("xpath=..").locator(
+                "input:not([type='hidden'])").first
+            _type(value_box, f"{new}")
+            page.wait_for_timeout(300)
+            page.get_by_text("Apply via point").click()
+
+            def edited():
+                data = http.get("/api/motions/walk").json()
+                s = next(s for s in data["sequences"] if s["id"] == "FIRST_STEP")
+                return abs(s["values"]["back_1"][0] - new) < 1e-6
+            _wait(edited, 10, "the via point edit to reach the API")
+
+            # a joint for correction
+            page.get_by_text("left leg", exact=True).click()
+            page.wait_for_timeout(500)
+            _tick(page, "left_hip_3")
+            _wait(lambda: "left_hip_3" in http.get("/api/settings").json()["joints"], 10,
+                  "left_hip_3 in /api/settings")
+
+            # wind
+            _type(_control(page, "Wind [N]"), "-0.2")  # the label names the x box
+            _wait(lambda: http.get("/api/environment").json()["wind"][0] == -0.2, 10,
+                  "the wind in /api/environment")
+
+            # one compensation iteration, from the GUI
+            _type(_control(page, "Iterations"), "1")
+            _wait(lambda: http.get("/api/settings").json()["iterations"] == 1, 10, "iterations=1")
+            page.get_by_text("Compensation iterations").click()
+            job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10,
+                        "the job to appear")
+            done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
+                         in ("done", "failed", "cancelled") and j, 240, "the job to end", every=1)
+            assert done["state"] == "done", done
+            assert done["kind"] == "pipeline"
+            assert done["settings"]["joints"][-1] == "left_hip_3"
+            assert done["environment"]["wind"][0] == -0.2
+            result = http.get(f"/api/jobs/{job['id']}/files/result.json").json()
+            assert 1 <= len(result["iterations"]) <= 1, result["iterations"]  # the GUI's limit
+            assert result["actual"]["steps"] > 0
+            # the view loads the run for replay and tells the user
+            page.get_by_text(f"pipeline job {job['id']} (walk)").wait_for(timeout=20000)
+            # scrub the replay to mid-walk through the slider's number box
+            scrub = _control(page, "Replay time [s]").locator("xpath=..").locator(
+                "input:not([type='hidden'])").first
+            _type(scrub, "3.3")
+            page.wait_for_timeout(2500)
+            shot = tmp_path / "view.png"
+            page.screenshot(path=str(shot))
+            assert shot.stat().st_size > 10_000
+            try:
+                out = ROOT / "docs" / "screenshots"
+                out.mkdir(parents=True, exist_ok=True)
+                shutil.copy(shot, out / "view.png")
+            except OSError:
+                pass
+        finally:
+            browser.close()
