@@ -6,27 +6,12 @@ from __future__ import annotations
 import csv
 import json
 import os
-import tempfile
 from pathlib import Path
 
 from app.figures import save_figures
 from sim.experiments import ExperimentResult, run_experiment
 from sim.motion import write_motion
-from sim.trace_io import write_trace_csv
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+from sim.trace_io import atomic_write, write_trace_csv
 
 
 def write_outputs(exp: ExperimentResult, out: Path) -> None:
@@ -38,14 +23,11 @@ def write_outputs(exp: ExperimentResult, out: Path) -> None:
     write_motion(res.corrected, out / "corrected.xml")
     rows = [["t"] + list(res.joints)]
     rows += [[f"{t:.6f}"] + [f"{v:.6g}" for v in row] for t, row in zip(res.corrections.times, res.corrections.offsets)]
-    import io
-    buf = io.StringIO()
-    csv.writer(buf).writerows(rows)
-    _atomic_text(out / "corrections.csv", buf.getvalue())
+    atomic_write(out / "corrections.csv", lambda fh: csv.writer(fh).writerows(rows))
     write_trace_csv(res.regular.trace, out / "regular.csv")
     write_trace_csv(res.actual.trace, out / "actual.csv")
     save_figures(exp, out)
-    _atomic_text(out / "result.json", json.dumps(exp.to_dict(), indent=2))
+    atomic_write(out / "result.json", lambda fh: fh.write(json.dumps(exp.to_dict(), indent=2)))
 
 
 def run_and_save(preset, *, out_dir: str | os.PathLike | None = None, **kwargs) -> ExperimentResult:

@@ -21,21 +21,14 @@ def trace_columns() -> list[str]:
     return cols
 
 
-def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
-    """Write ``trace`` to ``path`` atomically (temp file in the same folder, then rename)."""
+def atomic_write(path: str | os.PathLike, write) -> None:
+    """Write a text file atomically: ``write(fh)`` fills a temp file in the same folder, which is
+    flushed, fsynced and renamed onto ``path``; on any error the old file stays and the temp goes."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(trace_columns())
-            for i in range(len(trace.t)):
-                row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
-                       trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
-                       *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
-                       int(trace.flat[i, 1]), *trace.trunk[i]]
-                w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
-                           + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)  # mkstemp makes it 0600
@@ -43,6 +36,23 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
+    """Write ``trace`` to ``path`` atomically (temp file in the same folder, then rename)."""
+
+    def rows(fh) -> None:
+        w = csv.writer(fh)
+        w.writerow(trace_columns())
+        for i in range(len(trace.t)):
+            row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
+                   trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
+                   *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
+                   int(trace.flat[i, 1]), *trace.trunk[i]]
+            w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
+                       + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
+
+    atomic_write(path, rows)
 
 
 def _py(v):
