@@ -391,11 +391,6 @@ def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
 ProgressFn = Callable[..., None]
 
 
-def _run(traj, config, robot, controller=None) -> RunResult:
-    dt = float(robot.model.opt.timestep)
-    return run(None, config, controller=controller, robot=robot, targets=_targets(traj, config, dt))
-
-
 def counterbalance(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None,
                    *, progress: ProgressFn | None = None) -> CounterbalanceResult:
     """Figure 4.5 on ``motion``: regular, learning, iterations, actual."""

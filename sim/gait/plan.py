@@ -10,7 +10,6 @@ stance foot to the new one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -130,7 +129,6 @@ def plan_walk(params: GaitParams) -> GaitPlan:
     duration = p.prep_s + n_total * p.step_period + p.end_s
     n = int(round(duration / dt)) + 1
     t = np.arange(n) * dt
-    feet = {"left": [0.0], "right": [0.0]}  # footprint x after each step
     y = {"left": p.foot_y, "right": -p.foot_y}
     left = np.zeros((n, 3))
     right = np.zeros((n, 3))
@@ -195,7 +193,3 @@ def static_com(zmp_ref: np.ndarray, dt: float, tau: float = 0.1) -> np.ndarray:
         out[k] = acc
     return out
 
-
-def heading_deg(v: np.ndarray) -> float:
-    """Heading [deg] of a planar direction vector (2,)."""
-    return math.degrees(math.atan2(float(v[1]), float(v[0])))

@@ -41,7 +41,6 @@ A crouch with hip_2 = a, knee = 2a, ankle_1 = a keeps trunk and soles level.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
