@@ -7,6 +7,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from sim.joints import JOINT_NAMES
 from sim.runner import Trace
 
@@ -16,7 +18,8 @@ def trace_columns() -> list[str]:
     cols = ["t", "zmp_x", "zmp_y", "zmp_simple_x", "zmp_simple_y", "com_x", "com_y", "com_z",
             "cop_x", "cop_y", "margin", "fzmp_x", "fzmp_y", "fzmp_margin", "flag",
             "correction_x", "correction_y", "force_left", "force_right", "flat_left", "flat_right",
-            "trunk_x", "trunk_y", "trunk_z"]
+            "trunk_x", "trunk_y", "trunk_z", "base_x", "base_y", "base_z", "base_qw", "base_qx",
+            "base_qy", "base_qz"]
     cols += [f"target_{n}" for n in JOINT_NAMES] + [f"actual_{n}" for n in JOINT_NAMES]
     return cols
 
@@ -41,6 +44,9 @@ def atomic_write(path: str | os.PathLike, write) -> None:
 def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
     """Write ``trace`` to ``path`` atomically (temp file in the same folder, then rename)."""
 
+    # The waist's world pose (position, quaternion w x y z), so a replay can pose the robot exactly.
+    base = trace.base if trace.base is not None else np.full((len(trace.t), 7), np.nan)
+
     def rows(fh) -> None:
         w = csv.writer(fh)
         w.writerow(trace_columns())
@@ -48,7 +54,7 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
             row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
                    trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
                    *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
-                   int(trace.flat[i, 1]), *trace.trunk[i]]
+                   int(trace.flat[i, 1]), *trace.trunk[i], *base[i]]
             w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
                        + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
 

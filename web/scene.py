@@ -5,9 +5,10 @@ identical bodies). Its camera tracking moves the whole scene by minus the root b
 which our overlays would have to follow; it is turned off here so that everything is drawn in the
 world frame (the camera is pointed at the robot instead).
 
-Replay from a trace: the trace CSV holds the joint angles and the trunk's centre of mass but not
-the waist's pose, so a frame is posed by ``Robot.place`` (soles on the plane, waist upright) and
-then moved rigidly so that the trunk's centre of mass is where the trace has it. The contact
+Replay from a trace: the trace CSV holds the joint angles and the waist's world pose, so a frame
+is posed exactly. (An older trace without the waist's pose is posed by ``Robot.place``, soles on
+the plane and waist upright, then moved rigidly so that the trunk's centre of mass is where the
+trace has it.) The contact
 points are the sole corners within ``CONTACT_TOL`` of the plane; the support polygon is their
 hull (the flat soles' rectangles when none is that close).
 """
@@ -93,9 +94,16 @@ class RobotScene:
         from sim.robot import initial_pose
         return initial_pose()
 
-    def pose(self, q: Sequence[float], trunk: Sequence[float] | None = None) -> None:
-        """Pose the model's data (not yet shown): joints ``q`` (22,), trunk CoM at ``trunk``
-        (ground frame) if given."""
+    def pose(self, q: Sequence[float], trunk: Sequence[float] | None = None,
+             base: Sequence[float] | None = None) -> None:
+        """Pose the model's data (not yet shown): joints ``q`` (22,), and the waist at ``base``
+        (7,: world position and quaternion) when the trace has it, else the trunk CoM at
+        ``trunk`` (ground frame) with the waist upright."""
+        if base is not None and all(np.isfinite(base)):
+            self.data.qpos[:7] = base
+            self.data.qpos[self.robot.qpos_index] = np.asarray(q, dtype=float)
+            mujoco.mj_kinematics(self.robot.model, self.data)
+            return
         self.robot.place(self.data, np.asarray(q, dtype=float))
         if trunk is not None and all(np.isfinite(trunk)):
             target = self.robot.frame.to_world(np.asarray(trunk, dtype=float))

@@ -48,6 +48,8 @@ class Replay:
         self.t = arr("t")
         self.q = np.stack([arr(f"actual_{n}") for n in JOINT_NAMES], axis=1)
         self.trunk = np.stack([arr("trunk_x"), arr("trunk_y"), arr("trunk_z")], axis=1)
+        names = ("base_x", "base_y", "base_z", "base_qw", "base_qx", "base_qy", "base_qz")
+        self.base = np.stack([arr(n) for n in names], axis=1) if all(n in columns for n in names) else None
         self.zmp = np.stack([arr("zmp_x"), arr("zmp_y")], axis=1)
         env = job.get("environment") or {}
         self.wind = tuple(env.get("wind") or (0.0, 0.0, 0.0))
@@ -353,7 +355,7 @@ class View:
             return
         row = ov.trace_row(r.columns, i)
         with self._lock:
-            self.scene.pose(r.q[i], row["trunk"])
+            self.scene.pose(r.q[i], row["trunk"], None if r.base is None else r.base[i])
             contacts, polygon = self.scene.contacts(row["flat"])
             rot = self.scene.rotation
             overlay = ov.build_overlay(zmp=row["zmp"], com=row["com"], cop=row["cop"],
