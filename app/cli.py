@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import experiment_cmd, gait_cmd
+from app import bench_cmd, experiment_cmd, gait_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -62,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "(default ./workspace)")
     gait_cmd.add_parser(sub)
     experiment_cmd.add_parser(sub, _finite)
+    bench_cmd.add_parser(sub)
     return parser
 
 
@@ -181,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
             return gait_cmd.run(args)
         if args.command == "experiment":
             return experiment_cmd.run(args, UsageError)
+        if args.command == "bench":
+            return bench_cmd.run(args)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

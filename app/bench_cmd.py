@@ -1,0 +1,156 @@
+"""``counterbalance bench``: what the physics step costs and what our code adds to it.
+
+Measured in one process (the experiments in two worker processes), as ratios where a ratio fits:
+
+- ``mj_step_per_s``: raw stepping of the default walk's targets (set ctrl, mj_step), the limit;
+- ``regular_ratio``: a regular run of walk.xml (balance measures every step) over raw stepping
+  of as many steps (settling included on both sides);
+- ``learning_ratio``: a learning run (3 selected joints) over the same raw stepping, per way of
+  obtaining J (``analytic``, ``rollout``);
+- ``exp1_wall_s``, ``all_experiments_wall_s`` (exp1..exp4 on both cores);
+- ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
+  (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
+- ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``).
+
+``--quick`` shortens everything (a 2-step walk, one iteration, fewer frames and requests) for the
+test that checks every key is printed; its figures are not the benchmark's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+LEARN_JOINTS = ("back_1", "back_2", "left_hip_3")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bench", help="measure the per-step cost, experiment wall times, view and API rates")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--quick", action="store_true", help="a reduced run that only checks the keys")
+
+
+def _motion(quick: bool):
+    from sim.motion import PlayItem, read_motion
+
+    walk = read_motion(ROOT / "motions" / "walk.xml")
+    if quick:
+        walk = replace(walk, play=(PlayItem("FIRST_STEP"), PlayItem("LAST_STEP")))
+    return walk
+
+
+def _raw_seconds(robot, q: np.ndarray, settle: int) -> float:
+    model = robot.model
+    data = mujoco.MjData(model)
+    robot.place(data, q[0])
+    t0 = time.perf_counter()
+    for _ in range(settle):
+        mujoco.mj_step(model, data)
+    for row in q:
+        data.ctrl[:] = row
+        mujoco.mj_step(model, data)
+    return time.perf_counter() - t0
+
+
+def _experiment(args) -> float:
+    from sim.experiments import run_experiment
+
+    name, iterations = args
+    t0 = time.perf_counter()
+    run_experiment(name, iterations=iterations)
+    return time.perf_counter() - t0
+
+
+def _view_fps(frames: int) -> float:
+    import viser
+
+    from web import overlays as ov
+    from web.scene import RobotScene
+
+    with contextlib.redirect_stdout(sys.stderr):  # viser prints a banner; keep stdout JSON
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        scene = RobotScene(server)
+        q = scene._initial()
+        poly = [(-0.05, -0.08), (0.05, -0.08), (0.05, 0.08), (-0.05, 0.08)]
+        t0 = time.perf_counter()
+        for k in range(frames):
+            qk = q.copy()
+            qk[0] += 0.001 * (k % 50)
+            scene.pose(qk)
+            overlay = ov.build_overlay(zmp=(0.01, 0.0), com=(0.005, 0.0, 0.31), cop=(0.01, 0.0),
+                                       fzmp=(0.01, 0.0), flag=bool(k % 2), polygon=poly,
+                                       contacts=poly, wind=(-1.0, 0.0, 0.0), trunk=(0.0, 0.0, 0.42))
+            scene.show(overlay, np.array([[0.0, 0.0], [0.01, 0.0]]))
+        return frames / (time.perf_counter() - t0)
+    finally:
+        with contextlib.redirect_stdout(sys.stderr):
+            server.stop()
+
+
+def _api_p99(requests: int) -> float:
+    out = subprocess.run([sys.executable, "-m", "app.latency", "--requests", str(requests)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    if out.returncode != 0:
+        raise RuntimeError(f"app.latency failed: {out.stderr.strip().splitlines()[-1:]}")
+    return float(json.loads(out.stdout.strip().splitlines()[-1])["p99_ms"])
+
+
+def measure(quick: bool = False) -> dict:
+    """All the figures of the module docstring."""
+    from sim.counterbalance import learn
+    from sim.robot import Robot
+    from sim.runner import RunConfig, motion_targets, run
+
+    motion = _motion(quick)
+    config = RunConfig()
+    robot = Robot.load()
+    dt = float(robot.model.opt.timestep)
+    settle = int(round(config.settle_s / dt))
+    _, q = motion_targets(motion, config, dt)
+    raw = min(_raw_seconds(robot, q, settle) for _ in range(2 if quick else 3))
+    t0 = time.perf_counter()
+    run(motion, config, robot=robot)
+    regular = time.perf_counter() - t0
+    learning = {}
+    for source in ("analytic", "rollout"):
+        t0 = time.perf_counter()
+        learn(motion, config, joints=LEARN_JOINTS, jacobian=f"table-{source}")
+        learning[source] = round((time.perf_counter() - t0) / raw, 2)
+    iterations = 1 if quick else 5
+    names = ("exp1", "exp2", "exp3", "exp4")
+    exp1 = _experiment(("exp1", iterations))
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_experiment, [(n, iterations) for n in names]))
+    all_wall = time.perf_counter() - t0
+    return {
+        "mj_step_per_s": round((len(q) + settle) / raw),
+        "regular_ratio": round(regular / raw, 2),
+        "learning_ratio": learning,
+        "exp1_wall_s": round(exp1, 2),
+        "all_experiments_wall_s": round(all_wall, 2),
+        "view_fps": round(_view_fps(60 if quick else 600), 1),
+        "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    figures = measure(quick=args.quick)
+    if args.json:
+        print(json.dumps(figures, indent=2))
+    else:
+        for key, value in figures.items():
+            print(f"{key:<24} {value}")
+    return 0

@@ -1,0 +1,21 @@
+"""``counterbalance bench --quick`` prints every figure (no timing is asserted: figures vary)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+KEYS = ["mj_step_per_s", "regular_ratio", "learning_ratio", "exp1_wall_s", "all_experiments_wall_s",
+        "view_fps", "api_p99_ms"]
+
+
+def test_bench_quick_prints_every_key_as_json():
+    out = subprocess.run([sys.executable, "-m", "app", "bench", "--quick", "--json"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    figures = json.loads(out.stdout)
+    assert list(figures) == KEYS
+    assert set(figures["learning_ratio"]) == {"analytic", "rollout"}
+    flat = [v for k, v in figures.items() if k != "learning_ratio"] + list(figures["learning_ratio"].values())
+    assert all(isinstance(v, (int, float)) and v > 0 for v in flat)
