@@ -4,6 +4,7 @@ and the API's experiment jobs write."""
 from __future__ import annotations
 
 import csv
+import inspect
 import json
 import os
 from pathlib import Path
@@ -30,9 +31,14 @@ def write_outputs(exp: ExperimentResult, out: Path) -> None:
     atomic_write(out / "result.json", lambda fh: fh.write(json.dumps(exp.to_dict(), indent=2)))
 
 
-def run_and_save(preset, *, out_dir: str | os.PathLike | None = None, **kwargs) -> ExperimentResult:
-    """``sim.experiments.run_experiment`` then :func:`write_outputs` when ``out_dir`` is given."""
-    exp = run_experiment(preset, **kwargs)
+def run_and_save(preset, /, *, out_dir: str | os.PathLike | None = None, **kwargs) -> ExperimentResult:
+    """``sim.experiments.run_experiment`` then :func:`write_outputs` when ``out_dir`` is given.
+
+    Takes the job worker's whole keyword set and passes on what ``run_experiment`` accepts (a
+    preset brings its own motion, joints and environment)."""
+    accepted = inspect.signature(run_experiment).parameters
+    kwargs.pop("preset", None)
+    exp = run_experiment(preset, **{k: v for k, v in kwargs.items() if k in accepted and v is not None})
     if out_dir is not None:
         write_outputs(exp, Path(out_dir))
     return exp

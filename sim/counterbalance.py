@@ -524,10 +524,12 @@ def pipeline(motion: Motion, config: RunConfig | None = None, *, joints=None, al
     return counterbalance(motion, config, _settings(joints, alpha, zeta, iterations, jacobian), progress=progress)
 
 
-def compensate(motion: Motion, config: RunConfig | None = None, **kwargs) -> CounterbalanceResult:
+def compensate(motion: Motion, config: RunConfig | None = None, *, joints=None, alpha=None, zeta=None,
+               iterations=None, jacobian=None, progress=None) -> CounterbalanceResult:
     """The compensation iterations with their Jacobian updates; the same loop as :func:`pipeline`
     (whose actual run is the last update run, so nothing more is simulated)."""
-    return pipeline(motion, config, **kwargs)
+    return pipeline(motion, config, joints=joints, alpha=alpha, zeta=zeta, iterations=iterations,
+                    jacobian=jacobian, progress=progress)
 
 
 def learn(motion: Motion, config: RunConfig | None = None, *, joints=None, jacobian=None,
@@ -548,6 +550,6 @@ def learn(motion: Motion, config: RunConfig | None = None, *, joints=None, jacob
     return LearnResult(run=result, table=obs.new_table())
 
 
-def actual(motion: Motion, config: RunConfig | None = None, **_ignored) -> RunResult:
+def actual(motion: Motion, config: RunConfig | None = None) -> RunResult:
     """The actual run: play the (corrected) motion MG' as it is."""
     return run(motion, config or RunConfig())

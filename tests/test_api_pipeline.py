@@ -35,3 +35,24 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert actual["fzmp_episodes"] < regular["fzmp_episodes"] and actual["fell"] is False
     assert job["summary"]["fzmp_episodes"] == actual["fzmp_episodes"]
     assert 1 <= len(result["iterations"]) <= 3
+
+
+def test_an_experiment_job_runs_its_preset_and_keeps_its_files(client):
+    r = client.post("/api/jobs", json={"kind": "experiment", "preset": "exp4"})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=300)
+    assert job["state"] == "done", job
+    result = client.get(f"/api/jobs/{job['id']}/files/result.json").json()
+    assert result["name"] == "exp4" and result["wind"] == [-0.2, 0.0, 0.0]
+    assert list(job["summary"]) == SUMMARY_KEYS
+    assert client.get(f"/api/jobs/{job['id']}/files/zmp.png").status_code == 200
+
+
+@pytest.mark.parametrize("kind", ["learn", "compensate", "actual"])
+def test_the_other_counterbalance_kinds_run_through_the_api(client, kind):
+    # stand.xml: a few seconds, nothing to correct, so each kind ends quickly and cleanly.
+    r = client.post("/api/jobs", json={"kind": kind, "motion": "stand"})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=300)
+    assert job["state"] == "done", job
+    assert list(job["summary"]) == SUMMARY_KEYS and job["summary"]["fell"] is False
