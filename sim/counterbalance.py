@@ -2,26 +2,26 @@
 
 Given a motion MG:
 
-1. regular run: MG as it is;
-2. learning run: play MG and store (q_a, J) along it (``table`` mode, section 4.4.1);
-3. iterations, each a compensation run and a Jacobian update run:
+1. regular run: MG as it is. It is also the learning run: a watcher stores (q_a, J) every
+   ``sample_dt`` along it (``table`` modes, section 4.4.1) and commands nothing.
+2. iterations, each a compensation run and a Jacobian update run:
    - compensation run: play MG; at every step whose FZMP flag fires, dp = the shortest vector
-     from the FZMP to the polygon of the soles that should be flat, qdot = J# dp (Appendix C's
-     pseudo-inverse, or damped least squares), dq = alpha qdot (qdot itself once |dp| < zeta),
-     commanded as q_d = q_t + dq on the selected joints at the next step, and recorded;
-   - the recorded corrections become correction via points merged into MG by Figure B.3's
-     adjustment: MG -> MG';
+     from the FZMP to the polygon of the soles that should be flat (capped at ``max_dp``),
+     qdot = J# dp (Appendix C's pseudo-inverse, or damped least squares), dq = alpha qdot (qdot
+     itself once |dp| < zeta), recorded for the selected joints. With ``live`` it is also
+     commanded at the next step, as the thesis did; by default it is not (see ``live``), and then
+     the compensation run of MG is the run of MG already made;
+   - the recorded corrections, pooled, moved ``lead`` earlier and spread over ``width``, become
+     correction via points merged into MG by Figure B.3's adjustment: MG -> MG';
    - Jacobian update run: play MG' and rebuild the table. Its summary is MG''s balance.
    The loop ends when an update run shows no FZMP or after ``iterations``. An iteration whose
    update run falls is undone (back to the last MG that did not fall) and retried with half the
    alpha, which the thesis could not do (section 6.3).
-4. actual run: MG' as it is. The last update run already played MG' on the same deterministic
-   physics, so its result is the actual run; it is not simulated twice.
+3. actual run: the best MG' as it is. Its update run already played it on the same
+   deterministic physics, so that result is the actual run; it is not simulated twice.
 
-Our departures from the thesis, each an option: the correction via points of one FZMP episode
-are pooled every ``spacing`` seconds instead of one per 1 ms step (the thesis' one-per-step
-points gave the jagged torso trajectories of Figure 5.12), and the Jacobian can be computed
-online at the step that needs it instead of looked up in the table.
+Every departure from the thesis is an option of :class:`CorrectionConfig`, with the measurement
+that motivated it in its docstring.
 """
 
 from __future__ import annotations
