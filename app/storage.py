@@ -36,7 +36,6 @@ import os
 import re
 import sqlite3
 import stat
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -45,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sim import files
 from sim.errors import MotionError
 from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
 
@@ -86,26 +86,9 @@ def check_file_name(name: object) -> str:
 
 
 def atomic_write(path: str | os.PathLike[str], data: bytes, *, mode: int = 0o644) -> None:
-    """Write ``data`` to ``path`` atomically (temp file + fsync + os.replace + directory fsync).
-
-    On any failure the previous file is untouched and the temp file is removed.
-    """
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    _fsync_dir(target.parent)
+    """Write ``data`` to ``path`` atomically (``sim.files.atomic_write``: temp file, fsync,
+    ``os.replace``, directory fsync). On any failure the previous file is untouched."""
+    files.atomic_write(path, data, mode=mode)
 
 
 def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> None:
@@ -122,19 +105,6 @@ def finite(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [finite(v) for v in obj]
     return obj
-
-
-def _fsync_dir(directory: Path) -> None:
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def etag_of(raw: bytes) -> str:
@@ -353,7 +323,7 @@ class Storage:
                                "never deleted)")
             check_preconditions(current.etag, if_match=if_match, what=f"motion {name!r}")
             self._workspace_path(name).unlink()
-            _fsync_dir(self.motions_dir)
+            files.fsync_directory(self.motions_dir)
             return current.has_template
 
     def _write(self, name: str, raw: bytes, motion: Motion, if_match: str | None,

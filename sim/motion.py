@@ -53,7 +53,6 @@ import math
 import os
 import re
 import stat
-import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -63,6 +62,7 @@ import numpy as np
 from lxml import etree
 
 from sim.errors import MotionError
+from sim.files import atomic_write
 from sim.joints import BY_NAME, JOINT_INDEX, JOINT_NAMES
 
 MAX_FILE_BYTES = 2_000_000
@@ -1016,7 +1016,7 @@ def _seq_element(parent: etree._Element, seq: Sequence) -> None:
 
 
 def write_motion(motion: Motion, path: str | os.PathLike[str]) -> None:
-    """Write atomically: temp file in the same directory, flush + fsync, then ``os.replace``.
+    """Write atomically (``sim.files.atomic_write``: temp file, fsync, ``os.replace``).
 
     On any error the previous file is untouched and the temp file is removed. OS errors are
     raised as MotionError naming the path. A new file gets mode 0o644; a replaced file keeps
@@ -1024,52 +1024,9 @@ def write_motion(motion: Motion, path: str | os.PathLike[str]) -> None:
     """
     target = os.fspath(path)
     data = motion_to_bytes(motion)  # serialize first: a failure here touches no file at all
-    directory = os.path.dirname(os.path.abspath(target))
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(target)}.", suffix=".tmp",
-                                   dir=directory)
+        atomic_write(target, data)
     except OSError as exc:
         raise _error(target, f"cannot write file: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, _target_mode(target))
-        os.replace(tmp, target)
-    except BaseException as exc:
-        _remove_quietly(tmp)
-        if isinstance(exc, OSError):
-            raise _error(target, f"cannot write file: {exc.strerror or exc}") from None
-        raise
-    _fsync_directory(directory)
 
 
-def _target_mode(target: str) -> int:
-    """Permission bits for the new file: those of the file it replaces, else 0o644."""
-    try:
-        return stat.S_IMODE(os.stat(target).st_mode)
-    except OSError:
-        return 0o644
-
-
-def _remove_quietly(path: str) -> None:
-    """Delete a leftover temp file, ignoring a file that is already gone."""
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
-
-
-def _fsync_directory(directory: str) -> None:
-    """Best effort: make the rename durable (not supported on every platform/filesystem)."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import csv
+import io
 import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
+from sim import files
 from sim.joints import JOINT_NAMES
 from sim.runner import Trace
 
@@ -25,20 +25,11 @@ def trace_columns() -> list[str]:
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:
-    """Write a text file atomically: ``write(fh)`` fills a temp file in the same folder, which is
-    flushed, fsynced and renamed onto ``path``; on any error the old file stays and the temp goes."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write a text file atomically: ``write(fh)`` fills an in-memory text buffer, which
+    ``sim.files.atomic_write`` puts in place (the old file stays on any error)."""
+    buf = io.StringIO(newline="")
+    write(buf)
+    files.atomic_write(path, buf.getvalue().encode("utf-8"), mode=0o644)
 
 
 def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
