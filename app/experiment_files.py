@@ -3,30 +3,23 @@ and the API's experiment jobs write."""
 
 from __future__ import annotations
 
-import csv
 import inspect
 import json
 import os
 from pathlib import Path
 
 from app.figures import save_figures
+from app.result_files import write_result_files
 from sim.experiments import ExperimentResult, run_experiment
-from sim.motion import write_motion
-from sim.trace_io import atomic_write, write_trace_csv
+from sim.trace_io import atomic_write
 
 
 def write_outputs(exp: ExperimentResult, out: Path) -> None:
     """corrected.xml (MG'), corrections.csv (the corrections alone), regular.csv and actual.csv
-    (per step), joints.png, adjustments.png, zmp.png and result.json."""
+    (per step), adjustments.csv, joints.png, adjustments.png, zmp.png and result.json."""
     out.mkdir(parents=True, exist_ok=True)
     exp.out_dir = out
-    res = exp.result
-    write_motion(res.corrected, out / "corrected.xml")
-    rows = [["t"] + list(res.joints)]
-    rows += [[f"{t:.6f}"] + [f"{v:.6g}" for v in row] for t, row in zip(res.corrections.times, res.corrections.offsets)]
-    atomic_write(out / "corrections.csv", lambda fh: csv.writer(fh).writerows(rows))
-    write_trace_csv(res.regular.trace, out / "regular.csv")
-    write_trace_csv(res.actual.trace, out / "actual.csv")
+    write_result_files(exp.result, out)
     save_figures(exp, out)
     atomic_write(out / "result.json", lambda fh: fh.write(json.dumps(exp.to_dict(), indent=2)))
 

@@ -13,6 +13,10 @@ is kept in memory while the job runs and written when it ends.
   ``cancel_grace_s`` it is terminated and replaced.
 * Jobs left queued or running by a server that stopped are marked failed when the next server
   opens the workspace.
+* Frames: the latest live frame of a job (``app.worker.FrameEmitter``, at most 60 a second) is
+  kept in memory, one per job, and kept after the job ends (with the job, ``KEEP_ENDED``); it is
+  not part of the snapshot and does not bump the job's ``version`` (the progress SSE stream
+  follows the version), so ``frame()`` is how it is read.
 """
 
 from __future__ import annotations
@@ -69,6 +73,7 @@ class Job:
     finished: float | None = None
     cancel_requested: bool = False
     version: int = 0
+    frame: dict[str, Any] | None = field(default=None, repr=False)  # the latest frame message
 
     def snapshot(self) -> dict[str, Any]:
         return {"id": self.id, "kind": self.kind, "motion": self.motion, "preset": self.preset,
@@ -177,6 +182,16 @@ class JobManager:
             raise NotFound(f"job {job_id} not found")
         return _snapshot_of_row(row)
 
+    def frame(self, job_id: int) -> dict[str, Any] | None:
+        """The latest frame of a job (a worker ``frame`` message), None if it has none (not
+        started yet, or not this server's job). Raises NotFound for an unknown job."""
+        with self._cond:
+            job = self._jobs.get(job_id)
+            if job is not None:
+                return dict(job.frame) if job.frame is not None else None
+        self.get(job_id)  # NotFound for an unknown id
+        return None
+
     def list(self, *, limit: int = 100, offset: int = 0) -> list[dict[str, Any]]:
         """Jobs, newest first (live state for this server's jobs)."""
         rows = self.storage.history.list(limit=limit, offset=offset)
@@ -262,6 +277,8 @@ class JobManager:
         worker.submit(self._task(job))
         cancel_deadline: float | None = None
         while True:
+            # waits only while the queue is empty: a backlog (frames, progress) is read back to
+            # back, one message a pass, so the dispatcher never falls behind the worker
             msg = worker.poll(0.05)
             if msg is not None:
                 if msg.get("job") == job.id and self._handle(job, msg):
@@ -301,6 +318,9 @@ class JobManager:
         """Apply one message of the running job; True once the job has ended."""
         kind = msg.get("type")
         with self._cond:
+            if kind == "frame":
+                job.frame = msg  # no version bump: the progress stream must not follow frames
+                return False
             if kind == "progress":
                 job.progress = {"fraction": msg["fraction"], "iteration": msg["iteration"],
                                 "fzmp_count": msg["fzmp_count"]}

@@ -10,18 +10,30 @@ Messages (plain dicts, worker -> server, on the ``events`` queue):
 * ``{"type": "progress", "job": id, "fraction": f, "iteration": i, "fzmp_count": n}``: checked
   every ``PROGRESS_STEPS`` control steps (50 ms of simulated time at the 1 ms step), sent when the
   FZMP count changed or ``PROGRESS_MIN_INTERVAL_S`` has passed since the last one;
+* ``{"type": "frame", "job": id, "seq": n, "run": k, "iteration": i, "step": s, "t": t, "q": [22],
+  "base": [7], "zmp": [x, y], "com": [x, y, z], "cop": [x, y], "fzmp": [x, y], "flag": b,
+  "polygon": [[x, y], ...], "flat_polygon": [[x, y], ...], "wind": [fx, fy, fz], "slope": s}``:
+  the live state of the running simulation (``FrameEmitter``), at most ``FRAME_HZ`` a second of
+  wall time plus the first step of every run; interleaved with the progress messages. ``seq``
+  counts the job's frames from 0, ``run`` its runs from 0 (a counterbalance job makes several),
+  ``iteration`` is the last one reported as progress; ``q`` holds the joint angles [rad] in
+  ``sim.joints.JOINT_NAMES`` order, ``base`` the waist's world position and quaternion (w, x, y,
+  z); the balance values are ground-frame (``sim.balance.BalanceRecord``), non-finite ones None;
 * a final ``{"type": "done" | "failed" | "cancelled", "job": id, ...}`` (done carries
   ``summary`` and ``files``; failed carries ``error``).
 
 Cancelling: the server sets the shared ``cancel`` Event; the progress adapter checks it at each
-report and raises ``JobCancelled``, and the worker answers ``cancelled`` and waits for the next
-job. If the worker does not answer within a grace period (a job stuck in a long computation), the
-server terminates the process and starts a fresh one for the next job.
+report and the frame emitter before each frame it sends (so a counterbalance job, which reports
+progress only between runs, stops within a frame period too); either raises ``JobCancelled``, and
+the worker answers ``cancelled`` and waits for the next job. If the worker does not answer within
+a grace period (a job stuck in a long computation), the server terminates the process and starts
+a fresh one for the next job.
 """
 
 from __future__ import annotations
 
 import inspect
+import math
 import multiprocessing as mp
 import os
 import queue
@@ -36,6 +48,8 @@ PROGRESS_STEPS = 50
 PROGRESS_MIN_INTERVAL_S = 0.02
 """Least wall time between two progress messages with the same FZMP count: the physics runs
 much faster than real time, and 50 messages a second are plenty for a progress bar."""
+FRAME_HZ = 60
+"""Most frame messages a second of wall time (the first step of each run is always sent)."""
 
 
 class JobCancelled(Exception):
@@ -57,11 +71,13 @@ class Reporter:
 
     def __init__(self, emit: Callable[[dict], None], cancelled: Callable[[], bool], job_id: int,
                  *, min_interval_s: float = PROGRESS_MIN_INTERVAL_S) -> None:
-        self._emit = emit
+        self.emit = emit
         self._cancelled = cancelled
         self.job_id = job_id
         self._min_interval = float(min_interval_s)
         self._last: tuple[float, int, int] | None = None  # (wall time, iteration, fzmp_count)
+        self.iteration = 0
+        """The iteration of the last report (sent or throttled); the frames carry it."""
 
     def should_stop(self) -> bool:
         return bool(self._cancelled())
@@ -69,15 +85,16 @@ class Reporter:
     def __call__(self, fraction: float, iteration: int = 0, fzmp_count: int = 0) -> None:
         if self._cancelled():
             raise JobCancelled()
+        self.iteration = int(iteration)
         now = time.monotonic()
         last = self._last
         if (last is not None and (last[1], last[2]) == (iteration, fzmp_count)
                 and now - last[0] < self._min_interval):
             return
         self._last = (now, iteration, fzmp_count)
-        self._emit({"type": "progress", "job": self.job_id,
-                    "fraction": min(1.0, max(0.0, float(fraction))),
-                    "iteration": int(iteration), "fzmp_count": int(fzmp_count)})
+        self.emit({"type": "progress", "job": self.job_id,
+                   "fraction": min(1.0, max(0.0, float(fraction))),
+                   "iteration": int(iteration), "fzmp_count": int(fzmp_count)})
 
 
 class ProgressAdapter:
@@ -114,6 +131,73 @@ class ProgressAdapter:
             self._report((step + 1) / self._total, self.iteration, self.episodes)
 
 
+def _finite(values: Any) -> list:
+    """Floats of ``values`` as a list, non-finite ones None."""
+    return [v if math.isfinite(v) else None for v in map(float, values)]
+
+
+class FrameEmitter:
+    """A ``sim.runner.Monitor`` that sends the live state of a job's runs as ``frame`` messages.
+
+    Every step costs one clock reading and a comparison; only when a frame is due (at most
+    ``hz`` a second, and at the first step of every run) is the cancel request checked and the
+    message built and sent.
+
+    Args:
+        emit: Sends one message (``queue.put`` in the worker; ``list.append`` in tests).
+        job_id: The job the messages belong to.
+        qpos_index: (22,) qpos address of each joint (``sim.robot.Robot.qpos_index``).
+        wind: The environment's wind (3,) [N], sent with every frame.
+        slope: The environment's ground slope [rad].
+        reporter: The job's ``Reporter``: the frames carry its last iteration and the emitter
+            stops the job through it (``JobCancelled``) once it is cancelled.
+        hz: Most frames a second.
+        clock: Wall clock [s] (``time.monotonic``; tests inject their own).
+    """
+
+    def __init__(self, emit: Callable[[dict], None], job_id: int, qpos_index: Any, *,
+                 wind: Any = (0.0, 0.0, 0.0), slope: float = 0.0, reporter: Reporter | None = None,
+                 hz: float = FRAME_HZ, clock: Callable[[], float] = time.monotonic) -> None:
+        self._emit = emit
+        self.job_id = job_id
+        self._qpos_index = [int(k) for k in qpos_index]
+        self._wind = _finite(wind)
+        self._slope = float(slope)
+        self._reporter = reporter
+        self._period = 1.0 / float(hz)
+        self._clock = clock
+        self._next = -math.inf  # clock time from which the next frame is due
+        self.seq = 0  # frames sent
+        self.run = -1  # runs started, less one
+
+    def __call__(self, step: int, t: float, record: Any, data: Any) -> None:
+        now = self._clock()
+        if step:
+            if now < self._next:
+                return
+        else:
+            self.run += 1
+        self._next = now + self._period
+        reporter = self._reporter
+        if reporter is not None and reporter.should_stop():
+            raise JobCancelled()
+        self._emit(self.frame(step, t, record, data))
+        self.seq += 1
+
+    def frame(self, step: int, t: float, record: Any, data: Any) -> dict:
+        """The frame message of this state (``seq`` and ``run`` as they stand)."""
+        qpos = data.qpos
+        return {"type": "frame", "job": self.job_id, "seq": self.seq, "run": max(0, self.run),
+                "iteration": self._reporter.iteration if self._reporter is not None else 0,
+                "step": int(step), "t": _finite((t,))[0],
+                "q": _finite(qpos[self._qpos_index]), "base": _finite(qpos[:7]),
+                "zmp": _finite(record.zmp), "com": _finite(record.com), "cop": _finite(record.cop),
+                "fzmp": _finite(record.fzmp), "flag": bool(record.flag),
+                "polygon": [_finite(p) for p in record.polygon],
+                "flat_polygon": [_finite(p) for p in record.flat_polygon],
+                "wind": list(self._wind), "slope": self._slope}
+
+
 class _Robots:
     """Loaded robots by slope, kept for the worker's life (loading compiles the model)."""
 
@@ -143,13 +227,29 @@ def run_config(task: dict) -> Any:
                      interp=settings["interp"], **extra)
 
 
+def frame_emitter(task: dict, config: Any, report: Reporter) -> FrameEmitter:
+    """The ``FrameEmitter`` of a task: its environment (an experiment preset's own, which is
+    what the experiment plays) and the robot's joint addresses."""
+    env = task["environment"]
+    wind, slope = env["wind"], env["slope"]
+    if task["kind"] == "experiment" and task.get("preset"):
+        from sim.experiments import PRESETS
+
+        preset = PRESETS.get(task["preset"])
+        if preset is not None:
+            wind, slope = preset.wind, preset.slope
+    return FrameEmitter(report.emit, report.job_id, _ROBOTS.get(config.slope).qpos_index,
+                        wind=wind, slope=slope, reporter=report)
+
+
 def _run_regular(fn: Callable, motion: Any, config: Any, task: dict, report: Reporter) -> Any:
     from sim.runner import motion_targets
 
     robot = _ROBOTS.get(config.slope)
     targets = motion_targets(motion, config, float(robot.model.opt.timestep))
     adapter = ProgressAdapter(report, len(targets[0]))
-    return fn(motion, config, controller=adapter, robot=robot, targets=targets)
+    return fn(motion, config, controller=adapter, robot=robot, targets=targets,
+              monitor=frame_emitter(task, config, report))
 
 
 def _run_generic(fn: Callable, motion: Any, config: Any, task: dict, report: Reporter) -> Any:
@@ -158,7 +258,7 @@ def _run_generic(fn: Callable, motion: Any, config: Any, task: dict, report: Rep
                "zeta": settings["zeta"], "iterations": settings["iterations"],
                "jacobian": settings["jacobian"], "preset": task.get("preset"),
                "out_dir": Path(task["out_dir"]), "progress": report,
-               "should_stop": report.should_stop}
+               "should_stop": report.should_stop, "monitor": frame_emitter(task, config, report)}
     first = motion
     if task["kind"] == "experiment":
         first, offered["motion"] = task.get("preset"), motion

@@ -9,8 +9,11 @@ prints, as JSON, microseconds per control step on ``motions/sway.xml``:
   ``measure_fields_us`` the runner's fast path (both without ``mj_rnePostConstraint``, ~1 us);
 - ``run_step_us``: a whole ``sim.runner.run`` (settling and schedule included) over its recorded
   steps, and ``controller_run_step_us`` the same with a pass-through controller, as the app's
-  regular jobs run it (it gets a ``BalanceRecord`` every step);
-- ``regular_ratio`` = ``run_step_us / mj_step_us`` and ``controller_ratio`` likewise.
+  regular jobs run it (it gets a ``BalanceRecord`` every step); ``monitor_run_step_us`` the plain
+  run with a monitor that only checks the wall clock (as ``app.worker.FrameEmitter`` does at the
+  steps it sends no frame);
+- ``regular_ratio`` = ``run_step_us / mj_step_us``, ``controller_ratio`` and ``monitor_ratio``
+  likewise.
 
 Raw stepping and the runs alternate in one process, timed in process CPU time
 (``time.process_time``), and each figure is the fastest of its repeats, so that other processes
@@ -32,6 +35,22 @@ from sim.robot import Robot
 from sim.runner import RunConfig, motion_targets, run
 
 SWAY = Path(__file__).resolve().parents[1] / "motions" / "sway.xml"
+
+
+class _ClockGate:
+    """A monitor that only checks the wall clock (60 Hz gate), like the app's frame emitter."""
+
+    def __init__(self) -> None:
+        self._next = 0.0
+        self._clock = time.monotonic
+        self.due = 0
+
+    def __call__(self, step, t, record, data) -> None:
+        now = self._clock()
+        if step and now < self._next:
+            return
+        self._next = now + 1 / 60
+        self.due += 1
 
 
 class _PassThrough:
@@ -59,9 +78,10 @@ def _raw_step_us(robot: Robot, q) -> float:
     return (time.process_time() - t0) / len(q) * 1e6
 
 
-def _run_step_us(motion, robot: Robot, targets, controller=None) -> float:
+def _run_step_us(motion, robot: Robot, targets, controller=None, monitor=None) -> float:
     t0 = time.process_time()
-    result = run(motion, RunConfig(), robot=robot, targets=targets, controller=controller)
+    result = run(motion, RunConfig(), robot=robot, targets=targets, controller=controller,
+                 monitor=monitor)
     return (time.process_time() - t0) / result.summary.steps * 1e6
 
 
@@ -95,16 +115,19 @@ def measure_costs(seconds: float = 2.0) -> dict:
     motion = read_motion(SWAY)
     robot = Robot.load()
     t, q = motion_targets(motion, RunConfig(), float(robot.model.opt.timestep))
-    # ~150 us a step for raw + plain run + controller run together, on this machine.
+    # ~150 us a step for raw + plain run + controller run together, on this machine (kept
+    # when the monitor run came: the same steps as before, so the figures stay comparable).
     steps = max(50, min(len(t), int(seconds / 3.0 / 150e-6)))
     targets = (t[:steps], q[:steps])
     best = {"mj_step_us": float("inf"), "run_step_us": float("inf"),
-            "controller_run_step_us": float("inf")}
+            "controller_run_step_us": float("inf"), "monitor_run_step_us": float("inf")}
     while True:
         best["mj_step_us"] = min(best["mj_step_us"], _raw_step_us(robot, q[:steps]))
         best["run_step_us"] = min(best["run_step_us"], _run_step_us(motion, robot, targets))
         best["controller_run_step_us"] = min(best["controller_run_step_us"],
                                              _run_step_us(motion, robot, targets, _PassThrough()))
+        best["monitor_run_step_us"] = min(best["monitor_run_step_us"],
+                                          _run_step_us(motion, robot, targets, monitor=_ClockGate()))
         elapsed = time.process_time() - start
         if elapsed > 0.6 * seconds:
             break
@@ -115,8 +138,10 @@ def measure_costs(seconds: float = 2.0) -> dict:
         "measure_fields_us": fields,
         "run_step_us": best["run_step_us"],
         "controller_run_step_us": best["controller_run_step_us"],
+        "monitor_run_step_us": best["monitor_run_step_us"],
         "regular_ratio": best["run_step_us"] / best["mj_step_us"],
         "controller_ratio": best["controller_run_step_us"] / best["mj_step_us"],
+        "monitor_ratio": best["monitor_run_step_us"] / best["mj_step_us"],
         "steps": steps,
     }
 

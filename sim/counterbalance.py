@@ -38,7 +38,7 @@ from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
 from sim.joints import BY_NAME, JOINT_NAMES
 from sim.motion import Motion, Sequence
 from sim.robot import Robot, initial_pose
-from sim.runner import RunConfig, RunResult, Summary, run
+from sim.runner import Monitor, RunConfig, RunResult, Summary, run
 from sim.zmp import foot_contacts
 
 JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout")
@@ -392,8 +392,11 @@ ProgressFn = Callable[..., None]
 
 
 def counterbalance(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None,
-                   *, progress: ProgressFn | None = None) -> CounterbalanceResult:
-    """Figure 4.5 on ``motion``: regular, learning, iterations, actual."""
+                   *, progress: ProgressFn | None = None, monitor: Monitor | None = None
+                   ) -> CounterbalanceResult:
+    """Figure 4.5 on ``motion``: regular, learning, iterations, actual.
+
+    ``monitor`` (``sim.runner.Monitor``) watches every run the loop makes, in order."""
     config = config or RunConfig()
     settings = settings or CorrectionConfig()
     progress = progress or (lambda *a, **k: None)
@@ -407,7 +410,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         t, q_t = _targets(trajectory, config, dt)
         obs = _Observer(_JacobianSource(robot, setup, settings, q_t, config), robot, setup, settings,
                         alpha=alpha, table=table, learn=learn, live=live, dt=dt)
-        result = run(None, config, controller=obs, robot=robot, targets=(t, q_t))
+        result = run(None, config, controller=obs, robot=robot, targets=(t, q_t), monitor=monitor)
         return result, obs
 
     # The regular run is also the learning run: the learner only watches, it commands nothing.
@@ -519,21 +522,22 @@ def _settings(joints=None, alpha=None, zeta=None, iterations=None, jacobian=None
 
 
 def pipeline(motion: Motion, config: RunConfig | None = None, *, joints=None, alpha=None, zeta=None,
-             iterations=None, jacobian=None, progress=None) -> CounterbalanceResult:
+             iterations=None, jacobian=None, progress=None, monitor=None) -> CounterbalanceResult:
     """Regular, learning, compensation iterations and actual run (Figure 4.5)."""
-    return counterbalance(motion, config, _settings(joints, alpha, zeta, iterations, jacobian), progress=progress)
+    return counterbalance(motion, config, _settings(joints, alpha, zeta, iterations, jacobian), progress=progress,
+                          monitor=monitor)
 
 
 def compensate(motion: Motion, config: RunConfig | None = None, *, joints=None, alpha=None, zeta=None,
-               iterations=None, jacobian=None, progress=None) -> CounterbalanceResult:
+               iterations=None, jacobian=None, progress=None, monitor=None) -> CounterbalanceResult:
     """The compensation iterations with their Jacobian updates; the same loop as :func:`pipeline`
     (whose actual run is the last update run, so nothing more is simulated)."""
     return pipeline(motion, config, joints=joints, alpha=alpha, zeta=zeta, iterations=iterations,
-                    jacobian=jacobian, progress=progress)
+                    jacobian=jacobian, progress=progress, monitor=monitor)
 
 
 def learn(motion: Motion, config: RunConfig | None = None, *, joints=None, jacobian=None,
-          progress=None) -> LearnResult:
+          progress=None, monitor=None) -> LearnResult:
     """The learning run: play ``motion`` and store (q_a, J) every ``sample_dt``."""
     config = config or RunConfig()
     settings = _settings(joints=joints, jacobian=jacobian)
@@ -544,12 +548,12 @@ def learn(motion: Motion, config: RunConfig | None = None, *, joints=None, jacob
     t, q_t = _targets(traj, config, dt)
     obs = _Observer(_JacobianSource(robot, setup, settings, q_t, config), robot, setup, settings,
                     alpha=settings.alpha, table=None, learn=True, live=False, dt=dt)
-    result = run(None, config, controller=obs, robot=robot, targets=(t, q_t))
+    result = run(None, config, controller=obs, robot=robot, targets=(t, q_t), monitor=monitor)
     if progress is not None:
         progress(1.0, iteration=0, fzmp_count=result.summary.fzmp_episodes)
     return LearnResult(run=result, table=obs.new_table())
 
 
-def actual(motion: Motion, config: RunConfig | None = None) -> RunResult:
+def actual(motion: Motion, config: RunConfig | None = None, *, monitor=None) -> RunResult:
     """The actual run: play the (corrected) motion MG' as it is."""
-    return run(motion, config or RunConfig())
+    return run(motion, config or RunConfig(), monitor=monitor)

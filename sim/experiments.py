@@ -86,8 +86,10 @@ def custom_preset(motion: str | os.PathLike, joints, *, wind=(0.0, 0.0, 0.0), sl
 
 def run_experiment(preset: str | Preset, *, iterations: int = 5, alpha: float = 0.5,
                    jacobian: str = "table-analytic", settings: CorrectionConfig | None = None,
-                   progress=None) -> ExperimentResult:
-    """Run one experiment (``app.experiment_files`` writes its files and figures)."""
+                   progress=None, monitor=None) -> ExperimentResult:
+    """Run one experiment (``app.experiment_files`` writes its files and figures).
+
+    ``monitor`` (``sim.runner.Monitor``) watches every run of the loop."""
     if isinstance(preset, str):
         if preset not in PRESETS:
             raise ValueError(f"unknown experiment {preset!r}; presets are {', '.join(PRESETS)}")
@@ -98,6 +100,6 @@ def run_experiment(preset: str | Preset, *, iterations: int = 5, alpha: float = 
     base = settings or CorrectionConfig()
     settings = replace(base, joints=preset.joints, iterations=iterations, alpha=alpha, jacobian=jacobian)
     start = time.perf_counter()
-    result = counterbalance(motion, config, settings, progress=progress)
+    result = counterbalance(motion, config, settings, progress=progress, monitor=monitor)
     wall = time.perf_counter() - start
     return ExperimentResult(name=preset.name, preset=preset, result=result, out_dir=None, wall_time_s=wall)

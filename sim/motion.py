@@ -465,6 +465,57 @@ class Motion:
             new = Sequence(old.id, old.comment, times, values, "explicit", None)
         return self.with_sequence(new)
 
+    def with_point_added(self, seq: str, time: float) -> Motion:
+        """A new, validated Motion with a via point inserted into SEQ ``seq`` at ``time``.
+
+        Args:
+            seq: SEQ id.
+            time: Time of the new via point from the SEQ start [s]; > 0 and not equal to an
+                existing via point's time. Each joint's value there is linear between the
+                neighbouring via points (held before the first and after the last), so the
+                edit starts from the curve the points draw; the values are then edited as usual.
+
+        Raises:
+            MotionError: unknown SEQ, a time that is not a finite number > 0, or one that
+                coincides with an existing via point.
+        """
+        old = self.sequence(seq)
+        try:
+            t = float(time)
+        except (TypeError, ValueError):
+            raise _error(self.source, f"new via point time {_quote(time)} is not a number",
+                         seq=seq) from None
+        if not math.isfinite(t) or t <= 0.0:
+            raise _error(self.source, f"a new via point needs a finite time > 0 s from the SEQ "
+                         f"start, got {time!r}", seq=seq)
+        times = np.asarray(old.times)
+        if np.any(np.abs(times - t) < 1e-9):
+            raise _error(self.source, f"a via point at {t!r} s exists already", seq=seq)
+        at = int(np.searchsorted(times, t))
+        values = {name: v[:at] + (float(np.interp(t, times, v)),) + v[at:]
+                  for name, v in old.values.items()}
+        new = Sequence(old.id, old.comment, old.times[:at] + (t,) + old.times[at:], values,
+                       "explicit", None)
+        return self.with_sequence(new)
+
+    def without_point(self, seq: str, index: int) -> Motion:
+        """A new, validated Motion with via point ``index`` (0-based) of SEQ ``seq`` removed
+        from every joint of the SEQ.
+
+        Raises:
+            MotionError: unknown SEQ, a bad index, or the SEQ's last via point (a SEQ needs one).
+        """
+        old = self.sequence(seq)
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < old.n_points:
+            raise _error(self.source, f"via point {index!r} does not exist (the SEQ has "
+                         f"{old.n_points} via points, numbered from 0)", seq=seq)
+        if old.n_points == 1:
+            raise _error(self.source, "cannot remove the only via point of a SEQ", seq=seq)
+        values = {name: v[:index] + v[index + 1:] for name, v in old.values.items()}
+        new = Sequence(old.id, old.comment, old.times[:index] + old.times[index + 1:], values,
+                       "explicit", None)
+        return self.with_sequence(new)
+
 
 def _replaced(
     items: tuple[float, ...], index: int, new: object, what: str, source: str, seq: str,

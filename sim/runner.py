@@ -77,6 +77,18 @@ class Controller(Protocol):
         """Called after each step with its balance record."""
 
 
+class Monitor(Protocol):
+    """Hook that watches a run (the app's live frames use it); it must not change ``data``.
+
+    Called after each step's balance measures (after the controller's ``observe``, before the
+    fall check) with the step index, its time [s], its record (ground frame) and the live
+    MjData. It is called every 1 ms step: anything but a cheap check should be throttled.
+    """
+
+    def __call__(self, step: int, t: float, record: BalanceRecord, data: mujoco.MjData) -> None:
+        ...
+
+
 @dataclass(frozen=True)
 class Summary:
     """Summary of a run (the keys of ``counterbalance run --json``).
@@ -167,7 +179,8 @@ def motion_targets(motion: Motion, config: RunConfig, dt: float) -> tuple[np.nda
 
 
 def run(motion: Motion, config: RunConfig | None = None, *, controller: Controller | None = None,
-        robot: Robot | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None) -> RunResult:
+        robot: Robot | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None,
+        monitor: Monitor | None = None) -> RunResult:
     """Play ``motion`` on the robot and record every step.
 
     Args:
@@ -176,6 +189,7 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
         controller: Optional hook that changes the commanded pose step by step.
         robot: A loaded robot (its slope must match ``config.slope``); loaded if None.
         targets: Pre-sampled (times, targets) to play instead of sampling ``motion``.
+        monitor: Optional watcher called after each step's balance measures (``Monitor``).
     """
     config = config or RunConfig()
     robot = robot or Robot.load(config.slope)
@@ -212,6 +226,8 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     polygons = [None] * steps
     flat_polygons = [None] * steps
     fallen = _FallCheck(data, robot, config)
+    hooked = controller is not None or monitor is not None  # they get a BalanceRecord a step
+    times = t.tolist() if hooked else None  # float(t[i]) is ~0.15 us a step
     fell = False
     n = 0
     with _no_cyclic_gc():
@@ -236,8 +252,12 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
                        *foot_force, *trunk)
             polygons[i] = polygon
             flat_polygons[i] = flat_polygon
-            if controller is not None:
-                controller.observe(i, float(t[i]), BalanceRecord(*fields), data)
+            if hooked:
+                record, t_i = _record(fields), times[i]
+                if controller is not None:
+                    controller.observe(i, t_i, record, data)
+                if monitor is not None:
+                    monitor(i, t_i, record, data)
             n = i + 1
             if fallen():
                 fell = True
@@ -247,6 +267,17 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
                    polygons[:n], flat_polygons[:n])
     trace.base = np.ascontiguousarray(qpos_log[:n, :7])
     return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot))
+
+
+def _record(fields: tuple, new=object.__new__, cls=BalanceRecord) -> BalanceRecord:
+    """``BalanceRecord(*fields)``, built in ~0.4 us instead of ~1.4 us: the frozen dataclass's
+    ``__init__`` makes one ``object.__setattr__`` call per field. The result is the same object
+    (equal, immutable); tests/test_runner.py checks the field order against the dataclass."""
+    rec = new(cls)
+    d = rec.__dict__
+    (d["zmp"], d["zmp_simple"], d["com"], d["cop"], d["polygon"], d["margin"], d["flat_polygon"],
+     d["fzmp"], d["fzmp_margin"], d["flag"], d["correction"], d["foot_force"]) = fields
+    return rec
 
 
 # Columns of the runner's per-step row: Trace field -> its columns.

@@ -19,7 +19,7 @@ def trace_columns() -> list[str]:
             "cop_x", "cop_y", "margin", "fzmp_x", "fzmp_y", "fzmp_margin", "flag",
             "correction_x", "correction_y", "force_left", "force_right", "flat_left", "flat_right",
             "trunk_x", "trunk_y", "trunk_z", "base_x", "base_y", "base_z", "base_qw", "base_qx",
-            "base_qy", "base_qz"]
+            "base_qy", "base_qz", "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax"]
     cols += [f"target_{n}" for n in JOINT_NAMES] + [f"actual_{n}" for n in JOINT_NAMES]
     return cols
 
@@ -38,6 +38,8 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
     # The waist's world pose (position, quaternion w x y z), so a replay can pose the robot exactly.
     base = trace.base if trace.base is not None else np.full((len(trace.t), 7), np.nan)
 
+    extent = _extents(trace.flat_polygon, len(trace.t))
+
     def rows(fh) -> None:
         w = csv.writer(fh)
         w.writerow(trace_columns())
@@ -45,11 +47,24 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
             row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
                    trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
                    *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
-                   int(trace.flat[i, 1]), *trace.trunk[i], *base[i]]
+                   int(trace.flat[i, 1]), *trace.trunk[i], *base[i], *extent[i]]
             w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
                        + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
 
     atomic_write(path, rows)
+
+
+def _extents(polygons, n: int) -> np.ndarray:
+    """(n, 4): x min, x max, y min, y max [m] of each step's flat-sole polygon (nan if empty);
+    what a plot of Fig. 5.4 shades."""
+    out = np.full((n, 4), np.nan)
+    if polygons is None:
+        return out
+    for i, poly in enumerate(polygons[:n]):
+        if poly:
+            p = np.asarray(poly, dtype=float)
+            out[i] = (p[:, 0].min(), p[:, 0].max(), p[:, 1].min(), p[:, 1].max())
+    return out
 
 
 def _py(v):

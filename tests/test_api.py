@@ -138,6 +138,31 @@ def test_bad_edits_answer_422_naming_the_field(client, path, body, words):
     assert client.get("/api/motions/sway").json() == before
 
 
+def test_add_and_remove_a_via_point(client):
+    before = client.get("/api/motions/sway").json()
+    seq = next(s for s in before["sequences"] if s["id"] == "SHIFT_LEFT")
+    r = client.post("/api/motions/sway/sequences/SHIFT_LEFT/points", json={"time": 1.75})
+    assert r.status_code == 200, r.text
+    added = next(s for s in r.json()["sequences"] if s["id"] == "SHIFT_LEFT")
+    assert added["times"] == [seq["times"][0], 1.75, seq["times"][1]]
+    assert added["values"]["left_hip_3"][1] == pytest.approx(-0.24)
+    stale = client.delete("/api/motions/sway/sequences/SHIFT_LEFT/points/1",
+                          headers={"If-Match": before["etag"]})
+    assert stale.status_code == 412
+    r = client.delete("/api/motions/sway/sequences/SHIFT_LEFT/points/1",
+                      headers={"If-Match": r.headers["etag"]})
+    assert r.status_code == 200, r.text
+    back = next(s for s in r.json()["sequences"] if s["id"] == "SHIFT_LEFT")
+    assert back["times"] == seq["times"] and back["values"] == seq["values"]
+    for bad, word in ((client.post("/api/motions/sway/sequences/SHIFT_LEFT/points",
+                                   json={"time": 2.0}), "exists already"),
+                      (client.post("/api/motions/sway/sequences/SHIFT_LEFT/points",
+                                   json={"time": -1}), "finite time > 0"),
+                      (client.delete("/api/motions/sway/sequences/SHIFT_LEFT/points/9"),
+                       "via point 9 does not exist")):
+        assert bad.status_code == 422 and word in bad.json()["detail"], bad.text
+
+
 def test_non_finite_values_are_refused(client):
     r = client.patch("/api/motions/sway/sequences/CENTER/joints/left_hip_3/points/0",
                      content='{"value": NaN}', headers={"Content-Type": "application/json"})
@@ -301,7 +326,7 @@ def test_a_regular_job_gives_the_run_summary_trace_and_files(client):
     assert trace["steps"] == 1001 and trace["stride"] == 10
     cols = trace["columns"]
     assert len(cols["t"]) == 101 and cols["t"][1] == pytest.approx(0.01) and "fzmp_margin" in cols
-    assert len(cols) == 75
+    assert len(cols) == 79
     few = client.get(f"/api/jobs/{job['id']}/trace", params={"columns": "t,flag"}).json()
     assert set(few["columns"]) == {"t", "flag"} and set(few["columns"]["flag"]) == {0}
     r = client.get(f"/api/jobs/{job['id']}/trace", params={"columns": "t,nope"})

@@ -35,6 +35,15 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert actual["fzmp_episodes"] < regular["fzmp_episodes"] and actual["fell"] is False
     assert job["summary"]["fzmp_episodes"] == actual["fzmp_episodes"]
     assert 1 <= len(result["iterations"]) <= 3
+    # app.result_files: MG', the corrections, both runs and the adjustments are job files
+    for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "adjustments.csv"):
+        assert name in job["files"], job["files"]
+    adjust = client.get(f"/api/jobs/{job['id']}/files/adjustments.csv").text.splitlines()
+    header = adjust[0].split(",")
+    assert header[0] == "t" and "it1_back_1" in header and "it1_back_2" in header
+    column = header.index("it1_back_1")
+    values = [abs(float(v)) for v in (row.split(",")[column] for row in adjust[1:]) if v]
+    assert 0 < max(values) <= 0.5  # iteration 1 moved back_1, within its limits
 
 
 def test_an_experiment_job_runs_its_preset_and_keeps_its_files(client):

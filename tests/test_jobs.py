@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import threading
 from dataclasses import dataclass
 
@@ -12,7 +13,7 @@ import sim.runner
 from sim.runner import Diverged, Summary
 
 from app import kinds
-from app.worker import JobCancelled, ProgressAdapter, Reporter, execute
+from app.worker import FRAME_HZ, FrameEmitter, JobCancelled, ProgressAdapter, Reporter, execute
 from tests.test_api_support import SHORT, SUMMARY_KEYS
 
 
@@ -31,9 +32,11 @@ def test_a_regular_job_reports_progress_and_writes_its_files(tmp_path):
     assert list(final["summary"]) == SUMMARY_KEYS and final["summary"]["steps"] == 1001
     assert final["files"] == ["trace.csv", "summary.json"]
     assert json.loads((tmp_path / "out" / "summary.json").read_text()) == final["summary"]
-    fractions = [m["fraction"] for m in messages]
-    assert len(messages) == 1001 // 50 and fractions == sorted(fractions)
-    assert all(m["type"] == "progress" and m["job"] == 7 and m["fzmp_count"] == 0 for m in messages)
+    progress = [m for m in messages if m["type"] == "progress"]
+    fractions = [m["fraction"] for m in progress]
+    assert len(progress) == 1001 // 50 and fractions == sorted(fractions)
+    assert all(m["job"] == 7 and m["fzmp_count"] == 0 for m in progress)
+    assert {m["type"] for m in messages} == {"progress", "frame"}
 
 
 def test_a_cancel_request_stops_the_run(tmp_path):
@@ -42,9 +45,10 @@ def test_a_cancel_request_stops_the_run(tmp_path):
 
     def emit(msg):
         messages.append(msg)
-        stop.set()  # cancel once the first progress is out
+        stop.set()  # cancel once the first message (the run's first frame) is out
     final = execute(_task(tmp_path), emit, stop.is_set, min_interval_s=0.0)
     assert final == {"type": "cancelled", "job": 7} and len(messages) == 1
+    assert messages[0]["type"] == "frame" and messages[0]["step"] == 0
 
 
 def test_a_divergence_fails_the_job_with_the_reason(tmp_path, monkeypatch):
@@ -136,3 +140,122 @@ def test_a_missing_module_or_function_is_unavailable(monkeypatch):
     assert kinds.unavailable_reason("learn") == "sim.nope_nope does not exist"
     monkeypatch.setitem(kinds.KINDS, "learn", kinds.KindSpec("learn", "sim.runner", "learn", "t"))
     assert kinds.unavailable_reason("learn") == "sim.runner has no learn()"
+
+
+# -- live frames -------------------------------------------------------------------------------
+
+FRAME_KEYS = ["type", "job", "seq", "run", "iteration", "step", "t", "q", "base", "zmp", "com", "cop",
+              "fzmp", "flag", "polygon", "flat_polygon", "wind", "slope"]
+
+
+def test_a_regular_job_sends_frames_of_the_live_state(tmp_path):
+    task = _task(tmp_path, environment={"wind": [0.5, 0.0, 0.0], "mode": "force", "slope": 0.0})
+    messages = []
+    final = execute(task, messages.append, lambda: False)
+    assert final["type"] == "done", final
+    frames = [m for m in messages if m["type"] == "frame"]
+    assert frames and all(list(f) == FRAME_KEYS for f in frames)
+    assert [f["seq"] for f in frames] == list(range(len(frames)))
+    assert frames[0]["step"] == 0 and frames[0]["t"] == 0.0 and {f["run"] for f in frames} == {0}
+    assert all(b["t"] > a["t"] and b["step"] > a["step"] for a, b in zip(frames, frames[1:]))
+    for f in frames:
+        assert f["job"] == 7 and f["iteration"] == 0 and f["wind"] == [0.5, 0.0, 0.0] and f["slope"] == 0.0
+        assert len(f["q"]) == 22 and all(math.isfinite(v) for v in f["q"])
+        assert len(f["base"]) == 7 and math.isclose(math.hypot(*f["base"][3:]), 1.0, abs_tol=1e-9)
+        assert len(f["com"]) == 3 and len(f["zmp"]) == len(f["cop"]) == len(f["fzmp"]) == 2
+        assert len(f["polygon"]) >= 3 and all(len(p) == 2 for p in f["polygon"] + f["flat_polygon"])
+        assert f["flag"] is False
+        json.dumps(f, allow_nan=False)  # plain JSON types, all finite
+    # the same run made directly: a frame of step s holds the state after the step (the trace's
+    # row s + 1, which it logs before stepping) and the balance measures of row s
+    import numpy as np
+    from sim.motion import parse_motion
+    from sim.runner import RunConfig, run
+    trace = run(parse_motion(SHORT), RunConfig(wind=(0.5, 0.0, 0.0))).trace
+    for f in frames[:-1]:
+        s = f["step"]
+        assert f["t"] == trace.t[s]
+        assert np.array_equal(f["q"], trace.q_actual[s + 1]) and np.array_equal(f["base"], trace.base[s + 1])
+        assert np.array_equal(f["zmp"], trace.zmp[s]) and np.array_equal(f["com"], trace.com[s])
+        assert f["flat_polygon"] == [list(p) for p in trace.flat_polygon[s]]
+
+
+@dataclass
+class _Rec:
+    zmp: tuple = (0.0, 0.0)
+    com: tuple = (0.0, 0.0, 0.3)
+    cop: tuple = (float("nan"), float("nan"))  # no contact
+    fzmp: tuple = (0.0, 0.0)
+    flag: bool = False
+    polygon: tuple = ()
+    flat_polygon: tuple = ((0.0, 0.0), (0.1, 0.0), (0.0, 0.1))
+
+
+class _Data:
+    def __init__(self) -> None:
+        import numpy as np
+        self.qpos = np.arange(29, dtype=float)
+        self.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+
+
+def test_the_frame_emitter_throttles_by_its_clock_and_always_sends_a_runs_first_step():
+    now = [100.0]
+    sent = []
+    reporter = Reporter([].append, lambda: False, 3, min_interval_s=0.0)
+    emit = FrameEmitter(sent.append, 3, range(7, 29), wind=(1.0, 0.0, 0.0), slope=0.05,
+                        reporter=reporter, clock=lambda: now[0])
+    rec, data = _Rec(), _Data()
+    period = 1.0 / FRAME_HZ
+    for step in range(10):  # the clock stands still: only the first step goes out
+        emit(step, step * 0.001, rec, data)
+    assert [(f["seq"], f["run"], f["step"]) for f in sent] == [(0, 0, 0)]
+    now[0] += period * 0.99
+    emit(10, 0.01, rec, data)
+    assert len(sent) == 1
+    now[0] += period * 0.02
+    emit(11, 0.011, rec, data)
+    reporter(0.5, iteration=2)
+    now[0] += period
+    emit(12, 0.012, rec, data)
+    emit(0, 0.0, rec, data)  # a new run: sent at once, whatever the clock says
+    emit(1, 0.001, rec, data)
+    assert [(f["seq"], f["run"], f["step"], f["iteration"]) for f in sent] == [
+        (0, 0, 0, 0), (1, 0, 11, 0), (2, 0, 12, 2), (3, 1, 0, 2)]
+    f = sent[-1]
+    assert f["q"] == [float(k) for k in range(7, 29)] and f["base"] == [0.0, 1.0, 2.0, 1.0, 0.0, 0.0, 0.0]
+    assert f["cop"] == [None, None] and f["polygon"] == [] and f["flat_polygon"][1] == [0.1, 0.0]
+    assert f["wind"] == [1.0, 0.0, 0.0] and f["slope"] == 0.05 and f["job"] == 3
+    # 1000 steps over 1 s of clock: at most FRAME_HZ frames (plus the run's first one)
+    sent.clear()
+    for step in range(1000):
+        now[0] += 0.001
+        emit(step + 1, step * 0.001, rec, data)
+    assert FRAME_HZ - 2 <= len(sent) <= FRAME_HZ
+
+
+def test_the_frame_emitter_stops_a_cancelled_job_only_when_a_frame_is_due():
+    now, stop = [0.0], [False]
+    sent = []
+    reporter = Reporter([].append, lambda: stop[0], 1)
+    emit = FrameEmitter(sent.append, 1, range(7, 29), reporter=reporter, clock=lambda: now[0])
+    emit(0, 0.0, _Rec(), _Data())
+    stop[0] = True
+    emit(1, 0.001, _Rec(), _Data())  # not due: no check, no frame
+    now[0] += 1.0
+    with pytest.raises(JobCancelled):
+        emit(2, 0.002, _Rec(), _Data())
+    assert len(sent) == 1
+
+
+def test_a_counterbalance_job_stops_at_its_next_frame_once_cancelled(tmp_path):
+    # the loop reports progress only between runs; the frames carry the cancel check into a run
+    stop = threading.Event()
+    messages = []
+
+    def emit(msg):
+        messages.append(msg)
+        if msg["type"] == "frame":
+            stop.set()
+    final = execute(_task(tmp_path, "learn"), emit, stop.is_set)
+    assert final == {"type": "cancelled", "job": 7}
+    assert [m["type"] for m in messages] == ["frame"] and messages[0]["step"] == 0

@@ -505,3 +505,39 @@ def test_with_sequence_replaces_or_appends() -> None:
     assert [s.id for s in appended.sequences] == ["STEP", "SWAY", "HOLD", "EXTRA"]
     with pytest.raises(MotionError, match="JOINT 'neck': is not in DEFINE"):
         m.with_sequence(Sequence.explicit("X", [0.5], {"neck": [0.3]}))
+
+
+def test_adding_a_via_point_interpolates_every_joint_and_keeps_the_rest() -> None:
+    m = _sample_motion()
+    added = m.with_point_added("HOLD", 0.9)  # between 0.7 and 1.1
+    seq = added.sequence("HOLD")
+    assert seq.times == (1 / 3, 0.7, 0.9, 1.1) and seq.time_type == "explicit"
+    assert seq.values["left_knee"][2] == pytest.approx(0.3 + (0.9 - 0.7) / 0.4 * (1e-17 - 0.3))
+    before = added.with_point_added("STEP", 0.1).sequence("STEP")  # before the first point: held
+    assert before.times[0] == 0.1 and before.values["left_knee"][0] == 0.2
+    assert added.sequence("STEP") == m.sequence("STEP")
+    assert added.without_point("HOLD", 2) == m
+
+
+@pytest.mark.parametrize("seq, time, words", [
+    ("HOLD", 0.7, "exists already"),
+    ("HOLD", 0.0, "finite time > 0"),
+    ("HOLD", math.nan, "finite time > 0"),
+    ("HOLD", "soon", "is not a number"),
+    ("NOPE", 0.5, "no such SEQ"),
+])
+def test_adding_a_bad_via_point_names_the_problem(seq, time, words) -> None:
+    with pytest.raises(MotionError, match=words):
+        _sample_motion().with_point_added(seq, time)
+
+
+def test_removing_via_points() -> None:
+    m = _sample_motion()
+    step = m.without_point("STEP", 0).sequence("STEP")  # an interval SEQ becomes explicit
+    assert step.times == (0.5, 0.75) and step.values["back_1"] == (0.1, 0.0)
+    assert step.time_type == "explicit"
+    with pytest.raises(MotionError, match="via point 3 does not exist"):
+        m.without_point("STEP", 3)
+    one = m.without_point("SWAY", 0)
+    with pytest.raises(MotionError, match="only via point"):
+        one.without_point("SWAY", 0)

@@ -1,10 +1,14 @@
 """Headless runs of the shipped motions on the real model."""
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 
-from sim.motion import Motion, PlayItem, Sequence, read_motion
-from sim.runner import RunConfig, count_episodes, run
+from sim.balance import BalanceRecord
+from sim.motion import Motion, PlayItem, Sequence, parse_motion, read_motion
+from sim.runner import RunConfig, _record, count_episodes, run
+from tests.test_api_support import hold_motion
 
 SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
                 "distance_m", "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m"]
@@ -74,3 +78,37 @@ def test_bad_run_config_is_refused(bad):
 def test_count_episodes():
     assert count_episodes(np.array([0, 1, 1, 0, 1, 0, 0, 1], dtype=bool)) == 3
     assert count_episodes(np.zeros(0, dtype=bool)) == 0
+
+
+def test_a_monitor_sees_every_step_with_the_controllers_record_and_changes_nothing():
+    motion = parse_motion(hold_motion(0.2), source="hold")
+    seen, observed = [], []
+
+    class Watch:
+        def command(self, step, t, q_target):
+            return q_target
+
+        def observe(self, step, t, record, data):
+            observed.append(record)
+
+    def monitor(step, t, record, data):
+        seen.append((step, t, record, float(data.time)))
+
+    plain = run(motion)
+    watched = run(motion, controller=Watch(), monitor=monitor)
+    alone = run(motion, monitor=lambda *a: None)
+    n = plain.summary.steps
+    assert [s for s, *_ in seen] == list(range(n)) and [t for _, t, *_ in seen] == plain.trace.t.tolist()
+    assert all(r is o for (_, _, r, _), o in zip(seen, observed))  # one record a step, shared
+    assert all(isinstance(r, BalanceRecord) for _, _, r, _ in seen)
+    assert [r.zmp for _, _, r, _ in seen] == [tuple(z) for z in plain.trace.zmp.tolist()]
+    assert [r.flat_polygon for _, _, r, _ in seen] == plain.trace.flat_polygon
+    assert np.all(np.diff([d for *_, d in seen]) > 0)  # the live state, after each step
+    for other in (watched, alone):
+        assert other.summary == plain.summary
+        for name in ("q_actual", "zmp", "cop", "fzmp", "flag", "base"):
+            a, b = getattr(other.trace, name), getattr(plain.trace, name)
+            assert np.array_equal(a, b, equal_nan=a.dtype != bool)
+    # the fast record is the dataclass's own: same fields, same order, equal
+    values = tuple((k, k) for k in range(len(fields(BalanceRecord))))
+    assert _record(values) == BalanceRecord(*values) and repr(_record(values)) == repr(BalanceRecord(*values))

@@ -149,20 +149,35 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             # one compensation iteration, from the GUI
             _type(_control(page, "Iterations"), "1")
             _wait(lambda: http.get("/api/settings").json()["iterations"] == 1, 10, "iterations=1")
+            other = browser.new_page(viewport={"width": 1000, "height": 700})  # a second tab
+            other.goto(url)
+            other.get_by_text("Apply via point").wait_for(timeout=30000)
             page.get_by_text("Compensation iterations").click()
             job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10,
                         "the job to appear")
+            # while it runs, the view shows the frames it streams, in every open tab
+            for tab in (page, other):
+                tab.get_by_text(f"live: job {job['id']}").first.wait_for(timeout=60000)
+            live = http.get(f"/api/jobs/{job['id']}/frame")
             done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
                          in ("done", "failed", "cancelled") and j, 240, "the job to end", every=1)
             assert done["state"] == "done", done
-            assert done["kind"] == "pipeline"
+            assert done["kind"] == "compensate"
             assert done["settings"]["joints"][-1] == "left_hip_3"
             assert done["environment"]["wind"][0] == -0.2
+            assert live.status_code == 200 and len(live.json()["q"]) == 22
             result = http.get(f"/api/jobs/{job['id']}/files/result.json").json()
             assert 1 <= len(result["iterations"]) <= 1, result["iterations"]  # the GUI's limit
             assert result["actual"]["steps"] > 0
             # the view loads the run for replay and tells the user
-            page.get_by_text(f"pipeline job {job['id']} (walk)").wait_for(timeout=20000)
+            for tab in (page, other):
+                tab.get_by_text(f"compensate job {job['id']} (walk)").wait_for(timeout=20000)
+            other.close()
+            # and draws its charts: the FZMP count per iteration, from result.json
+            page.get_by_text("Per iteration", exact=True).click()
+            title = f"FZMP episodes per iteration (actual: {result['actual']['fzmp_episodes']})"
+            page.get_by_text(title).wait_for(timeout=10000)
+            page.get_by_text("ZMP", exact=True).click()  # the Fig. 5.4 charts in the screenshot
             # scrub the replay to mid-walk through the slider's number box
             scrub = _control(page, "Replay time [s]").locator("xpath=..").locator(
                 "input:not([type='hidden'])").first

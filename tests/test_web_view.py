@@ -33,10 +33,11 @@ def test_gui_edits_go_through_the_session(view):
     s = view.session
     s.load_motion("sway")
     view._sync_from_session(force=True)
-    seq = view.g_seq.value
-    joint = view.g_joint.value
-    view.g_value.value = view.g_value.value + 0.05
-    expected = view.g_value.value
+    ed = view.editor
+    seq = ed.g_seq.value
+    joint = ed.g_joint.value
+    ed.g_value.value = ed.g_value.value + 0.05
+    expected = ed.g_value.value
     view._on_apply_point(USER)
     motion = s.storage.read_motion("sway").motion
     got = next(q for q in motion.sequences if q.id == seq).values[joint][0]

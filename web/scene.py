@@ -133,6 +133,10 @@ class RobotScene:
             self.mj.update_from_mjdata(self.data)
             if overlay is not None:
                 self._draw(overlay, trail)
+        # Without this, viser's sender, which skips windows while an atomic block is open, can
+        # keep missing the gaps between our blocks: measured 5 poses/s delivered of 50 made
+        # while a job ran; with it, 48 of 48 (python -m web.measure_fps --mode stream).
+        self.server.flush()
         self.updates += 1
 
     def _draw(self, o: ov.Overlay, trail: np.ndarray | None) -> None:

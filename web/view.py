@@ -1,18 +1,25 @@
 """The browser view (viser): shows the session and forwards edits to it; the session does the work.
 
 ``View(session, host, port)`` binds a viser server to the app's ``Session`` (the same one the API
-drives). Edits made here go through the session's own validated paths (via points:
-``storage.update_motion`` with ``Motion.with_point``, as ``PATCH /api/motions/...``; settings and
+drives). Edits made here go through the session's own validated paths (via points: the
+``web.editor`` panel, on ``storage.update_motion`` as ``/api/motions/...``; settings and
 environment: ``set_settings`` / ``set_environment``; jobs: ``submit``); a poller thread brings
 changes made through the API back into the GUI, follows the jobs (progress bar, a notification
-when one ends) and loads a finished job's ``trace.csv`` for replay.
+when one ends) and, when a job ends, loads its trace for replay and its files into the charts
+(``web.plots``).
 
-Replay: play/pause, speed and a time scrubber; each frame poses the robot and draws the overlays
-in one ``server.atomic()`` block (``RobotScene.show``). ``View.scene.updates`` counts them.
+Frames: while a job runs, the frame thread shows the newest frame the worker streamed
+(``JobManager.frame``: pose and balance record of the running simulation, at most 60 a second);
+otherwise it replays the loaded trace (play/pause, speed, time scrubber). Either way each frame
+poses the robot and draws the overlays in one ``server.atomic()`` block (``RobotScene.show``),
+sent to every connected tab. ``View.scene.updates`` counts them; ``View.frame_rate`` is the rate
+over the last second.
 """
 
 from __future__ import annotations
 
+import collections
+import json
 import threading
 import time
 from typing import Any
@@ -20,18 +27,28 @@ from typing import Any
 import numpy as np
 import viser
 
-from app.errors import AppError
+from app import kinds
+from app.errors import AppError, Conflict
+from app.session import WIND_MODES, jacobian_modes
 from app.storage import TERMINAL_STATES
-from sim.joints import BY_NAME, GROUPS, JOINTS
+from sim.errors import MotionError
+from sim.interpolate import METHODS
+from sim.joints import GROUPS, JOINTS
 from web import overlays as ov
+from web import plots
+from web.editor import ViaPointEditor
 from web.scene import RobotScene
 
-CAMERA_POSITION = (0.45, -0.6, 0.4)
-CAMERA_LOOK_AT = (0.15, 0.0, 0.2)
+CAMERA_POSITION = (0.75, -0.95, 0.55)
+CAMERA_LOOK_AT = (0.25, 0.0, 0.15)
 POLL_S = 0.25
 FRAME_S = 1.0 / 60.0
 TRAIL_S = 2.0
 """Length of the ZMP trail drawn behind the current frame [s]."""
+LIVE_CHART_S = 0.5
+"""Period of the live ZMP chart's refresh while a job streams [s]."""
+CORRECTING_KINDS = ("pipeline", "compensate", "experiment")
+"""Job kinds whose folder holds a corrected motion (corrected.xml) for the actual run."""
 
 
 class Replay:
@@ -79,13 +96,17 @@ class View:
         self.replay: Replay | None = None
         self._replay_t = 0.0
         self.frame_rate = 0.0
-        """Scene updates sent per second over the last second (replay)."""
+        """Scene updates sent per second over the last second (live frames or replay)."""
+        self.live_frames = 0
+        """Live frames of running jobs shown so far."""
+        self._live: dict[str, Any] = {"job": None, "seq": None, "run": None,
+                                      "rows": collections.deque(maxlen=20000), "drawn": 0.0}
         self._build_gui()
         self._sync_from_session(force=True)
         self.server.initial_camera.position = CAMERA_POSITION
         self.server.initial_camera.look_at = CAMERA_LOOK_AT
         self._threads = [threading.Thread(target=self._poll_loop, name="view-poll", daemon=True),
-                         threading.Thread(target=self._replay_loop, name="view-replay", daemon=True)]
+                         threading.Thread(target=self._frame_loop, name="view-frames", daemon=True)]
         for th in self._threads:
             th.start()
 
@@ -110,15 +131,7 @@ class View:
             self.g_motion = gui.add_dropdown("Motion", names, initial_value=self.session.motion)
             self.g_motion.on_update(self._on_motion)
         with gui.add_folder("Via point"):
-            self.g_seq = gui.add_dropdown("Sequence", ["-"])
-            self.g_joint = gui.add_dropdown("Joint", ["-"])
-            self.g_index = gui.add_number("Via point", 0, min=0, step=1)
-            self.g_value = gui.add_slider("Value [rad]", min=-1.0, max=1.0, step=0.01, initial_value=0.0)
-            self.g_time = gui.add_number("Time [s]", 0.0, min=0.0, step=0.01)
-            self.g_apply = gui.add_button("Apply via point")
-            for handle in (self.g_seq, self.g_joint, self.g_index):
-                handle.on_update(self._on_point_select)
-            self.g_apply.on_click(self._on_apply_point)
+            self.editor = ViaPointEditor(gui, self.session, self._guard, self._notify, self._lock)
         with gui.add_folder("Correction joints"):
             self.g_joints: dict[str, Any] = {}
             for group in GROUPS:
@@ -130,18 +143,41 @@ class View:
                             self.g_joints[spec.name] = box
         with gui.add_folder("Environment"):
             self.g_wind = gui.add_vector3("Wind [N]", (0.0, 0.0, 0.0), step=0.1)
+            self.g_wind_mode = gui.add_dropdown("Wind mode", WIND_MODES, initial_value="force",
+                                                hint="force: a constant force on the trunk; aero: "
+                                                     "MuJoCo's aerodynamic wind")
             self.g_slope = gui.add_number("Slope [rad]", 0.0, min=-0.3, max=0.3, step=0.001)
-            self.g_wind.on_update(self._on_environment)
-            self.g_slope.on_update(self._on_environment)
+            for handle in (self.g_wind, self.g_wind_mode, self.g_slope):
+                handle.on_update(self._on_environment)
         with gui.add_folder("Counterbalance"):
             self.g_alpha = gui.add_number("Alpha", 0.5, min=0.01, max=1.0, step=0.01)
+            self.g_zeta = gui.add_number("Zeta [m]", 0.005, min=0.0, max=0.1, step=0.001,
+                                         hint="below this |dp| the full correction is applied")
             self.g_iterations = gui.add_number("Iterations", 5, min=1, max=50, step=1)
-            self.g_alpha.on_update(self._on_settings)
-            self.g_iterations.on_update(self._on_settings)
+            self.g_interp = gui.add_dropdown("Interpolation", METHODS, initial_value="simple")
+            self.g_jacobian = gui.add_dropdown("Jacobian mode", jacobian_modes(),
+                                               initial_value="table-analytic")
+            for handle in (self.g_alpha, self.g_zeta, self.g_iterations, self.g_interp,
+                           self.g_jacobian):
+                handle.on_update(self._on_settings)
+        with gui.add_folder("Run"):
             self.g_regular = gui.add_button("Regular run")
-            self.g_pipeline = gui.add_button("Compensation iterations")
+            self.g_learn = gui.add_button("Learning run")
+            self.g_compensate = gui.add_button("Compensation iterations")
+            self.g_actual = gui.add_button("Actual run", hint="plays the corrected motion MG' of "
+                                                              "the last correcting job")
+            self.g_pipeline = gui.add_button("Full pipeline")
             self.g_regular.on_click(lambda e: self._submit(e, "regular"))
+            self.g_learn.on_click(lambda e: self._submit(e, "learn"))
+            self.g_compensate.on_click(lambda e: self._submit(e, "compensate"))
+            self.g_actual.on_click(self._on_actual)
             self.g_pipeline.on_click(lambda e: self._submit(e, "pipeline"))
+            presets = kinds.presets() or ("exp1",)
+            self.g_preset = gui.add_dropdown("Experiment", presets, initial_value=presets[0])
+            self.g_experiment = gui.add_button("Run experiment")
+            self.g_experiment.on_click(self._on_experiment)
+            self.g_cancel = gui.add_button("Cancel job", color="red")
+            self.g_cancel.on_click(self._on_cancel)
         with gui.add_folder("Replay"):
             self.g_replay_info = gui.add_markdown("no run loaded")
             self.g_play = gui.add_checkbox("Play", False)
@@ -149,6 +185,20 @@ class View:
             self.g_speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
             self.g_scrub = gui.add_slider("Replay time [s]", min=0.0, max=1.0, step=0.001, initial_value=0.0)
             self.g_scrub.on_update(self._on_scrub)
+        with gui.add_folder("Plots"):
+            tabs = gui.add_tab_group()
+            empty = ((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}))
+            opts = {"scales": plots.SCALES}
+            with tabs.add_tab("ZMP"):
+                self.g_zmp_x = gui.add_uplot(*empty, title="ZMP x (run a job)", aspect=1.5, **opts)
+                self.g_zmp_y = gui.add_uplot(*empty, title="ZMP y (run a job)", aspect=1.5, **opts)
+            with tabs.add_tab("Joints"):
+                self.g_joint_plot = gui.add_uplot(*empty, title="corrected joints (run a pipeline)",
+                                                  aspect=1.3, **opts)
+            with tabs.add_tab("Per iteration"):
+                self.g_adjust_plot = gui.add_uplot(*empty, title="adjustments (run a pipeline)",
+                                                   aspect=1.3, **opts)
+                self.g_iter_plot = gui.add_uplot(*empty, title="FZMP per iteration", aspect=1.5, **opts)
 
     def _notify(self, title: str, body: str, event=None, color: str | None = None) -> None:
         clients = [event.client] if event is not None and event.client is not None else \
@@ -166,7 +216,7 @@ class View:
             return
         try:
             fn()
-        except AppError as exc:
+        except (AppError, MotionError) as exc:
             self._notify("Refused", str(exc), event, color="red")
         self._sync_from_session(force=True)
 
@@ -180,36 +230,59 @@ class View:
         self._guard(event, lambda: self.session.set_settings({"joints": joints}))
 
     def _on_environment(self, event) -> None:
-        changes = {"wind": [float(w) for w in self.g_wind.value], "slope": float(self.g_slope.value)}
+        changes = {"wind": [float(w) for w in self.g_wind.value], "mode": self.g_wind_mode.value,
+                   "slope": float(self.g_slope.value)}
         self._guard(event, lambda: self.session.set_environment(changes))
 
     def _on_settings(self, event) -> None:
-        changes = {"alpha": float(self.g_alpha.value), "iterations": int(self.g_iterations.value)}
+        changes = {"alpha": float(self.g_alpha.value), "zeta": float(self.g_zeta.value),
+                   "iterations": int(self.g_iterations.value), "interp": self.g_interp.value,
+                   "jacobian": self.g_jacobian.value}
         self._guard(event, lambda: self.session.set_settings(changes))
 
-    def _on_point_select(self, event) -> None:
-        if event.client is not None:
-            self._show_point()
-
     def _on_apply_point(self, event) -> None:
-        seq, joint, index = self.g_seq.value, self.g_joint.value, int(self.g_index.value)
-        value, t = float(self.g_value.value), float(self.g_time.value)
+        self.editor._on_apply(event)
 
-        def apply() -> None:
-            # the same validated edit path as PATCH /api/motions/{name}/sequences/.../points/{i}
-            self.session.storage.update_motion(
-                self.session.motion, lambda m: m.with_point(seq, joint, index, value=value, time=t))
-            self._notify("Via point", f"{seq} {joint}[{index}] = {value:.3f} rad at {t:.3f} s", event)
-
-        if event.client is not None:
-            self._guard(event, apply)
-
-    def _submit(self, event, kind: str) -> None:
+    def _submit(self, event, kind: str, **options) -> None:
         def go() -> None:
-            job = self.session.submit(kind)
+            job = self.session.submit(kind, **options)
             with self._lock:
                 self._watched[job["id"]] = job["state"]
             self._notify("Job queued", f"{kind} job {job['id']}", event)
+
+        self._guard(event, go)
+
+    def _on_experiment(self, event) -> None:
+        self._submit(event, "experiment", preset=self.g_preset.value)
+
+    def _on_actual(self, event) -> None:
+        """Save the corrected motion of the newest correcting job as ``<motion>_corrected`` and
+        play it."""
+        def go() -> None:
+            for job in self.session.jobs.list(limit=200):
+                files = job.get("files") or []
+                if job["state"] == "done" and job["kind"] in CORRECTING_KINDS and "corrected.xml" in files:
+                    break
+            else:
+                raise Conflict("no corrected motion yet: run compensation iterations, the "
+                               "pipeline or an experiment first")
+            raw = self.session.storage.job_file(job["id"], "corrected.xml", files).read_bytes()
+            name = f"{job['motion']}_corrected"[:60]
+            self.session.storage.save_motion_xml(name, raw)
+            job = self.session.submit("actual", motion=name)
+            with self._lock:
+                self._watched[job["id"]] = job["state"]
+            self._notify("Job queued", f"actual run of {name} (job {job['id']})", event)
+
+        self._guard(event, go)
+
+    def _on_cancel(self, event) -> None:
+        def go() -> None:
+            running = self.session.jobs.status().get("running")
+            if running is None:
+                raise Conflict("no job is running")
+            self.session.jobs.cancel(running)
+            self._notify("Cancelling", f"job {running}", event)
 
         self._guard(event, go)
 
@@ -231,54 +304,21 @@ class View:
                 chosen = set(state["settings"]["joints"])
                 for name, box in self.g_joints.items():
                     box.value = name in chosen
-                env = state["environment"]
+                env, cfg = state["environment"], state["settings"]
                 self.g_wind.value = tuple(float(w) for w in env["wind"])
+                self.g_wind_mode.value = env["mode"]
                 self.g_slope.value = float(env["slope"])
-                self.g_alpha.value = float(state["settings"]["alpha"])
-                self.g_iterations.value = int(state["settings"]["iterations"])
+                self.g_alpha.value = float(cfg["alpha"])
+                self.g_zeta.value = float(cfg["zeta"])
+                self.g_iterations.value = int(cfg["iterations"])
+                self.g_interp.value = cfg["interp"]
+                self.g_jacobian.value = cfg["jacobian"]
                 if self.replay is None:
                     self.scene.set_slope(float(env["slope"]))
+                etag = None if force else etag  # settings (interp) change the curve too
             if force or etag != self._last_etag:
                 self._last_etag = etag
-                self._load_editor()
-
-    def _load_editor(self) -> None:
-        """Fill the via-point editor's choices from the session's motion, keeping the selection."""
-        try:
-            motion = self.session.storage.read_motion(self.session.motion).motion
-        except AppError:
-            return
-        seqs = [s.id for s in motion.sequences] or ["-"]
-        if tuple(self.g_seq.options) != tuple(seqs):
-            keep = self.g_seq.value
-            self.g_seq.options = seqs
-            self.g_seq.value = keep if keep in seqs else seqs[0]
-        self._show_point(motion)
-
-    def _show_point(self, motion=None) -> None:
-        if motion is None:
-            try:
-                motion = self.session.storage.read_motion(self.session.motion).motion
-            except AppError:
-                return
-        seq = next((s for s in motion.sequences if s.id == self.g_seq.value), None)
-        if seq is None:
-            return
-        joints = list(seq.values) or ["-"]
-        if tuple(self.g_joint.options) != tuple(joints):
-            keep = self.g_joint.value
-            self.g_joint.options = joints
-            self.g_joint.value = keep if keep in joints else joints[0]
-        values = seq.values.get(self.g_joint.value)
-        if not values:
-            return
-        self.g_index.max = len(values) - 1
-        index = min(int(self.g_index.value), len(values) - 1)
-        self.g_index.value = index
-        spec = BY_NAME[self.g_joint.value]
-        self.g_value.min, self.g_value.max = spec.lower, spec.upper
-        self.g_value.value = float(np.clip(values[index], spec.lower, spec.upper))
-        self.g_time.value = float(seq.times[index])
+                self.editor.load()
 
     # -- jobs -----------------------------------------------------------------------------------
 
@@ -324,10 +364,45 @@ class View:
         if job["state"] == "done" and "trace.csv" in (job.get("files") or []):
             self.load_replay(job)
 
+    # -- charts ---------------------------------------------------------------------------------
+
+    @staticmethod
+    def _set_chart(handle, chart: plots.Chart) -> None:
+        handle.title = chart.title
+        handle.series = chart.series
+        handle.data = chart.data
+
+    def show_charts(self, job: dict[str, Any], columns: dict[str, list]) -> None:
+        """Fill the charts from a finished job: its trace and, for a correcting job, its regular
+        run, adjustments and result."""
+        from app.traces import read_trace
+
+        files = job.get("files") or []
+        path = lambda name: self.session.storage.job_file(job["id"], name, files)  # noqa: E731
+        label = f"{job['kind']} job {job['id']}"
+        for handle, axis in ((self.g_zmp_x, "x"), (self.g_zmp_y, "y")):
+            chart = plots.zmp_chart(columns, axis)
+            self._set_chart(handle, plots.Chart(f"{label}: {chart.title}", chart.data, chart.series))
+        joints = list((job.get("settings") or {}).get("joints") or [])
+        try:
+            if "regular.csv" in files:
+                if "result.json" in files:
+                    joints = json.loads(path("result.json").read_text()).get("joints", joints)
+                self._set_chart(self.g_joint_plot,
+                                plots.joints_chart(read_trace(path("regular.csv")), columns, joints))
+            if "adjustments.csv" in files:
+                self._set_chart(self.g_adjust_plot, plots.adjustments_chart(read_trace(path("adjustments.csv"))))
+            if "result.json" in files:
+                result = json.loads(path("result.json").read_text())
+                if "iterations" in result:
+                    self._set_chart(self.g_iter_plot, plots.iterations_chart(result))
+        except (ValueError, KeyError, OSError, AppError) as exc:
+            self._notify("Charts", f"{label}: {exc}", color="yellow")
+
     # -- replay ---------------------------------------------------------------------------------
 
     def load_replay(self, job: dict[str, Any]) -> None:
-        """Load a finished job's trace and show its first frame."""
+        """Load a finished job's trace, show its first frame and fill the charts."""
         from app.traces import read_trace
 
         path = self.session.storage.job_file(job["id"], "trace.csv", job.get("files") or [])
@@ -341,6 +416,7 @@ class View:
             self.g_replay_info.content = (f"{job['kind']} job {job['id']} ({job['motion']}), "
                                           f"{replay.duration:.2f} s")
         self.show_frame(0)
+        self.show_charts(job, replay.columns)
 
     def _on_scrub(self, event) -> None:
         if event.client is not None and self.replay is not None:
@@ -369,24 +445,87 @@ class View:
                 trail = np.column_stack([pts, np.full(len(pts), ov.LIFT)]) @ rot.T
             self.scene.show(overlay, trail)
 
-    def _replay_loop(self) -> None:
+    # -- live frames ----------------------------------------------------------------------------
+
+    def show_live(self, frame: dict[str, Any]) -> None:
+        """Show one frame streamed by a running job (``JobManager.frame``): pose and overlays in
+        one atomic update, the ZMP trail of the current run, the live ZMP chart now and then."""
+        live = self._live
+        if frame.get("job") != live["job"] or frame.get("run") != live["run"]:
+            live.update(job=frame.get("job"), run=frame.get("run"), drawn=0.0)
+            live["rows"].clear()
+        nan2 = (np.nan, np.nan)
+        zmp = tuple(np.nan if v is None else v for v in (frame.get("zmp") or nan2))
+        com = tuple(np.nan if v is None else v for v in (frame.get("com") or (np.nan,) * 3))
+        fzmp = tuple(np.nan if v is None else v for v in (frame.get("fzmp") or nan2))
+        flat = frame.get("flat_polygon") or []
+        ext = ((min(p[0] for p in flat), max(p[0] for p in flat), min(p[1] for p in flat),
+                max(p[1] for p in flat)) if flat else (np.nan,) * 4)
+        live["rows"].append((float(frame["t"]), *zmp, *com[:2], *fzmp, bool(frame.get("flag")), *ext))
+        with self._lock:
+            self.scene.set_slope(float(frame.get("slope") or 0.0))
+            self.scene.pose(frame["q"], None, frame.get("base"))
+            contacts, hull = self.scene.contacts()
+            polygon = [tuple(p) for p in frame.get("polygon") or []] or hull
+            rot = self.scene.rotation
+            overlay = ov.build_overlay(zmp=zmp, com=com, cop=frame.get("cop"), fzmp=fzmp,
+                                       flag=bool(frame.get("flag")), polygon=polygon,
+                                       contacts=contacts, wind=tuple(frame.get("wind") or (0, 0, 0)),
+                                       trunk=None, rotation=rot)
+            rows = [r for r in list(live["rows"])[-240:] if r[0] >= frame["t"] - TRAIL_S]
+            pts = np.array([r[1:3] for r in rows], dtype=float)
+            trail = (np.column_stack([pts, np.full(len(pts), ov.LIFT)]) @ rot.T) if len(pts) >= 2 else None
+            self.scene.show(overlay, trail)
+            self.live_frames += 1
+            self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
+                                          f"iteration {frame.get('iteration')}, t = {frame['t']:.2f} s")
+        now = time.monotonic()
+        if now - live["drawn"] >= LIVE_CHART_S and len(live["rows"]) >= 2:
+            live["drawn"] = now
+            cols = dict(zip(("t", "zmp_x", "zmp_y", "com_x", "com_y", "fzmp_x", "fzmp_y", "flag",
+                             "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax"),
+                            (list(c) for c in zip(*live["rows"]))))
+            for handle, axis in ((self.g_zmp_x, "x"), (self.g_zmp_y, "y")):
+                chart = plots.zmp_chart(cols, axis, dt=0.0)
+                self._set_chart(handle, plots.Chart(f"live, job {frame.get('job')} run "
+                                                    f"{frame.get('run')}: {chart.title}",
+                                                    chart.data, chart.series))
+
+    def _newest_frame(self) -> dict[str, Any] | None:
+        """The running job's newest frame if it is one not shown yet."""
+        running = self.session.jobs.status().get("running")
+        if running is None:
+            return None
+        frame = self.session.jobs.frame(running)
+        if frame is None or (frame.get("job"), frame.get("seq")) == (self._live["job"], self._live["seq"]):
+            return None
+        self._live["seq"] = frame.get("seq")
+        return frame
+
+    def _frame_loop(self) -> None:
         last = time.monotonic()
         rate_t, rate_n = last, self.scene.updates
         while not self._stop.is_set():
-            if last - rate_t >= 1.0:
-                self.frame_rate = (self.scene.updates - rate_n) / (last - rate_t)
-                rate_t, rate_n = last, self.scene.updates
-                if self.replay is not None and self.g_play.value:
-                    self.g_rate.content = f"sending {self.frame_rate:.0f} frames/s"
             now = time.monotonic()
+            if now - rate_t >= 1.0:
+                self.frame_rate = (self.scene.updates - rate_n) / (now - rate_t)
+                rate_t, rate_n = now, self.scene.updates
+                self.g_rate.content = (f"sending {self.frame_rate:.0f} frames/s"
+                                       if self.frame_rate > 0 else "")
             dt, last = now - last, now
-            r = self.replay
-            if r is not None and self.g_play.value:
-                self._replay_t += dt * float(self.g_speed.value)
-                if self._replay_t > r.duration:
-                    self._replay_t = 0.0
-                self.show_frame(r.index(self._replay_t))
-                self.g_scrub.value = round(self._replay_t, 3)
+            try:
+                frame = self._newest_frame()
+                if frame is not None:
+                    self.show_live(frame)
+                elif (r := self.replay) is not None and self.g_play.value \
+                        and self.session.jobs.status().get("running") is None:
+                    self._replay_t += dt * float(self.g_speed.value)
+                    if self._replay_t > r.duration:
+                        self._replay_t = 0.0
+                    self.show_frame(r.index(self._replay_t))
+                    self.g_scrub.value = round(self._replay_t, 3)
+            except Exception as exc:  # keep streaming; show what went wrong
+                self.status.content = f"**view error (frames):** {type(exc).__name__}: {exc}"
             spent = time.monotonic() - now
             self._stop.wait(max(0.0, FRAME_S - spent))
 

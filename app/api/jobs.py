@@ -1,4 +1,4 @@
-"""/api/jobs: submit, list, state, progress events (SSE), cancel, trace, files."""
+"""/api/jobs: submit, list, state, progress events (SSE), live frames, cancel, trace, files."""
 
 from __future__ import annotations
 
@@ -22,6 +22,9 @@ api = router(prefix="/api/jobs", tags=["jobs"])
 
 JobId = Annotated[int, Path(ge=1, le=2**53, description="job id")]
 EVENT_POLL_S = 0.1
+FRAME_POLL_S = 1.0 / 60.0
+"""How often the frames stream looks at the job's latest frame (the worker sends at most 60 a
+second; the server keeps only the latest, so one that is replaced between two looks is skipped)."""
 HEARTBEAT_S = 10.0
 
 
@@ -98,6 +101,52 @@ async def events(job_id: JobId, session: SessionDep, request: Request) -> Stream
             snapshot = session.jobs.get(job_id)
             if stopping.is_set():
                 yield _event("close", snapshot)  # the server is shutting down
+                return
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+@api.get("/{job_id}/frame",
+         summary="The latest live frame of a job: pose, base, ZMP, CoM, CoP, FZMP, polygons (404 if none yet)")
+async def frame(job_id: JobId, session: SessionDep) -> dict[str, Any]:
+    # on the event loop: answered from memory (NotFound from SQLite for a job of another server)
+    found = session.jobs.frame(job_id)
+    if found is None:
+        raise NotFound(f"job {job_id} has no frame yet")
+    return finite(found)
+
+
+@api.get("/{job_id}/frames",
+         summary="Live frames as server-sent events ('frame' for each new one while the job is "
+                 "active, then 'end' with the job; 'close' if the server stops)",
+         response_class=StreamingResponse,
+         responses={200: {"content": {"text/event-stream": {}}}})
+async def frames(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
+    session.jobs.get(job_id)  # 404 before the stream starts
+    stopping = request.app.state.stopping
+
+    async def stream():
+        seq, quiet = None, 0.0
+        while True:
+            snapshot = session.jobs.get(job_id)  # before the frame: the last one is not missed
+            latest = session.jobs.frame(job_id)
+            if latest is not None and latest.get("seq") != seq:
+                seq = latest.get("seq")
+                yield f"event: frame\ndata: {json.dumps(finite(latest))}\n\n"
+                quiet = 0.0
+            if snapshot["state"] in TERMINAL_STATES:
+                yield _event("end", snapshot)
+                return
+            if stopping.is_set():
+                yield _event("close", snapshot)  # the server is shutting down
+                return
+            if quiet >= HEARTBEAT_S:
+                yield ": keep-alive\n\n"
+                quiet = 0.0
+            await asyncio.sleep(FRAME_POLL_S)
+            quiet += FRAME_POLL_S
+            if await request.is_disconnected():
                 return
 
     return StreamingResponse(stream(), media_type="text/event-stream",

@@ -1,4 +1,5 @@
-"""/api/motions: list, read (JSON with an ETag), write whole, edit one via point, copy, XML."""
+"""/api/motions: list, read (JSON with an ETag), write whole, edit, add or remove a via point,
+copy, XML."""
 
 from __future__ import annotations
 
@@ -56,6 +57,11 @@ class PointBody(BaseModel):
     time: float | None = Field(None, description="new via-point time from the SEQ start [s]")
 
 
+class NewPointBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    time: float = Field(description="time of the new via point from the SEQ start [s]")
+
+
 class CopyBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
     to: str = Field(description=f"new motion name ({NAME_PATTERN})")
@@ -103,6 +109,26 @@ def patch_point(name: Name, seq: str, joint: str, index: int, body: PointBody,
                 session: SessionDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
         return motion.with_point(seq, joint, index, value=body.value, time=body.time)
+
+    return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
+
+
+@api.post("/{name}/sequences/{seq}/points", summary="Insert a via point at a time (each joint's "
+          "value linear between its neighbours); If-Match honoured")
+def add_point(name: Name, seq: str, body: NewPointBody, session: SessionDep, response: Response,
+              if_match: IfMatch = None) -> dict[str, Any]:
+    def change(motion: Any) -> Any:
+        return motion.with_point_added(seq, body.time)
+
+    return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
+
+
+@api.delete("/{name}/sequences/{seq}/points/{index}",
+            summary="Remove a via point from every joint of a SEQ; If-Match honoured")
+def remove_point(name: Name, seq: str, index: int, session: SessionDep, response: Response,
+                 if_match: IfMatch = None) -> dict[str, Any]:
+    def change(motion: Any) -> Any:
+        return motion.without_point(seq, index)
 
     return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
 

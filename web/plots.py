@@ -1,0 +1,202 @@
+"""The view's charts as data: uPlot arrays and series options, from traces and results (pure).
+
+Each function returns a :class:`Chart`; ``web.view`` hands it to viser's ``add_uplot`` /
+``GuiUplotHandle``. Nothing here touches viser or the session, so the charts are tested
+without a browser.
+
+- :func:`zmp_chart` (Fig. 5.4): ZMP, CoM and the flat soles' polygon extent along x or y over
+  time, the fictitious-ZMP steps marked (the FZMP where flagged).
+- :func:`joints_chart` (Fig. 5.2): the corrected joints' targets, regular vs corrected.
+- :func:`adjustments_chart` (Fig. 5.3): accumulated adjustment of each joint after each iteration.
+- :func:`iterations_chart`: FZMP episodes of the regular run and of each iteration.
+- :func:`curve_chart`: one joint's interpolated curve through a motion, its via points marked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.interpolate import Trajectory
+from sim.joints import JOINT_INDEX
+from sim.motion import Motion
+
+PLOT_DT = 0.01
+"""Sampling period of the time charts [s]: 10 ms keeps a 12 s walk at ~1200 points a series."""
+CURVE_DT = 0.01
+"""Sampling period of the via-point editor's curve [s]."""
+SCALES = {"x": {"time": False}}
+"""uPlot scales of every chart: x is seconds or an iteration number, not a date."""
+COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+          "#7f7f7f", "#bcbd22", "#17becf")
+
+
+@dataclass(frozen=True)
+class Chart:
+    """uPlot's aligned data (x first, every array the same length) and one series option dict
+    per array (the first is the x axis)."""
+
+    title: str
+    data: tuple[np.ndarray, ...]
+    series: tuple[dict, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.data) < 2 or len(self.data) != len(self.series):
+            raise ValueError(f"a chart needs x and at least one series, one option each; got "
+                             f"{len(self.data)} arrays and {len(self.series)} options")
+        n = len(self.data[0])
+        if any(len(d) != n for d in self.data):
+            raise ValueError("every array of a chart must have the x array's length")
+
+
+def _line(label: str, color: str, width: float = 1.5, dash: Sequence[int] | None = None) -> dict:
+    s = {"label": label, "stroke": color, "width": width, "points": {"show": False}}
+    if dash:
+        s["dash"] = list(dash)
+    return s
+
+
+def _marks(label: str, color: str, size: float = 5.0) -> dict:
+    """Points only: the line has zero width and gaps stay gaps."""
+    return {"label": label, "stroke": color, "width": 0, "spanGaps": False,
+            "points": {"show": True, "size": size, "stroke": color, "fill": color}}
+
+
+def _column(columns: Mapping[str, list], name: str) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in columns[name]], dtype=float)
+
+
+def _bins(t: np.ndarray, dt: float) -> np.ndarray:
+    """Start index of each ``dt`` bin of the step times ``t`` (steps of 1 ms become 10 ms)."""
+    if len(t) < 2:
+        return np.arange(len(t))
+    stride = max(1, int(round(dt / max(float(t[1] - t[0]), 1e-9))))
+    return np.arange(0, len(t), stride)
+
+
+def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
+              dt: float = PLOT_DT) -> Chart:
+    """Fig. 5.4 along ``axis`` ("x" or "y") from a trace's columns (``app.traces.read_trace``).
+
+    Series [m]: ZMP, CoM, the flat-sole polygon's lower and upper extent, and the FZMP at the
+    steps flagged fictitious (a bin is marked if any of its steps is, so no episode is lost)."""
+    if axis not in ("x", "y"):
+        raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
+    t = _column(columns, "t")
+    start = _bins(t, dt)
+    flag = np.asarray(_column(columns, "flag") > 0.5)
+    fzmp = _column(columns, f"fzmp_{axis}")
+    marked = np.full(len(start), np.nan)
+    ends = np.append(start[1:], len(t))
+    for j, (a, b) in enumerate(zip(start, ends)):
+        hit = np.flatnonzero(flag[a:b])
+        if len(hit):
+            marked[j] = fzmp[a + hit[0]]
+    data = [t[start], _column(columns, f"zmp_{axis}")[start], _column(columns, f"com_{axis}")[start]]
+    series = [{"label": "t [s]"}, _line(f"ZMP {axis} [m]", "#8e44ad"), _line(f"CoM {axis} [m]", "#000000", 1.0)]
+    if f"flat_{axis}min" in columns:
+        data += [_column(columns, f"flat_{axis}min")[start], _column(columns, f"flat_{axis}max")[start]]
+        series += [_line("polygon min", "#00bcd4", 1.0, (4, 3)), _line("polygon max", "#00bcd4", 1.0, (4, 3))]
+    data.append(marked)
+    series.append(_marks("FZMP (fictitious)", "#e74c3c", 4.0))
+    n_ep = int(np.count_nonzero(np.diff(np.concatenate(([0], flag.astype(int)))) == 1))
+    return Chart(title or f"ZMP {axis} over time ({n_ep} FZMP episodes)", tuple(data), tuple(series))
+
+
+def joints_chart(regular: Mapping[str, list], corrected: Mapping[str, list],
+                 joints: Sequence[str], dt: float = PLOT_DT) -> Chart:
+    """Fig. 5.2: each joint's target [rad], regular run (dashed) vs corrected run, on the regular
+    run's time grid (a corrected run that fell ends early: nan after)."""
+    if not joints:
+        raise ValueError("joints_chart needs at least one joint")
+    t = _column(regular, "t")
+    pick = _bins(t, dt)
+    n_c = len(corrected["t"])
+    data = [t[pick]]
+    series = [{"label": "t [s]"}]
+    for k, name in enumerate(joints):
+        color = COLORS[k % len(COLORS)]
+        data.append(_column(regular, f"target_{name}")[pick])
+        series.append(_line(f"{name} regular", color, 1.0, (5, 4)))
+        c = np.full(len(pick), np.nan)
+        ok = pick < n_c
+        c[ok] = _column(corrected, f"target_{name}")[pick[ok]]
+        data.append(c)
+        series.append(_line(f"{name} corrected", color, 1.6))
+    return Chart("corrected joints: regular vs corrected [rad] (Fig. 5.2)", tuple(data), tuple(series))
+
+
+def adjustments_chart(columns: Mapping[str, list]) -> Chart:
+    """Fig. 5.3 from ``adjustments.csv`` (``app.result_files``): one series per iteration and
+    joint, colour by iteration."""
+    names = [c for c in columns if c != "t"]
+    if not names:
+        raise ValueError("no iteration adjusted the motion (adjustments.csv has only t)")
+    iterations = sorted({c.split("_", 1)[0] for c in names}, key=lambda s: int(s[2:]))
+    data = [_column(columns, "t")]
+    series = [{"label": "t [s]"}]
+    for name in names:
+        it, joint = name.split("_", 1)
+        k = iterations.index(it)
+        data.append(_column(columns, name))
+        series.append(_line(f"{it} {joint}", COLORS[k % len(COLORS)], 1.2,
+                            None if joint == names[0].split("_", 1)[1] else (3, 2)))
+    return Chart("accumulated adjustments per iteration [rad] (Fig. 5.3)", tuple(data), tuple(series))
+
+
+def iterations_chart(result: Mapping) -> Chart:
+    """FZMP episodes per iteration from a job's ``result.json`` (iteration 0 = the regular run;
+    an iteration whose run fell is marked separately)."""
+    iters = list(result.get("iterations") or [])
+    x = np.arange(len(iters) + 1, dtype=float)
+    episodes = np.array([result["regular"]["fzmp_episodes"]] + [it["fzmp_episodes"] for it in iters],
+                        dtype=float)
+    fell = np.array([np.nan] + [it["fzmp_episodes"] if it.get("fell") else np.nan for it in iters],
+                    dtype=float)
+    return Chart(f"FZMP episodes per iteration (actual: {result['actual']['fzmp_episodes']})",
+                 (x, episodes, fell),
+                 ({"label": "iteration"}, {**_line("FZMP episodes", "#8e44ad", 2.0),
+                                           "points": {"show": True, "size": 7}},
+                  _marks("run fell", "#e74c3c", 9.0)))
+
+
+def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
+                interp: str = "simple", dt: float = CURVE_DT) -> Chart:
+    """The joint's commanded curve through the whole motion [rad] with SEQ ``seq``'s via points
+    marked (every time that SEQ is played), and via point ``index`` highlighted."""
+    from sim.robot import initial_pose
+
+    if joint not in JOINT_INDEX:
+        raise ValueError(f"unknown joint {joint!r}")
+    keys = motion.keyframes(initial_pose())
+    traj = Trajectory(keys.times, keys.q, method=interp)
+    k = JOINT_INDEX[joint]
+    grid = np.arange(0.0, float(keys.times[-1]) + dt / 2, dt)
+    chosen: list[float] = []
+    row = 1  # keyframe 0 is the initial pose
+    points = []
+    for span in keys.spans:
+        n = motion.sequence(span.seq).n_points
+        if span.seq == seq:
+            points.extend(range(row, row + n))
+            if index is not None and 0 <= index < n:
+                chosen.append(float(keys.times[row + index]))
+        row += n
+    rows = np.array(points, dtype=int)
+    marks_t = keys.times[rows] if len(rows) else np.zeros(0)
+    x = np.union1d(grid, marks_t)
+    curve = traj.sample(x)[:, k]
+    vias = np.full(len(x), np.nan)
+    sel = np.full(len(x), np.nan)
+    if len(rows):
+        at = np.searchsorted(x, marks_t)
+        vias[at] = keys.q[rows, k]
+        for tc in chosen:
+            j = int(np.searchsorted(x, tc))
+            sel[j] = curve[j]
+    return Chart(f"{joint}: commanded curve ({interp}), {seq}'s via points",
+                 (x, curve, vias, sel),
+                 ({"label": "t [s]"}, _line(f"{joint} [rad]", "#1f77b4", 1.5),
+                  _marks(f"{seq} via points", "#ff7f0e", 6.0), _marks("selected", "#e74c3c", 10.0)))
