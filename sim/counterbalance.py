@@ -43,6 +43,8 @@ from sim.zmp import foot_contacts
 
 JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout")
 INVERSES = ("pinv", "dls")
+LEGS = ("both", "swing", "stance")
+LEANS = ("off", "add", "only", "split", "auto")
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,37 @@ class CorrectionConfig:
             of it (raised cosine; 0 is Figure B.3 exactly, see :func:`merge`).
         max_dp: Longest ZMP correction used [m]; longer ones are shortened to it (an FZMP far
             outside says the foot is tipping fast, but a linear J means nothing that far out).
+        max_total: Largest summed offset of one joint where spread corrections overlap [rad]
+            (see :func:`merge`; inf: each point is bounded by ``max_step`` only, and three
+            overlapping 0.05 rad points summed to about 0.12 rad: in exp2 that tilted the
+            commanded swing sole enough to flip the flat-sole schedule, 110 steps flagged for
+            lack of load at each step). Default 0.05, the same bound as ``max_step``.
+        legs: Which leg's selected joints a flagged step corrects: ``both`` (one pseudo-inverse
+            over all columns), ``swing`` (default: only the leg of the less loaded foot) or
+            ``stance``. Why: in exp2 the episodes are the loaded foot tipping on its outer edge
+            while the other foot, just landed, carries nothing; the stance hip roll's
+            quasi-static column (about 68 mm/rad) says roll the upper body inwards, but that roll
+            is a fast one and its reaction tips the foot harder (measured: a 0.02 rad blip of
+            left_hip_3 inwards at t = 1.45-1.65 s gave 15-25 episodes, outwards 0-3; the
+            stance leg alone fell in every iteration), while the unloaded leg's hip roll, in its
+            column's direction, removed them (12 -> 5 in one iteration).
+        leg_double: ``drop`` the leg joints' part of correction points that land where both
+            soles are scheduled flat (see :func:`_single_support_legs`), or ``keep`` it
+            (default; with ``legs = swing`` the corrected leg is the unloaded one, which
+            can move without fighting the other: exp2's episodes all lie in scheduled double
+            support, so ``drop`` left only back_1's ~1 mrad there).
+        lean: What each iteration does with the mean of its run's per-step corrections dq (the
+            least-squares constant fit to them, before ``max_step``): ``off``; ``add``: also add it
+            as a constant posture offset to the whole motion, from t = 0 (so the settle already
+            holds it); ``only``: add just that offset, no per-episode via points; ``split``: the
+            offset plus via points of what each dq has beyond it (dq - mean, then clipped), so the
+            mean is not counted twice; ``auto`` (default): ``only`` while the motion being
+            corrected falls (a sustained imbalance: blips cannot hold it up), ``off`` once it
+            stands (transient episodes, where a constant offset is the wrong shape: ``add`` and
+            ``split`` threw exp1 and exp3, measured). Why: exp3's
+            downhill walk needs about 0.5 rad of torso lean held all along (measured: a constant
+            back_1 = -0.5 from t = 0 walks the 13.5 s with 1 FZMP episode, no fall), while
+            via-point corrections are blips of at most ``max_step`` that die out within ``width``.
         live: Command each correction during the compensation run, as the thesis did. Off by
             default: a correction commanded for one 1 ms step is a torque spike to the servo
             (kp x dq), which on this model threw the robot (measured: 6 FZMP episodes in the
@@ -94,6 +127,10 @@ class CorrectionConfig:
     rollout_delta: float = 0.02
     max_step: float = 0.05
     max_dp: float = 0.03
+    max_total: float = 0.05
+    legs: str = "swing"
+    leg_double: str = "keep"
+    lean: str = "auto"
     live: bool = False
 
     def __post_init__(self) -> None:
@@ -109,6 +146,12 @@ class CorrectionConfig:
             raise ValueError(f"iterations must be an integer in 1..50, got {self.iterations!r}")
         if self.jacobian not in JACOBIAN_MODES:
             raise ValueError(f"jacobian must be one of {JACOBIAN_MODES}, got {self.jacobian!r}")
+        if self.legs not in LEGS:
+            raise ValueError(f"legs must be one of {LEGS}, got {self.legs!r}")
+        if self.leg_double not in ("drop", "keep"):
+            raise ValueError(f"leg_double must be 'drop' or 'keep', got {self.leg_double!r}")
+        if self.lean not in LEANS:
+            raise ValueError(f"lean must be one of {LEANS}, got {self.lean!r}")
         if self.inverse not in INVERSES:
             raise ValueError(f"inverse must be one of {INVERSES}, got {self.inverse!r}")
         for name in ("damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon", "rollout_delta", "max_step",
@@ -116,6 +159,8 @@ class CorrectionConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value!r}")
+        if not self.max_total > 0:  # inf allowed: no bound on the summed offset
+            raise ValueError(f"max_total must be > 0, got {self.max_total!r}")
 
     @property
     def table(self) -> bool:
@@ -202,9 +247,14 @@ class _Observer:
         self.jacs: list[np.ndarray] = []
         self.times: list[float] = []
         self.offsets: list[np.ndarray] = []
+        self.raw: list[np.ndarray] = []  # the same dq before the max_step clip (for ``lean``)
         self.pending: np.ndarray | None = None
         self.leg_columns = np.array([k for k, name in enumerate(setup.joints) if BY_NAME[name].group.endswith("_leg")],
                                     dtype=int)
+        # Columns of each leg's joints, left then right (for ``legs``).
+        self.side_columns = tuple(np.array([k for k, name in enumerate(setup.joints)
+                                            if BY_NAME[name].group == f"{side}_leg"], dtype=int)
+                                  for side in ("left", "right"))
 
     def command(self, step, t, q_target):
         if self.pending is None:
@@ -236,22 +286,38 @@ class _Observer:
             # it can: correcting exp2's hip rolls in double support threw the robot every time).
             j = j.copy()
             j[:, self.leg_columns] = 0.0
+        elif self.leg_columns.size and self.cfg.legs != "both":
+            loaded = 0 if record.foot_force[0] >= record.foot_force[1] else 1
+            j = j.copy()
+            j[:, self.side_columns[loaded if self.cfg.legs == "swing" else 1 - loaded]] = 0.0
         inv = pinv(j) if self.cfg.inverse == "pinv" else damped_pinv(j, self.cfg.damping)
         qdot = inv @ dp
         dq = qdot if norm < self.cfg.zeta else self.alpha * qdot
+        self.raw.append(dq)
         dq = np.clip(dq, -self.cfg.max_step, self.cfg.max_step)
         if self.live:
             self.pending = dq
         self.times.append(t + self.dt)
         self.offsets.append(dq)
 
+    def mean_correction(self) -> np.ndarray:
+        """(k,) mean of the recorded per-step dq before the max_step clip (0 without any)."""
+        k = len(self.setup.joints)
+        return np.mean(self.raw, axis=0) if self.raw else np.zeros(k)
+
     def new_table(self) -> "JacobianTable":
         k = len(self.setup.joints)
         return JacobianTable(keys=np.array(self.keys).reshape(-1, 22),
                              jacobians=np.array(self.jacs).reshape(-1, 2, k))
 
-    def corrections(self) -> "Corrections":
+    def corrections(self, minus_mean: bool = False) -> "Corrections":
+        """The recorded correction points; with ``minus_mean``, each dq less the mean dq (the
+        ``lean`` part), clipped to ``max_step``."""
         k = len(self.setup.joints)
+        if minus_mean and self.raw:
+            step = self.cfg.max_step
+            offsets = np.clip(np.array(self.raw) - self.mean_correction(), -step, step)
+            return Corrections(self.setup.joints, np.array(self.times), offsets.reshape(-1, k))
         return Corrections(self.setup.joints, np.array(self.times), np.array(self.offsets).reshape(-1, k))
 
 
@@ -334,14 +400,15 @@ def _limits(q: np.ndarray) -> np.ndarray:
     return np.clip(q, lo, hi)
 
 
-def merge(traj: Trajectory, corr: Corrections, width: float = 0.0) -> Trajectory:
+def merge(traj: Trajectory, corr: Corrections, width: float = 0.0, cap: float = math.inf) -> Trajectory:
     """MG -> MG': Figure B.3's adjustment with the correction via points, within joint limits.
 
     With ``width`` > 0 [s] each correction is also spread over the motion's own via points
     within ``width`` of it, by a raised-cosine weight (1 at the correction, 0 at ``width``): on a
     motion with via points every 40 ms a lone correction point is a 40 ms blip the servos barely
     follow, while the thesis' motions, with via points 0.5 s apart, turned it into a broad lean.
-    ``width`` = 0 is Figure B.3 exactly.
+    ``width`` = 0 is Figure B.3 exactly. ``cap`` [rad] bounds the summed offset of overlapping
+    spread corrections at any via point (``CorrectionConfig.max_total``; only with ``width``).
     """
     if len(corr.times) == 0:
         return traj
@@ -358,15 +425,23 @@ def merge(traj: Trajectory, corr: Corrections, width: float = 0.0) -> Trajectory
         values = traj.values.copy()
         d = np.abs(traj.times[:, None] - tc[None, :])  # (m, p)
         w = np.where(d < width, 0.5 * (1 + np.cos(np.pi * d / width)), 0.0)
-        values[:, cols] += w @ off
+        values[:, cols] += np.clip(w @ off, -cap, cap)
         base = Trajectory(traj.times, _limits(values), method=traj.method)
         share = np.where(np.abs(tc[:, None] - tc[None, :]) < width,
                          0.5 * (1 + np.cos(np.pi * np.abs(tc[:, None] - tc[None, :]) / width)), 0.0)
-        off = share @ off - base.sample(tc)[:, cols] + traj.sample(tc)[:, cols]
+        off = np.clip(share @ off, -cap, cap) - base.sample(tc)[:, cols] + traj.sample(tc)[:, cols]
     dq = np.zeros((len(tc), traj.values.shape[1]))
     dq[:, cols] = off
     adjusted = base.adjust(tc, dq)
     return Trajectory(adjusted.times, _limits(adjusted.values), method=traj.method)
+
+
+def lean(traj: Trajectory, joints: tuple[str, ...], offset: np.ndarray) -> Trajectory:
+    """``traj`` with a constant ``offset`` [rad] on ``joints`` at every via point (t = 0 too), within
+    joint limits: a held posture change, see ``CorrectionConfig.lean``."""
+    values = traj.values.copy()
+    values[:, [JOINT_NAMES.index(j) for j in joints]] += offset
+    return Trajectory(traj.times, _limits(values), method=traj.method)
 
 
 def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
@@ -431,9 +506,15 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
             comp_run, comp = cur, cur_obs
             if comp.alpha != alpha or (table is not None and comp.table is not table):
                 comp_run, comp = play(cur_traj, alpha=alpha, table=table, learn=False, live=False)
-        corr = _shape(comp.corrections(), settings, dt)
-        corr = _single_support_legs(corr, comp_run.trace, comp.leg_columns, dt)
-        new_traj = merge(cur_traj, corr, settings.width)
+        mode = settings.lean if settings.lean != "auto" else ("only" if cur.summary.fell else "off")
+        corr = _shape(comp.corrections(minus_mean=mode == "split"), settings, dt)
+        if settings.leg_double == "drop":
+            corr = _single_support_legs(corr, comp_run.trace, comp.leg_columns, dt)
+        if mode == "only":
+            corr = Corrections(corr.joints, np.zeros(0), np.zeros((0, len(corr.joints))))
+        new_traj = merge(cur_traj, corr, settings.width, settings.max_total)
+        if mode != "off":
+            new_traj = lean(new_traj, setup.joints, comp.mean_correction())
         update, obs = play(new_traj, alpha=alpha, table=table, learn=settings.table, live=False)
         progress(min(1.0, (1 + (2 if settings.live else 1) * index) / total), iteration=index,
                  fzmp_count=update.summary.fzmp_episodes)

@@ -89,3 +89,24 @@ def test_experiment_command_refuses_bad_input():
                        (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode")):
         proc = subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_new_correction_options_are_validated():
+    import pytest
+    from sim.counterbalance import CorrectionConfig
+    for bad in (dict(lean="sometimes"), dict(legs="left"), dict(leg_double="maybe"), dict(max_total=0.0)):
+        with pytest.raises(ValueError):
+            CorrectionConfig(**bad)
+
+
+def test_lean_offsets_every_via_point_within_limits():
+    import numpy as np
+    from sim.counterbalance import lean
+    from sim.interpolate import Trajectory
+    from sim.joints import JOINT_NAMES
+    traj = Trajectory(np.array([0.0, 1.0]), np.zeros((2, 22)))
+    out = lean(traj, ("back_1", "back_2"), np.array([-0.3, 0.9]))
+    k1, k2 = JOINT_NAMES.index("back_1"), JOINT_NAMES.index("back_2")
+    assert np.allclose(out.values[:, k1], -0.3)
+    assert np.allclose(out.values[:, k2], 0.5)  # back_2's upper limit
+    assert np.allclose(np.delete(out.values, [k1, k2], axis=1), 0.0)
