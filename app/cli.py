@@ -46,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("motion", nargs="?", default=str(MOTIONS_DIR / DEFAULT_MOTION),
                      help=f"motion file (Figure 4.1 XML); default motions/{DEFAULT_MOTION}")
     run.add_argument("--wind", nargs=3, type=_finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0),
-                     help="constant force on the trunk, world frame [N]")
+                     help="constant force on the trunk, world frame [N]; with --wind-mode aero the "
+                          "air's velocity [m/s]")
+    run.add_argument("--wind-mode", choices=("force", "aero"), default="force",
+                     help="force: a constant force on the trunk; aero: MuJoCo's fluid model, air "
+                          "moving at --wind [m/s] on every link")
     run.add_argument("--slope", type=_finite, default=0.0, help="ground slope [rad], downhill positive")
     run.add_argument("--interp", default="simple", help=f"interpolation: {', '.join(METHODS)}")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -153,7 +157,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.interp not in METHODS:
         raise UsageError(f"unknown interpolation {args.interp!r}; choose one of {', '.join(METHODS)}")
     try:
-        config = RunConfig(wind=tuple(args.wind), slope=args.slope, interp=args.interp)
+        config = RunConfig(wind=tuple(args.wind), slope=args.slope, interp=args.interp,
+                           wind_mode=args.wind_mode)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     motion = read_motion(args.motion)

@@ -6,13 +6,17 @@ kinds light up by themselves when ``sim.counterbalance`` / ``sim.experiments`` a
 
 Calling convention (``app.worker`` does the calls):
 
-* ``regular``: ``sim.runner.run(motion, RunConfig, controller=..., robot=..., targets=...)``.
+* ``regular``: ``sim.runner.run(motion, RunConfig, controller=..., robot=..., targets=...,
+  monitor=...)``.
+* ``pipeline`` and ``compensate`` call ``app.result_files`` wrappers of ``sim.counterbalance``
+  that also write the result's files into the job's folder.
 * the others: ``fn(motion, **kwargs)`` (``experiment``: ``fn(preset, **kwargs)``) where kwargs are
   those of ``config`` (``sim.runner.RunConfig``), ``joints``, ``alpha``, ``zeta``,
   ``iterations``, ``jacobian``, ``preset``, ``motion`` (experiment only), ``out_dir``
   (``pathlib.Path`` of the job's folder), ``progress`` (``progress(fraction, iteration=0,
   fzmp_count=0)``, which raises ``app.worker.JobCancelled`` once the job is cancelled) and
-  ``should_stop`` (a no-argument callable, True once cancelled) that the function's signature
+  ``should_stop`` (a no-argument callable, True once cancelled) and ``monitor`` (the worker's
+  frame emitter, a ``sim.runner.Monitor`` to pass to every run) that the function's signature
   accepts (all of them if it takes ``**kwargs``). The result gives the job's summary as
   ``result.summary`` or ``result.actual.summary`` (a ``sim.runner.Summary`` or a dict with its
   keys) and optionally a trace the same way (``.trace`` / ``.actual.trace``); ``result.to_dict()``,

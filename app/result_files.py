@@ -20,7 +20,8 @@ from sim.trace_io import atomic_write, write_trace_csv
 ADJUSTMENT_DT = 0.01
 """Sampling period of adjustments.csv [s] (the runs record every 1 ms)."""
 
-RESULT_FILES = ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "adjustments.csv")
+RESULT_FILES = ("corrected.xml", "corrections.csv", "held_offsets.csv", "regular.csv", "actual.csv",
+                "adjustments.csv")
 
 
 def adjustments(res: cb.CounterbalanceResult, every: float = ADJUSTMENT_DT
@@ -57,6 +58,10 @@ def write_result_files(res: cb.CounterbalanceResult, out: Path) -> list[str]:
     rows += [[f"{t:.6f}"] + [f"{v:.6g}" for v in row]
              for t, row in zip(res.corrections.times, res.corrections.offsets)]
     atomic_write(out / "corrections.csv", lambda fh: csv.writer(fh).writerows(rows))
+    # the lean held over the whole motion (CorrectionConfig.lean), which no via point carries
+    held = res.held if res.held is not None else np.zeros(len(res.joints))
+    held_rows = [["joint", "offset_rad"]] + [[n, f"{v:.6g}"] for n, v in zip(res.joints, held)]
+    atomic_write(out / "held_offsets.csv", lambda fh: csv.writer(fh).writerows(held_rows))
     write_trace_csv(res.regular.trace, out / "regular.csv")
     write_trace_csv(res.actual.trace, out / "actual.csv")
     t, cols = adjustments(res)

@@ -2,9 +2,10 @@
 
 Plain Python, no web: the API routers and the browser view both drive one ``Session``.
 
-* ``Environment``: wind vector [N] on the trunk's centre of mass (world frame), wind ``mode``
-  (``"force"``: a constant force; ``"aero"``: MuJoCo's aerodynamic wind, once the simulation
-  offers it) and ground ``slope`` [rad], downhill positive along +x.
+* ``Environment``: wind vector (world frame), wind ``mode`` (``"force"``: a constant force [N]
+  on the trunk's centre of mass; ``"aero"``: MuJoCo's fluid model, the vector being the air's
+  velocity [m/s] on every link, ``sim.runner.RunConfig``) and ground ``slope`` [rad], downhill
+  positive along +x.
 * ``CorrectionSettings``: the joints used for correction (Table 3.3 names), ``alpha`` in (0, 1]
   (the fraction of the correction applied per iteration), ``zeta`` >= 0 [m] (below this |dp| the
   full correction is applied), ``iterations`` 1..50 (the loop's limit), ``interp`` (one of

@@ -366,6 +366,9 @@ class CounterbalanceResult:
     corrected: Motion
     corrections: Corrections  # all accepted corrections, in time order
     settings: CorrectionConfig = field(repr=False)
+    held: np.ndarray | None = None
+    """(k,) constant posture offset [rad] of each corrected joint that ``lean`` added to the
+    whole motion (before the joint limits), beside the via-point ``corrections``; None = zeros."""
 
     @property
     def summary(self) -> Summary:
@@ -379,6 +382,8 @@ class CounterbalanceResult:
                                 accepted=it.accepted, corrections=int(len(it.corrections.times)),
                                 compensation=it.compensation.to_dict()) for it in self.iterations],
             "actual": self.actual.summary.to_dict(),
+            "held_offset_rad": {name: float(v) for name, v in
+                                zip(self.joints, self.held if self.held is not None else np.zeros(len(self.joints)))},
         }
 
 
@@ -495,6 +500,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
     none = Corrections(setup.joints, np.zeros(0), np.zeros((0, len(setup.joints))))
     best_traj, best, accepted = traj, regular, none  # the best motion so far (the output)
     cur_traj, cur, cur_corr, cur_obs = traj, regular, none, watch  # the last motion that did not fall
+    cur_held = best_held = np.zeros(len(setup.joints))  # the leans they hold
     alpha = settings.alpha
     iterations: list[Iteration] = []
     for index in range(1, settings.iterations + 1):
@@ -516,8 +522,9 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         if mode == "only":
             corr = Corrections(corr.joints, np.zeros(0), np.zeros((0, len(corr.joints))))
         new_traj = merge(cur_traj, corr, settings.width, settings.max_total)
+        held = comp.mean_correction() if mode != "off" else np.zeros(len(setup.joints))
         if mode != "off":
-            new_traj = lean(new_traj, setup.joints, comp.mean_correction())
+            new_traj = lean(new_traj, setup.joints, held)
         update, obs = play(new_traj, alpha=alpha, table=table, learn=settings.table, live=False)
         progress(min(1.0, (1 + (2 if settings.live else 1) * index) / total), iteration=index,
                  fzmp_count=update.summary.fzmp_episodes)
@@ -526,13 +533,13 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         iterations.append(Iteration(index, alpha, corr, comp_run.summary, update.summary, ok,
                                     update.trace.q_target))
         if ok:
-            cur_traj, cur, cur_obs = new_traj, update, obs
+            cur_traj, cur, cur_obs, cur_held = new_traj, update, obs, cur_held + held
             cur_corr = Corrections(setup.joints, np.concatenate((cur_corr.times, corr.times)),
                                    np.concatenate((cur_corr.offsets, corr.offsets)))
             if settings.table:
                 table = obs.new_table()
             if _better(cur.summary, best.summary):
-                best_traj, best, accepted = cur_traj, cur, cur_corr
+                best_traj, best, accepted, best_held = cur_traj, cur, cur_corr, cur_held
         else:
             alpha = alpha / 2  # back to the last motion that did not fall, gentler
     order = np.argsort(accepted.times, kind="stable")
@@ -541,7 +548,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
     progress(1.0, iteration=len(iterations), fzmp_count=best.summary.fzmp_episodes)
     return CounterbalanceResult(joints=setup.joints, regular=regular, iterations=iterations, actual=best,
                                 trajectory=best_traj, corrected=corrected, corrections=accepted,
-                                settings=settings)
+                                settings=settings, held=best_held)
 
 
 def _single_support_legs(corr: "Corrections", trace, leg_columns: np.ndarray, dt: float) -> "Corrections":

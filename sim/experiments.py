@@ -73,6 +73,7 @@ class ExperimentResult:
             "regular": d["regular"],
             "iterations": d["iterations"],
             "actual": d["actual"],
+            "held_offset_rad": d["held_offset_rad"],
             "corrected_motion": str(self.out_dir / "corrected.xml") if self.out_dir else None,
             "wall_time_s": round(self.wall_time_s, 3),
         }

@@ -18,6 +18,7 @@ import contextlib
 import gc
 import math
 from dataclasses import asdict, dataclass, field
+from collections.abc import Iterator
 from typing import Protocol
 
 import mujoco
@@ -36,12 +37,22 @@ class Diverged(SimError):
     """The simulation became numerically unstable."""
 
 
+WIND_MODES = ("force", "aero")
+AIR_DENSITY = 1.204
+"""Density of air at 20 degrees C and sea level [kg/m^3] (MuJoCo's ``opt.density`` in "aero")."""
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Environment and run settings.
 
     Attributes:
-        wind: Constant force on the trunk's centre of mass, world frame (3,) [N].
+        wind: With ``wind_mode`` "force": a constant force on the trunk's centre of mass, world
+            frame (3,) [N]. With "aero": the air's velocity, world frame (3,) [m/s], acting on
+            every link through MuJoCo's own fluid model (``opt.wind``, ``opt.density`` =
+            ``AIR_DENSITY``; the inertia-box drag of each body; measured on the standing robot: a
+            10 m/s head wind pushes with 4.1 N, 20 m/s with 16.6 N).
+        wind_mode: "force" or "aero" (``WIND_MODES``).
         slope: Ground slope [rad], downhill positive along the walking direction (+x).
         interp: Interpolation method (``sim.interpolate.METHODS``).
         settle_s: Time [s] the initial pose is held before the motion starts (not recorded).
@@ -59,10 +70,13 @@ class RunConfig:
     fall_height: float = 0.6
     fall_tilt: float = 0.8
     balance: BalanceConfig = field(default_factory=BalanceConfig)
+    wind_mode: str = "force"
 
     def __post_init__(self) -> None:
         if len(self.wind) != 3 or not all(math.isfinite(float(w)) for w in self.wind):
             raise ValueError(f"wind must be 3 finite numbers [N], got {self.wind!r}")
+        if self.wind_mode not in WIND_MODES:
+            raise ValueError(f"wind_mode must be one of {WIND_MODES}, got {self.wind_mode!r}")
         if not math.isfinite(self.slope) or abs(self.slope) > 0.3:
             raise ValueError(f"slope must be finite and within +-0.3 rad, got {self.slope!r}")
 
@@ -202,14 +216,44 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     data = mujoco.MjData(model)
     robot.place(data, q_t[0])
     wind = np.asarray(config.wind, dtype=float)
+    aero = config.wind_mode == "aero" and bool(np.any(wind != 0.0))
+    with _air(model, wind if aero else None):
+        return _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero)
+
+
+@contextlib.contextmanager
+def _air(model: mujoco.MjModel, velocity: np.ndarray | None) -> Iterator[None]:
+    """MuJoCo's fluid model on for the run (wind ``velocity`` [m/s], air density), then the
+    model's options as they were: robots are cached and shared by runs."""
+    if velocity is None:
+        yield
+        return
+    old_wind, old_density = model.opt.wind.copy(), float(model.opt.density)
+    try:
+        yield
+    finally:
+        model.opt.wind[:] = old_wind
+        model.opt.density = old_density
+
+
+def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) -> RunResult:
+    """The settle and the recorded steps of :func:`run`."""
+    model = robot.model
+    dt = float(model.opt.timestep)
     for _ in range(int(round(config.settle_s / dt))):
         mujoco.mj_step(model, data)
-    data.xfrc_applied[robot.trunk, :3] = wind
+    if aero:  # from here on, as the force mode's wind: the settle is windless in both modes
+        model.opt.wind[:] = wind
+        model.opt.density = AIR_DENSITY
+    else:
+        data.xfrc_applied[robot.trunk, :3] = wind
     meter = BalanceMeter(model, robot.frame, config.balance)
     rot = robot.frame.rotation
     level = bool(np.array_equal(rot, np.eye(3)))
     wind_g = tuple((wind @ rot).tolist())
-    has_wind = bool(np.any(wind != 0.0))
+    has_wind = bool(np.any(wind != 0.0)) and not aero
+    fluid = data.qfrc_fluid[:6]
+    root_pos, root_mat = data.xpos[1], data.xmat[1].reshape(3, 3)
 
     # HOT LOOP (one pass per 1 ms step). MjData views are fetched once (each fetch costs
     # ~0.2-0.6 us a step), the balance measures come as plain tuples (meter.measure_fields) and
@@ -244,7 +288,7 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
             if bad_qacc.number > 0 or not qacc.dot(zero_v) == 0.0:
                 raise Diverged(f"simulation diverged at t = {t[i]:.3f} s (non-finite acceleration)")
             trunk = trunk_pos.tolist() if level else (trunk_pos @ rot).tolist()
-            external = ((trunk, wind_g),) if has_wind else ()
+            external = ((trunk, wind_g),) if has_wind else _fluid_wrench(fluid, root_pos, root_mat, rot) if aero else ()
             fields = meter.measure_fields(data, flat_rows[i], external)
             (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin, flag,
              correction, foot_force) = fields
@@ -278,6 +322,30 @@ def _record(fields: tuple, new=object.__new__, cls=BalanceRecord) -> BalanceReco
     (d["zmp"], d["zmp_simple"], d["com"], d["cop"], d["polygon"], d["margin"], d["flat_polygon"],
      d["fzmp"], d["fzmp_margin"], d["flag"], d["correction"], d["foot_force"]) = fields
     return rec
+
+
+def _fluid_wrench(fluid: np.ndarray, root_pos: np.ndarray, root_mat: np.ndarray,
+                  rot: np.ndarray) -> tuple[tuple[list, list], ...]:
+    """The air's total wrench on the robot as (point, force) pairs in the ground frame, for the
+    ZMP's external terms (Eqs. 2.14-2.15).
+
+    MuJoCo applies the fluid forces of every link as the passive force ``qfrc_fluid``; its free
+    joint's rows are their sum: the force (world axes) and the torque about the waist's origin
+    (waist axes). The force goes in at the waist's origin; the torque tau as a couple, +f at
+    origin + u and -f at the origin with u a unit vector normal to tau and f = tau x u
+    (u x (tau x u) = tau)."""
+    force = fluid[:3]
+    tau = root_mat @ fluid[3:6]
+    p = np.asarray(root_pos, dtype=float)
+    pairs = [((p @ rot).tolist(), (force @ rot).tolist())]
+    size = float(np.linalg.norm(tau))
+    if size > 0.0:
+        axis = np.array([1.0, 0.0, 0.0]) if abs(tau[0]) < 0.9 * size else np.array([0.0, 1.0, 0.0])
+        u = np.cross(tau, axis)
+        u /= np.linalg.norm(u)
+        f = np.cross(tau, u)
+        pairs += [(((p + u) @ rot).tolist(), (f @ rot).tolist()), ((p @ rot).tolist(), (-f @ rot).tolist())]
+    return tuple(pairs)
 
 
 # Columns of the runner's per-step row: Trace field -> its columns.

@@ -383,10 +383,12 @@ def test_job_refusals(client, monkeypatch):
     ]:
         r = client.post("/api/jobs", json=body)
         assert r.status_code == status and words in r.json()["detail"], (body, r.text)
-    if not kinds.wind_mode_available("aero"):
-        r = client.post("/api/jobs", json={"kind": "regular", "motion": "short",
-                                           "environment": {"mode": "aero"}})
-        assert r.status_code == 422 and "wind mode 'aero' is not available yet" in r.json()["detail"]
+    assert kinds.wind_mode_available("aero")  # sim.runner.RunConfig.wind_mode
+    monkeypatch.setattr(kinds, "wind_mode_available", lambda mode: mode == "force")
+    r = client.post("/api/jobs", json={"kind": "regular", "motion": "short",
+                                       "environment": {"mode": "aero"}})
+    assert r.status_code == 422 and "wind mode 'aero' is not available yet" in r.json()["detail"]
+    monkeypatch.undo()
     # a kind whose simulation function does not exist (as pipeline before sim.counterbalance)
     monkeypatch.setitem(kinds.KINDS, "pipeline",
                         kinds.KindSpec("pipeline", "sim.not_written_yet", "pipeline", "test"))

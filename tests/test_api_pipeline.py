@@ -36,7 +36,8 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert job["summary"]["fzmp_episodes"] == actual["fzmp_episodes"]
     assert 1 <= len(result["iterations"]) <= 3
     # app.result_files: MG', the corrections, both runs and the adjustments are job files
-    for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "adjustments.csv"):
+    for name in ("corrected.xml", "corrections.csv", "held_offsets.csv", "regular.csv", "actual.csv",
+                 "adjustments.csv"):
         assert name in job["files"], job["files"]
     adjust = client.get(f"/api/jobs/{job['id']}/files/adjustments.csv").text.splitlines()
     header = adjust[0].split(",")

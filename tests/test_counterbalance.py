@@ -8,8 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.counterbalance import CorrectionConfig, Corrections, counterbalance, merge, motion_trajectory
-from sim.joints import JOINT_INDEX
+from sim.counterbalance import CorrectionConfig, Corrections, counterbalance, lean, merge, motion_trajectory
+from sim.experiments import run_experiment
+from sim.interpolate import Trajectory
+from sim.joints import JOINT_INDEX, JOINT_NAMES
 from sim.motion import motion_to_bytes, parse_motion, read_motion
 from sim.runner import RunConfig
 
@@ -64,7 +66,8 @@ def test_merge_adds_correction_via_points_as_figure_b3(motions_dir):
 
 
 def test_bad_settings_are_refused():
-    for bad in (dict(alpha=0.0), dict(joints=("back_9",)), dict(jacobian="lookup"), dict(iterations=0)):
+    for bad in (dict(alpha=0.0), dict(joints=("back_9",)), dict(jacobian="lookup"), dict(iterations=0),
+                dict(lean="sometimes"), dict(legs="left"), dict(leg_double="maybe"), dict(max_total=0.0)):
         with pytest.raises(ValueError):
             CorrectionConfig(**bad)
 
@@ -77,9 +80,11 @@ def test_experiment_command_writes_its_files_and_json(tmp_path):
     d = json.loads(proc.stdout)
     assert {"name", "joints", "regular", "iterations", "actual", "corrected_motion", "wall_time_s"} <= set(d)
     assert d["joints"] == ["back_1", "back_2"] and len(d["iterations"]) == 1
-    for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "joints.png",
-                 "adjustments.png", "zmp.png"):
-        assert (out / name).stat().st_size > 100, name
+    for name in ("corrected.xml", "corrections.csv", "held_offsets.csv", "regular.csv", "actual.csv",
+                 "adjustments.csv", "joints.png", "adjustments.png", "zmp.png"):
+        assert (out / name).stat().st_size > 30, name
+    held = (out / "held_offsets.csv").read_text().splitlines()
+    assert held[0] == "joint,offset_rad" and [r.split(",")[0] for r in held[1:]] == ["back_1", "back_2"]
     read_motion(out / "corrected.xml")
 
 
@@ -91,22 +96,33 @@ def test_experiment_command_refuses_bad_input():
         assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_new_correction_options_are_validated():
-    import pytest
-    from sim.counterbalance import CorrectionConfig
-    for bad in (dict(lean="sometimes"), dict(legs="left"), dict(leg_double="maybe"), dict(max_total=0.0)):
-        with pytest.raises(ValueError):
-            CorrectionConfig(**bad)
-
-
 def test_lean_offsets_every_via_point_within_limits():
-    import numpy as np
-    from sim.counterbalance import lean
-    from sim.interpolate import Trajectory
-    from sim.joints import JOINT_NAMES
     traj = Trajectory(np.array([0.0, 1.0]), np.zeros((2, 22)))
     out = lean(traj, ("back_1", "back_2"), np.array([-0.3, 0.9]))
     k1, k2 = JOINT_NAMES.index("back_1"), JOINT_NAMES.index("back_2")
     assert np.allclose(out.values[:, k1], -0.3)
     assert np.allclose(out.values[:, k2], 0.5)  # back_2's upper limit
     assert np.allclose(np.delete(out.values, [k1, k2], axis=1), 0.0)
+
+
+def test_exp3_downhill_walk_is_saved_by_a_held_torso_lean():
+    exp = run_experiment("exp3")
+    res = exp.result
+    assert res.regular.summary.fell  # the uncorrected walk falls on the 4 degree slope
+    assert not res.actual.summary.fell and len(res.iterations) <= 5
+    assert res.actual.summary.fzmp_episodes <= 0.1 * res.regular.summary.fzmp_episodes
+    held = dict(zip(res.joints, res.held))
+    assert held["back_1"] < -0.3  # leaning back, against the slope
+    k = JOINT_NAMES.index("back_1")
+    n = min(len(res.actual.trace.t), len(res.regular.trace.t))  # the regular run stops at its fall
+    lean_seen = res.actual.trace.q_target[:n, k] - res.regular.trace.q_target[:n, k]
+    assert np.median(lean_seen) == pytest.approx(held["back_1"], abs=0.02)  # held all along
+
+
+def test_exp2_hip_rolls_of_the_unloaded_leg_remove_the_episodes():
+    res = run_experiment("exp2").result
+    assert res.regular.summary.fzmp_episodes >= 10
+    assert res.actual.summary.fzmp_episodes <= 0.1 * res.regular.summary.fzmp_episodes
+    assert not res.actual.summary.fell
+    moved = np.abs(res.actual.trace.q_target - res.regular.trace.q_target).max(axis=0)
+    assert moved[JOINT_NAMES.index("left_hip_3")] > 1e-3 or moved[JOINT_NAMES.index("right_hip_3")] > 1e-3

@@ -112,3 +112,24 @@ def test_a_monitor_sees_every_step_with_the_controllers_record_and_changes_nothi
     # the fast record is the dataclass's own: same fields, same order, equal
     values = tuple((k, k) for k in range(len(fields(BalanceRecord))))
     assert _record(values) == BalanceRecord(*values) and repr(_record(values)) == repr(BalanceRecord(*values))
+
+
+def test_aero_wind_is_mujocos_fluid_model_and_the_zmp_accounts_for_it(motions_dir, robot):
+    stand = read_motion(motions_dir / "stand.xml")
+    res = {}
+    for v in (10.0, 20.0):
+        config = RunConfig(wind=(-v, 0.0, 0.0), wind_mode="aero", tail_s=0.0, settle_s=0.5)
+        res[v] = run(stand, config, robot=robot)
+        # the cached model is left as it was (no air for the next run)
+        assert robot.model.opt.density == 0.0 and not robot.model.opt.wind.any()
+    tr = res[10.0].trace
+    # the ZMP with the air's wrench as external terms is the CoP of the contact forces
+    gap = np.linalg.norm(tr.zmp - tr.cop, axis=1)
+    assert np.median(gap) < 1e-4 and gap.max() < 5e-4
+    # pushed back by the head wind: the CoP moves against it (2 cm at 10 m/s, measured 19.5 mm);
+    # without the air's wrench the ZMP would sit on the CoM's projection instead
+    shift = tr.cop[100:, 0].mean() - tr.com[100:, 0].mean()
+    assert -0.03 < shift < -0.01
+    assert not res[10.0].summary.fell and res[20.0].summary.fell  # 16.6 N of drag topples it
+    with pytest.raises(ValueError, match="wind_mode must be one of"):
+        RunConfig(wind_mode="breeze")

@@ -144,8 +144,9 @@ class View:
         with gui.add_folder("Environment"):
             self.g_wind = gui.add_vector3("Wind [N]", (0.0, 0.0, 0.0), step=0.1)
             self.g_wind_mode = gui.add_dropdown("Wind mode", WIND_MODES, initial_value="force",
-                                                hint="force: a constant force on the trunk; aero: "
-                                                     "MuJoCo's aerodynamic wind")
+                                                hint="force: the vector is a constant force on the "
+                                                     "trunk [N]; aero: MuJoCo's fluid model, the "
+                                                     "vector is the air's velocity [m/s]")
             self.g_slope = gui.add_number("Slope [rad]", 0.0, min=-0.3, max=0.3, step=0.001)
             for handle in (self.g_wind, self.g_wind_mode, self.g_slope):
                 handle.on_update(self._on_environment)
