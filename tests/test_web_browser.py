@@ -177,6 +177,8 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             page.get_by_text("Per iteration", exact=True).click()
             title = f"FZMP episodes per iteration (actual: {result['actual']['fzmp_episodes']})"
             page.get_by_text(title).wait_for(timeout=10000)
+            page.wait_for_timeout(500)
+            page.screenshot(path=str(tmp_path / "view_iterations.png"))
             page.get_by_text("ZMP", exact=True).click()  # the Fig. 5.4 charts in the screenshot
             # scrub the replay to mid-walk through the slider's number box
             scrub = _control(page, "Replay time [s]").locator("xpath=..").locator(
@@ -190,6 +192,7 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
                 out = ROOT / "docs" / "screenshots"
                 out.mkdir(parents=True, exist_ok=True)
                 shutil.copy(shot, out / "view.png")
+                shutil.copy(tmp_path / "view_iterations.png", out / "view_iterations.png")
             except OSError:
                 pass
         finally:

@@ -9,6 +9,7 @@ import pytest
 
 from app.session import Session
 from app.storage import Storage
+from web import plots
 from web.view import View
 
 USER = SimpleNamespace(client=object())  # an event from a browser (not our own assignment)
@@ -83,7 +84,7 @@ def test_the_curve_follows_the_dragged_value_before_it_is_applied(view):
     ed.g_joint.value = "left_hip_3"
     ed.show()
     x, curve, vias, _ = (np.asarray(d) for d in ed.g_curve.data)
-    marked = np.flatnonzero(~np.isnan(vias))
+    marked = np.flatnonzero(vias < plots.OFF_CHART)  # the chart's missing values sit off-chart
     assert vias[marked[0]] == pytest.approx(-0.24)
     raw = view.session.storage.read_motion("sway").raw
     ed.g_value.value = -0.1

@@ -55,6 +55,8 @@ def test_adjustments_and_iterations_charts():
     chart = plots.adjustments_chart(cols)
     assert [s["label"] for s in chart.series] == ["t [s]", "it1 back_1", "it2 back_1"]
     assert np.isnan(chart.data[1][2])
+    first, last = chart.series[1], chart.series[2]
+    assert first["stroke"] == last["stroke"] and "dash" in first and "dash" not in last
     with pytest.raises(ValueError, match="no iteration"):
         plots.adjustments_chart({"t": [0.0]})
     result = {"regular": {"fzmp_episodes": 12}, "actual": {"fzmp_episodes": 0},
@@ -88,3 +90,16 @@ def test_a_chart_with_mismatched_arrays_is_refused():
         plots.Chart("bad", (np.zeros(3), np.zeros(2)), ({}, {}))
     with pytest.raises(ValueError, match="one option each"):
         plots.Chart("bad", (np.zeros(3),), ({},))
+
+
+def test_charts_reach_uplot_without_nan_and_with_a_y_range_that_holds_every_value():
+    chart = plots.zmp_chart(_columns(), "y")
+    data, scales = chart.uplot()
+    assert all(np.isfinite(d).all() for d in data)  # uPlot draws nothing once a nan is in
+    lo, hi = scales["y"]["range"]
+    finite = np.concatenate([d[np.isfinite(d)] for d in chart.data[1:]])
+    assert lo < finite.min() and hi > finite.max() and scales["y"]["auto"] is False
+    marked = data[-1]
+    assert np.count_nonzero(marked < hi) == 3  # the three flagged bins, the rest off the chart
+    assert np.all(marked[marked > hi] == plots.OFF_CHART)
+    assert scales["x"]["time"] is False and scales["x"]["range"] == [0.0, pytest.approx(0.09)]

@@ -132,9 +132,11 @@ class ViaPointEditor:
                                       interp=self.session.settings.interp)
         except (ValueError, MotionError):
             return
+        data, scales = chart.uplot()
         self.g_curve.title = chart.title
         self.g_curve.series = chart.series
-        self.g_curve.data = chart.data
+        self.g_curve.scales = scales
+        self.g_curve.data = data
 
     # -- edits ------------------------------------------------------------------------------------
 

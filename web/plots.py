@@ -29,6 +29,10 @@ CURVE_DT = 0.01
 """Sampling period of the via-point editor's curve [s]."""
 SCALES = {"x": {"time": False}}
 """uPlot scales of every chart: x is seconds or an iteration number, not a date."""
+OFF_CHART = 1e9
+"""What a missing value (nan) becomes for uPlot, outside the fixed y range so it is not drawn.
+uPlot takes nan for a number (its scales turn nan and nothing is drawn: leeoniya/uPlot#996, and
+seen here in headless Chromium), and viser sends typed arrays, which cannot hold null."""
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
           "#7f7f7f", "#bcbd22", "#17becf")
 
@@ -50,6 +54,24 @@ class Chart:
         if any(len(d) != n for d in self.data):
             raise ValueError("every array of a chart must have the x array's length")
 
+    def uplot(self, pad: float = 0.08) -> tuple[tuple[np.ndarray, ...], dict]:
+        """(data, scales) for viser's uPlot: missing values moved to :data:`OFF_CHART` and the
+        y range fixed to the finite values' extent plus ``pad`` of it on each side."""
+        ys = np.concatenate([np.asarray(d, dtype=float) for d in self.data[1:]])
+        ys = ys[np.isfinite(ys)]
+        lo, hi = (float(ys.min()), float(ys.max())) if len(ys) else (-1.0, 1.0)
+        span = hi - lo if hi > lo else max(abs(hi), 1e-3)
+        x = np.asarray(self.data[0], dtype=float)
+        keep = np.isfinite(x)
+        x = np.where(keep, x, 0.0) if not keep.all() else x
+        data = (x, *(np.where(np.isfinite(d), d, OFF_CHART) for d in
+                     (np.asarray(d, dtype=float) for d in self.data[1:])))
+        x0, x1 = (float(x.min()), float(x.max())) if len(x) else (0.0, 1.0)
+        # both ranges fixed: a handle's data can be replaced, and uPlot kept an old x range
+        scales = {"x": {"time": False, "auto": False, "range": [x0, x1 if x1 > x0 else x0 + 1.0]},
+                  "y": {"auto": False, "range": [lo - pad * span, hi + pad * span]}}
+        return data, scales
+
 
 def _line(label: str, color: str, width: float = 1.5, dash: Sequence[int] | None = None) -> dict:
     s = {"label": label, "stroke": color, "width": width, "points": {"show": False}}
@@ -60,7 +82,7 @@ def _line(label: str, color: str, width: float = 1.5, dash: Sequence[int] | None
 
 def _marks(label: str, color: str, size: float = 5.0) -> dict:
     """Points only: the line has zero width and gaps stay gaps."""
-    return {"label": label, "stroke": color, "width": 0, "spanGaps": False,
+    return {"label": label, "stroke": color, "width": 0,
             "points": {"show": True, "size": size, "stroke": color, "fill": color}}
 
 
@@ -130,19 +152,20 @@ def joints_chart(regular: Mapping[str, list], corrected: Mapping[str, list],
 
 def adjustments_chart(columns: Mapping[str, list]) -> Chart:
     """Fig. 5.3 from ``adjustments.csv`` (``app.result_files``): one series per iteration and
-    joint, colour by iteration."""
+    joint; a colour per joint, the last iteration solid, the earlier ones dashed."""
     names = [c for c in columns if c != "t"]
     if not names:
         raise ValueError("no iteration adjusted the motion (adjustments.csv has only t)")
     iterations = sorted({c.split("_", 1)[0] for c in names}, key=lambda s: int(s[2:]))
+    joints = list(dict.fromkeys(c.split("_", 1)[1] for c in names))
     data = [_column(columns, "t")]
     series = [{"label": "t [s]"}]
     for name in names:
         it, joint = name.split("_", 1)
-        k = iterations.index(it)
+        last = it == iterations[-1]
         data.append(_column(columns, name))
-        series.append(_line(f"{it} {joint}", COLORS[k % len(COLORS)], 1.2,
-                            None if joint == names[0].split("_", 1)[1] else (3, 2)))
+        series.append(_line(f"{it} {joint}", COLORS[joints.index(joint) % len(COLORS)],
+                            1.6 if last else 1.0, None if last else (4, 3)))
     return Chart("accumulated adjustments per iteration [rad] (Fig. 5.3)", tuple(data), tuple(series))
 
 

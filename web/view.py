@@ -369,9 +369,11 @@ class View:
 
     @staticmethod
     def _set_chart(handle, chart: plots.Chart) -> None:
+        data, scales = chart.uplot()
         handle.title = chart.title
         handle.series = chart.series
-        handle.data = chart.data
+        handle.scales = scales
+        handle.data = data
 
     def show_charts(self, job: dict[str, Any], columns: dict[str, list]) -> None:
         """Fill the charts from a finished job: its trace and, for a correcting job, its regular
