@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import signal
 import warnings
@@ -19,7 +18,7 @@ from sim.motion import MAX_FILE_BYTES, parse_motion
 from app import kinds
 from app.main import create_app
 from app.storage import History
-from tests.test_api_support import (LONG, SHORT, SUMMARY_KEYS, TEMPLATES, hold_motion, wait_for,
+from tests.test_api_support import (read_events, LONG, SHORT, SUMMARY_KEYS, TEMPLATES, hold_motion, wait_for,
                                     wait_job, wait_running)
 
 
@@ -353,15 +352,7 @@ def test_a_job_plays_the_environment_overrides(client):
 def test_events_stream_progress_until_the_end(client):
     r = client.post("/api/jobs", json={"kind": "regular", "motion": "short"})
     job_id = r.json()["id"]
-    events = []
-    with client.stream("GET", f"/api/jobs/{job_id}/events") as stream:
-        assert stream.headers["content-type"].startswith("text/event-stream")
-        name = None
-        for line in stream.iter_lines():
-            if line.startswith("event: "):
-                name = line[7:]
-            elif line.startswith("data: "):
-                events.append((name, json.loads(line[6:])))
+    events = read_events(client, f"/api/jobs/{job_id}/events")
     assert events[-1][0] == "end" and events[-1][1]["state"] == "done"
     fractions = [e["progress"]["fraction"] for _, e in events]
     assert fractions == sorted(fractions) and len(events) >= 3

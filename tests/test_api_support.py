@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -54,3 +55,18 @@ def wait_running(client: Any, job_id: int, timeout: float = 60.0) -> dict:
         assert job["state"] in ("queued", "running"), job
         return job if job["state"] == "running" and job["progress"]["fraction"] > 0 else None
     return wait_for(check, timeout)
+
+
+def read_events(client, path: str) -> list[tuple[str | None, Any]]:
+    """Read a server-sent-events endpoint to its end: (event name, decoded data) pairs. Checks
+    the content type."""
+    events = []
+    with client.stream("GET", path) as stream:
+        assert stream.headers["content-type"].startswith("text/event-stream")
+        name = None
+        for line in stream.iter_lines():
+            if line.startswith("event: "):
+                name = line[7:]
+            elif line.startswith("data: "):
+                events.append((name, json.loads(line[6:])))
+    return events

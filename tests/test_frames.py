@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import warnings
@@ -21,7 +20,7 @@ from app.jobs import JobManager, JobRequest
 from app.main import create_app
 from app.storage import Storage
 from app.worker import FRAME_HZ
-from tests.test_api_support import LONG, SHORT, TEMPLATES, TERMINAL, wait_for, wait_job, wait_running
+from tests.test_api_support import read_events, LONG, SHORT, TEMPLATES, TERMINAL, wait_for, wait_job, wait_running
 
 
 @pytest.fixture(scope="module")
@@ -123,15 +122,7 @@ def test_frame_answers_404_until_a_job_runs_and_the_running_one_moves(client):
 
 def test_the_frames_stream_sends_each_new_frame_then_ends(client):
     job_id = client.post("/api/jobs", json={"kind": "regular", "motion": "short"}).json()["id"]
-    events = []
-    with client.stream("GET", f"/api/jobs/{job_id}/frames") as stream:
-        assert stream.headers["content-type"].startswith("text/event-stream")
-        name = None
-        for line in stream.iter_lines():
-            if line.startswith("event: "):
-                name = line[7:]
-            elif line.startswith("data: "):
-                events.append((name, json.loads(line[6:])))
+    events = read_events(client, f"/api/jobs/{job_id}/frames")
     assert events[-1][0] == "end" and events[-1][1]["state"] == "done"
     frames = [e for name, e in events[:-1]]
     assert {name for name, _ in events[:-1]} == {"frame"} and frames
