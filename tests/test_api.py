@@ -310,6 +310,23 @@ def test_session_loads_a_motion(client):
 # -- jobs ----------------------------------------------------------------------------------------
 
 
+def test_an_aero_wind_job_blows_the_zmp_back(client):
+    calm = _run(client)
+    r = client.post("/api/jobs", json={"kind": "regular", "motion": "short",
+                                       "environment": {"wind": [-10.0, 0.0, 0.0], "mode": "aero"}})
+    assert r.status_code == 202, r.text
+    windy = wait_job(client, r.json()["id"], timeout=60)
+    assert windy["state"] == "done" and windy["environment"]["mode"] == "aero", windy
+    cols = "t,zmp_x,cop_x,com_x"
+    a = client.get(f"/api/jobs/{calm['id']}/trace", params={"columns": cols}).json()["columns"]
+    b = client.get(f"/api/jobs/{windy['id']}/trace", params={"columns": cols}).json()["columns"]
+    # 10 m/s of air on every link (MuJoCo's fluid model) moves the CoP back by about 2 cm
+    # relative to the CoM; the ZMP, with the air's wrench counted, follows it
+    shift = (b["cop_x"][-1] - b["com_x"][-1]) - (a["cop_x"][-1] - a["com_x"][-1])
+    assert -0.03 < shift < -0.01
+    assert abs(b["zmp_x"][-1] - b["cop_x"][-1]) < 5e-4
+
+
 def test_a_regular_job_gives_the_run_summary_trace_and_files(client):
     job = _run(client)
     assert job["state"] == "done" and job["error"] is None, job
