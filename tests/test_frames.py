@@ -127,7 +127,8 @@ def test_the_frames_stream_sends_each_new_frame_then_ends(client):
     frames = [e for name, e in events[:-1]]
     assert {name for name, _ in events[:-1]} == {"frame"} and frames
     seqs = [f["seq"] for f in frames]
-    assert seqs == sorted(set(seqs)) and seqs[0] == 0
+    # the newest frame at each poll, in order (the job may have made some before the stream began)
+    assert seqs == sorted(set(seqs))
     assert frames[-1] == client.get(f"/api/jobs/{job_id}/frame").json()  # the last one is not missed
     assert client.get("/api/jobs/999999/frames").status_code == 404
 
