@@ -3,13 +3,12 @@ and the API's experiment jobs write."""
 
 from __future__ import annotations
 
-import inspect
 import json
 import os
 from pathlib import Path
 
 from app.figures import save_figures
-from app.result_files import write_result_files
+from app.result_files import accepted, write_result_files
 from sim.experiments import ExperimentResult, run_experiment
 from sim.trace_io import atomic_write
 
@@ -29,9 +28,8 @@ def run_and_save(preset, /, *, out_dir: str | os.PathLike | None = None, **kwarg
 
     Takes the job worker's whole keyword set and passes on what ``run_experiment`` accepts (a
     preset brings its own motion, joints and environment)."""
-    accepted = inspect.signature(run_experiment).parameters
     kwargs.pop("preset", None)
-    exp = run_experiment(preset, **{k: v for k, v in kwargs.items() if k in accepted and v is not None})
+    exp = run_experiment(preset, **accepted(run_experiment, kwargs))
     if out_dir is not None:
         write_outputs(exp, Path(out_dir))
     return exp

@@ -76,9 +76,14 @@ def write_result_files(res: cb.CounterbalanceResult, out: Path) -> list[str]:
     return list(RESULT_FILES)
 
 
+def accepted(fn, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The part of the job worker's keyword set that ``fn``'s signature names and is not None."""
+    names = inspect.signature(fn).parameters
+    return {k: v for k, v in kwargs.items() if k in names and v is not None}
+
+
 def _call(fn, motion, out_dir, kwargs: dict[str, Any]) -> cb.CounterbalanceResult:
-    accepted = inspect.signature(fn).parameters
-    res = fn(motion, **{k: v for k, v in kwargs.items() if k in accepted})
+    res = fn(motion, **accepted(fn, kwargs))
     if out_dir is not None:
         write_result_files(res, Path(out_dir))
     return res

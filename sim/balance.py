@@ -205,7 +205,8 @@ class BalanceMeter:
         Args:
             data: State after ``mj_step`` and ``mj_rnePostConstraint``.
             flat_feet: Which feet should be flat (``sim.stance``); None: the feet in contact.
-            external: (point, force) pairs in the ground frame [m, N] applied to the robot.
+            external: External wrenches on the robot, ground frame: (point, force) [m, N], or
+                (point, force, torque) with a couple [N m] besides the force at the point.
         """
         return BalanceRecord(*self.measure_fields(data, flat_feet, external))
 
@@ -245,11 +246,14 @@ class BalanceMeter:
         FZMP. Returns the fields of :class:`BalanceRecord` in order."""
         f0, f1, f2 = force
         m0, m1, m2 = moment
-        for point, fext in external:  # Eqs. 2.14-2.15: the ground need not supply these
+        for item in external:  # Eqs. 2.14-2.15: the ground need not supply these
+            point, fext = item[0], item[1]
             px, py, pz = float(point[0]), float(point[1]), float(point[2])
             e0, e1, e2 = float(fext[0]), float(fext[1]), float(fext[2])
             f0, f1, f2 = f0 - e0, f1 - e1, f2 - e2
             m0, m1, m2 = m0 - (py * e2 - pz * e1), m1 - (pz * e0 - px * e2), m2 - (px * e1 - py * e0)
+            if len(item) > 2:  # and a couple
+                m0, m1, m2 = m0 - float(item[2][0]), m1 - float(item[2][1]), m2 - float(item[2][2])
         zmp = (-m1 / f2, m0 / f2) if f2 > 1e-6 else NAN2  # zmp_from_wrench, inline
         fz = force[2]
         zmp_simple = (-simple[1] / fz, simple[0] / fz) if fz > 1e-6 else NAN2

@@ -18,7 +18,6 @@ import contextlib
 import gc
 import math
 from dataclasses import asdict, dataclass, field
-from collections.abc import Iterator
 from typing import Protocol
 
 import mujoco
@@ -217,20 +216,10 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     robot.place(data, q_t[0])
     wind = np.asarray(config.wind, dtype=float)
     aero = config.wind_mode == "aero" and bool(np.any(wind != 0.0))
-    with _air(model, wind if aero else None):
-        return _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero)
-
-
-@contextlib.contextmanager
-def _air(model: mujoco.MjModel, velocity: np.ndarray | None) -> Iterator[None]:
-    """MuJoCo's fluid model on for the run (wind ``velocity`` [m/s], air density), then the
-    model's options as they were: robots are cached and shared by runs."""
-    if velocity is None:
-        yield
-        return
+    # The model is cached and shared by runs: the air that "aero" switches on goes off again.
     old_wind, old_density = model.opt.wind.copy(), float(model.opt.density)
     try:
-        yield
+        return _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero)
     finally:
         model.opt.wind[:] = old_wind
         model.opt.density = old_density
@@ -325,27 +314,15 @@ def _record(fields: tuple, new=object.__new__, cls=BalanceRecord) -> BalanceReco
 
 
 def _fluid_wrench(fluid: np.ndarray, root_pos: np.ndarray, root_mat: np.ndarray,
-                  rot: np.ndarray) -> tuple[tuple[list, list], ...]:
-    """The air's total wrench on the robot as (point, force) pairs in the ground frame, for the
-    ZMP's external terms (Eqs. 2.14-2.15).
+                  rot: np.ndarray) -> tuple[tuple[list, list, list], ...]:
+    """The air's total wrench on the robot as one external (point, force, torque) in the ground
+    frame, for the ZMP's external terms (Eqs. 2.14-2.15).
 
     MuJoCo applies the fluid forces of every link as the passive force ``qfrc_fluid``; its free
     joint's rows are their sum: the force (world axes) and the torque about the waist's origin
-    (waist axes). The force goes in at the waist's origin; the torque tau as a couple, +f at
-    origin + u and -f at the origin with u a unit vector normal to tau and f = tau x u
-    (u x (tau x u) = tau)."""
-    force = fluid[:3]
+    (waist axes)."""
     tau = root_mat @ fluid[3:6]
-    p = np.asarray(root_pos, dtype=float)
-    pairs = [((p @ rot).tolist(), (force @ rot).tolist())]
-    size = float(np.linalg.norm(tau))
-    if size > 0.0:
-        axis = np.array([1.0, 0.0, 0.0]) if abs(tau[0]) < 0.9 * size else np.array([0.0, 1.0, 0.0])
-        u = np.cross(tau, axis)
-        u /= np.linalg.norm(u)
-        f = np.cross(tau, u)
-        pairs += [(((p + u) @ rot).tolist(), (f @ rot).tolist()), ((p @ rot).tolist(), (-f @ rot).tolist())]
-    return tuple(pairs)
+    return (((root_pos @ rot).tolist(), (fluid[:3] @ rot).tolist(), (tau @ rot).tolist()),)
 
 
 # Columns of the runner's per-step row: Trace field -> its columns.

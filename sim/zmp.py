@@ -206,7 +206,7 @@ def ground_wrench(state: BodyState, *, rotational: bool = True,
         state: Link quantities in the ground frame.
         rotational: Keep the I w' + w x I w terms (Eqs. 2.11-2.12); False gives Eq. 2.9-2.10.
         external: (point (3,), force (3,)) pairs in the ground frame [m, N], e.g. wind on the
-            trunk (Eqs. 2.14-2.15).
+            trunk (Eqs. 2.14-2.15), or (point, force, torque (3,) [N m]) with a couple as well.
 
     Returns:
         (moment about the frame origin (3,) [N m], force (3,) [N]).
@@ -218,9 +218,12 @@ def ground_wrench(state: BodyState, *, rotational: bool = True,
     moment = np.array((rf[1, 2] - rf[2, 1], rf[2, 0] - rf[0, 2], rf[0, 1] - rf[1, 0]))
     if rotational:
         moment = moment + state.hdot.sum(axis=0)
-    for point, fext in external:
+    for item in external:
+        point, fext = item[0], item[1]
         force = force - fext
         moment = moment - cross3(point, fext)
+        if len(item) > 2:  # and a couple
+            moment = moment - np.asarray(item[2], dtype=float)
     return moment, force
 
 

@@ -38,7 +38,7 @@ def test_gui_edits_go_through_the_session(view):
     joint = ed.g_joint.value
     ed.g_value.value = ed.g_value.value + 0.05
     expected = ed.g_value.value
-    view._on_apply_point(USER)
+    ed._on_apply(USER)
     motion = s.storage.read_motion("sway").motion
     got = next(q for q in motion.sequences if q.id == seq).values[joint][0]
     assert got == pytest.approx(expected)

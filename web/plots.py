@@ -111,11 +111,9 @@ def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
     flag = np.asarray(_column(columns, "flag") > 0.5)
     fzmp = _column(columns, f"fzmp_{axis}")
     marked = np.full(len(start), np.nan)
-    ends = np.append(start[1:], len(t))
-    for j, (a, b) in enumerate(zip(start, ends)):
-        hit = np.flatnonzero(flag[a:b])
-        if len(hit):
-            marked[j] = fzmp[a + hit[0]]
+    hits = np.flatnonzero(flag)
+    bins, first = np.unique(np.searchsorted(start, hits, side="right") - 1, return_index=True)
+    marked[bins] = fzmp[hits[first]]  # each bin's first flagged step
     data = [t[start], _column(columns, f"zmp_{axis}")[start], _column(columns, f"com_{axis}")[start]]
     series = [{"label": "t [s]"}, _line(f"ZMP {axis} [m]", "#8e44ad"), _line(f"CoM {axis} [m]", "#000000", 1.0)]
     if f"flat_{axis}min" in columns:

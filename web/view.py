@@ -19,6 +19,7 @@ over the last second.
 from __future__ import annotations
 
 import collections
+import itertools
 import json
 import threading
 import time
@@ -241,9 +242,6 @@ class View:
                    "jacobian": self.g_jacobian.value}
         self._guard(event, lambda: self.session.set_settings(changes))
 
-    def _on_apply_point(self, event) -> None:
-        self.editor._on_apply(event)
-
     def _submit(self, event, kind: str, **options) -> None:
         def go() -> None:
             job = self.session.submit(kind, **options)
@@ -296,7 +294,8 @@ class View:
                 etag = self.session.storage.current_etag(state["motion"])
             except AppError:
                 etag = None
-            if force or state != self._last_state:
+            changed = force or state != self._last_state
+            if changed:
                 self._last_state = state
                 names = [m.name for m in self.session.storage.list_motions()]
                 if tuple(names) != tuple(self.g_motion.options):
@@ -316,8 +315,7 @@ class View:
                 self.g_jacobian.value = cfg["jacobian"]
                 if self.replay is None:
                     self.scene.set_slope(float(env["slope"]))
-                etag = None if force else etag  # settings (interp) change the curve too
-            if force or etag != self._last_etag:
+            if changed or etag != self._last_etag:  # a setting (interp) changes the curve too
                 self._last_etag = etag
                 self.editor.load()
 
@@ -436,17 +434,19 @@ class View:
         with self._lock:
             self.scene.pose(r.q[i], row["trunk"], None if r.base is None else r.base[i])
             contacts, polygon = self.scene.contacts(row["flat"])
-            rot = self.scene.rotation
-            overlay = ov.build_overlay(zmp=row["zmp"], com=row["com"], cop=row["cop"],
-                                       fzmp=row["fzmp"], flag=row["flag"], polygon=polygon,
-                                       contacts=contacts, wind=r.wind, trunk=row["trunk"],
-                                       rotation=rot)
             start = r.index(r.t[i] - TRAIL_S)
-            pts = r.zmp[start:i + 1:20]
-            trail = None
-            if len(pts) >= 2:
-                trail = np.column_stack([pts, np.full(len(pts), ov.LIFT)]) @ rot.T
-            self.scene.show(overlay, trail)
+            self._draw(r.zmp[start:i + 1:20], zmp=row["zmp"], com=row["com"], cop=row["cop"],
+                       fzmp=row["fzmp"], flag=row["flag"], polygon=polygon, contacts=contacts,
+                       wind=r.wind, trunk=row["trunk"])
+
+    def _draw(self, trail_xy, **overlay) -> None:
+        """Send the posed robot, the overlays (``overlays.build_overlay``'s ground-frame inputs)
+        and the ZMP trail (k, 2) [m] in one atomic update."""
+        rot = self.scene.rotation
+        trail = None
+        if len(trail_xy) >= 2:
+            trail = np.column_stack([trail_xy, np.full(len(trail_xy), ov.LIFT)]) @ rot.T
+        self.scene.show(ov.build_overlay(rotation=rot, **overlay), trail)
 
     # -- live frames ----------------------------------------------------------------------------
 
@@ -470,15 +470,11 @@ class View:
             self.scene.pose(frame["q"], None, frame.get("base"))
             contacts, hull = self.scene.contacts()
             polygon = [tuple(p) for p in frame.get("polygon") or []] or hull
-            rot = self.scene.rotation
-            overlay = ov.build_overlay(zmp=zmp, com=com, cop=frame.get("cop"), fzmp=fzmp,
-                                       flag=bool(frame.get("flag")), polygon=polygon,
-                                       contacts=contacts, wind=tuple(frame.get("wind") or (0, 0, 0)),
-                                       trunk=None, rotation=rot)
-            rows = [r for r in list(live["rows"])[-240:] if r[0] >= frame["t"] - TRAIL_S]
-            pts = np.array([r[1:3] for r in rows], dtype=float)
-            trail = (np.column_stack([pts, np.full(len(pts), ov.LIFT)]) @ rot.T) if len(pts) >= 2 else None
-            self.scene.show(overlay, trail)
+            recent = itertools.takewhile(lambda r: r[0] >= frame["t"] - TRAIL_S, reversed(live["rows"]))
+            trail_xy = np.array([r[1:3] for r in recent][::-1], dtype=float).reshape(-1, 2)
+            self._draw(trail_xy, zmp=zmp, com=com, cop=frame.get("cop"), fzmp=fzmp,
+                       flag=bool(frame.get("flag")), polygon=polygon, contacts=contacts,
+                       wind=tuple(frame.get("wind") or (0, 0, 0)), trunk=None)
             self.live_frames += 1
             self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
                                           f"iteration {frame.get('iteration')}, t = {frame['t']:.2f} s")
@@ -494,9 +490,8 @@ class View:
                                                     f"{frame.get('run')}: {chart.title}",
                                                     chart.data, chart.series))
 
-    def _newest_frame(self) -> dict[str, Any] | None:
-        """The running job's newest frame if it is one not shown yet."""
-        running = self.session.jobs.status().get("running")
+    def _newest_frame(self, running: int | None) -> dict[str, Any] | None:
+        """Job ``running``'s newest frame if it is one not shown yet."""
         if running is None:
             return None
         frame = self.session.jobs.frame(running)
@@ -517,11 +512,11 @@ class View:
                                        if self.frame_rate > 0 else "")
             dt, last = now - last, now
             try:
-                frame = self._newest_frame()
+                running = self.session.jobs.status().get("running")
+                frame = self._newest_frame(running)
                 if frame is not None:
                     self.show_live(frame)
-                elif (r := self.replay) is not None and self.g_play.value \
-                        and self.session.jobs.status().get("running") is None:
+                elif (r := self.replay) is not None and self.g_play.value and running is None:
                     self._replay_t += dt * float(self.g_speed.value)
                     if self._replay_t > r.duration:
                         self._replay_t = 0.0
