@@ -64,11 +64,12 @@ def _raw_seconds(robot, q: np.ndarray, settle: int) -> float:
 
 
 def _experiment(args) -> float:
-    from sim.experiments import run_experiment
+    from sim.counterbalance import CorrectionConfig
+    from sim.experiments import preset, run_experiment
 
     name, iterations = args
     t0 = time.perf_counter()
-    run_experiment(name, iterations=iterations)
+    run_experiment(preset(name).spec(CorrectionConfig(iterations=iterations)))
     return time.perf_counter() - t0
 
 
@@ -109,7 +110,7 @@ def _api_p99(requests: int) -> float:
 
 def measure(quick: bool = False) -> dict:
     """All the figures of the module docstring."""
-    from sim.counterbalance import learn
+    from sim.counterbalance import CorrectionConfig, learn
     from sim.robot import Robot
     from sim.runner import RunConfig, motion_targets, run
 
@@ -126,7 +127,7 @@ def measure(quick: bool = False) -> dict:
     learning = {}
     for source in ("analytic", "rollout"):
         t0 = time.perf_counter()
-        learn(motion, config, joints=LEARN_JOINTS, jacobian=f"table-{source}")
+        learn(motion, config, CorrectionConfig(joints=LEARN_JOINTS, jacobian=f"table-{source}"))
         learning[source] = round((time.perf_counter() - t0) / raw, 2)
     iterations = 1 if quick else 5
     names = ("exp1", "exp2", "exp3", "exp4")

@@ -150,19 +150,23 @@ def _announce(server, host: str) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from sim.counterbalance import CorrectionConfig
+    from sim.environment import Environment
     from sim.motion import read_motion
-    from sim.runner import RunConfig, run
+    from sim.runner import run
+    from sim.spec import RunSpec
     from sim.trace_io import write_trace_csv
 
     if args.interp not in METHODS:
         raise UsageError(f"unknown interpolation {args.interp!r}; choose one of {', '.join(METHODS)}")
     try:
-        config = RunConfig(wind=tuple(args.wind), slope=args.slope, interp=args.interp,
-                           wind_mode=args.wind_mode)
+        spec = RunSpec(motion=_motion_name(args.motion),
+                       environment=Environment(wind=tuple(args.wind), wind_mode=args.wind_mode, slope=args.slope),
+                       settings=CorrectionConfig(interp=args.interp))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     motion = read_motion(args.motion)
-    result = run(motion, config)
+    result = run(motion, spec.run_config())
     if args.trace:
         write_trace_csv(result.trace, args.trace)
     summary = result.summary.to_dict()
@@ -173,6 +177,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for key, value in summary.items():
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def _motion_name(path: str) -> str:
+    """A motion name for the run specification from a file's stem (any character outside the
+    name pattern becomes '_')."""
+    import re
+
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(path).stem)[:64] or "motion"
+    return stem if stem[0].isalnum() else "m" + stem[:63]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -35,33 +35,49 @@ def _line(d: dict) -> str:
 
 def run(args: argparse.Namespace, usage_error) -> int:
     from app.experiment_files import run_and_save
-    from sim.experiments import PRESETS, custom_preset
+    from sim.counterbalance import CorrectionConfig
+    from sim.environment import Environment
+    from sim.experiments import CHAPTER5, PRESETS
+    from sim.motion import read_motion
+    from sim.spec import RunSpec
 
     if args.jacobian not in JACOBIAN_MODES:
         raise usage_error(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
+    try:
+        base = CorrectionConfig(iterations=args.iterations, alpha=args.alpha, jacobian=args.jacobian)
+    except ValueError as exc:
+        raise usage_error(str(exc)) from None
     if args.motion:
         if args.name:
             raise usage_error("give a preset name or --motion, not both")
         if not args.joints:
             raise usage_error("--motion needs --joints a,b,...")
-        presets = [custom_preset(args.motion, [j.strip() for j in args.joints.split(",") if j.strip()],
-                                 wind=args.wind, slope=args.slope)]
+        from app.cli import _motion_name
+
+        try:
+            spec = RunSpec(motion=_motion_name(args.motion),
+                           environment=Environment(wind=tuple(args.wind), slope=args.slope),
+                           settings=base.with_changes(
+                               {"joints": [j.strip() for j in args.joints.split(",") if j.strip()]}))
+        except ValueError as exc:
+            raise usage_error(str(exc)) from None
+        runs = [(spec, read_motion(args.motion))]
     elif args.name == "all":
-        presets = [PRESETS[n] for n in ("exp1", "exp2", "exp3", "exp4")]
+        runs = [(PRESETS[n].spec(base), read_motion(PRESETS[n].motion_path)) for n in CHAPTER5]
     elif args.name in PRESETS:
-        presets = [PRESETS[args.name]]
+        runs = [(PRESETS[args.name].spec(base), read_motion(PRESETS[args.name].motion_path))]
     else:
         raise usage_error(f"unknown experiment {args.name!r}; presets are {', '.join(PRESETS)}, or 'all'")
     results = []
-    for preset in presets:
-        out = Path(args.out) / preset.name if args.out and len(presets) > 1 else (Path(args.out) if args.out else None)
+    for spec, motion in runs:
+        name = spec.preset or spec.motion
+        out = Path(args.out) / name if args.out and len(runs) > 1 else (Path(args.out) if args.out else None)
 
-        def progress(fraction, iteration=0, fzmp_count=0, _name=preset.name):
+        def progress(fraction, iteration=0, fzmp_count=0, _name=name):
             print(f"\r{_name}: {fraction * 100:5.1f}%  iteration {iteration}  FZMP episodes {fzmp_count}   ",
                   end="", file=sys.stderr, flush=True)
 
-        exp = run_and_save(preset, out_dir=out, iterations=args.iterations, alpha=args.alpha,
-                           jacobian=args.jacobian, progress=progress)
+        exp = run_and_save(spec, motion, out_dir=out, progress=progress)
         print(file=sys.stderr)
         results.append(exp.to_dict())
     if args.json:

@@ -8,8 +8,10 @@ import os
 from pathlib import Path
 
 from app.figures import save_figures
-from app.result_files import accepted, write_result_files
+from app.result_files import write_result_files
 from sim.experiments import ExperimentResult, run_experiment
+from sim.motion import Motion
+from sim.spec import RunSpec
 from sim.trace_io import atomic_write
 
 
@@ -23,13 +25,10 @@ def write_outputs(exp: ExperimentResult, out: Path) -> None:
     atomic_write(out / "result.json", lambda fh: fh.write(json.dumps(exp.to_dict(), indent=2)))
 
 
-def run_and_save(preset, /, *, out_dir: str | os.PathLike | None = None, **kwargs) -> ExperimentResult:
-    """``sim.experiments.run_experiment`` then :func:`write_outputs` when ``out_dir`` is given.
-
-    Takes the job worker's whole keyword set and passes on what ``run_experiment`` accepts (a
-    preset brings its own motion, joints and environment)."""
-    kwargs.pop("preset", None)
-    exp = run_experiment(preset, **accepted(run_experiment, kwargs))
+def run_and_save(spec: RunSpec, motion: Motion, *, out_dir: str | os.PathLike | None = None,
+                 progress=None, monitor=None) -> ExperimentResult:
+    """``sim.experiments.run_experiment`` then :func:`write_outputs` when ``out_dir`` is given."""
+    exp = run_experiment(spec, motion, progress=progress, monitor=monitor)
     if out_dir is not None:
         write_outputs(exp, Path(out_dir))
     return exp

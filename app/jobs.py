@@ -31,6 +31,7 @@ from typing import Any
 from app.errors import Conflict, NotFound, QueueFull
 from app.storage import ACTIVE_STATES, TERMINAL_STATES, Storage, atomic_write
 from app.worker import WorkerHandle
+from sim.spec import RunSpec
 
 DEFAULT_MAX_QUEUE = 8
 KEEP_ENDED = 100
@@ -41,15 +42,12 @@ INTERRUPTED = "interrupted: the server stopped before the job finished"
 
 @dataclass(frozen=True)
 class JobRequest:
-    """What a job runs: kind, motion (name and its XML as it was when submitted), preset,
-    environment and correction settings (as dicts, already validated by the session)."""
+    """What a job runs: its kind, its run specification (``sim.spec.RunSpec``, a preset already
+    resolved into it) and the motion's XML as it was when submitted."""
 
     kind: str
-    motion: str
+    spec: RunSpec
     motion_xml: bytes
-    preset: str | None
-    environment: dict[str, Any]
-    settings: dict[str, Any]
 
 
 @dataclass
@@ -159,10 +157,11 @@ class JobManager:
             if len(self._pending) >= self.max_queue:
                 raise QueueFull(f"job queue is full ({self.max_queue} waiting jobs); try again "
                                 "when one has finished")
-            record = {"environment": request.environment, "settings": request.settings}
-            job_id = self.storage.history.insert(kind=request.kind, motion=request.motion,
-                                                 preset=request.preset, request=record)
-            job = Job(job_id, request.kind, request.motion, request.preset, record, request.motion_xml)
+            spec = request.spec
+            record = spec.to_dict()  # the job's record is its run specification, as it will run
+            job_id = self.storage.history.insert(kind=request.kind, motion=spec.motion,
+                                                 preset=spec.preset, request=record)
+            job = Job(job_id, request.kind, spec.motion, spec.preset, record, request.motion_xml)
             atomic_write(self.storage.job_dir(job_id) / "motion.xml", request.motion_xml)
             job.files = ["motion.xml"]
             self.storage.history.update(job_id, files=job.files)
@@ -268,9 +267,7 @@ class JobManager:
                     self._running = None
 
     def _task(self, job: Job) -> dict[str, Any]:
-        return {"job_id": job.id, "kind": job.kind, "motion": job.motion,
-                "motion_xml": job.motion_xml, "preset": job.preset,
-                "environment": job.request["environment"], "settings": job.request["settings"],
+        return {"job_id": job.id, "kind": job.kind, "spec": job.request, "motion_xml": job.motion_xml,
                 "out_dir": str(self.storage.job_dir(job.id))}
 
     def _run(self, job: Job, worker: WorkerHandle) -> None:

@@ -1,117 +1,121 @@
-"""The job kinds and the simulation function each one calls: the one dispatch table.
+"""The job kinds: a typed table ``kind -> function(spec, motion, ctx) -> Outcome``.
 
-A kind is available when its module imports and has its attribute, checked at each request, so
-kinds light up by themselves when ``sim.counterbalance`` / ``sim.experiments`` appear. Until then
-``POST /api/jobs`` answers 422 "job kind 'pipeline' is not available yet".
-
-Calling convention (``app.worker`` does the calls):
-
-* ``regular``: ``sim.runner.run(motion, RunConfig, controller=..., robot=..., targets=...,
-  monitor=...)``.
-* ``pipeline`` and ``compensate`` call ``app.result_files`` wrappers of ``sim.counterbalance``
-  that also write the result's files into the job's folder.
-* the others: ``fn(motion, **kwargs)`` (``experiment``: ``fn(preset, **kwargs)``) where kwargs are
-  those of ``config`` (``sim.runner.RunConfig``), ``joints``, ``alpha``, ``zeta``,
-  ``iterations``, ``jacobian``, ``preset``, ``motion`` (experiment only), ``out_dir``
-  (``pathlib.Path`` of the job's folder), ``progress`` (``progress(fraction, iteration=0,
-  fzmp_count=0)``, which raises ``app.worker.JobCancelled`` once the job is cancelled) and
-  ``should_stop`` (a no-argument callable, True once cancelled) and ``monitor`` (the worker's
-  frame emitter, a ``sim.runner.Monitor`` to pass to every run) that the function's signature
-  accepts (all of them if it takes ``**kwargs``). The result gives the job's summary as
-  ``result.summary`` or ``result.actual.summary`` (a ``sim.runner.Summary`` or a dict with its
-  keys) and optionally a trace the same way (``.trace`` / ``.actual.trace``); ``result.to_dict()``,
-  if present, is saved as ``result.json``.
+Every kind takes the job's run specification (``sim.spec.RunSpec``, exactly as recorded), the
+motion it plays (parsed from the job's motion.xml) and a :class:`JobContext` (the job's folder,
+progress, cancel and the frame sink), and returns an :class:`Outcome`. The worker
+(``app.worker``) calls it; nothing is discovered or dropped on the way.
 """
 
 from __future__ import annotations
 
-import importlib
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+from sim.motion import Motion
+from sim.runner import Monitor, Summary, Trace
+from sim.spec import RunSpec
 
 
 @dataclass(frozen=True)
-class KindSpec:
-    """One job kind: the simulation function it calls and what it needs."""
+class JobContext:
+    """What a job function may use besides its spec and motion.
+
+    Attributes:
+        out_dir: The job's folder (files written here are the job's files).
+        progress: ``progress(fraction, iteration=0, fzmp_count=0)``; raises
+            ``app.worker.JobCancelled`` once the job is cancelled.
+        monitor: Watches every run (the live frames); a ``sim.runner.Monitor``.
+        step_progress: ``step_progress(total_steps)`` -> a ``sim.runner.Controller`` that changes
+            nothing and reports the progress of one run step by step.
+    """
+
+    out_dir: Path
+    progress: Callable[..., None]
+    monitor: Monitor | None = None
+    step_progress: Callable[[int], Any] | None = None
+
+
+@dataclass
+class Outcome:
+    """What a job produced: its summary, the trace of its (last or actual) run, and the
+    document saved as result.json (None: none)."""
+
+    summary: Summary
+    trace: Trace | None = None
+    result: dict | None = field(default=None, repr=False)
+
+
+JobFunction = Callable[[RunSpec, Motion, JobContext], Outcome]
+
+
+@dataclass(frozen=True)
+class Kind:
+    """One job kind."""
 
     name: str
-    module: str
-    attr: str
+    run: JobFunction
     description: str
     needs_preset: bool = False
+    corrects: bool = False  # whether it writes a corrected motion (corrected.xml)
 
 
-KINDS: dict[str, KindSpec] = {k.name: k for k in (
-    KindSpec("regular", "sim.runner", "run", "play the motion in the environment"),
-    KindSpec("learn", "sim.counterbalance", "learn",
-             "learning run: record (q, J) along the motion (section 4.4.1)"),
-    KindSpec("compensate", "app.result_files", "compensate",
-             "compensation iterations with Jacobian updates (Figure 4.5)"),
-    KindSpec("actual", "sim.counterbalance", "actual", "play the corrected motion MG'"),
-    KindSpec("pipeline", "app.result_files", "pipeline",
-             "regular, learning, compensation iterations and actual run"),
-    KindSpec("experiment", "app.experiment_files", "run_and_save",
-             "one of chapter 5's experiment presets", needs_preset=True),
+def run_regular(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """Play the motion in the spec's environment."""
+    from sim.robot import Robot
+    from sim.runner import motion_targets, run
+
+    config = spec.run_config()
+    robot = Robot.load(config.slope)
+    t, q = motion_targets(motion, config, float(robot.model.opt.timestep))
+    controller = ctx.step_progress(len(t)) if ctx.step_progress is not None else None
+    result = run(motion, config, controller=controller, robot=robot, targets=(t, q), monitor=ctx.monitor)
+    return Outcome(result.summary, result.trace)
+
+
+def run_learn(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """The learning run: play the motion and fill the (q_a, J) table (section 4.4.1)."""
+    from sim.counterbalance import learn
+
+    res = learn(motion, spec.run_config(), spec.settings, progress=ctx.progress, monitor=ctx.monitor)
+    return Outcome(res.summary, res.trace, res.to_dict())
+
+
+def run_counterbalance(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """Figure 4.5: regular, iterations, actual; the result's files into the job's folder."""
+    from app.result_files import write_result_files
+    from sim.counterbalance import counterbalance
+
+    res = counterbalance(motion, spec.run_config(), spec.settings, progress=ctx.progress, monitor=ctx.monitor)
+    write_result_files(res, ctx.out_dir)
+    return Outcome(res.actual.summary, res.actual.trace, dict(res.to_dict(), spec=spec.to_dict()))
+
+
+def run_experiment(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """A chapter 5 preset (already resolved into ``spec``), with its files and figures."""
+    from app.experiment_files import run_and_save
+
+    exp = run_and_save(spec, motion, out_dir=ctx.out_dir, progress=ctx.progress, monitor=ctx.monitor)
+    return Outcome(exp.summary, exp.trace, exp.to_dict())
+
+
+KINDS: dict[str, Kind] = {k.name: k for k in (
+    Kind("regular", run_regular, "play the motion in the environment"),
+    Kind("learn", run_learn, "learning run: record (q, J) along the motion (section 4.4.1)"),
+    Kind("compensate", run_counterbalance,
+         "compensation iterations with Jacobian updates (Figure 4.5); the same loop as pipeline",
+         corrects=True),
+    Kind("actual", run_regular, "play the corrected motion MG' (the motion given: a saved corrected.xml)"),
+    Kind("pipeline", run_counterbalance, "regular, learning, compensation iterations and actual run",
+         corrects=True),
+    Kind("experiment", run_experiment, "one of chapter 5's experiment presets", needs_preset=True,
+         corrects=True),
 )}
 
 
-def _import(module: str) -> tuple[Any, str | None]:
-    """(module, None) or (None, why it cannot be imported)."""
-    try:
-        return importlib.import_module(module), None
-    except ModuleNotFoundError as exc:
-        if exc.name and (module == exc.name or module.startswith(exc.name + ".")):
-            return None, f"{module} does not exist"
-        return None, f"{module} cannot be imported: {exc}"
-    except Exception as exc:  # a module being written may not import yet
-        return None, f"{module} cannot be imported: {type(exc).__name__}: {exc}"
+def presets() -> tuple[str, ...]:
+    """The experiment preset names (``sim.experiments.PRESETS``)."""
+    from sim.experiments import PRESETS
 
-
-def sim_attribute(module: str, attr: str) -> Any:
-    """``module.attr`` or None."""
-    mod, _ = _import(module)
-    return getattr(mod, attr, None) if mod is not None else None
-
-
-def resolve(kind: str) -> Any:
-    """The simulation function of ``kind``. Raises LookupError with the reason if unavailable."""
-    spec = KINDS[kind]
-    mod, why = _import(spec.module)
-    if mod is None:
-        raise LookupError(why)
-    fn = getattr(mod, spec.attr, None)
-    if not callable(fn):
-        raise LookupError(f"{spec.module} has no {spec.attr}()")
-    return fn
-
-
-def unavailable_reason(kind: str) -> str | None:
-    """None if ``kind`` can run, else why not."""
-    try:
-        resolve(kind)
-    except LookupError as exc:
-        return str(exc)
-    return None
-
-
-def availability() -> dict[str, bool]:
-    """Kind name -> whether it can run now."""
-    return {name: unavailable_reason(name) is None for name in KINDS}
-
-
-def wind_mode_available(mode: str) -> bool:
-    """Whether ``sim.runner.RunConfig`` offers a ``wind_mode`` field that accepts ``mode``."""
-    if mode == "force":
-        return True
-    config = sim_attribute("sim.runner", "RunConfig")
-    return config is not None and "wind_mode" in getattr(config, "__dataclass_fields__", {})
-
-
-def presets() -> tuple[str, ...] | None:
-    """Experiment preset names from ``sim.experiments.PRESETS``, or None if not known."""
-    found = sim_attribute("sim.experiments", "PRESETS")
-    if isinstance(found, dict):
-        return tuple(found)
-    if isinstance(found, (tuple, list)):
-        return tuple(str(p) for p in found)
-    return None
+    return tuple(PRESETS)

@@ -7,6 +7,7 @@
                     "times": [s, from the SEQ start], "intervals": [s] | null,
                     "values": {joint: [rad, one per via point]}}],
      "play": [{"seq", "repeat"}] | null,        (as written; null: each SEQ once, in order)
+     "start_pose": {joint: rad} | null,          (START_POSE: the pose at t = 0 for these joints)
      "play_order": [{"seq", "repeat"}],          (what is played)
      "duration_s": total played time}
 
@@ -34,6 +35,7 @@ def motion_to_data(motion: Motion) -> dict[str, Any]:
                       for s in motion.sequences],
         "play": ([{"seq": p.seq, "repeat": p.repeat} for p in motion.play]
                  if motion.play is not None else None),
+        "start_pose": dict(motion.start_pose) if motion.start_pose else None,
         "play_order": [{"seq": p.seq, "repeat": p.repeat} for p in motion.play_order()],
         "duration_s": motion.duration(),
     }
@@ -60,4 +62,6 @@ def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
             sequences.append(Sequence.explicit(sid, times, values, comment))
     play = data.get("play")
     items = None if play is None else tuple(PlayItem(p["seq"], p.get("repeat", 1)) for p in play)
-    return Motion(tuple(data["joints"]), tuple(sequences), items, source=source)
+    start = data.get("start_pose")
+    return Motion(tuple(data["joints"]), tuple(sequences), items, source=source,
+                  start_pose=dict(start) if start else None)

@@ -5,14 +5,11 @@ actual runs, and the accumulated adjustments per iteration (what the view plots)
 from __future__ import annotations
 
 import csv
-import inspect
-import os
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from sim import counterbalance as cb
+import sim.counterbalance as cb
 from sim.joints import JOINT_INDEX
 from sim.motion import write_motion
 from sim.trace_io import atomic_write, write_trace_csv
@@ -20,8 +17,7 @@ from sim.trace_io import atomic_write, write_trace_csv
 ADJUSTMENT_DT = 0.01
 """Sampling period of adjustments.csv [s] (the runs record every 1 ms)."""
 
-RESULT_FILES = ("corrected.xml", "corrections.csv", "held_offsets.csv", "regular.csv", "actual.csv",
-                "adjustments.csv")
+RESULT_FILES = ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "adjustments.csv")
 
 
 def adjustments(res: cb.CounterbalanceResult, every: float = ADJUSTMENT_DT
@@ -58,10 +54,6 @@ def write_result_files(res: cb.CounterbalanceResult, out: Path) -> list[str]:
     rows += [[f"{t:.6f}"] + [f"{v:.6g}" for v in row]
              for t, row in zip(res.corrections.times, res.corrections.offsets)]
     atomic_write(out / "corrections.csv", lambda fh: csv.writer(fh).writerows(rows))
-    # the lean held over the whole motion (CorrectionConfig.lean), which no via point carries
-    held = res.held if res.held is not None else np.zeros(len(res.joints))
-    held_rows = [["joint", "offset_rad"]] + [[n, f"{v:.6g}"] for n, v in zip(res.joints, held)]
-    atomic_write(out / "held_offsets.csv", lambda fh: csv.writer(fh).writerows(held_rows))
     write_trace_csv(res.regular.trace, out / "regular.csv")
     write_trace_csv(res.actual.trace, out / "actual.csv")
     t, cols = adjustments(res)
@@ -74,28 +66,3 @@ def write_result_files(res: cb.CounterbalanceResult, out: Path) -> list[str]:
 
     atomic_write(out / "adjustments.csv", adjust_rows)
     return list(RESULT_FILES)
-
-
-def accepted(fn, kwargs: dict[str, Any]) -> dict[str, Any]:
-    """The part of the job worker's keyword set that ``fn``'s signature names and is not None."""
-    names = inspect.signature(fn).parameters
-    return {k: v for k, v in kwargs.items() if k in names and v is not None}
-
-
-def _call(fn, motion, out_dir, kwargs: dict[str, Any]) -> cb.CounterbalanceResult:
-    res = fn(motion, **accepted(fn, kwargs))
-    if out_dir is not None:
-        write_result_files(res, Path(out_dir))
-    return res
-
-
-def pipeline(motion, /, *, out_dir: str | os.PathLike | None = None, **kwargs) -> cb.CounterbalanceResult:
-    """``sim.counterbalance.pipeline``, then :func:`write_result_files` into ``out_dir``.
-
-    Takes the job worker's whole keyword set and passes on what the loop accepts."""
-    return _call(cb.pipeline, motion, out_dir, kwargs)
-
-
-def compensate(motion, /, *, out_dir: str | os.PathLike | None = None, **kwargs) -> cb.CounterbalanceResult:
-    """``sim.counterbalance.compensate``, then :func:`write_result_files` into ``out_dir``."""
-    return _call(cb.compensate, motion, out_dir, kwargs)

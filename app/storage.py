@@ -23,23 +23,21 @@ Rules:
   an fsync of the directory. A crash mid-write leaves the old file or the new one, never a
   broken one (stray ``.*.tmp`` files are removed when a server opens the workspace).
 * Motion versions are identified by an ETag: the SHA-256 of the file's bytes. A write given an
-  ``If-Match`` that no longer matches is refused (``PreconditionFailed``) and changes nothing.
+  ``If-Match`` that no longer matches is refused (``PreconditionFailed``) and changes nothing
+  (``app.preconditions``; checked here, under the storage's lock, so no write slips between).
+
+The run history is ``app.history``; JSON-safe numbers are ``app.jsonsafe``.
 """
 
 from __future__ import annotations
 
 import fcntl
-import hashlib
 import json
-import math
 import os
 import re
-import sqlite3
 import stat
 import threading
-import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,7 +46,10 @@ from sim import files
 from sim.errors import MotionError
 from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
 
-from app.errors import Conflict, InvalidInput, NotFound, PreconditionFailed, TooLarge, WorkspaceBusy
+from app.errors import Conflict, InvalidInput, NotFound, TooLarge, WorkspaceBusy
+from app.history import History
+from app.jsonsafe import finite
+from app.preconditions import check_preconditions, etag_of
 
 TEMPLATES_DIR = Path(__file__).resolve().parents[1] / "motions"
 """The shipped motions (templates), never written."""
@@ -94,46 +95,6 @@ def atomic_write(path: str | os.PathLike[str], data: bytes, *, mode: int = 0o644
 def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> None:
     """``atomic_write`` of ``obj`` as JSON (non-finite numbers become null)."""
     atomic_write(path, json.dumps(finite(obj), indent=2).encode("utf-8") + b"\n")
-
-
-def finite(obj: Any) -> Any:
-    """``obj`` with every non-finite float replaced by None (JSON has no NaN or infinity)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite(v) for v in obj]
-    return obj
-
-
-def etag_of(raw: bytes) -> str:
-    """Strong ETag of a motion file's bytes."""
-    return '"' + hashlib.sha256(raw).hexdigest()[:32] + '"'
-
-
-def _tags(header: str) -> list[str]:
-    return [t.strip() for t in header.split(",") if t.strip()]
-
-
-def check_preconditions(current: str | None, *, if_match: str | None = None,
-                        if_none_match: str | None = None, what: str = "motion") -> None:
-    """RFC 9110 If-Match / If-None-Match against the current ETag (None: no such resource).
-
-    Raises:
-        PreconditionFailed: the write would overwrite a version the client has not seen.
-    """
-    if if_match is not None:
-        tags = _tags(if_match)
-        if current is None:
-            raise PreconditionFailed(f"If-Match: {what} does not exist (nothing to match)")
-        if "*" not in tags and current not in tags:  # strong comparison: W/ tags never match
-            raise PreconditionFailed(f"If-Match: {what} has changed (its ETag is now {current}); "
-                                     "reload it and apply the change again")
-    if if_none_match is not None and current is not None:
-        tags = _tags(if_none_match)
-        if "*" in tags or current in tags:
-            raise PreconditionFailed(f"If-None-Match: {what} already exists (ETag {current})")
 
 
 # --------------------------------------------------------------------------------------------
@@ -387,105 +348,3 @@ def _read_bounded(path: Path, name: str) -> bytes | None:
     if len(raw) > MAX_FILE_BYTES:
         raise MotionError(f"{name}: file is over the {MAX_FILE_BYTES}-byte limit (MAX_FILE_BYTES)")
     return raw
-
-
-# --------------------------------------------------------------------------------------------
-# Run history
-
-
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS jobs (
-    id        INTEGER PRIMARY KEY AUTOINCREMENT,
-    kind      TEXT NOT NULL,
-    motion    TEXT NOT NULL,
-    preset    TEXT,
-    request   TEXT NOT NULL,          -- JSON: environment and settings the job ran with
-    state     TEXT NOT NULL,          -- queued | running | done | failed | cancelled
-    progress  TEXT,                   -- JSON: fraction, iteration, fzmp_count (last known)
-    summary   TEXT,                   -- JSON: the keys of `counterbalance run --json`
-    error     TEXT,
-    files     TEXT NOT NULL DEFAULT '[]',  -- JSON list of file names in jobs/<id>/
-    created   REAL NOT NULL,
-    started   REAL,
-    finished  REAL
-);
-"""
-_JSON_COLUMNS = ("request", "progress", "summary", "files")
-_COLUMNS = ("id", "kind", "motion", "preset", "request", "state", "progress", "summary", "error",
-            "files", "created", "started", "finished")
-
-
-class History:
-    """The SQLite run history: one row per job. Thread-safe (one connection, one lock)."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._lock = threading.Lock()
-        self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(_SCHEMA)
-
-    def close(self) -> None:
-        with self._lock:
-            self._db.close()
-
-    @contextmanager
-    def _tx(self) -> Iterator[sqlite3.Connection]:
-        with self._lock:
-            self._db.execute("BEGIN IMMEDIATE")
-            try:
-                yield self._db
-            except BaseException:
-                self._db.execute("ROLLBACK")
-                raise
-            self._db.execute("COMMIT")
-
-    def insert(self, *, kind: str, motion: str, preset: str | None, request: dict) -> int:
-        """A new queued job; returns its id (ids are never reused)."""
-        with self._tx() as db:
-            cur = db.execute(
-                "INSERT INTO jobs (kind, motion, preset, request, state, created) "
-                "VALUES (?, ?, ?, ?, 'queued', ?)",
-                (kind, motion, preset, json.dumps(finite(request)), time.time()))
-            return int(cur.lastrowid)
-
-    def update(self, job_id: int, **fields: Any) -> None:
-        """Set columns of a job (JSON columns are given as Python objects)."""
-        if not fields:
-            return
-        unknown = set(fields) - set(_COLUMNS)
-        if unknown:
-            raise ValueError(f"unknown history columns {sorted(unknown)}")
-        values = [json.dumps(finite(v)) if k in _JSON_COLUMNS and v is not None else v
-                  for k, v in fields.items()]
-        assignments = ", ".join(f"{k} = ?" for k in fields)
-        with self._tx() as db:
-            db.execute(f"UPDATE jobs SET {assignments} WHERE id = ?", (*values, int(job_id)))
-
-    def get(self, job_id: int) -> dict[str, Any] | None:
-        with self._lock:
-            row = self._db.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE id = ?",
-                                   (int(job_id),)).fetchone()
-        return None if row is None else _row(row)
-
-    def list(self, *, limit: int = 100, offset: int = 0) -> list[dict[str, Any]]:
-        """Jobs, newest first."""
-        with self._lock:
-            rows = self._db.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs ORDER BY id DESC "
-                                    "LIMIT ? OFFSET ?", (int(limit), int(offset))).fetchall()
-        return [_row(r) for r in rows]
-
-    def interrupt_active(self, reason: str) -> int:
-        """Mark jobs left queued or running by a server that stopped as failed; returns how many."""
-        with self._tx() as db:
-            cur = db.execute("UPDATE jobs SET state = 'failed', error = ?, finished = ? "
-                             "WHERE state IN ('queued', 'running')", (reason, time.time()))
-            return cur.rowcount
-
-
-def _row(row: tuple) -> dict[str, Any]:
-    out = dict(zip(_COLUMNS, row))
-    for key in _JSON_COLUMNS:
-        out[key] = json.loads(out[key]) if out[key] is not None else None
-    return out

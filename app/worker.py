@@ -32,7 +32,6 @@ a fresh one for the next job.
 
 from __future__ import annotations
 
-import inspect
 import math
 import multiprocessing as mp
 import os
@@ -169,6 +168,7 @@ class FrameEmitter:
         self._next = -math.inf  # clock time from which the next frame is due
         self.seq = 0  # frames sent
         self.run = -1  # runs started, less one
+        self._last_step = -1  # step of the last frame sent
 
     def __call__(self, step: int, t: float, record: Any, data: Any) -> None:
         now = self._clock()
@@ -183,6 +183,18 @@ class FrameEmitter:
             raise JobCancelled()
         self._emit(self.frame(step, t, record, data))
         self.seq += 1
+        self._last_step = step
+
+    def end(self, step: int, t: float, record: Any, data: Any) -> None:
+        """The run's last state (``sim.runner.Monitor.end``): sent unless it was the last frame."""
+        if self._last_step == step:
+            return
+        reporter = self._reporter
+        if reporter is not None and reporter.should_stop():
+            raise JobCancelled()
+        self._emit(self.frame(step, t, record, data))
+        self.seq += 1
+        self._last_step = step
 
     def frame(self, step: int, t: float, record: Any, data: Any) -> dict:
         """The frame message of this state (``seq`` and ``run`` as they stand)."""
@@ -217,91 +229,22 @@ class _Robots:
 _ROBOTS = _Robots()
 
 
-def run_config(task: dict) -> Any:
-    """The ``sim.runner.RunConfig`` of a task's environment and settings."""
-    from sim.runner import RunConfig
-
-    env, settings = task["environment"], task["settings"]
-    extra = {"wind_mode": env["mode"]} if env.get("mode", "force") != "force" else {}
-    return RunConfig(wind=tuple(env["wind"]), slope=float(env["slope"]),
-                     interp=settings["interp"], **extra)
-
-
-def frame_emitter(task: dict, config: Any, report: Reporter) -> FrameEmitter:
-    """The ``FrameEmitter`` of a task: its environment (an experiment preset's own, which is
-    what the experiment plays) and the robot's joint addresses."""
-    env = task["environment"]
-    wind, slope = env["wind"], env["slope"]
-    if task["kind"] == "experiment" and task.get("preset"):
-        from sim.experiments import PRESETS
-
-        preset = PRESETS.get(task["preset"])
-        if preset is not None:
-            wind, slope = preset.wind, preset.slope
-    return FrameEmitter(report.emit, report.job_id, _ROBOTS.get(config.slope).qpos_index,
-                        wind=wind, slope=slope, reporter=report)
-
-
-def _run_regular(fn: Callable, motion: Any, config: Any, task: dict, report: Reporter) -> Any:
-    from sim.runner import motion_targets
-
-    robot = _ROBOTS.get(config.slope)
-    targets = motion_targets(motion, config, float(robot.model.opt.timestep))
-    adapter = ProgressAdapter(report, len(targets[0]))
-    return fn(motion, config, controller=adapter, robot=robot, targets=targets,
-              monitor=frame_emitter(task, config, report))
-
-
-def _run_generic(fn: Callable, motion: Any, config: Any, task: dict, report: Reporter) -> Any:
-    settings = task["settings"]
-    offered = {"config": config, "joints": tuple(settings["joints"]), "alpha": settings["alpha"],
-               "zeta": settings["zeta"], "iterations": settings["iterations"],
-               "jacobian": settings["jacobian"], "preset": task.get("preset"),
-               "out_dir": Path(task["out_dir"]), "progress": report,
-               "should_stop": report.should_stop, "monitor": frame_emitter(task, config, report)}
-    first = motion
-    if task["kind"] == "experiment":
-        first, offered["motion"] = task.get("preset"), motion
-    params = inspect.signature(fn).parameters.values()
-    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
-        names = {p.name for p in params}
-        offered = {k: v for k, v in offered.items() if k in names}
-    return fn(first, **offered)
-
-
-def _part(result: Any, name: str) -> Any:
-    """``result.name`` or ``result.actual.name`` (attributes or mapping keys), else None."""
-    for holder in (result, _get(result, "actual")):
-        found = _get(holder, name)
-        if found is not None:
-            return found
-    return None
-
-
-def _get(obj: Any, name: str) -> Any:
-    if obj is None:
-        return None
-    if isinstance(obj, dict):
-        return obj.get(name)
-    return getattr(obj, name, None)
-
-
-def _summary_dict(summary: Any) -> dict:
-    if hasattr(summary, "to_dict"):
-        summary = summary.to_dict()
-    if not isinstance(summary, dict):
-        raise TypeError(f"the job's result has no summary (got {type(summary).__name__})")
-    return dict(summary)
+def frame_emitter(spec: Any, report: Reporter) -> FrameEmitter:
+    """The ``FrameEmitter`` of a job: its recorded environment (a preset's own, resolved when the
+    job was submitted) and the robot's joint addresses."""
+    env = spec.environment
+    return FrameEmitter(report.emit, report.job_id, _ROBOTS.get(0.0).qpos_index,
+                        wind=env.wind, slope=env.slope, reporter=report)
 
 
 def _check_finite_trace(trace: Any) -> None:
     """A trace whose joint angles are not finite is a divergence the runner did not catch."""
     import numpy as np
 
+    from sim.runner import Diverged
+
     q = getattr(trace, "q_actual", None)
     if q is not None and len(q) and not np.isfinite(q).all():
-        from sim.runner import Diverged
-
         raise Diverged("simulation diverged (non-finite joint angles in the trace)")
 
 
@@ -310,38 +253,42 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
     """Run one job and return its final message (done, failed or cancelled). Never raises.
 
     Args:
-        task: ``job_id``, ``kind``, ``motion`` (name), ``motion_xml`` (bytes), ``preset``,
-            ``environment``, ``settings``, ``out_dir``.
+        task: ``job_id``, ``kind``, ``spec`` (``sim.spec.RunSpec.to_dict()``, as recorded),
+            ``motion_xml`` (bytes), ``out_dir``.
         emit: Sends a progress message.
         cancelled: Returns True once the job is to stop.
         min_interval_s: Least wall time between progress messages (``Reporter``).
     """
     job_id = task["job_id"]
     try:
-        from app import kinds
+        from app.kinds import KINDS, JobContext
+        from sim.errors import SimError
         from sim.motion import parse_motion
+        from sim.runner import Diverged
+        from sim.spec import RunSpec
         from sim.trace_io import write_trace_csv
-
+    except Exception as exc:  # pragma: no cover - a broken install
+        return _failed(job_id, f"the simulation cannot be imported: {type(exc).__name__}: {exc}")
+    try:
+        kind = KINDS.get(task["kind"])
+        if kind is None:
+            return _failed(job_id, f"unknown job kind {task['kind']!r}")
         report = Reporter(emit, cancelled, job_id, min_interval_s=min_interval_s)
-        try:
-            fn = kinds.resolve(task["kind"])
-        except LookupError as exc:
-            return _failed(job_id, f"job kind {task['kind']!r} is not available: {exc}")
         out = Path(task["out_dir"])
         out.mkdir(parents=True, exist_ok=True)
-        motion = parse_motion(task["motion_xml"], source=task["motion"])
-        config = run_config(task)
-        runner = _run_regular if task["kind"] == "regular" else _run_generic
-        result = runner(fn, motion, config, task, report)
-        summary = _summary_dict(_part(result, "summary"))
-        trace = _part(result, "trace")
+        spec = RunSpec.from_dict(task["spec"])
+        motion = parse_motion(task["motion_xml"], source=spec.motion)
+        ctx = JobContext(out_dir=out, progress=report, monitor=frame_emitter(spec, report),
+                         step_progress=lambda total: ProgressAdapter(report, total))
+        outcome = kind.run(spec, motion, ctx)
+        summary = outcome.summary.to_dict()
         files: list[str] = []  # motion.xml is the server's (written when the job was queued)
-        if trace is not None:
-            _check_finite_trace(trace)
-            write_trace_csv(trace, out / "trace.csv")
+        if outcome.trace is not None:
+            _check_finite_trace(outcome.trace)
+            write_trace_csv(outcome.trace, out / "trace.csv")
             files.append("trace.csv")
-        if hasattr(result, "to_dict") and result is not None and task["kind"] != "regular":
-            _write_json(out / "result.json", result.to_dict())
+        if outcome.result is not None:
+            _write_json(out / "result.json", outcome.result)
             files.append("result.json")
         _write_json(out / "summary.json", summary)
         files.append("summary.json")
@@ -349,18 +296,24 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
                         if p.is_file() and not p.name.startswith(".")
                         and p.name not in files and p.name != "motion.xml")
         return {"type": "done", "job": job_id, "summary": summary, "files": files,
-                "progress": {"fraction": 1.0, "iteration": 0,
+                "progress": {"fraction": 1.0, "iteration": report.iteration,
                              "fzmp_count": int(summary.get("fzmp_episodes", 0))}}
     except JobCancelled:
         return {"type": "cancelled", "job": job_id}
-    except Exception as exc:  # every failure ends the job with its reason; the worker goes on
-        if any(cls.__name__ == "Diverged" for cls in type(exc).__mro__):  # sim.runner.Diverged
-            return _failed(job_id, f"diverged: {exc}")
-        if isinstance(exc, (ValueError, LookupError)) and str(exc):
+    except Diverged as exc:
+        return _failed(job_id, f"diverged: {exc}")
+    except (SimError, ValueError, LookupError) as exc:
+        if str(exc):
             return _failed(job_id, str(exc).splitlines()[0])
-        last = traceback.extract_tb(exc.__traceback__)[-1:]
-        where = f" at {Path(last[0].filename).name}:{last[0].lineno}" if last else ""
-        return _failed(job_id, f"{type(exc).__name__}{where}: {str(exc).splitlines()[0] if str(exc) else ''}")
+        return _failed(job_id, _where(exc))
+    except Exception as exc:  # every failure ends the job with its reason; the worker goes on
+        return _failed(job_id, _where(exc))
+
+
+def _where(exc: BaseException) -> str:
+    last = traceback.extract_tb(exc.__traceback__)[-1:]
+    where = f" at {Path(last[0].filename).name}:{last[0].lineno}" if last else ""
+    return f"{type(exc).__name__}{where}: {str(exc).splitlines()[0] if str(exc) else ''}"
 
 
 def _failed(job_id: int, error: str) -> dict:

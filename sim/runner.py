@@ -24,9 +24,11 @@ import mujoco
 import numpy as np
 
 from sim.balance import BalanceConfig, BalanceMeter, BalanceRecord
+from sim.checks import choice
+from sim.environment import Environment
 from sim.errors import SimError
 from sim.gait_metrics import gait_figures
-from sim.interpolate import Trajectory
+from sim.interpolate import METHODS, Trajectory
 from sim.motion import Motion
 from sim.robot import Robot, initial_pose
 from sim.stance import flat_schedule
@@ -36,24 +38,22 @@ class Diverged(SimError):
     """The simulation became numerically unstable."""
 
 
-WIND_MODES = ("force", "aero")
 AIR_DENSITY = 1.204
 """Density of air at 20 degrees C and sea level [kg/m^3] (MuJoCo's ``opt.density`` in "aero")."""
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Environment and run settings.
+    """How one run is played: its environment and the engine's settings.
 
     Attributes:
-        wind: With ``wind_mode`` "force": a constant force on the trunk's centre of mass, world
-            frame (3,) [N]. With "aero": the air's velocity, world frame (3,) [m/s], acting on
-            every link through MuJoCo's own fluid model (``opt.wind``, ``opt.density`` =
-            ``AIR_DENSITY``; the inertia-box drag of each body; measured on the standing robot: a
-            10 m/s head wind pushes with 4.1 N, 20 m/s with 16.6 N).
-        wind_mode: "force" or "aero" (``WIND_MODES``).
-        slope: Ground slope [rad], downhill positive along the walking direction (+x).
-        interp: Interpolation method (``sim.interpolate.METHODS``).
+        environment: Wind and slope (``sim.environment.Environment``). In "aero" wind mode the
+            wind is the air's velocity [m/s] on every link through MuJoCo's own fluid model
+            (``opt.wind``, ``opt.density`` = ``AIR_DENSITY``; the inertia-box drag of each body;
+            measured on the standing robot: a 10 m/s head wind pushes with 4.1 N, 20 m/s with
+            16.6 N); in "force" mode a constant force [N] on the trunk's centre of mass.
+        interp: Interpolation method (``sim.interpolate.METHODS``; the run specification's
+            ``CorrectionConfig.interp``).
         settle_s: Time [s] the initial pose is held before the motion starts (not recorded).
         tail_s: Time [s] the last pose is held after the motion ends (recorded).
         fall_height: Fraction of the waist's initial height below which the robot has fallen.
@@ -61,23 +61,30 @@ class RunConfig:
         balance: FZMP flag settings.
     """
 
-    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    slope: float = 0.0
+    environment: Environment = field(default_factory=Environment)
     interp: str = "simple"
     settle_s: float = 1.0
     tail_s: float = 0.5
     fall_height: float = 0.6
     fall_tilt: float = 0.8
     balance: BalanceConfig = field(default_factory=BalanceConfig)
-    wind_mode: str = "force"
 
     def __post_init__(self) -> None:
-        if len(self.wind) != 3 or not all(math.isfinite(float(w)) for w in self.wind):
-            raise ValueError(f"wind must be 3 finite numbers [N], got {self.wind!r}")
-        if self.wind_mode not in WIND_MODES:
-            raise ValueError(f"wind_mode must be one of {WIND_MODES}, got {self.wind_mode!r}")
-        if not math.isfinite(self.slope) or abs(self.slope) > 0.3:
-            raise ValueError(f"slope must be finite and within +-0.3 rad, got {self.slope!r}")
+        if not isinstance(self.environment, Environment):
+            raise TypeError(f"environment must be a sim.environment.Environment, got {self.environment!r}")
+        choice(self.interp, METHODS, "interp")
+
+    @property
+    def wind(self) -> tuple[float, float, float]:
+        return self.environment.wind
+
+    @property
+    def wind_mode(self) -> str:
+        return self.environment.wind_mode
+
+    @property
+    def slope(self) -> float:
+        return self.environment.slope
 
 
 class Controller(Protocol):
@@ -100,6 +107,9 @@ class Monitor(Protocol):
 
     def __call__(self, step: int, t: float, record: BalanceRecord, data: mujoco.MjData) -> None:
         ...
+
+    # Optional: ``end(step, t, record, data)``, called once after the run's last step (after
+    # a fall too) with that step's record, so a throttled monitor can show the final state.
 
 
 @dataclass(frozen=True)
@@ -295,6 +305,9 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
             if fallen():
                 fell = True
                 break
+    end = getattr(monitor, "end", None)
+    if end is not None and n:  # the run's last state, whatever the monitor's throttle skipped
+        end(n - 1, times[n - 1], record, data)
     q_target = q_cmd_log[:n] if controller is not None else q_t[:n]
     trace = _trace(t[:n], q_target, qpos_log[:n, robot.qpos_index], rows[:n], flat[:n],
                    polygons[:n], flat_polygons[:n])

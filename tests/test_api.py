@@ -15,9 +15,8 @@ with warnings.catch_warnings():
 
 from sim.motion import MAX_FILE_BYTES, parse_motion
 
-from app import kinds
 from app.main import create_app
-from app.storage import History
+from app.history import History
 from tests.test_api_support import (read_events, LONG, SHORT, SUMMARY_KEYS, TEMPLATES, hold_motion, wait_for,
                                     wait_job, wait_running)
 
@@ -54,7 +53,7 @@ def _run(client, body=None, timeout=60.0) -> dict:
 
 def test_health_reports_queue_worker_and_kinds(client):
     body = client.get("/api/health").json()
-    assert body["status"] == "ok" and body["limit"] == 8 and body["kinds"]["regular"] is True
+    assert body["status"] == "ok" and body["limit"] == 8 and "regular" in body["kinds"]
     assert set(body["kinds"]) == {"regular", "learn", "compensate", "actual", "pipeline", "experiment"}
     assert wait_for(lambda: client.get("/api/health").json()["worker"]["alive"])
 
@@ -273,7 +272,7 @@ def test_settings_get_put_and_refusals(client):
     assert client.get("/api/settings").json()["interp"] == "simple"
     r = client.put("/api/settings", json={"joints": ["back_1", "left_hip_3"], "alpha": 0.3,
                                           "iterations": 4, "jacobian": "online-analytic"})
-    assert r.status_code == 200 and r.json()["alpha"] == 0.3 and r.json()["zeta"] == 0.005
+    assert r.status_code == 200 and r.json()["alpha"] == 0.3 and r.json()["zeta"] == 0.002
     assert client.get("/api/settings").json()["joints"] == ["back_1", "left_hip_3"]
     for body, words in [({"alpha": 0}, "settings.alpha: must be in (0, 1]"),
                         ({"alpha": 1.5}, "settings.alpha"), ({"zeta": -1}, "settings.zeta"),
@@ -290,11 +289,11 @@ def test_settings_get_put_and_refusals(client):
 
 def test_environment_get_put_and_refusals(client):
     r = client.put("/api/environment", json={"wind": [-0.2, 0, 0], "slope": 0.05})
-    assert r.status_code == 200 and r.json() == {"wind": [-0.2, 0.0, 0.0], "mode": "force", "slope": 0.05}
+    assert r.status_code == 200 and r.json() == {"wind": [-0.2, 0.0, 0.0], "wind_mode": "force", "slope": 0.05}
     assert client.get("/api/environment").json()["slope"] == 0.05
     for body, words in [({"slope": 0.5}, "environment.slope"), ({"wind": [1, 2]}, "environment.wind"),
                         ({"wind": [1e9, 0, 0]}, "environment.wind[0]"),
-                        ({"mode": "storm"}, "environment.mode: unknown value 'storm'")]:
+                        ({"wind_mode": "storm"}, "environment.wind_mode: unknown value 'storm'")]:
         r = client.put("/api/environment", json=body)
         assert r.status_code == 422 and words in r.json()["detail"], (body, r.text)
     assert client.put("/api/environment", json={"wind": [0, 0, 0], "slope": 0}).status_code == 200
@@ -313,10 +312,10 @@ def test_session_loads_a_motion(client):
 def test_an_aero_wind_job_blows_the_zmp_back(client):
     calm = _run(client)
     r = client.post("/api/jobs", json={"kind": "regular", "motion": "short",
-                                       "environment": {"wind": [-10.0, 0.0, 0.0], "mode": "aero"}})
+                                       "environment": {"wind": [-10.0, 0.0, 0.0], "wind_mode": "aero"}})
     assert r.status_code == 202, r.text
     windy = wait_job(client, r.json()["id"], timeout=60)
-    assert windy["state"] == "done" and windy["environment"]["mode"] == "aero", windy
+    assert windy["state"] == "done" and windy["environment"]["wind_mode"] == "aero", windy
     cols = "t,zmp_x,cop_x,com_x"
     a = client.get(f"/api/jobs/{calm['id']}/trace", params={"columns": cols}).json()["columns"]
     b = client.get(f"/api/jobs/{windy['id']}/trace", params={"columns": cols}).json()["columns"]
@@ -379,7 +378,7 @@ def test_events_stream_progress_until_the_end(client):
     assert lines[0] == "event: end" and len(lines) == 2
 
 
-def test_job_refusals(client, monkeypatch):
+def test_job_refusals(client):
     for body, status, words in [
         ({"kind": "dance", "motion": "short"}, 422, "kind: unknown job kind 'dance'"),
         ({"kind": "regular", "motion": "missing"}, 404, "motion 'missing' not found"),
@@ -388,22 +387,15 @@ def test_job_refusals(client, monkeypatch):
         ({"kind": "regular", "motion": "short", "settings": {"alpha": 2}}, 422, "settings.alpha"),
         ({"kind": "regular", "motion": "short", "environment": {"slope": 1}}, 422, "environment.slope"),
         ({"motion": "short"}, 422, "body.kind"),
+        ({"kind": "regular", "motion": "short", "environment": {"wind_mode": "gust"}}, 422,
+         "environment.wind_mode: unknown value 'gust'"),
+        ({"kind": "experiment", "preset": "exp9"}, 422, "preset: unknown preset 'exp9'"),
+        ({"kind": "experiment", "preset": "exp1", "motion": "short"}, 422,
+         "motion: an experiment job plays its preset's motion"),
+        ({"kind": "experiment"}, 422, "preset: experiment jobs need a preset"),
     ]:
         r = client.post("/api/jobs", json=body)
         assert r.status_code == status and words in r.json()["detail"], (body, r.text)
-    assert kinds.wind_mode_available("aero")  # sim.runner.RunConfig.wind_mode
-    monkeypatch.setattr(kinds, "wind_mode_available", lambda mode: mode == "force")
-    r = client.post("/api/jobs", json={"kind": "regular", "motion": "short",
-                                       "environment": {"mode": "aero"}})
-    assert r.status_code == 422 and "wind mode 'aero' is not available yet" in r.json()["detail"]
-    monkeypatch.undo()
-    # a kind whose simulation function does not exist (as pipeline before sim.counterbalance)
-    monkeypatch.setitem(kinds.KINDS, "pipeline",
-                        kinds.KindSpec("pipeline", "sim.not_written_yet", "pipeline", "test"))
-    r = client.post("/api/jobs", json={"kind": "pipeline", "motion": "short"})
-    assert r.status_code == 422
-    assert r.json()["detail"].startswith("job kind 'pipeline' is not available yet")
-    assert client.get("/api/health").json()["kinds"]["pipeline"] is False
 
 
 def test_cancel_a_running_job_then_the_worker_runs_the_next(client):

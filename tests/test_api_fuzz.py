@@ -115,7 +115,7 @@ def requests(draw, motion):
     if kind == 9:
         body = draw(st.one_of(json_values, st.fixed_dictionaries({}, optional={
             "wind": st.one_of(json_values, st.lists(st.floats(allow_nan=True), max_size=4)),
-            "mode": st.sampled_from(["force", "aero", "x"]), "slope": scalars})))
+            "wind_mode": st.sampled_from(["force", "aero", "x"]), "slope": scalars})))
         return "PUT", "/api/environment", body, None, {}
     if kind == 10:
         return "PUT", "/api/session", draw(st.one_of(json_values, st.fixed_dictionaries({"motion": names}))), None, {}

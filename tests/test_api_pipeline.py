@@ -36,8 +36,7 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert job["summary"]["fzmp_episodes"] == actual["fzmp_episodes"]
     assert 1 <= len(result["iterations"]) <= 3
     # app.result_files: MG', the corrections, both runs and the adjustments are job files
-    for name in ("corrected.xml", "corrections.csv", "held_offsets.csv", "regular.csv", "actual.csv",
-                 "adjustments.csv"):
+    for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "adjustments.csv"):
         assert name in job["files"], job["files"]
     adjust = client.get(f"/api/jobs/{job['id']}/files/adjustments.csv").text.splitlines()
     header = adjust[0].split(",")
@@ -66,3 +65,50 @@ def test_the_other_counterbalance_kinds_run_through_the_api(client, kind):
     job = wait_job(client, r.json()["id"], timeout=300)
     assert job["state"] == "done", job
     assert list(job["summary"]) == SUMMARY_KEYS and job["summary"]["fell"] is False
+
+
+def test_an_exp3_job_records_replays_and_reports_what_ran(client):
+    # the session's own environment and joints are not what exp3 plays: the preset's are
+    assert client.put("/api/environment", json={"slope": 0.0, "wind": [0.0, 0.0, 0.0]}).status_code == 200
+    assert client.put("/api/settings", json={"joints": ["left_elbow"], "zeta": 0.004,
+                                             "iterations": 4}).status_code == 200
+    r = client.post("/api/jobs", json={"kind": "experiment", "preset": "exp3"})
+    assert r.status_code == 202, r.text
+    queued = r.json()
+    assert queued["environment"]["slope"] == 0.063 and queued["settings"]["joints"] == ["back_1", "back_2"]
+    job = wait_job(client, queued["id"], timeout=300)
+    assert job["state"] == "done", job
+    # the record: the preset's environment and joints, the session's other settings
+    assert job["preset"] == "exp3" and job["motion"] == "walk"
+    assert job["environment"] == {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.063}
+    assert job["settings"]["joints"] == ["back_1", "back_2"]
+    assert job["settings"]["zeta"] == 0.004 and job["settings"]["iterations"] == 4
+    # result.json says the same
+    result = client.get(f"/api/jobs/{job['id']}/files/result.json").json()
+    assert result["slope"] == 0.063 and result["joints"] == ["back_1", "back_2"]
+    assert result["spec"]["environment"] == job["environment"] and result["spec"]["settings"] == job["settings"]
+    assert len(result["iterations"]) <= 4
+    # and so does the replay the view draws (tilted ground, from the job's record)
+    from app.traces import read_trace
+    from web.view import Replay
+
+    path = client.app.state.session.storage.job_dir(job["id"]) / "trace.csv"
+    replay = Replay(job, read_trace(path))
+    assert replay.slope == 0.063 and replay.wind == (0.0, 0.0, 0.0)
+
+
+def test_a_job_on_the_session_settings_records_exactly_those_settings(client):
+    settings = {"joints": ["back_1"], "alpha": 0.3, "zeta": 0.001, "iterations": 2, "interp": "akima",
+                "jacobian": "online-analytic", "lead": 0.05, "legs": "both", "live": False}
+    assert client.put("/api/settings", json=settings).status_code == 200
+    assert client.put("/api/environment", json={"wind": [-0.5, 0.0, 0.0], "slope": 0.01}).status_code == 200
+    session = client.get("/api/session").json()
+    r = client.post("/api/jobs", json={"kind": "learn", "motion": "stand"})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=300)
+    assert job["state"] == "done", job
+    assert job["settings"] == session["settings"] and job["environment"] == session["environment"]
+    assert job["settings"]["lead"] == 0.05 and job["settings"]["interp"] == "akima"
+    history = client.app.state.session.storage.history.get(job["id"])
+    assert history["request"]["settings"] == session["settings"]
+    assert client.put("/api/environment", json={"wind": [0.0, 0.0, 0.0], "slope": 0.0}).status_code == 200

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -13,20 +12,14 @@ import time
 import httpx
 import pytest
 
-from tests.test_api_support import LONG, ROOT, SHORT, SUMMARY_KEYS, wait_job, wait_running
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from tests.test_api_support import LONG, ROOT, SHORT, SUMMARY_KEYS, free_port, wait_job, wait_running
 
 
 class Server:
     """One `python -m app serve --no-view` process and an HTTP client for it."""
 
     def __init__(self, workspace) -> None:
-        self.port = _free_port()
+        self.port = free_port()
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "app", "serve", "--no-view", "--api-port", str(self.port),
              "--workspace", str(workspace)],
@@ -99,7 +92,7 @@ def test_killing_the_worker_fails_the_job_and_the_server_keeps_serving(server):
 
 def test_a_second_server_on_the_same_workspace_is_refused(server, workspace):
     out = subprocess.run([sys.executable, "-m", "app", "serve", "--no-view", "--api-port",
-                          str(_free_port()), "--workspace", str(workspace)],
+                          str(free_port()), "--workspace", str(workspace)],
                          cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -25,6 +26,13 @@ def hold_motion(seconds: float, seq: str = "HOLD") -> str:
 
 SHORT = hold_motion(0.5)       # about 0.5 s of wall time per job
 LONG = hold_motion(60.0)       # only ever cancelled or killed
+
+
+def free_port() -> int:
+    """A loopback port that was free a moment ago (for a server started as a process)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def wait_for(predicate: Callable[[], Any], timeout: float = 30.0, interval: float = 0.05) -> Any:

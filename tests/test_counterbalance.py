@@ -80,11 +80,11 @@ def test_experiment_command_writes_its_files_and_json(tmp_path):
     d = json.loads(proc.stdout)
     assert {"name", "joints", "regular", "iterations", "actual", "corrected_motion", "wall_time_s"} <= set(d)
     assert d["joints"] == ["back_1", "back_2"] and len(d["iterations"]) == 1
-    for name in ("corrected.xml", "corrections.csv", "held_offsets.csv", "regular.csv", "actual.csv",
+    for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv",
                  "adjustments.csv", "joints.png", "adjustments.png", "zmp.png"):
         assert (out / name).stat().st_size > 30, name
-    held = (out / "held_offsets.csv").read_text().splitlines()
-    assert held[0] == "joint,offset_rad" and [r.split(",")[0] for r in held[1:]] == ["back_1", "back_2"]
+    assert not (out / "held_offsets.csv").exists()  # a held lean is in corrected.xml's START_POSE
+    assert list(d["held_offset_rad"]) == ["back_1", "back_2"]
     read_motion(out / "corrected.xml")
 
 
@@ -126,3 +126,23 @@ def test_exp2_hip_rolls_of_the_unloaded_leg_remove_the_episodes():
     assert not res.actual.summary.fell
     moved = np.abs(res.actual.trace.q_target - res.regular.trace.q_target).max(axis=0)
     assert moved[JOINT_NAMES.index("left_hip_3")] > 1e-3 or moved[JOINT_NAMES.index("right_hip_3")] > 1e-3
+
+
+def test_one_iteration_plays_two_runs_each_labelled_with_its_iteration(motions_dir):
+    """The regular run (iteration 0) and the update run of iteration 1: the progress calls that
+    come before a run carry the iteration whose run it is, so its live frames are labelled so."""
+    motion = read_motion(motions_dir / "walk.xml")
+    labels: list[int] = []
+    current = {"iteration": -1}
+
+    def progress(fraction, iteration=0, fzmp_count=0):
+        current["iteration"] = iteration
+
+    def monitor(step, t, record, data):
+        if step == 0:
+            labels.append(current["iteration"])
+
+    res = counterbalance(motion, RunConfig(), CorrectionConfig(iterations=1), progress=progress,
+                         monitor=monitor)
+    assert res.regular.summary.fzmp_episodes > 0 and len(res.iterations) == 1
+    assert labels == [0, 1]

@@ -16,6 +16,7 @@ with warnings.catch_warnings():
 from sim.motion import PlayItem, motion_to_bytes, read_motion
 
 from app.errors import NotFound
+from sim.spec import RunSpec
 from app.jobs import JobManager, JobRequest
 from app.main import create_app
 from app.storage import Storage
@@ -62,8 +63,7 @@ def test_the_job_manager_keeps_the_latest_frame_without_a_new_version(tmp_path):
     storage = Storage(tmp_path)
     try:
         jobs = JobManager(storage, worker_factory=no_worker)  # not started: jobs stay queued
-        snap = jobs.submit(JobRequest("regular", "short", SHORT.encode(), None,
-                                      {"wind": [0.0, 0.0, 0.0], "mode": "force", "slope": 0.0}, {}))
+        snap = jobs.submit(JobRequest("regular", RunSpec(motion="short"), SHORT.encode()))
         job = jobs._jobs[snap["id"]]
         assert jobs.frame(snap["id"]) is None
         for seq in range(3):

@@ -18,10 +18,11 @@ from tests.test_api_support import SHORT, SUMMARY_KEYS
 
 
 def _task(tmp_path, kind="regular", **extra):
-    return {"job_id": 7, "kind": kind, "motion": "short", "motion_xml": SHORT.encode(),
-            "preset": None, "environment": {"wind": [0.0, 0.0, 0.0], "mode": "force", "slope": 0.0},
+    environment = extra.pop("environment", {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.0})
+    spec = {"motion": "short", "preset": None, "environment": environment,
             "settings": {"joints": ["back_1"], "alpha": 0.5, "zeta": 0.005, "iterations": 2,
-                         "interp": "simple", "jacobian": "table-analytic"},
+                         "interp": "simple", "jacobian": "table-analytic"}}
+    return {"job_id": 7, "kind": kind, "motion_xml": SHORT.encode(), "spec": spec,
             "out_dir": str(tmp_path / "out"), **extra}
 
 
@@ -68,7 +69,7 @@ def test_an_unexpected_error_fails_the_job_and_names_it(tmp_path, monkeypatch):
 
 def test_an_invalid_environment_fails_cleanly(tmp_path):
     task = _task(tmp_path)
-    task["environment"]["slope"] = 0.9  # past RunConfig's limit
+    task["spec"]["environment"]["slope"] = 0.9  # past the Environment's limit
     final = execute(task, [].append, lambda: False)
     assert final["type"] == "failed" and "slope" in final["error"]
 
@@ -104,29 +105,19 @@ def test_the_reporter_raises_once_cancelled():
         report(0.5)
 
 
-# A stand-in for a sim.counterbalance function: the calling convention of app.kinds.
-@dataclass
-class _Result:
-    summary: Summary
-    trace: object = None
-
-    def to_dict(self):
-        return {"iterations": 1, "summary": self.summary.to_dict()}
-
-
-def fake_pipeline(motion, *, config, joints, alpha, iterations, progress, out_dir):
-    assert config.interp == "simple" and joints == ("back_1",) and alpha == 0.5
-    for i in range(iterations):
-        progress((i + 1) / iterations, iteration=i + 1, fzmp_count=3 - i)
-    (out_dir / "corrected.xml").write_bytes(b"<GLOBAL_DEF/>")
-    return _Result(Summary(1, 2, 0.002, -0.01, False, 0.0, 1.0, 1000))
+# A stand-in job function: the calling convention of app.kinds' typed table.
+def fake_pipeline(spec, motion, ctx):
+    assert spec.settings.interp == "simple" and spec.settings.joints == ("back_1",)
+    assert spec.settings.alpha == 0.5 and motion.joints
+    for i in range(spec.settings.iterations):
+        ctx.progress((i + 1) / spec.settings.iterations, iteration=i + 1, fzmp_count=3 - i)
+    (ctx.out_dir / "corrected.xml").write_bytes(b"<GLOBAL_DEF/>")
+    return kinds.Outcome(Summary(1, 2, 0.002, -0.01, False, 0.0, 1.0, 1000),
+                         result={"iterations": 1})
 
 
 def test_other_kinds_follow_the_dispatch_table(tmp_path, monkeypatch):
-    assert kinds.unavailable_reason("regular") is None
-    monkeypatch.setitem(kinds.KINDS, "pipeline",
-                        kinds.KindSpec("pipeline", "tests.test_jobs", "fake_pipeline", "test"))
-    assert kinds.availability()["pipeline"] is True
+    monkeypatch.setitem(kinds.KINDS, "pipeline", kinds.Kind("pipeline", fake_pipeline, "test"))
     messages = []
     final = execute(_task(tmp_path, "pipeline"), messages.append, lambda: False)
     assert final["type"] == "done", final
@@ -135,11 +126,10 @@ def test_other_kinds_follow_the_dispatch_table(tmp_path, monkeypatch):
     assert [(m["iteration"], m["fzmp_count"]) for m in messages] == [(1, 3), (2, 2)]
 
 
-def test_a_missing_module_or_function_is_unavailable(monkeypatch):
-    monkeypatch.setitem(kinds.KINDS, "learn", kinds.KindSpec("learn", "sim.nope_nope", "learn", "t"))
-    assert kinds.unavailable_reason("learn") == "sim.nope_nope does not exist"
-    monkeypatch.setitem(kinds.KINDS, "learn", kinds.KindSpec("learn", "sim.runner", "learn", "t"))
-    assert kinds.unavailable_reason("learn") == "sim.runner has no learn()"
+def test_a_task_whose_spec_is_invalid_fails_naming_the_field(tmp_path):
+    task = _task(tmp_path, environment={"wind": [0.0, 0.0, 0.0], "wind_mode": "breeze", "slope": 0.0})
+    final = execute(task, [].append, lambda: False)
+    assert final["type"] == "failed" and final["error"].startswith("wind_mode: unknown value 'breeze'")
 
 
 # -- live frames -------------------------------------------------------------------------------
@@ -149,7 +139,7 @@ FRAME_KEYS = ["type", "job", "seq", "run", "iteration", "step", "t", "q", "base"
 
 
 def test_a_regular_job_sends_frames_of_the_live_state(tmp_path):
-    task = _task(tmp_path, environment={"wind": [0.5, 0.0, 0.0], "mode": "force", "slope": 0.0})
+    task = _task(tmp_path, environment={"wind": [0.5, 0.0, 0.0], "wind_mode": "force", "slope": 0.0})
     messages = []
     final = execute(task, messages.append, lambda: False)
     assert final["type"] == "done", final
@@ -170,8 +160,9 @@ def test_a_regular_job_sends_frames_of_the_live_state(tmp_path):
     # row s + 1, which it logs before stepping) and the balance measures of row s
     import numpy as np
     from sim.motion import parse_motion
+    from sim.environment import Environment
     from sim.runner import RunConfig, run
-    trace = run(parse_motion(SHORT), RunConfig(wind=(0.5, 0.0, 0.0))).trace
+    trace = run(parse_motion(SHORT), RunConfig(Environment(wind=(0.5, 0.0, 0.0)))).trace
     for f in frames[:-1]:
         s = f["step"]
         assert f["t"] == trace.t[s]

@@ -388,7 +388,7 @@ def test_xxe_refused_even_past_the_byte_scan(
     secret = "SECRET-post-parse-check"
     secret_file = tmp_path / "secret.txt"
     secret_file.write_text(secret)
-    monkeypatch.setattr(motion_mod, "_DTD_MARKERS", ())
+    monkeypatch.setattr(motion_mod.xml_io, "_DTD_MARKERS", ())
     text = (f'<!DOCTYPE x [<!ENTITY e SYSTEM "{secret_file.as_uri()}">]>'
             + _doc(_seq(joints='<JOINT id="left_knee">&e;</JOINT>')).split("?>\n", 1)[1])
     with pytest.raises(MotionError, match="DTDs and entities are not allowed") as info:
@@ -427,10 +427,10 @@ def test_write_motion_failure_keeps_old_file(
         raise RuntimeError("serializer broke")
 
     if failing == "serializer":
-        monkeypatch.setattr(motion_mod, "motion_to_bytes", broken_serializer)
+        monkeypatch.setattr(motion_mod.xml_io, "motion_to_bytes", broken_serializer)
         expected: type[BaseException] = RuntimeError
     else:
-        monkeypatch.setattr(motion_mod.os, failing.split(".")[1], boom)
+        monkeypatch.setattr(motion_mod.xml_io.os, failing.split(".")[1], boom)
         expected = MotionError
     with pytest.raises(expected):
         write_motion(new, path)
@@ -541,3 +541,189 @@ def test_removing_via_points() -> None:
     one = m.without_point("SWAY", 0)
     with pytest.raises(MotionError, match="only via point"):
         one.without_point("SWAY", 0)
+
+
+# ---------------------------------------------------------------------------------------------
+# START_POSE: the pose at t = 0 for the joints it names
+
+
+def _with_start(doc: str, start: str) -> str:
+    """``doc`` with ``<START_POSE>start</START_POSE>`` between DEFINE and MOTION_DEF."""
+    return doc.replace("</DEFINE>\n", f"</DEFINE>\n<START_POSE>\n{start}</START_POSE>\n", 1)
+
+
+def _posed_motion() -> Motion:
+    """The sample motion with a START_POSE of values that need all 17 digits."""
+    m = _sample_motion()
+    return Motion(m.joints, m.sequences, m.play, start_pose={"left_knee": 0.1 + 0.2,
+                                                              "back_2": -1 / 3})
+
+
+def test_start_pose_round_trip_is_bit_exact(tmp_path: Path) -> None:
+    m = _posed_motion()
+    data = motion_to_bytes(m)
+    assert data.index(b"</DEFINE>") < data.index(b"<START_POSE>") < data.index(b"<MOTION_DEF>")
+    assert b'<JOINT id="left_knee"> 0.30000000000000004 </JOINT>' in data
+    back = parse_motion(data)
+    assert back == m and hash(back) == hash(m)
+    assert list(back.start_pose) == ["left_knee", "back_2"]  # written and read in stored order
+    for name, value in m.start_pose.items():
+        assert _bits(back.start_pose[name]) == _bits(value)
+    assert motion_to_bytes(back) == data
+    path = tmp_path / "posed.xml"
+    write_motion(m, path)
+    assert read_motion(path) == m and path.read_bytes() == data
+
+
+def test_start_pose_joint_ids_resolve_through_define() -> None:
+    text = _with_start(_doc(_seq()), '<JOINT id="2"> -0.5 </JOINT>\n'
+                                     '<JOINT id=" back_1 "> 1e-3 </JOINT>\n')
+    m = parse_motion(text)
+    assert dict(m.start_pose) == {"neck": -0.5, "back_1": 0.001}
+    assert b'<JOINT id="neck"> -0.5 </JOINT>' in motion_to_bytes(m)  # written by name
+
+
+def test_start_pose_is_row_0_of_the_keyframes_and_held_until_a_seq_names_the_joint() -> None:
+    m = _posed_motion()
+    q0 = np.linspace(-0.1, 0.1, N)
+    kf = m.keyframes(q0)
+    plain = _sample_motion().keyframes(q0)
+    knee, back2 = JOINT_INDEX["left_knee"], JOINT_INDEX["back_2"]
+    expected = q0.copy()
+    expected[knee], expected[back2] = 0.1 + 0.2, -1 / 3
+    assert kf.times[0] == 0.0 and np.array_equal(kf.q[0], expected)
+    assert np.array_equal(q0, np.linspace(-0.1, 0.1, N))  # the caller's pose is not changed
+    # back_2 is first named by SWAY (rows 4..9): it holds the start pose through STEP.
+    np.testing.assert_array_equal(kf.q[1:4, back2], -1 / 3)
+    # left_knee is named by STEP, so from row 1 on the rows are those without a START_POSE.
+    np.testing.assert_array_equal(kf.q[1:, knee], plain.q[1:, knee])
+    others = [i for i in range(N) if i not in (knee, back2)]
+    np.testing.assert_array_equal(kf.q[:, others], plain.q[:, others])
+    np.testing.assert_array_equal(kf.times, plain.times)
+    assert m.duration() == _sample_motion().duration() == kf.times[-1]
+
+
+def test_a_file_without_start_pose_parses_as_before() -> None:
+    m = read_motion(DATA / "figure_4_1.xml")
+    assert m.start_pose is None
+    q0 = np.linspace(-0.1, 0.1, N)
+    assert np.array_equal(m.keyframes(q0).q[0], q0)
+    assert b"START_POSE" not in motion_to_bytes(m)
+    same = Motion(m.joints, m.sequences, m.play, start_pose={})  # empty: no START_POSE
+    assert same.start_pose is None and same == m and hash(same) == hash(m)
+    assert b"START_POSE" not in motion_to_bytes(same)
+
+
+def test_start_pose_is_immutable_hashable_and_pickles() -> None:
+    m = _posed_motion()
+    with pytest.raises(TypeError):
+        m.start_pose["neck"] = 0.0  # type: ignore[index]
+    assert pickle.loads(pickle.dumps(m)) == m
+    swapped = Motion(m.joints, m.sequences, m.play, start_pose={"back_2": -1 / 3,
+                                                                 "left_knee": 0.1 + 0.2})
+    assert swapped == m and hash(swapped) == hash(m)  # equality ignores order
+    other = Motion(m.joints, m.sequences, m.play, start_pose={"left_knee": 0.3})
+    assert other != m and other != _sample_motion()
+
+
+def test_edits_keep_the_start_pose() -> None:
+    m = _posed_motion()
+    edits = [
+        m.with_point("STEP", "left_knee", 1, value=1.25),
+        m.with_point("STEP", None, 1, time=0.6),
+        m.with_point_added("HOLD", 0.9),
+        m.without_point("STEP", 0),
+        m.with_sequence(Sequence.explicit("EXTRA", [0.5], {"back_1": [0.3]})),
+    ]
+    for edited in edits:
+        assert edited.start_pose == m.start_pose
+        assert b"<START_POSE>" in motion_to_bytes(edited)
+
+
+SP = "START_POSE"
+INVALID_START = [
+    # (case id, START_POSE content, joint expected in message, problem substrings)
+    ("unknown-joint", '<JOINT id="elbow_9"> 0.1 </JOINT>', None, ["unknown joint 'elbow_9'"]),
+    ("misspelt-joint", '<JOINT id="nek"> 0.1 </JOINT>', None, ["did you mean 'neck'"]),
+    ("not-in-define", '<JOINT id="right_knee"> 0.1 </JOINT>', "right_knee", ["not in DEFINE"]),
+    ("number-not-in-define", '<JOINT id="9"> 0.1 </JOINT>', "9", ["is not a DEFINE number"]),
+    ("outside-limits", '<JOINT id="left_knee"> 2.7 </JOINT>', "left_knee",
+     ["value 2.7 is outside the limits [-0.2, 2.5] rad (Table 3.3)"]),
+    ("below-limits", '<JOINT id="neck"> -2.5 </JOINT>', "neck", ["outside the limits"]),
+    ("duplicate", '<JOINT id="neck"> 0.1 </JOINT><JOINT id="neck"> 0.2 </JOINT>', "neck",
+     ["duplicate JOINT in START_POSE"]),
+    ("duplicate-by-number", '<JOINT id="neck"> 0.1 </JOINT><JOINT id="2"> 0.1 </JOINT>', "neck",
+     ["duplicate JOINT in START_POSE"]),
+    ("nan", '<JOINT id="neck"> nan </JOINT>', "neck", ["non-finite value 'nan'"]),
+    ("inf", '<JOINT id="neck"> -inf </JOINT>', "neck", ["non-finite value '-inf'"]),
+    ("overflow", '<JOINT id="neck"> 1e999 </JOINT>', "neck", ["non-finite value '1e999'"]),
+    ("non-numeric", '<JOINT id="neck"> abc </JOINT>', "neck", ["non-numeric value 'abc'"]),
+    ("two-values", '<JOINT id="neck"> 0.1 0.2 </JOINT>', "neck", ["has 2 values", "exactly one"]),
+    ("no-value", '<JOINT id="neck"> </JOINT>', "neck", ["has 0 values", "exactly one"]),
+    ("no-joints", "", None, ["has no JOINT elements"]),
+    ("missing-id", "<JOINT> 0.1 </JOINT>", None, ["<JOINT> has no 'id' attribute"]),
+    ("unexpected-attribute", '<JOINT id="neck" time="0"> 0.1 </JOINT>', None,
+     ["unexpected attribute 'time'"]),
+    ("unexpected-element", '<JOINT_DEF number="0"> neck </JOINT_DEF>', None,
+     ["unexpected element <JOINT_DEF> in <START_POSE>"]),
+    ("stray-text", 'oops <JOINT id="neck"> 0.1 </JOINT>', None, ["unexpected text 'oops'"]),
+    ("nested-element", '<JOINT id="neck"> 0.1 <X/></JOINT>', "neck",
+     ["unexpected element inside <JOINT>"]),
+]
+
+
+@pytest.mark.parametrize(("case", "start", "joint", "needles"), INVALID_START,
+                         ids=[c[0] for c in INVALID_START])
+def test_invalid_start_pose_raises_one_line_error(
+    tmp_path: Path, case: str, start: str, joint: str | None, needles: list[str],
+) -> None:
+    path = _write(tmp_path, _with_start(_doc(_seq()), start + "\n"), name=f"{case}.xml")
+    with pytest.raises(MotionError) as info:
+        read_motion(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: START_POSE: ")
+    assert "\n" not in message and "SEQ" not in message
+    assert message.endswith(")") and "(line " in message
+    if joint is not None:
+        assert f"JOINT '{joint}'" in message
+    for needle in needles:
+        assert needle in message
+
+
+def test_start_pose_error_names_the_line_of_the_joint(tmp_path: Path) -> None:
+    path = _write(tmp_path, _with_start(_doc(_seq()), '<JOINT id="neck"> 0.1 </JOINT>\n'
+                                                      '<JOINT id="left_knee"> 2.7 </JOINT>\n'))
+    line = path.read_text().splitlines().index('<JOINT id="left_knee"> 2.7 </JOINT>') + 1
+    with pytest.raises(MotionError, match=rf"^{path}: START_POSE: JOINT 'left_knee': value 2\.7 "
+                                          rf".*\(line {line}\)$"):
+        read_motion(path)
+
+
+def test_start_pose_element_rules(tmp_path: Path) -> None:
+    doc = _with_start(_doc(_seq()), '<JOINT id="neck"> 0.1 </JOINT>\n')
+    twice = doc.replace("<MOTION_DEF>", "<START_POSE/>\n<MOTION_DEF>", 1)
+    with pytest.raises(MotionError, match="more than one <START_POSE> element"):
+        parse_motion(twice)
+    with pytest.raises(MotionError, match=r"START_POSE: unexpected attribute 'at' on <START_POSE>"):
+        parse_motion(doc.replace("<START_POSE>", '<START_POSE at="0">', 1))
+    lo, hi = BY_NAME["left_knee"].lower, BY_NAME["neck"].upper
+    edges = _with_start(_doc(_seq()), f'<JOINT id="left_knee"> {lo!r} </JOINT>\n'
+                                      f'<JOINT id="neck"> {hi!r} </JOINT>\n')
+    assert dict(parse_motion(edges).start_pose) == {"left_knee": lo, "neck": hi}  # inclusive
+
+
+@pytest.mark.parametrize(("pose", "words"), [
+    ({"neck": 9.0}, r"^<motion>: START_POSE: JOINT 'neck': value 9\.0 is outside the limits"),
+    ({"neck": math.nan}, r"^<motion>: START_POSE: JOINT 'neck': non-finite value nan$"),
+    ({"neck": math.inf}, r"^<motion>: START_POSE: JOINT 'neck': non-finite value inf$"),
+    ({"right_knee": 0.1}, r"^<motion>: START_POSE: JOINT 'right_knee': is not in DEFINE"),
+    ({"elbow_9": 0.1}, r"^<motion>: START_POSE: unknown joint 'elbow_9'"),
+    ({3: 0.1}, r"^<motion>: START_POSE: unknown joint '3'"),
+    ({"neck": "abc"}, r"^<motion>: START_POSE: JOINT 'neck': value 'abc' is not a number$"),
+    ({"neck": None}, r"^<motion>: START_POSE: JOINT 'neck': value 'None' is not a number$"),
+    ([("neck", 0.1)], r"^<motion>: START_POSE: start_pose must map joint names to values"),
+])
+def test_motion_constructor_validates_the_start_pose(pose: object, words: str) -> None:
+    with pytest.raises(MotionError, match=words):
+        Motion(("neck",), (Sequence.explicit("A", [0.5], {"neck": [0.0]}),),
+               start_pose=pose)  # type: ignore[arg-type]

@@ -7,6 +7,7 @@ import pytest
 
 from sim.balance import BalanceRecord
 from sim.motion import Motion, PlayItem, Sequence, parse_motion, read_motion
+from sim.environment import Environment
 from sim.runner import RunConfig, _record, count_episodes, run
 from tests.test_api_support import hold_motion
 
@@ -39,7 +40,7 @@ def test_sway_runs_without_a_fall_and_lifts_each_foot(motions_dir):
 
 def test_two_identical_runs_give_identical_summaries(motions_dir):
     motion = read_motion(motions_dir / "sway.xml")
-    config = RunConfig(wind=(0.3, 0.0, 0.0))
+    config = RunConfig(Environment(wind=(0.3, 0.0, 0.0)))
     a, b = run(motion, config), run(motion, config)
     assert a.summary == b.summary
     assert np.array_equal(a.trace.zmp, b.trace.zmp)
@@ -62,8 +63,8 @@ def test_a_motion_that_tips_the_robot_is_flagged_and_the_fall_stops_the_run():
 def test_wind_and_slope_move_the_zmp(motions_dir):
     stand = read_motion(motions_dir / "stand.xml")
     calm = run(stand).trace
-    wind = run(stand, RunConfig(wind=(-1.0, 0.0, 0.0))).trace
-    slope = run(stand, RunConfig(slope=0.063)).trace
+    wind = run(stand, RunConfig(Environment(wind=(-1.0, 0.0, 0.0)))).trace
+    slope = run(stand, RunConfig(Environment(slope=0.063))).trace
     x_calm = np.median(calm.zmp[:, 0])
     assert np.median(wind.zmp[:, 0]) < x_calm - 0.003  # head wind pushes the ZMP back
     assert np.median(slope.zmp[:, 0]) > x_calm + 0.003  # downhill leans it forward
@@ -72,7 +73,7 @@ def test_wind_and_slope_move_the_zmp(motions_dir):
 @pytest.mark.parametrize("bad", [dict(wind=(1.0, float("nan"), 0.0)), dict(slope=0.5), dict(wind=(1.0, 2.0))])
 def test_bad_run_config_is_refused(bad):
     with pytest.raises(ValueError):
-        RunConfig(**bad)
+        RunConfig(Environment(**bad))
 
 
 def test_count_episodes():
@@ -118,7 +119,7 @@ def test_aero_wind_is_mujocos_fluid_model_and_the_zmp_accounts_for_it(motions_di
     stand = read_motion(motions_dir / "stand.xml")
     res = {}
     for v in (10.0, 20.0):
-        config = RunConfig(wind=(-v, 0.0, 0.0), wind_mode="aero", tail_s=0.0, settle_s=0.5)
+        config = RunConfig(Environment(wind=(-v, 0.0, 0.0), wind_mode="aero"), tail_s=0.0, settle_s=0.5)
         res[v] = run(stand, config, robot=robot)
         # the cached model is left as it was (no air for the next run)
         assert robot.model.opt.density == 0.0 and not robot.model.opt.wind.any()
@@ -132,4 +133,4 @@ def test_aero_wind_is_mujocos_fluid_model_and_the_zmp_accounts_for_it(motions_di
     assert -0.03 < shift < -0.01
     assert not res[10.0].summary.fell and res[20.0].summary.fell  # 16.6 N of drag topples it
     with pytest.raises(ValueError, match="wind_mode must be one of"):
-        RunConfig(wind_mode="breeze")
+        RunConfig(Environment(wind_mode="breeze"))

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from app import kinds
-from app.errors import InvalidInput, KindUnavailable, NotFound, QueueFull
+from sim.counterbalance import CorrectionConfig
+from sim.environment import Environment
+
+from app.errors import InvalidInput, NotFound, QueueFull
 from app.jobs import JobManager
-from app.session import CorrectionSettings, Environment, Session
+from app.session import Session, updated
 from app.storage import Storage
 from tests.test_api_support import SHORT
 
@@ -28,8 +30,8 @@ def session(tmp_path):
 
 
 def test_defaults_are_valid():
-    env, cfg = Environment(), CorrectionSettings()
-    assert env.to_dict() == {"wind": [0.0, 0.0, 0.0], "mode": "force", "slope": 0.0}
+    env, cfg = Environment(), CorrectionConfig()
+    assert env.to_dict() == {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.0}
     assert cfg.alpha == 0.5 and cfg.iterations == 5 and cfg.interp == "simple"
     assert cfg.jacobian == "table-analytic"
 
@@ -43,23 +45,23 @@ def test_defaults_are_valid():
 ])
 def test_settings_refusals_name_the_field(changes, field):
     with pytest.raises(InvalidInput) as info:
-        CorrectionSettings().with_changes(changes)
+        updated(CorrectionConfig(), changes, "settings")
     assert info.value.field == field and field in str(info.value)
 
 
 @pytest.mark.parametrize("changes, field", [
     ({"wind": (1, 2)}, "wind"), ({"wind": "abc"}, "wind"), ({"wind": (0, 0, float("inf"))}, "wind"),
-    ({"wind": (5000, 0, 0)}, "wind"), ({"mode": "gust"}, "mode"), ({"slope": 0.31}, "slope"),
+    ({"wind": (5000, 0, 0)}, "wind"), ({"wind_mode": "gust"}, "wind_mode"), ({"slope": 0.31}, "slope"),
     ({"slope": "0.1"}, "slope"),
 ])
 def test_environment_refusals_name_the_field(changes, field):
     with pytest.raises(InvalidInput) as info:
-        Environment().with_changes(changes)
+        updated(Environment(), changes, "environment")
     assert field in str(info.value)
 
 
 def test_alpha_one_and_zeta_zero_are_allowed():
-    cfg = CorrectionSettings().with_changes({"alpha": 1, "zeta": 0, "iterations": 50})
+    cfg = updated(CorrectionConfig(), {"alpha": 1, "zeta": 0, "iterations": 50}, "settings")
     assert cfg.alpha == 1.0 and isinstance(cfg.alpha, float) and cfg.zeta == 0.0
 
 
@@ -76,24 +78,18 @@ def test_state_survives_a_new_session(session, tmp_path):
 def test_a_corrupt_state_file_falls_back_to_defaults(tmp_path):
     (tmp_path / "session.json").write_text('{"settings": {"alpha": 7}, "motion": "../x"}')
     s = Session(Storage(tmp_path), JobManager(Storage(tmp_path), worker_factory=_NoWorker))
-    assert s.settings == CorrectionSettings() and s.motion == "stand"
+    assert s.settings == CorrectionConfig() and s.motion == "stand"
 
 
-def test_submit_rules(session, monkeypatch):
+def test_submit_rules(session):
     with pytest.raises(InvalidInput, match="unknown job kind"):
         session.submit("walk")
     with pytest.raises(NotFound):
         session.submit("regular", motion="nowhere")
     with pytest.raises(InvalidInput, match="only experiment jobs take a preset"):
         session.submit("regular", preset="exp1")
-    monkeypatch.setitem(kinds.KINDS, "experiment",
-                        kinds.KindSpec("experiment", "tests.test_session", "fake_experiment", "t",
-                                       needs_preset=True))
     with pytest.raises(InvalidInput, match="experiment jobs need a preset"):
         session.submit("experiment")
-    monkeypatch.setitem(kinds.KINDS, "learn", kinds.KindSpec("learn", "sim.nothing_here", "learn", "t"))
-    with pytest.raises(KindUnavailable, match="job kind 'learn' is not available yet"):
-        session.submit("learn")
 
 
 def test_the_queue_is_bounded_and_a_queued_job_can_be_cancelled(session):
@@ -111,6 +107,3 @@ def test_the_queue_is_bounded_and_a_queued_job_can_be_cancelled(session):
     assert (session.storage.jobs_dir / str(third["id"]) / "motion.xml").read_bytes() == \
         session.storage.read_motion("stand").raw
 
-
-def fake_experiment(preset, **kwargs):  # pragma: no cover - only resolved, never run here
-    raise AssertionError

@@ -9,7 +9,6 @@ from __future__ import annotations
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -21,6 +20,8 @@ import pytest
 pytest.importorskip("playwright")
 from playwright.sync_api import sync_playwright  # noqa: E402
 
+from tests.test_api_support import free_port  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
@@ -29,12 +30,6 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsaf
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM),
                                 reason=f"no Chromium at {CHROMIUM} (apt-get install chromium)")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait(predicate, timeout: float, what: str, every: float = 0.2):
@@ -49,7 +44,7 @@ def _wait(predicate, timeout: float, what: str, every: float = 0.2):
 
 @pytest.fixture()
 def served(tmp_path):
-    api, view = _free_port(), _free_port()
+    api, view = free_port(), free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "app", "serve", "--api-port", str(api), "--view-port", str(view),
          "--workspace", str(tmp_path / "ws")],

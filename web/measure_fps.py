@@ -4,7 +4,8 @@ run, or while it streams a running job's frames.
     python -m web.measure_fps [--mode replay|stream] [--seconds 5] [--motion walk]
 
 Starts ``counterbalance serve`` on free ports with a fresh workspace and opens the view in
-headless Chromium (see ../shared/browser-testing.md).
+headless Chromium (see ../shared/browser-testing.md). Needs the bench extra
+(``pip install -e '.[bench]'``); without it, it names the missing package and exits with 2.
 
 * ``replay``: runs a regular job of the motion through the API, ticks Play and counts, for
   ``--seconds``, the websocket messages the page receives and the distinct robot poses it shows
@@ -17,6 +18,7 @@ headless Chromium (see ../shared/browser-testing.md).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import socket
 import subprocess
 import sys
@@ -30,6 +32,18 @@ ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
         "--no-first-run"]
+
+
+BENCH_INSTALL = "pip install -e '.[bench]'"
+
+
+def missing_package(modules) -> str | None:
+    """The first of ``modules`` (top-level names, as their PyPI packages are named) that is not
+    installed, or None."""
+    for name in modules:
+        if importlib.util.find_spec(name) is None:
+            return name
+    return None
 
 
 def _free_port() -> int:
@@ -138,6 +152,13 @@ def main() -> int:
         args.motion = "walk"
     if args.no_browser and args.mode != "stream":
         parser.error("--no-browser needs --mode stream (a replay is started from the page)")
+    # the bench extra: the receive-only client always, the browser unless --no-browser
+    needed = ("msgspec", "zstandard", "websockets") + (() if args.no_browser else ("playwright",))
+    missing = missing_package(needed)
+    if missing:
+        print(f"python -m web.measure_fps needs the package {missing!r}, which is not installed: "
+              f"{BENCH_INSTALL}", file=sys.stderr)
+        return 2
 
     api, view = _free_port(), _free_port()
     with tempfile.TemporaryDirectory() as ws:

@@ -33,6 +33,9 @@ CROSS_HALF = 0.03
 """Half the length of a crosshair's arms [m]."""
 WIND_M_PER_N = 0.25
 """Length of the wind arrow per newton of force [m/N]."""
+WIND_M_PER_MS = 0.025
+"""Length of the wind arrow per m/s of air speed in aero mode [m s/m] (10 m/s, which pushes the
+standing robot with about 4 N, is drawn 0.25 m long)."""
 WIND_MAX_M = 0.4
 """Longest wind arrow drawn [m] (a larger force is drawn at this length)."""
 
@@ -156,9 +159,11 @@ def build_overlay(*, zmp: Sequence[float], com: Sequence[float], cop: Sequence[f
                   polygon: Sequence[Sequence[float]],
                   contacts: Sequence[Sequence[float]] = (),
                   wind: Sequence[float] = (0.0, 0.0, 0.0),
+                  wind_mode: str = "force",
                   trunk: Sequence[float] | None = None,
                   rotation: np.ndarray | None = None) -> Overlay:
-    """The overlays of one step; inputs in the ground frame, ``wind`` in the world frame [N],
+    """The overlays of one step; inputs in the ground frame, ``wind`` in the world frame ([N] in
+    "force" mode, [m/s] in "aero" mode, drawn at ``WIND_M_PER_N`` or ``WIND_M_PER_MS``),
     ``trunk`` (ground frame) where the wind arrow starts (the CoM if None)."""
     flag = bool(flag)
     com3 = np.array([float(c) for c in com[:3]])
@@ -179,7 +184,7 @@ def build_overlay(*, zmp: Sequence[float], com: Sequence[float], cop: Sequence[f
         contacts=_world(np.array(contact_pts), rotation) if contact_pts else np.zeros((0, 3)),
         fzmp=_world(_ground3(fzmp), rotation) if finite_xy(fzmp) else None,
         fzmp_color=RED if flag else ORANGE, flag=flag,
-        wind=wind_arrow(origin, wind),
+        wind=wind_arrow(origin, wind, m_per_n=WIND_M_PER_N if wind_mode == "force" else WIND_M_PER_MS),
     )
 
 

@@ -29,8 +29,9 @@ import numpy as np
 import viser
 
 from app import kinds
+from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
+from sim.environment import WIND_MODES, Environment
 from app.errors import AppError, Conflict
-from app.session import WIND_MODES, jacobian_modes
 from app.storage import TERMINAL_STATES
 from sim.errors import MotionError
 from sim.interpolate import METHODS
@@ -48,7 +49,7 @@ TRAIL_S = 2.0
 """Length of the ZMP trail drawn behind the current frame [s]."""
 LIVE_CHART_S = 0.5
 """Period of the live ZMP chart's refresh while a job streams [s]."""
-CORRECTING_KINDS = ("pipeline", "compensate", "experiment")
+CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
 """Job kinds whose folder holds a corrected motion (corrected.xml) for the actual run."""
 
 
@@ -71,6 +72,7 @@ class Replay:
         self.zmp = np.stack([arr("zmp_x"), arr("zmp_y")], axis=1)
         env = job.get("environment") or {}
         self.wind = tuple(env.get("wind") or (0.0, 0.0, 0.0))
+        self.wind_mode = env.get("wind_mode") or "force"
         self.slope = float(env.get("slope") or 0.0)
 
     @property
@@ -143,7 +145,7 @@ class View:
                             box.on_update(self._on_joint_box)
                             self.g_joints[spec.name] = box
         with gui.add_folder("Environment"):
-            self.g_wind = gui.add_vector3("Wind [N]", (0.0, 0.0, 0.0), step=0.1)
+            self.g_wind = gui.add_vector3(_wind_label("force"), (0.0, 0.0, 0.0), step=0.1)
             self.g_wind_mode = gui.add_dropdown("Wind mode", WIND_MODES, initial_value="force",
                                                 hint="force: the vector is a constant force on the "
                                                      "trunk [N]; aero: MuJoCo's fluid model, the "
@@ -153,11 +155,11 @@ class View:
                 handle.on_update(self._on_environment)
         with gui.add_folder("Counterbalance"):
             self.g_alpha = gui.add_number("Alpha", 0.5, min=0.01, max=1.0, step=0.01)
-            self.g_zeta = gui.add_number("Zeta [m]", 0.005, min=0.0, max=0.1, step=0.001,
+            self.g_zeta = gui.add_number("Zeta [m]", CorrectionConfig().zeta, min=0.0, max=0.1, step=0.001,
                                          hint="below this |dp| the full correction is applied")
             self.g_iterations = gui.add_number("Iterations", 5, min=1, max=50, step=1)
             self.g_interp = gui.add_dropdown("Interpolation", METHODS, initial_value="simple")
-            self.g_jacobian = gui.add_dropdown("Jacobian mode", jacobian_modes(),
+            self.g_jacobian = gui.add_dropdown("Jacobian mode", JACOBIAN_MODES,
                                                initial_value="table-analytic")
             for handle in (self.g_alpha, self.g_zeta, self.g_iterations, self.g_interp,
                            self.g_jacobian):
@@ -232,7 +234,7 @@ class View:
         self._guard(event, lambda: self.session.set_settings({"joints": joints}))
 
     def _on_environment(self, event) -> None:
-        changes = {"wind": [float(w) for w in self.g_wind.value], "mode": self.g_wind_mode.value,
+        changes = {"wind": [float(w) for w in self.g_wind.value], "wind_mode": self.g_wind_mode.value,
                    "slope": float(self.g_slope.value)}
         self._guard(event, lambda: self.session.set_environment(changes))
 
@@ -306,7 +308,8 @@ class View:
                     box.value = name in chosen
                 env, cfg = state["environment"], state["settings"]
                 self.g_wind.value = tuple(float(w) for w in env["wind"])
-                self.g_wind_mode.value = env["mode"]
+                self.g_wind_mode.value = env["wind_mode"]
+                self.g_wind.label = _wind_label(env["wind_mode"])
                 self.g_slope.value = float(env["slope"])
                 self.g_alpha.value = float(cfg["alpha"])
                 self.g_zeta.value = float(cfg["zeta"])
@@ -437,7 +440,7 @@ class View:
             start = r.index(r.t[i] - TRAIL_S)
             self._draw(r.zmp[start:i + 1:20], zmp=row["zmp"], com=row["com"], cop=row["cop"],
                        fzmp=row["fzmp"], flag=row["flag"], polygon=polygon, contacts=contacts,
-                       wind=r.wind, trunk=row["trunk"])
+                       wind=r.wind, wind_mode=r.wind_mode, trunk=row["trunk"])
 
     def _draw(self, trail_xy, **overlay) -> None:
         """Send the posed robot, the overlays (``overlays.build_overlay``'s ground-frame inputs)
@@ -450,10 +453,19 @@ class View:
 
     # -- live frames ----------------------------------------------------------------------------
 
+    def _job_wind_mode(self, job_id: Any) -> str:
+        """The wind mode a job ran with (its record), "force" if it cannot be read."""
+        try:
+            return (self.session.jobs.get(int(job_id)).get("environment") or {}).get("wind_mode", "force")
+        except (AppError, TypeError, ValueError):
+            return "force"
+
     def show_live(self, frame: dict[str, Any]) -> None:
         """Show one frame streamed by a running job (``JobManager.frame``): pose and overlays in
         one atomic update, the ZMP trail of the current run, the live ZMP chart now and then."""
         live = self._live
+        if frame.get("job") != live["job"]:
+            live["wind_mode"] = self._job_wind_mode(frame.get("job"))
         if frame.get("job") != live["job"] or frame.get("run") != live["run"]:
             live.update(job=frame.get("job"), run=frame.get("run"), drawn=0.0)
             live["rows"].clear()
@@ -474,7 +486,8 @@ class View:
             trail_xy = np.array([r[1:3] for r in recent][::-1], dtype=float).reshape(-1, 2)
             self._draw(trail_xy, zmp=zmp, com=com, cop=frame.get("cop"), fzmp=fzmp,
                        flag=bool(frame.get("flag")), polygon=polygon, contacts=contacts,
-                       wind=tuple(frame.get("wind") or (0, 0, 0)), trunk=None)
+                       wind=tuple(frame.get("wind") or (0, 0, 0)),
+                       wind_mode=live.get("wind_mode", "force"), trunk=None)
             self.live_frames += 1
             self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
                                           f"iteration {frame.get('iteration')}, t = {frame['t']:.2f} s")
@@ -526,6 +539,11 @@ class View:
                 self.status.content = f"**view error (frames):** {type(exc).__name__}: {exc}"
             spent = time.monotonic() - now
             self._stop.wait(max(0.0, FRAME_S - spent))
+
+
+def _wind_label(mode: str) -> str:
+    """The wind vector's label: a force [N] or the air's velocity [m/s]."""
+    return f"Wind [{Environment(wind_mode=mode).wind_unit}]"
 
 
 def start_view(session, host: str = "127.0.0.1", port: int = 8080,

@@ -1,4 +1,4 @@
-"""/api/health: liveness, the job queue and worker, the job kinds available now."""
+"""/api/health: liveness, the job queue and worker, the job kinds."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from app.api.deps import SessionDep, router
 api = router(prefix="/api", tags=["health"])
 
 
-@api.get("/health", summary="Liveness, queue, worker and available job kinds")
+@api.get("/health", summary="Liveness, queue, worker and the job kinds (name -> description)")
 def health(session: SessionDep) -> dict[str, Any]:
     return {"status": "ok", "workspace": str(session.storage.root), **session.jobs.status(),
-            "kinds": kinds.availability()}
+            "kinds": {name: k.description for name, k in kinds.KINDS.items()}}

@@ -15,7 +15,8 @@ from app import kinds
 from app.api.deps import SessionDep, given_fields, router
 from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
-from app.storage import TERMINAL_STATES, finite
+from app.jsonsafe import finite
+from app.storage import TERMINAL_STATES
 from app.traces import read_trace
 
 api = router(prefix="/api/jobs", tags=["jobs"])
@@ -29,7 +30,9 @@ HEARTBEAT_S = 10.0
 
 
 class JobBody(BaseModel):
-    """A job to run: its kind, the motion (default: the session's), overrides for this job."""
+    """A job to run: its kind, the motion (default: the session's; an experiment plays its
+    preset's), overrides for this job on top of the session's values (an experiment's: on top of
+    its preset's environment and joints). The job's record is the resolved specification."""
 
     model_config = ConfigDict(extra="forbid")
     kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}")

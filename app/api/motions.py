@@ -49,6 +49,8 @@ class MotionBody(BaseModel):
     joints: list[str]
     sequences: list[SequenceBody]
     play: list[PlayItemBody] | None = None
+    start_pose: dict[str, float] | None = Field(None, description="START_POSE: joint -> value at "
+                                                "t = 0 [rad] (the others keep the initial pose)")
 
 
 class PointBody(BaseModel):

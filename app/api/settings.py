@@ -1,35 +1,48 @@
-"""/api/settings (correction settings), /api/environment and /api/session."""
+"""/api/settings (correction settings), /api/environment and /api/session.
+
+The bodies are made from the run specification's own types (``CorrectionConfig``,
+``Environment``): every field of theirs, optional, with its meaning; sim validates the values.
+"""
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from sim.counterbalance import CorrectionConfig
+from sim.environment import WIND_MODES
 
 from app.api.deps import SessionDep, given_fields, router
-from app.session import MAX_ITERATIONS
 
 api = router(prefix="/api", tags=["session"])
 
+_STRICT = ConfigDict(extra="forbid", strict=True)
+_TYPES = {tuple: list[str], float: float, int: int, str: str, bool: bool}
 
-class SettingsBody(BaseModel):
-    """Correction settings; fields left out keep their current values."""
 
-    model_config = ConfigDict(extra="forbid")
-    joints: list[str] | None = Field(None, description="joints used for correction (Table 3.3)")
-    alpha: float | None = Field(None, description="fraction of the correction applied, in (0, 1]")
-    zeta: float | None = Field(None, description="below this |dp| [m] the full correction applies")
-    iterations: int | None = Field(None, description=f"iteration limit, 1..{MAX_ITERATIONS}")
-    interp: str | None = Field(None, description="interpolation method (sim.interpolate.METHODS)")
-    jacobian: str | None = Field(None, description="Jacobian mode, e.g. 'table-analytic'")
+def _settings_body() -> type[BaseModel]:
+    docs = CorrectionConfig.describe()
+    defaults = CorrectionConfig()
+    spec: dict[str, Any] = {}
+    for f in fields(CorrectionConfig):
+        typ = _TYPES[type(getattr(defaults, f.name))]
+        spec[f.name] = (typ | None, Field(None, description=docs[f.name]))
+    return create_model("SettingsBody", __config__=_STRICT,
+                        __doc__="Correction settings; fields left out keep their current values.", **spec)
+
+
+SettingsBody = _settings_body()
 
 
 class EnvironmentBody(BaseModel):
     """Environment; fields left out keep their current values."""
 
-    model_config = ConfigDict(extra="forbid")
-    wind: list[float] | None = Field(None, description="force on the trunk (fx, fy, fz) [N]")
-    mode: str | None = Field(None, description="'force' or 'aero'")
+    model_config = _STRICT
+    wind: list[float] | None = Field(None, description="wind (x, y, z), world frame: a force on the "
+                                     "trunk [N] in 'force' mode, the air's velocity [m/s] in 'aero' mode")
+    wind_mode: str | None = Field(None, description=f"one of {', '.join(WIND_MODES)}")
     slope: float | None = Field(None, description="ground slope [rad], downhill positive along +x")
 
 

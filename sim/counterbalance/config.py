@@ -1,0 +1,131 @@
+"""The counterbalance's settings: one frozen value, the correction part of a run specification.
+
+Each option says what it does and its unit; the measurements behind the defaults are in
+docs/results.md ("Why the loop departs from the thesis").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from sim.checks import SpecError, choice, flag, integer, non_negative, number, with_changes
+from sim.interpolate import METHODS
+from sim.joints import BY_NAME, JOINT_NAMES
+
+JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout")
+INVERSES = ("pinv", "dls")
+LEGS = ("both", "swing", "stance")
+LEG_DOUBLE = ("drop", "keep")
+LEANS = ("off", "add", "only", "split", "auto")
+MAX_ITERATIONS = 50
+
+
+def _opt(default: Any, doc: str) -> Any:
+    return field(default=default, metadata={"doc": doc})
+
+
+@dataclass(frozen=True)
+class CorrectionConfig:
+    """Settings of the ZMP Jacobian Counterbalance (thesis section 4.4) and of the motion's
+    interpolation. ``describe()`` gives each field's one-line meaning (the API's schema)."""
+
+    joints: tuple[str, ...] = _opt(("back_1", "back_2"), "joints used for correction (Table 3.3 names)")
+    alpha: float = _opt(0.5, "fraction of each correction taken, in (0, 1] (section 4.4.2)")
+    zeta: float = _opt(0.002, "below this |dp| [m] the full correction is taken")
+    iterations: int = _opt(5, f"most compensation + update iterations, 1..{MAX_ITERATIONS}")
+    jacobian: str = _opt("table-analytic", "Jacobian mode: table- or online-, then analytic or rollout")
+    interp: str = _opt("simple", "interpolation of the via points (sim.interpolate.METHODS)")
+    inverse: str = _opt("pinv", "pinv (Appendix C's pseudo-inverse) or dls (damped least squares)")
+    damping: float = _opt(0.01, "damped-least-squares damping [m/rad]")
+    sample_dt: float = _opt(0.02, "spacing of the learning table's entries [s]")
+    spacing: float = _opt(0.02, "correction points of one episode are pooled over this window [s] (0: none)")
+    lead: float = _opt(0.1, "correction via points go this long before the step that needed them [s]")
+    width: float = _opt(0.1, "each correction is spread over the motion's via points within this "
+                             "time by a raised cosine [s] (0: Figure B.3 exactly)")
+    rollout_horizon: float = _opt(0.06, "horizon of the rollout Jacobian [s]")
+    rollout_delta: float = _opt(0.02, "target change of the rollout Jacobian's finite difference [rad]")
+    max_step: float = _opt(0.05, "largest correction of one joint at one step [rad]")
+    max_dp: float = _opt(0.03, "longest ZMP correction used; longer ones are shortened to it [m]")
+    max_total: float = _opt(0.05, "largest summed offset of one joint where spread corrections "
+                                  "overlap [rad] (> 0; inf: no bound)")
+    legs: str = _opt("swing", "which leg's selected joints a flagged step corrects: both, swing "
+                              "(the less loaded foot's leg) or stance")
+    leg_double: str = _opt("keep", "drop or keep the leg joints' part of corrections in scheduled "
+                                   "double support")
+    lean: str = _opt("auto", "what an iteration does with the mean correction: off; add (a posture "
+                             "offset held from t = 0, besides via points); only (just the offset); "
+                             "split (offset plus what each correction has beyond it); auto (only "
+                             "while the corrected motion falls, else off)")
+    live: bool = _opt(False, "command each correction during the compensation run, as the thesis did")
+
+    def __post_init__(self) -> None:
+        joints = self.joints
+        if isinstance(joints, (str, bytes, Mapping)) or not hasattr(joints, "__iter__"):
+            raise SpecError(f"joints: must be a list of joint names, got {joints!r}", field="joints")
+        joints = tuple(joints)
+        if not joints:
+            raise SpecError("joints: choose at least one joint for correction", field="joints")
+        for name in joints:
+            if not isinstance(name, str) or name not in BY_NAME:
+                raise SpecError(f"joints: unknown joint {name!r} (valid names are those of Table 3.3: "
+                                f"{', '.join(JOINT_NAMES[:4])}, ...)", field="joints")
+        if len(set(joints)) != len(joints):
+            raise SpecError("joints: a joint is listed twice", field="joints")
+        object.__setattr__(self, "joints", joints)
+        alpha = number(self.alpha, "alpha")
+        if not 0.0 < alpha <= 1.0:
+            raise SpecError(f"alpha: must be in (0, 1], got {alpha!r}", field="alpha")
+        object.__setattr__(self, "alpha", alpha)
+        object.__setattr__(self, "zeta", non_negative(self.zeta, "zeta", "m"))
+        integer(self.iterations, "iterations", 1, MAX_ITERATIONS)
+        choice(self.jacobian, JACOBIAN_MODES, "jacobian")
+        choice(self.interp, METHODS, "interp")
+        choice(self.inverse, INVERSES, "inverse")
+        choice(self.legs, LEGS, "legs")
+        choice(self.leg_double, LEG_DOUBLE, "leg_double")
+        choice(self.lean, LEANS, "lean")
+        flag(self.live, "live")
+        for name in ("damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon",
+                     "rollout_delta", "max_step", "max_dp"):
+            object.__setattr__(self, name, non_negative(getattr(self, name), name))
+        total = self.max_total
+        if isinstance(total, bool) or not isinstance(total, (int, float)) or math.isnan(total) or total <= 0:
+            raise SpecError(f"max_total: must be > 0 [rad] (inf: no bound), got {total!r}",
+                            field="max_total")
+        object.__setattr__(self, "max_total", float(total))
+
+    @property
+    def table(self) -> bool:
+        """Whether J comes from the learning table (else it is computed online)."""
+        return self.jacobian.startswith("table")
+
+    @property
+    def source(self) -> str:
+        """"analytic" or "rollout"."""
+        return self.jacobian.split("-", 1)[1]
+
+    def with_changes(self, changes: Mapping[str, Any]) -> CorrectionConfig:
+        """A new config with some fields changed (validated; SpecError names the field)."""
+        return with_changes(self, changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["joints"] = list(self.joints)
+        if math.isinf(self.max_total):
+            out["max_total"] = None  # JSON has no inf
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> CorrectionConfig:
+        data = dict(data)
+        if "max_total" in data and data["max_total"] is None:
+            data["max_total"] = math.inf
+        return cls().with_changes(data)
+
+    @staticmethod
+    def describe() -> dict[str, str]:
+        """Field name -> its one-line meaning with its unit."""
+        return {f.name: f.metadata["doc"] for f in fields(CorrectionConfig)}

@@ -1,0 +1,241 @@
+"""The loop of Figure 4.5: regular (= learning) run, compensation and Jacobian update
+iterations, actual run.
+
+1. regular run: MG as it is. It is also the learning run: the observer stores (q_a, J) every
+   ``sample_dt`` (table modes, section 4.4.1) and the flagged steps; it commands nothing.
+2. iterations, each a compensation run and a Jacobian update run:
+   - compensation: at every flagged step, dp = the shortest vector from the FZMP to the polygon
+     of the soles that should be flat, dq = alpha J# dp for the selected joints. Without
+     ``live`` (the default) nothing is commanded, and the compensation run of MG is MG's run
+     already made: its flagged steps are kept and their dq computed with this iteration's alpha
+     and table, which is what playing it again would give on this deterministic physics;
+   - the corrections, pooled, moved ``lead`` earlier and spread over ``width``, are merged into
+     MG by Figure B.3's adjustment (``sim.counterbalance.shaping``): MG -> MG', written as a
+     Figure 4.1 motion and read back, so what is played is what the file says;
+   - Jacobian update run: play MG' and rebuild the table.
+   The loop ends when an update run shows no FZMP or after ``iterations``. An iteration whose
+   update run falls is undone (back to the last MG that did not fall) and retried with half the
+   alpha, which the thesis could not do (section 6.3).
+3. actual run: the best MG'. Its update run played exactly the saved file on the same
+   deterministic physics, so that run is the actual run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from sim.counterbalance.config import CorrectionConfig
+from sim.counterbalance.observer import Corrections, JacobianSource, JacobianTable, Observer
+from sim.counterbalance.shaping import as_played, lean, merge, motion_trajectory, shape, single_support_legs
+from sim.interpolate import Trajectory
+from sim.jacobian import JacobianSetup
+from sim.motion import Motion
+from sim.robot import Robot
+from sim.runner import Monitor, RunConfig, RunResult, Summary, run
+
+ProgressFn = Callable[..., None]
+"""``progress(fraction, iteration=i, fzmp_count=n)``: called before and after every run."""
+
+
+@dataclass
+class Iteration:
+    """One compensation + Jacobian update iteration."""
+
+    index: int
+    alpha: float
+    corrections: Corrections
+    compensation: Summary
+    summary: Summary  # the update run of the adjusted motion MG'
+    accepted: bool
+    traj_targets: np.ndarray | None = None  # (steps, 22) MG' sampled at every step [rad]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A motion of the loop with its run: the last one that did not fall, or the best so far."""
+
+    trajectory: Trajectory
+    motion: Motion
+    run: RunResult
+    observer: Observer
+    corrections: Corrections  # every accepted correction that made it, in the order applied
+    held: np.ndarray  # (k,) the summed lean it holds [rad]
+
+    @property
+    def summary(self) -> Summary:
+        return self.run.summary
+
+
+@dataclass
+class CounterbalanceResult:
+    """Everything the loop produced; ``actual`` is the run of ``corrected``."""
+
+    joints: tuple[str, ...]
+    regular: RunResult
+    iterations: list[Iteration]
+    actual: RunResult
+    trajectory: Trajectory
+    corrected: Motion
+    corrections: Corrections  # all accepted corrections, in time order
+    settings: CorrectionConfig = field(repr=False)
+    held: np.ndarray | None = None
+    """(k,) constant posture offset [rad] of each corrected joint that ``lean`` added from t = 0
+    (it is in ``corrected``'s START_POSE and via points); None = zeros."""
+
+    @property
+    def summary(self) -> Summary:
+        return self.actual.summary
+
+    @property
+    def trace(self):
+        return self.actual.trace
+
+    def to_dict(self) -> dict:
+        held = self.held if self.held is not None else np.zeros(len(self.joints))
+        return {
+            "joints": list(self.joints),
+            "regular": self.regular.summary.to_dict(),
+            "iterations": [dict(it.summary.to_dict(), iteration=it.index, alpha=it.alpha,
+                                accepted=it.accepted, corrections=int(len(it.corrections.times)),
+                                compensation=it.compensation.to_dict()) for it in self.iterations],
+            "actual": self.actual.summary.to_dict(),
+            "held_offset_rad": {name: float(v) for name, v in zip(self.joints, held)},
+        }
+
+
+def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (steps,) [s] and targets (steps, 22) [rad] of every control step of ``traj``."""
+    steps = int(round((traj.times[-1] + config.tail_s) / dt)) + 1
+    t = np.arange(steps) * dt
+    return t, traj.sample(t)
+
+
+def _check_interp(config: RunConfig, settings: CorrectionConfig) -> None:
+    if config.interp != settings.interp:
+        raise ValueError(f"the run's interpolation {config.interp!r} is not the settings' "
+                         f"{settings.interp!r}")
+
+
+def counterbalance(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None,
+                   *, progress: ProgressFn | None = None, monitor: Monitor | None = None
+                   ) -> CounterbalanceResult:
+    """Figure 4.5 on ``motion``: regular, learning, iterations, actual.
+
+    ``monitor`` (``sim.runner.Monitor``) watches every run the loop makes, in order; ``progress``
+    is told the iteration before each run starts, so whatever labels the runs is right."""
+    settings = settings or CorrectionConfig()
+    config = config or RunConfig(interp=settings.interp)
+    _check_interp(config, settings)
+    progress = progress or (lambda *a, **k: None)
+    robot = Robot.load(config.slope)
+    dt = float(robot.model.opt.timestep)
+    setup = JacobianSetup.create(robot.model, settings.joints)
+    k = len(setup.joints)
+    traj, spans = motion_trajectory(motion, settings.interp)
+    runs_total = 1 + (2 if settings.live else 1) * settings.iterations
+    runs_done = 0
+
+    def play(trajectory, *, iteration, episodes, live=False, alpha=None, table=None):
+        nonlocal runs_done
+        progress(runs_done / runs_total, iteration=iteration, fzmp_count=episodes)
+        t, q_t = sample_targets(trajectory, config, dt)
+        obs = Observer(JacobianSource(robot, setup, settings, q_t), robot, setup, settings,
+                       learn=settings.table and not live, dt=dt, live=live, alpha=alpha, table=table)
+        result = run(None, config, controller=obs, robot=robot, targets=(t, q_t), monitor=monitor)
+        runs_done += 1
+        progress(min(1.0, runs_done / runs_total), iteration=iteration,
+                 fzmp_count=result.summary.fzmp_episodes)
+        return result, obs
+
+    regular, watch = play(traj, iteration=0, episodes=0)
+    table: JacobianTable | None = watch.new_table() if settings.table else None
+    none = Corrections.none(setup.joints)
+    cur = best = Candidate(traj, motion, regular, watch, none, np.zeros(k))
+    alpha = settings.alpha
+    iterations: list[Iteration] = []
+    for index in range(1, settings.iterations + 1):
+        if cur.summary.fzmp_episodes == 0 and not cur.summary.fell:
+            break
+        comp_run, comp = cur.run, cur.observer
+        if settings.live:
+            comp_run, comp = play(cur.trajectory, iteration=index, episodes=cur.summary.fzmp_episodes,
+                                  live=True, alpha=alpha, table=table)
+        mode = settings.lean if settings.lean != "auto" else ("only" if cur.summary.fell else "off")
+        corr, mean = comp.corrections(alpha, table, minus_mean=mode == "split")
+        corr = shape(corr, settings, dt)
+        if settings.leg_double == "drop":
+            corr = single_support_legs(corr, comp_run.trace.flat, comp.leg_columns, dt)
+        if mode == "only":
+            corr = none
+        new_traj = merge(cur.trajectory, corr, settings.width, settings.max_total)
+        held = mean if mode != "off" else np.zeros(k)
+        if mode != "off":
+            new_traj = lean(new_traj, setup.joints, held)
+        new_motion, new_traj = as_played(new_traj, spans, motion)
+        update, obs = play(new_traj, iteration=index, episodes=cur.summary.fzmp_episodes)
+        # Kept if it does not fall, or, when the motion it corrects fell, if it falls later.
+        ok = not update.summary.fell or (cur.summary.fell and update.summary.steps > cur.summary.steps)
+        iterations.append(Iteration(index, alpha, corr, comp_run.summary, update.summary, ok,
+                                    update.trace.q_target))
+        if ok:
+            cur = Candidate(new_traj, new_motion, update, obs, cur.corrections + corr, cur.held + held)
+            if settings.table:
+                table = obs.new_table()
+            if better(cur.summary, best.summary):
+                best = cur
+        else:
+            alpha = alpha / 2  # back to the last motion that did not fall, gentler
+    progress(1.0, iteration=len(iterations), fzmp_count=best.summary.fzmp_episodes)
+    return CounterbalanceResult(joints=setup.joints, regular=regular, iterations=iterations, actual=best.run,
+                                trajectory=best.trajectory, corrected=best.motion,
+                                corrections=best.corrections.sorted(), settings=settings, held=best.held)
+
+
+def better(a: Summary, b: Summary) -> bool:
+    """Whether run ``a`` is better balanced than ``b``: no fall (or, both fallen, a later fall),
+    then fewer episodes, then fewer flagged steps."""
+    if a.fell != b.fell:
+        return not a.fell
+    if a.fell and a.steps != b.steps:
+        return a.steps > b.steps
+    return (a.fzmp_episodes, a.fzmp_steps) < (b.fzmp_episodes, b.fzmp_steps)
+
+
+@dataclass
+class LearnResult:
+    """A learning run: the regular run of the motion and the (q_a, J) table it filled."""
+
+    run: RunResult
+    table: JacobianTable
+
+    @property
+    def summary(self) -> Summary:
+        return self.run.summary
+
+    @property
+    def trace(self):
+        return self.run.trace
+
+    def to_dict(self) -> dict:
+        return {"summary": self.summary.to_dict(), "table_entries": int(len(self.table.keys))}
+
+
+def learn(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None, *,
+          progress: ProgressFn | None = None, monitor: Monitor | None = None) -> LearnResult:
+    """The learning run: play ``motion`` and store (q_a, J) every ``sample_dt`` (section 4.4.1)."""
+    settings = settings or CorrectionConfig()
+    config = config or RunConfig(interp=settings.interp)
+    _check_interp(config, settings)
+    robot = Robot.load(config.slope)
+    dt = float(robot.model.opt.timestep)
+    setup = JacobianSetup.create(robot.model, settings.joints)
+    traj, _ = motion_trajectory(motion, settings.interp)
+    t, q_t = sample_targets(traj, config, dt)
+    obs = Observer(JacobianSource(robot, setup, settings, q_t), robot, setup, settings, learn=True, dt=dt)
+    result = run(None, config, controller=obs, robot=robot, targets=(t, q_t), monitor=monitor)
+    if progress is not None:
+        progress(1.0, iteration=0, fzmp_count=result.summary.fzmp_episodes)
+    return LearnResult(run=result, table=obs.new_table())

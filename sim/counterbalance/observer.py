@@ -1,0 +1,242 @@
+"""What the counterbalance watches during a run: the learning table of (q_a, J) and the
+flagged steps whose corrections shape the next motion (thesis sections 4.4.1-4.4.2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sim.counterbalance.config import CorrectionConfig
+from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
+from sim.joints import BY_NAME
+from sim.robot import Robot
+from sim.zmp import foot_contacts
+
+BOTH_LOADED_N = 10.0
+"""Both feet carry more than this [N]: the legs close a chain through the ground, and one leg
+joint alone cannot sway the body without fighting the other leg (correcting exp2's hip rolls in
+double support threw the robot every time)."""
+
+
+@dataclass
+class JacobianTable:
+    """(q_a, J) pairs of a learning run; lookup by nearest q_a in squared joint distance."""
+
+    keys: np.ndarray  # (n, 22) [rad]
+    jacobians: np.ndarray  # (n, 2, k) [m/rad]
+
+    def lookup(self, q: np.ndarray) -> np.ndarray:
+        """J (2, k) [m/rad] of the entry nearest to the joint angles ``q`` (22,) [rad]."""
+        if len(self.keys) == 0:
+            raise ValueError("the Jacobian table is empty (the learning run stored nothing)")
+        d = self.keys - q
+        return self.jacobians[int(np.argmin(np.einsum("ij,ij->i", d, d)))]
+
+
+@dataclass
+class Corrections:
+    """Correction via points: times (p,) [s], offsets (p, k) [rad] of ``joints``."""
+
+    joints: tuple[str, ...]
+    times: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def none(cls, joints: tuple[str, ...]) -> Corrections:
+        return cls(joints, np.zeros(0), np.zeros((0, len(joints))))
+
+    def pooled(self, spacing: float) -> Corrections:
+        """Pool the points into windows of ``spacing`` seconds (mean time, mean offset)."""
+        if spacing <= 0 or len(self.times) == 0:
+            return self
+        groups = np.floor(self.times / spacing).astype(int)
+        _, start = np.unique(groups, return_index=True)
+        ends = np.append(start[1:], len(self.times))
+        t = np.array([self.times[a:b].mean() for a, b in zip(start, ends)])
+        o = np.array([self.offsets[a:b].mean(axis=0) for a, b in zip(start, ends)])
+        return Corrections(self.joints, t, o)
+
+    def __add__(self, other: Corrections) -> Corrections:
+        return Corrections(self.joints, np.concatenate((self.times, other.times)),
+                           np.concatenate((self.offsets, other.offsets)))
+
+    def sorted(self) -> Corrections:
+        order = np.argsort(self.times, kind="stable")
+        return Corrections(self.joints, self.times[order], self.offsets[order])
+
+
+class JacobianSource:
+    """J (2, k) [m/rad] of the selected joints at the current state, analytic or by rollout."""
+
+    def __init__(self, robot: Robot, setup: JacobianSetup, cfg: CorrectionConfig, targets: np.ndarray) -> None:
+        self.robot, self.setup, self.cfg, self.targets = robot, setup, cfg, targets
+        self.model = robot.model
+        self.feet = (self.model.body("left_foot").id, self.model.body("right_foot").id)
+        self.scratch = mujoco.MjData(self.model) if cfg.source == "rollout" else None
+        self.horizon = max(2, int(round(cfg.rollout_horizon / self.model.opt.timestep)))
+        self.floor = self.model.geom("floor").id
+        self.soles = (self.model.geom("left_sole").id, self.model.geom("right_sole").id)
+
+    def __call__(self, step: int, record, data: mujoco.MjData) -> np.ndarray:
+        support = self.feet[0] if record.foot_force[0] >= record.foot_force[1] else self.feet[1]
+        if self.cfg.source == "analytic":
+            return analytic_jacobian(self.model, data, self.setup, support, self.robot.frame.rotation)
+        return self._rollout(step, data)
+
+    def _rollout(self, step: int, data: mujoco.MjData) -> np.ndarray:
+        """Finite-difference response of the mean CoP over the horizon's second half."""
+        base = self._mean_cop(step, data, None)
+        cols = [(self._mean_cop(step, data, k) - base) / self.cfg.rollout_delta
+                for k in range(len(self.setup.joints))]
+        return np.array(cols).T
+
+    def _mean_cop(self, step: int, data: mujoco.MjData, joint: int | None) -> np.ndarray:
+        m, d = self.model, self.scratch
+        mujoco.mj_copyData(d, m, data)
+        acc = np.zeros(2)
+        count = 0
+        last = len(self.targets) - 1
+        for h in range(self.horizon):
+            q = self.targets[min(step + 1 + h, last)].copy()
+            if joint is not None:
+                q[self.setup.columns[joint]] += self.cfg.rollout_delta
+            d.ctrl[:] = q
+            mujoco.mj_step(m, d)
+            if h >= self.horizon // 2:
+                cop = foot_contacts(m, d, self.robot.frame, self.floor, self.soles).cop()
+                if cop is not None:
+                    acc += cop
+                    count += 1
+        return acc / max(count, 1)
+
+
+@dataclass
+class FlaggedSteps:
+    """The flagged steps of one run, as the corrections need them (p rows).
+
+    ``jacobians`` is set when J was computed at the step (online modes); table modes look J up
+    afterwards, in whichever table the iteration uses, so a run's corrections can be recomputed
+    for another alpha or table without playing the run again (the physics is deterministic).
+    """
+
+    times: np.ndarray  # (p,) [s] of the step after each flagged one (where a correction acts)
+    q: np.ndarray  # (p, 22) joint angles [rad]
+    dp: np.ndarray  # (p, 2) ZMP correction, capped at max_dp [m]
+    norm: np.ndarray  # (p,) |dp| before the cap [m]
+    loaded: np.ndarray  # (p,) 0 left / 1 right: the more loaded foot
+    both_loaded: np.ndarray  # (p,) bool: both feet above BOTH_LOADED_N
+    jacobians: np.ndarray | None  # (p, 2, k) [m/rad]
+
+
+class Observer:
+    """A ``sim.runner.Controller`` for one run of the loop: stores (q_a, J) every ``sample_dt``
+    (``learn``) and the flagged steps. With ``live`` it also commands each correction at the
+    next step (the thesis' compensation run, Figure 4.5 (c)-(d)) using ``table`` and ``alpha``."""
+
+    def __init__(self, source: JacobianSource, robot: Robot, setup: JacobianSetup, cfg: CorrectionConfig,
+                 *, learn: bool, dt: float, live: bool = False, alpha: float | None = None,
+                 table: JacobianTable | None = None) -> None:
+        self.source, self.robot, self.setup, self.cfg = source, robot, setup, cfg
+        self.learn, self.dt, self.live = learn, dt, live
+        self.alpha = cfg.alpha if alpha is None else alpha
+        self.table = table
+        self.every = max(1, int(round(cfg.sample_dt / dt)))
+        self.keys: list[np.ndarray] = []
+        self.jacs: list[np.ndarray] = []
+        self._rows: list[tuple] = []
+        self._live_dq: list[np.ndarray] = []
+        self.pending: np.ndarray | None = None
+        self.leg_columns = np.array([k for k, name in enumerate(setup.joints)
+                                     if BY_NAME[name].group.endswith("_leg")], dtype=int)
+        self.side_columns = tuple(np.array([k for k, name in enumerate(setup.joints)
+                                            if BY_NAME[name].group == f"{side}_leg"], dtype=int)
+                                  for side in ("left", "right"))
+
+    def command(self, step, t, q_target):
+        if self.pending is None:
+            return q_target
+        q = q_target.copy()
+        q[self.setup.columns] += self.pending
+        self.pending = None
+        return q
+
+    def observe(self, step, t, record, data):
+        if self.learn and step % self.every == 0:
+            self.keys.append(data.qpos[self.robot.qpos_index].copy())
+            self.jacs.append(self.source(step, record, data))
+        if not record.flag:
+            return
+        dp = np.array(record.correction)
+        norm = float(np.hypot(*dp))
+        if norm == 0.0:  # flagged for lack of load: there is no direction to correct in
+            return
+        if norm > self.cfg.max_dp:
+            dp = dp * (self.cfg.max_dp / norm)
+        q = data.qpos[self.robot.qpos_index].copy()
+        online = None if self.cfg.table else self.source(step, record, data)
+        row = (t + self.dt, q, dp, norm, 0 if record.foot_force[0] >= record.foot_force[1] else 1,
+               min(record.foot_force) > BOTH_LOADED_N, online)
+        self._rows.append(row)
+        if self.live:
+            j = online if online is not None else self.table.lookup(q)
+            raw = _dq(j, row, self, self.alpha)
+            self.pending = np.clip(raw, -self.cfg.max_step, self.cfg.max_step)
+            self._live_dq.append(raw)
+
+    def flagged(self) -> FlaggedSteps:
+        k = len(self.setup.joints)
+        rows = self._rows
+        return FlaggedSteps(
+            times=np.array([r[0] for r in rows]), q=np.array([r[1] for r in rows]).reshape(-1, 22),
+            dp=np.array([r[2] for r in rows]).reshape(-1, 2), norm=np.array([r[3] for r in rows]),
+            loaded=np.array([r[4] for r in rows], dtype=int),
+            both_loaded=np.array([r[5] for r in rows], dtype=bool),
+            jacobians=None if self.cfg.table else np.array([r[6] for r in rows]).reshape(-1, 2, k))
+
+    def new_table(self) -> JacobianTable:
+        k = len(self.setup.joints)
+        return JacobianTable(keys=np.array(self.keys).reshape(-1, 22),
+                             jacobians=np.array(self.jacs).reshape(-1, 2, k))
+
+    def raw_corrections(self, alpha: float, table: JacobianTable | None) -> np.ndarray:
+        """(p, k) dq = alpha J# dp [rad] at each flagged step, before the ``max_step`` clip.
+
+        Live runs return what they commanded; the others compute it now with ``table`` (table
+        modes) or the J stored at the step (online modes)."""
+        k = len(self.setup.joints)
+        if self.live:
+            return np.array(self._live_dq).reshape(-1, k)
+        out = np.zeros((len(self._rows), k))
+        for i, row in enumerate(self._rows):
+            j = row[6] if row[6] is not None else table.lookup(row[1])
+            out[i] = _dq(j, row, self, alpha)
+        return out
+
+    def corrections(self, alpha: float, table: JacobianTable | None, *, minus_mean: bool = False
+                    ) -> tuple[Corrections, np.ndarray]:
+        """The correction points of this run (clipped to ``max_step``) and the mean dq (k,)
+        before the clip (0 without any). With ``minus_mean``, each dq less the mean."""
+        raw = self.raw_corrections(alpha, table)
+        k = len(self.setup.joints)
+        mean = raw.mean(axis=0) if len(raw) else np.zeros(k)
+        step = self.cfg.max_step
+        offsets = np.clip(raw - mean if minus_mean and len(raw) else raw, -step, step)
+        times = np.array([r[0] for r in self._rows])
+        return Corrections(self.setup.joints, times, offsets.reshape(-1, k)), mean
+
+
+def _dq(j: np.ndarray, row: tuple, obs: Observer, alpha: float) -> np.ndarray:
+    """dq = alpha J# dp (J# dp itself once |dp| < zeta) with the leg columns masked."""
+    _, _, dp, norm, loaded, both, _ = row
+    cfg = obs.cfg
+    if obs.leg_columns.size and both:
+        j = j.copy()
+        j[:, obs.leg_columns] = 0.0
+    elif obs.leg_columns.size and cfg.legs != "both":
+        j = j.copy()
+        j[:, obs.side_columns[loaded if cfg.legs == "swing" else 1 - loaded]] = 0.0
+    inv = pinv(j) if cfg.inverse == "pinv" else damped_pinv(j, cfg.damping)
+    qdot = inv @ dp
+    return qdot if norm < cfg.zeta else alpha * qdot

@@ -1,0 +1,91 @@
+"""Motion files (thesis Figure 4.1): read, validate, write, and flatten to absolute via points.
+
+File format (XML, UTF-8)::
+
+    <GLOBAL_DEF>
+      <DEFINE>
+        <JOINT_DEF number="0"> back_1 </JOINT_DEF> ...
+      </DEFINE>
+      <START_POSE> <JOINT id="left_knee"> 0.05 </JOINT> ... </START_POSE>  (optional)
+      <MOTION_DEF>
+        <SEQ id="FIRST_STEP" comment="Start from standing; right leg forward">
+          <JOINT id="left_knee"> 0.2 0.15 0 </JOINT> ...
+          <TIME_DEF type="interval"> 0.512 </TIME_DEF>
+        </SEQ> ...
+      </MOTION_DEF>
+      <PLAY> <ITEM seq="FIRST_STEP" repeat="1"/> ... </PLAY>     (optional)
+    </GLOBAL_DEF>
+
+Semantics (the reference for users of this module):
+
+* Units: times in seconds [s], joint values in radians [rad].
+* DEFINE lists the joints the file uses: Table 3.3 names (``sim.joints.JOINT_NAMES``), each with
+  a unique non-negative integer ``number``. ``Motion.joints`` keeps them in ``number`` order.
+* A JOINT ``id`` names a DEFINEd joint, either by name or by its DEFINE number. Files are always
+  written with names, and with numbers 0..n-1.
+* START_POSE (optional; a plain Figure 4.1 reader ignores it; written after DEFINE) holds JOINTs
+  of one value each, each joint at most once. It is the pose at t = 0, and during the settle
+  before the motion, for the joints it names; the others keep the robot's initial pose.
+  ``Motion.start_pose`` is ``None`` without it.
+* A SEQ has k >= 1 via points. Each of its JOINTs holds exactly k values. TIME_DEF gives their
+  times, counted from the start of the SEQ:
+  - ``type="explicit"``: k times, strictly increasing, the first > 0;
+  - ``type="interval"``: one value d (times d, 2d, ..., kd) or k durations, each > 0 (the times
+    are their running sums).
+* Values (in SEQs and START_POSE) must be finite and within the joint's Table 3.3 limits
+  (``BY_NAME[name].lower/upper``, inclusive).
+* Playing: the first played SEQ starts at t = 0 from the start pose (the initial pose with the
+  START_POSE joints set to its values), which is itself a via point at t = 0. Each later SEQ
+  starts at the last via point of the one before it. A joint that a SEQ does not name holds the
+  value it had at the end of the previous played SEQ (its start pose value for the first one).
+* PLAY (optional; a plain Figure 4.1 reader ignores it) lists ITEMs, each with ``seq`` (a SEQ id)
+  and ``repeat`` (an integer >= 1, default 1). They are played in order, and repeats are played
+  back to back. Without PLAY, each SEQ is played once in document order.
+* Via points are numbered from 0, in messages and in ``Motion.with_point``.
+* Refused: unknown elements, attributes or stray text; any DTD, ``<!DOCTYPE>`` or entity (no
+  external data is ever read); input over ``MAX_FILE_BYTES``; motions that play more than
+  ``MAX_PLAYED_POINTS`` via points in all.
+* Errors are ``sim.errors.MotionError`` with one line,
+  ``<source>: [DEFINE|START_POSE|PLAY: ][SEQ '<id>': ][JOINT '<name>': ]<problem>[ (line N)]``.
+  The line number is given when the error comes from a file element. Failures to read or write a
+  file are reported as MotionError too.
+
+Modules (everything public is re-exported here; import from ``sim.motion``):
+
+* ``sim.motion.errors``: the one-line MotionError messages and their helpers;
+* ``sim.motion.model``: ``JointValues``, ``JointPose``, ``Sequence``, ``PlayItem``, ``Span``,
+  ``Keyframes``, ``Motion``;
+* ``sim.motion.validation``: ``validate`` and the checks that the parser shares;
+* ``sim.motion.xml_io``: ``parse_motion``, ``read_motion`` (hardened lxml parsing),
+  ``motion_to_bytes``, ``write_motion``.
+"""
+
+from sim.motion.errors import MotionError
+from sim.motion.model import JointPose, JointValues, Keyframes, Motion, PlayItem, Sequence, Span
+from sim.motion.validation import MAX_PLAYED_POINTS, TIME_TYPES, validate
+from sim.motion.xml_io import (
+    MAX_FILE_BYTES,
+    motion_to_bytes,
+    parse_motion,
+    read_motion,
+    write_motion,
+)
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_PLAYED_POINTS",
+    "TIME_TYPES",
+    "JointPose",
+    "JointValues",
+    "Keyframes",
+    "Motion",
+    "MotionError",
+    "PlayItem",
+    "Sequence",
+    "Span",
+    "motion_to_bytes",
+    "parse_motion",
+    "read_motion",
+    "validate",
+    "write_motion",
+]

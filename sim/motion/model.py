@@ -1,0 +1,481 @@
+"""The motion data model: JointValues, Sequence, PlayItem, Span, Keyframes and Motion.
+
+The semantics are those of the ``sim.motion`` package docstring. A ``Motion`` is validated on
+creation (``sim.motion.validation.validate``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sim.joints import BY_NAME, JOINT_INDEX, JOINT_NAMES
+from sim.motion.errors import _error, _quote, _unknown_joint
+
+
+class JointValues(Mapping[str, tuple[float, ...]]):
+    """Read-only mapping from joint name to that joint's via-point values [rad], shape (k,).
+
+    It keeps insertion (file) order for writing. Equality ignores order, as dict equality does.
+    It is hashable and can be pickled.
+    """
+
+    __slots__ = ("_items",)
+
+    def __init__(
+        self,
+        items: Mapping[str, Iterable[float]] | Iterable[tuple[str, Iterable[float]]] = (),
+    ) -> None:
+        pairs = items.items() if isinstance(items, Mapping) else items
+        self._items: dict[str, tuple[float, ...]] = {
+            name: tuple(float(v) for v in values) for name, values in pairs
+        }
+
+    def __getitem__(self, name: str) -> tuple[float, ...]:
+        return self._items[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(frozenset(self._items.items()))
+
+    def __repr__(self) -> str:
+        return f"JointValues({self._items!r})"
+
+
+class JointPose(Mapping[str, float]):
+    """Read-only mapping from joint name to one value [rad]: a motion's START_POSE.
+
+    It keeps insertion (file) order for writing. Equality ignores order, as dict equality does.
+    It is hashable and can be pickled.
+    """
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[str, float] | Iterable[tuple[str, float]] = ()) -> None:
+        pairs = items.items() if isinstance(items, Mapping) else items
+        self._items: dict[str, float] = {name: float(value) for name, value in pairs}
+
+    def __getitem__(self, name: str) -> float:
+        return self._items[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(frozenset(self._items.items()))
+
+    def __repr__(self) -> str:
+        return f"JointPose({self._items!r})"
+
+
+def _interval_times(intervals: tuple[float, ...], k: int) -> tuple[float, ...]:
+    """Times [s] from the SEQ start, shape (k,), for an interval TIME_DEF.
+
+    One value d gives d, 2d, ..., kd; computed as i*d rather than as a running sum, so the error
+    does not grow. Several values are durations, and their running sums are returned (``k`` is
+    then ignored, and the count check reports any mismatch).
+    """
+    if len(intervals) == 1:
+        return tuple((i + 1) * intervals[0] for i in range(k))
+    times: list[float] = []
+    t = 0.0
+    for d in intervals:
+        t += d
+        times.append(t)
+    return tuple(times)
+
+
+@dataclass(frozen=True)
+class Sequence:
+    """One SEQ: k via points for each joint it names.
+
+    Attributes:
+        id: SEQ id (unique within a motion).
+        comment: Free text, from the ``comment`` attribute ("" if absent).
+        times: Via-point times [s] from the SEQ start, shape (k,). These are always the resolved
+            times, whatever the TIME_DEF type.
+        values: Joint name -> via-point values [rad], each of shape (k,). Stored as a read-only
+            ``JointValues``.
+        time_type: How TIME_DEF is written: ``"explicit"`` or ``"interval"``.
+        intervals: For ``"interval"``, the TIME_DEF values as written [s], shape (1,) or (k,).
+            ``None`` for explicit.
+    """
+
+    id: str
+    comment: str
+    times: tuple[float, ...]
+    values: Mapping[str, tuple[float, ...]]
+    time_type: str = "explicit"
+    intervals: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "times", tuple(float(t) for t in self.times))
+            object.__setattr__(self, "values", JointValues(self.values))
+            if self.intervals is not None:
+                object.__setattr__(self, "intervals", tuple(float(d) for d in self.intervals))
+        except (TypeError, ValueError) as exc:
+            raise _error("<motion>", f"times, values and intervals must be numbers ({exc})",
+                         seq=str(self.id)) from None
+
+    @classmethod
+    def explicit(
+        cls, id: str, times: Iterable[float], values: Mapping[str, Iterable[float]],
+        comment: str = "",
+    ) -> Sequence:
+        """SEQ with an explicit TIME_DEF: ``times`` [s] from the SEQ start, shape (k,)."""
+        return cls(id, comment, tuple(times), values, "explicit", None)
+
+    @classmethod
+    def interval(
+        cls, id: str, intervals: Iterable[float], values: Mapping[str, Iterable[float]],
+        comment: str = "",
+    ) -> Sequence:
+        """SEQ with an interval TIME_DEF: one period d [s] or k durations [s]."""
+        steps = tuple(float(d) for d in intervals)
+        joint_values = JointValues(values)
+        k = len(next(iter(joint_values.values()), ())) if len(steps) == 1 else len(steps)
+        return cls(id, comment, _interval_times(steps, k), joint_values, "interval", steps)
+
+    @property
+    def n_points(self) -> int:
+        """Number of via points k."""
+        return len(self.times)
+
+    @property
+    def duration(self) -> float:
+        """Time of the last via point from the SEQ start [s] (0.0 if there are none)."""
+        return self.times[-1] if self.times else 0.0
+
+
+@dataclass(frozen=True)
+class PlayItem:
+    """One PLAY ITEM: play SEQ ``seq`` ``repeat`` times (an integer >= 1) back to back."""
+
+    seq: str
+    repeat: int = 1
+
+
+@dataclass(frozen=True)
+class Span:
+    """Where one played SEQ sits in absolute time.
+
+    Attributes:
+        seq: SEQ id.
+        repeat_index: 0-based repeat number within its PLAY item.
+        t_start: Absolute start [s]: the end of the previous span, or 0.0 for the first.
+        t_end: Absolute time of its last via point [s].
+    """
+
+    seq: str
+    repeat_index: int
+    t_start: float
+    t_end: float
+
+
+@dataclass(frozen=True, eq=False)
+class Keyframes:
+    """The played motion flattened to absolute via points for all 22 joints.
+
+    Attributes:
+        times: Absolute via-point times [s], shape (m,), strictly increasing. ``times[0] == 0``
+            is the start pose.
+        q: Joint values [rad], shape (m, 22), columns in ``JOINT_NAMES`` order. Row 0 is the
+            start pose: the initial pose, with the joints of the motion's START_POSE (if any)
+            set to its values. A joint not named in a SEQ repeats its held value.
+        spans: One Span per played SEQ (repeats unrolled), in play order.
+
+    The arrays are read-only. Equality is identity (arrays have no single truth value).
+    """
+
+    times: np.ndarray
+    q: np.ndarray
+    spans: tuple[Span, ...]
+
+    def __post_init__(self) -> None:
+        times = np.array(self.times, dtype=float)
+        q = np.array(self.q, dtype=float)
+        if times.ndim != 1 or q.shape != (times.shape[0], len(JOINT_NAMES)):
+            raise ValueError("Keyframes needs times (m,) and q (m, 22); "
+                             f"got {times.shape} and {q.shape}")
+        times.setflags(write=False)
+        q.setflags(write=False)
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "spans", tuple(self.spans))
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A whole motion file: DEFINEd joints, optional START_POSE, SEQs and optional PLAY order.
+    Validated on creation.
+
+    Attributes:
+        joints: DEFINEd joint names (Table 3.3), in DEFINE number order.
+        sequences: The SEQs in document order.
+        play: PLAY items in order, or ``None`` if the file has no PLAY (each SEQ plays once).
+        source: Where the motion came from, used in error messages (not part of equality).
+        start_pose: Keyword only. The START_POSE: joint name -> value [rad], the pose at t = 0
+            (and during the settle before the motion) for the joints it names; the others keep
+            the initial pose. Stored as a read-only ``JointPose``, or ``None`` if the motion has
+            no START_POSE (an empty mapping is stored as ``None``).
+    """
+
+    joints: tuple[str, ...]
+    sequences: tuple[Sequence, ...]
+    play: tuple[PlayItem, ...] | None = None
+    source: str = field(default="<motion>", compare=False, repr=False)
+    start_pose: Mapping[str, float] | None = field(default=None, kw_only=True)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        object.__setattr__(self, "sequences", tuple(self.sequences))
+        if self.play is not None:
+            object.__setattr__(self, "play", tuple(self.play))
+        if self.start_pose is not None:
+            object.__setattr__(self, "start_pose", _joint_pose(self.start_pose, self.source))
+        from sim.motion.validation import validate  # here: validation imports this module
+
+        validate(self, source=self.source)
+
+    def play_order(self) -> list[PlayItem]:
+        """The PLAY items, or one item per SEQ in document order if there is no PLAY."""
+        if self.play is not None:
+            return list(self.play)
+        return [PlayItem(s.id, 1) for s in self.sequences]
+
+    def sequence(self, id: str) -> Sequence:
+        """The SEQ with this id. Raises MotionError if there is none."""
+        for seq in self.sequences:
+            if seq.id == id:
+                return seq
+        raise _error(self.source, f"no such SEQ (known: {_known_ids(self.sequences)})", seq=id)
+
+    def _timeline(self) -> Iterator[tuple[Sequence, int, float, float]]:
+        """Yield (SEQ, repeat index, t_start [s], t_end [s]) for every played SEQ."""
+        by_id = {s.id: s for s in self.sequences}
+        t0 = 0.0
+        for item in self.play_order():
+            seq = by_id[item.seq]
+            for r in range(item.repeat):
+                t_end = t0 + seq.times[-1]
+                yield seq, r, t0, t_end
+                t0 = t_end
+
+    def duration(self) -> float:
+        """Total played time [s]: the absolute time of the last via point (0.0 if none plays).
+
+        The timing does not depend on the pose, so the result equals ``keyframes(q0).times[-1]``
+        exactly, for any initial pose ``q0``.
+        """
+        t_end = 0.0
+        for _seq, _r, _t0, t_end in self._timeline():
+            pass
+        return t_end
+
+    def keyframes(self, initial: Any) -> Keyframes:
+        """Flatten the played motion to absolute via points (the interpolator's input).
+
+        Args:
+            initial: Initial pose [rad], shape (22,), in ``JOINT_NAMES`` order, finite. It is not
+                checked against the limits, because a simulated pose may sit slightly outside them.
+                The joints of the START_POSE (if any) are set to its values in row 0.
+
+        Returns:
+            Keyframes of m = 1 + (played via points) rows.
+        """
+        q0 = _initial_pose(initial, self.source)
+        timeline = list(self._timeline())
+        m = 1 + sum(seq.n_points for seq, *_ in timeline)
+        times = np.zeros(m)
+        q = np.empty((m, len(JOINT_NAMES)))
+        q[0] = q0
+        if self.start_pose:
+            q[0, [JOINT_INDEX[name] for name in self.start_pose]] = list(self.start_pose.values())
+        spans: list[Span] = []
+        row = 1
+        for seq, r, t0, t_end in timeline:
+            k = seq.n_points
+            cols = [JOINT_INDEX[name] for name in seq.values]
+            q[row : row + k] = q[row - 1]  # unnamed joints hold the previous value
+            q[row : row + k, cols] = np.array(list(seq.values.values())).T
+            times[row : row + k] = t0 + np.asarray(seq.times)
+            spans.append(Span(seq.id, r, t0, t_end))
+            row += k
+        return Keyframes(times, q, tuple(spans))
+
+    def with_sequence(self, seq: Sequence) -> Motion:
+        """A new Motion with ``seq`` replacing the SEQ of the same id, or appended if new.
+
+        An appended SEQ is not added to an explicit PLAY.
+        """
+        if not isinstance(seq, Sequence):
+            raise TypeError(f"with_sequence needs a Sequence, got {type(seq).__name__}")
+        seqs = list(self.sequences)
+        for i, old in enumerate(seqs):
+            if old.id == seq.id:
+                seqs[i] = seq
+                break
+        else:
+            seqs.append(seq)
+        return Motion(self.joints, tuple(seqs), self.play, source=self.source,
+                      start_pose=self.start_pose)
+
+    def with_point(
+        self,
+        seq: str,
+        joint: str | None,
+        index: int,
+        *,
+        value: float | None = None,
+        time: float | None = None,
+    ) -> Motion:
+        """A new, validated Motion with one via point changed.
+
+        Args:
+            seq: SEQ id.
+            joint: Joint whose value changes. It must be named in the SEQ. It may be ``None``
+                when only ``time`` is given.
+            index: 0-based via point index.
+            value: New value [rad] for ``joint`` at via point ``index``.
+            time: New time [s] from the SEQ start for via point ``index``. The times are shared
+                by all the SEQ's joints, and the SEQ becomes ``explicit``.
+
+        Raises:
+            MotionError: unknown SEQ or joint, bad index, or a result that fails validation
+                (the same messages as reading, e.g. a value outside the limits or times that are
+                not increasing).
+        """
+        old = self.sequence(seq)
+        if value is None and time is None:
+            raise _error(self.source, "with_point needs a value or a time to change", seq=seq)
+        if joint is not None and joint not in old.values:
+            problem = "is not named in this SEQ" if joint in BY_NAME else _unknown_joint(joint)
+            raise _error(self.source, problem, seq=seq, joint=joint)
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < old.n_points:
+            raise _error(self.source, f"via point {index!r} does not exist (the SEQ has "
+                         f"{old.n_points} via points, numbered from 0)", seq=seq, joint=joint)
+        values = dict(old.values)
+        if value is not None:
+            if joint is None:
+                raise _error(self.source, "changing a value needs a joint", seq=seq)
+            values[joint] = _replaced(values[joint], index, value, "value", self.source, seq, joint)
+        if time is None:
+            new = Sequence(old.id, old.comment, old.times, values, old.time_type, old.intervals)
+        else:
+            times = _replaced(old.times, index, time, "time", self.source, seq, joint)
+            new = Sequence(old.id, old.comment, times, values, "explicit", None)
+        return self.with_sequence(new)
+
+    def with_point_added(self, seq: str, time: float) -> Motion:
+        """A new, validated Motion with a via point inserted into SEQ ``seq`` at ``time``.
+
+        Args:
+            seq: SEQ id.
+            time: Time of the new via point from the SEQ start [s]; > 0 and not equal to an
+                existing via point's time. Each joint's value there is linear between the
+                neighbouring via points (held before the first and after the last), so the
+                edit starts from the curve the points draw; the values are then edited as usual.
+
+        Raises:
+            MotionError: unknown SEQ, a time that is not a finite number > 0, or one that
+                coincides with an existing via point.
+        """
+        old = self.sequence(seq)
+        try:
+            t = float(time)
+        except (TypeError, ValueError):
+            raise _error(self.source, f"new via point time {_quote(time)} is not a number",
+                         seq=seq) from None
+        if not math.isfinite(t) or t <= 0.0:
+            raise _error(self.source, f"a new via point needs a finite time > 0 s from the SEQ "
+                         f"start, got {time!r}", seq=seq)
+        times = np.asarray(old.times)
+        if np.any(np.abs(times - t) < 1e-9):
+            raise _error(self.source, f"a via point at {t!r} s exists already", seq=seq)
+        at = int(np.searchsorted(times, t))
+        values = {name: v[:at] + (float(np.interp(t, times, v)),) + v[at:]
+                  for name, v in old.values.items()}
+        new = Sequence(old.id, old.comment, old.times[:at] + (t,) + old.times[at:], values,
+                       "explicit", None)
+        return self.with_sequence(new)
+
+    def without_point(self, seq: str, index: int) -> Motion:
+        """A new, validated Motion with via point ``index`` (0-based) of SEQ ``seq`` removed
+        from every joint of the SEQ.
+
+        Raises:
+            MotionError: unknown SEQ, a bad index, or the SEQ's last via point (a SEQ needs one).
+        """
+        old = self.sequence(seq)
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < old.n_points:
+            raise _error(self.source, f"via point {index!r} does not exist (the SEQ has "
+                         f"{old.n_points} via points, numbered from 0)", seq=seq)
+        if old.n_points == 1:
+            raise _error(self.source, "cannot remove the only via point of a SEQ", seq=seq)
+        values = {name: v[:index] + v[index + 1:] for name, v in old.values.items()}
+        new = Sequence(old.id, old.comment, old.times[:index] + old.times[index + 1:], values,
+                       "explicit", None)
+        return self.with_sequence(new)
+
+
+def _replaced(
+    items: tuple[float, ...], index: int, new: object, what: str, source: str, seq: str,
+    joint: str | None,
+) -> tuple[float, ...]:
+    """``items`` with ``items[index]`` set to ``float(new)``, or a MotionError if not a number."""
+    try:
+        number = float(new)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise _error(source, f"new {what} {_quote(new)} is not a number", seq=seq,
+                     joint=joint) from None
+    return items[:index] + (number,) + items[index + 1 :]
+
+
+def _joint_pose(pose: object, source: str) -> JointPose | None:
+    """A START_POSE as a read-only JointPose (None if it names no joint). Values must be numbers;
+    the joints and values are checked by ``validate``."""
+    if not isinstance(pose, Mapping):
+        raise _error(source, "start_pose must map joint names to values [rad], got "
+                     f"{type(pose).__name__}", part="START_POSE")
+    values: dict[Any, float] = {}
+    for name, value in pose.items():
+        try:
+            values[name] = float(value)
+        except (TypeError, ValueError):
+            raise _error(source, f"value {_quote(value)} is not a number", part="START_POSE",
+                         joint=str(name)) from None
+    return JointPose(values) if values else None
+
+
+def _initial_pose(initial: Any, source: str) -> np.ndarray:
+    """The initial pose as a float array of shape (22,), checked for shape and finiteness."""
+    try:
+        q0 = np.array(initial, dtype=float)
+    except (TypeError, ValueError):
+        raise _error(source, "initial pose must be 22 numbers [rad] in JOINT_NAMES order") from None
+    if q0.shape != (len(JOINT_NAMES),):
+        raise _error(source, f"initial pose must have shape ({len(JOINT_NAMES)},) in JOINT_NAMES "
+                     f"order, got {q0.shape}")
+    if not np.all(np.isfinite(q0)):
+        raise _error(source, "initial pose has non-finite values")
+    return q0
+
+
+def _known_ids(sequences: Iterable[Sequence]) -> str:
+    """Up to five SEQ ids for a message."""
+    ids = [s.id for s in sequences]
+    shown = ", ".join(_quote(i, 32) for i in ids[:5])
+    return (shown + (", ..." if len(ids) > 5 else "")) or "none"

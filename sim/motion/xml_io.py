@@ -1,0 +1,471 @@
+"""Motion files as XML: reading (hardened lxml parsing) and writing.
+
+The format and its semantics are described in the ``sim.motion`` package docstring.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import stat
+from collections.abc import Iterable
+from typing import Any
+
+from lxml import etree
+
+from sim.files import atomic_write
+from sim.joints import BY_NAME
+from sim.motion.errors import _at_line, _error, _quote, _unknown_joint
+from sim.motion.model import Motion, PlayItem, Sequence, _interval_times
+from sim.motion.validation import (
+    TIME_TYPES,
+    _check_joint_values,
+    _check_play_item,
+    _check_seq_header,
+    _check_start_joint,
+    _check_times,
+)
+
+MAX_FILE_BYTES = 2_000_000
+"""Largest motion input accepted [bytes], checked before any parsing."""
+
+# Any DTD could declare entities, so the markers are refused in every common encoding before
+# libxml2 sees them. The tree is checked again after parsing, in case another encoding was used.
+_DTD_MARKERS: tuple[bytes, ...] = tuple(
+    marker.encode(enc)
+    for marker in ("<!DOCTYPE", "<!ENTITY")
+    for enc in ("utf-8", "utf-16-le", "utf-16-be", "utf-32-le", "utf-32-be")
+)
+_DTD_REFUSED = "DTDs and entities are not allowed in motion files (<!DOCTYPE>/<!ENTITY>)"
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+_NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
+_UINT = re.compile(r"[0-9]+\Z")
+_DECL_ENCODING = re.compile(r"""\A(\ufeff?<\?xml[^>]*?\bencoding\s*=\s*)(["'])[^"']*\2""")
+_XML_DECLARATION = b'<?xml version="1.0" encoding="UTF-8"?>\n'
+
+
+# --------------------------------------------------------------------------------------------
+# Reading
+
+
+def _check_size(size: int, source: str, what: str) -> None:
+    """Refuse input over MAX_FILE_BYTES, before any parsing."""
+    if size > MAX_FILE_BYTES:
+        raise _error(source, f"{what} is {size} bytes, over the {MAX_FILE_BYTES}-byte limit "
+                     "(MAX_FILE_BYTES)")
+
+
+def _to_bytes(data: bytes | str, source: str) -> bytes:
+    """The raw document bytes. A str is encoded as UTF-8 (its declared encoding is set to match)."""
+    if isinstance(data, str):
+        _check_size(len(data), source, "input")  # each char is at least one byte
+        data = _DECL_ENCODING.sub(r"\1\2UTF-8\2", data, count=1).encode("utf-8", "surrogatepass")
+    elif isinstance(data, (bytes, bytearray, memoryview)):
+        data = bytes(data)
+    else:
+        raise TypeError(f"parse_motion needs bytes or str, got {type(data).__name__}")
+    _check_size(len(data), source, "input")
+    return data
+
+
+def _parse_xml(raw: bytes, source: str) -> etree._Element:
+    """Parse with a locked-down lxml parser. DTDs/entities are refused before and after parsing."""
+    if any(marker in raw for marker in _DTD_MARKERS):
+        raise _error(source, _DTD_REFUSED)
+    parser = etree.XMLParser(
+        resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
+        huge_tree=False, remove_comments=True, remove_pis=True,
+    )
+    try:
+        root = etree.fromstring(raw, parser)
+    except etree.XMLSyntaxError as exc:
+        raise _error(source, f"malformed XML at line {exc.lineno}: {exc.msg}") from None
+    except ValueError as exc:  # lxml refuses some inputs (e.g. bad encodings) this way
+        raise _error(source, f"malformed XML: {exc}") from None
+    docinfo = root.getroottree().docinfo
+    if docinfo.doctype or docinfo.internalDTD is not None or docinfo.externalDTD is not None:
+        raise _error(source, _DTD_REFUSED)
+    if next(root.iter(etree.Entity), None) is not None:
+        raise _error(source, _DTD_REFUSED)
+    return root
+
+
+def parse_motion(data: bytes | str, *, source: str = "<string>") -> Motion:
+    """Parse and validate a motion document (Figure 4.1 format, plus the optional START_POSE
+    and PLAY).
+
+    Args:
+        data: The XML document, as bytes, or as str (then encoded as UTF-8).
+        source: Name used in error messages (e.g. the file name).
+
+    Raises:
+        MotionError: malformed, refused or invalid input (see the ``sim.motion`` package
+            docstring).
+    """
+    root = _parse_xml(_to_bytes(data, source), source)
+    return _motion_from_root(root, source)
+
+
+def read_motion(path: str | os.PathLike[str]) -> Motion:
+    """Read and validate a motion file. Its path is the ``source`` in error messages.
+
+    The size is checked with ``os.stat`` before reading. Read errors are raised as MotionError.
+    """
+    source = os.fspath(path)
+    try:
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            raise _error(source, "not a regular file")
+        _check_size(info.st_size, source, "file")
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_FILE_BYTES + 1)  # bounded even if the file grew meanwhile
+    except OSError as exc:
+        raise _error(source, f"cannot read file: {exc.strerror or exc}") from None
+    _check_size(len(raw), source, "file")
+    return parse_motion(raw, source=source)
+
+
+def _children(
+    el: etree._Element, allowed: tuple[str, ...], source: str, *, part: str | None = None,
+    seq: str | None = None,
+) -> list[etree._Element]:
+    """Child elements of a container. Unknown tags and non-blank text are errors."""
+    _check_blank(el.text, el, source, part=part, seq=seq)
+    out: list[etree._Element] = []
+    for child in el:
+        _check_blank(child.tail, el, source, part=part, seq=seq)
+        if not isinstance(child.tag, str):
+            continue  # comments / PIs are removed by the parser; skip anything else of the kind
+        if child.tag not in allowed:
+            expected = ", ".join(f"<{t}>" for t in allowed) or "nothing"
+            raise _error(source, f"unexpected element <{_quote(child.tag, 40)[1:-1]}> in "
+                         f"<{el.tag}> (expected {expected})", part=part, seq=seq,
+                         line=child.sourceline)
+        out.append(child)
+    return out
+
+
+def _check_blank(text: str | None, el: etree._Element, source: str, **where: Any) -> None:
+    """Refuse stray text in a container element (it would otherwise be silently ignored)."""
+    if text is not None and text.strip():
+        raise _error(source, f"unexpected text {_quote(text.strip(), 32)} in <{el.tag}>",
+                     line=el.sourceline, **where)
+
+
+def _leaf_text(el: etree._Element, source: str, **where: Any) -> str:
+    """Text of an element that must have no children."""
+    if len(el):
+        raise _error(source, f"unexpected element inside <{el.tag}>", line=el.sourceline, **where)
+    return el.text or ""
+
+
+def _attrs(
+    el: etree._Element, required: tuple[str, ...], optional: tuple[str, ...], source: str,
+    **where: Any,
+) -> dict[str, str]:
+    """Attributes of ``el``. Missing required or unknown ones are errors."""
+    attrs = {str(k): str(v) for k, v in el.attrib.items()}
+    for name in attrs:
+        if name not in required and name not in optional:
+            raise _error(source, f"unexpected attribute {_quote(name, 32)} on <{el.tag}>",
+                         line=el.sourceline, **where)
+    for name in required:
+        if name not in attrs:
+            raise _error(source, f"<{el.tag}> has no {name!r} attribute", line=el.sourceline,
+                         **where)
+    return attrs
+
+
+def _uint(text: str) -> int | None:
+    """A non-negative decimal integer, or None."""
+    text = text.strip()
+    if not _UINT.match(text):
+        return None
+    try:
+        return int(text)
+    except ValueError:  # beyond Python's int-parsing digit limit
+        return None
+
+
+def _parse_floats(
+    text: str, what: str, source: str, line: int | None, **where: Any,
+) -> tuple[float, ...]:
+    """Whitespace-separated decimal numbers. Non-numeric and non-finite tokens are errors."""
+    out: list[float] = []
+    for i, token in enumerate(text.split()):
+        if _NON_FINITE.match(token):
+            raise _error(source, f"non-finite {what} {_quote(token)} at position {i}; numbers "
+                         "must be finite", line=line, **where)
+        if not _NUMBER.match(token):
+            raise _error(source, f"non-numeric {what} {_quote(token)} at position {i}", line=line,
+                         **where)
+        number = float(token)
+        if not math.isfinite(number):
+            raise _error(source, f"non-finite {what} {_quote(token)} at position {i} (overflows)",
+                         line=line, **where)
+        out.append(number)
+    return tuple(out)
+
+
+def _motion_from_root(root: etree._Element, source: str) -> Motion:
+    """Build a Motion from a parsed <GLOBAL_DEF> tree."""
+    if root.tag != "GLOBAL_DEF":
+        raise _error(source, f"root element is <{_quote(root.tag, 40)[1:-1]}>; expected "
+                     "<GLOBAL_DEF>", line=root.sourceline)
+    _attrs(root, (), (), source)
+    parts: dict[str, etree._Element] = {}
+    for child in _children(root, ("DEFINE", "START_POSE", "MOTION_DEF", "PLAY"), source):
+        if child.tag in parts:
+            raise _error(source, f"more than one <{child.tag}> element", line=child.sourceline)
+        parts[child.tag] = child
+    for tag in ("DEFINE", "MOTION_DEF"):
+        if tag not in parts:
+            raise _error(source, f"missing <{tag}> element in <GLOBAL_DEF>", line=root.sourceline)
+    numbers = _read_define(parts["DEFINE"], source)
+    joints = tuple(numbers[n] for n in sorted(numbers))
+    start_pose = (_read_start_pose(parts["START_POSE"], numbers, source)
+                  if "START_POSE" in parts else None)
+    sequences = _read_sequences(parts["MOTION_DEF"], numbers, source)
+    play = _read_play(parts["PLAY"], sequences, source) if "PLAY" in parts else None
+    return Motion(joints, sequences, play, source=source, start_pose=start_pose)
+
+
+def _read_define(el: etree._Element, source: str) -> dict[int, str]:
+    """DEFINE -> {number: joint name}. Unknown names and duplicate numbers or names are errors."""
+    _attrs(el, (), (), source, part="DEFINE")
+    numbers: dict[int, str] = {}
+    for jd in _children(el, ("JOINT_DEF",), source, part="DEFINE"):
+        attrs = _attrs(jd, ("number",), (), source, part="DEFINE")
+        number = _uint(attrs["number"])
+        if number is None:
+            raise _error(source, f"JOINT_DEF number {_quote(attrs['number'])} is not a "
+                         "non-negative integer", part="DEFINE", line=jd.sourceline)
+        name = _leaf_text(jd, source, part="DEFINE").strip()
+        if name not in BY_NAME:
+            raise _error(source, _unknown_joint(name), part="DEFINE", line=jd.sourceline)
+        if number in numbers:
+            raise _error(source, f"duplicate JOINT_DEF number {number} (used by "
+                         f"{numbers[number]!r} and {name!r})", part="DEFINE", line=jd.sourceline)
+        if name in numbers.values():
+            raise _error(source, f"duplicate JOINT_DEF name {name!r}", part="DEFINE",
+                         line=jd.sourceline)
+        numbers[number] = name
+    return numbers
+
+
+def _read_start_pose(
+    el: etree._Element, numbers: dict[int, str], source: str,
+) -> dict[str, float]:
+    """START_POSE -> {joint name: value [rad]}, in file order, each JOINT checked with its line.
+
+    A JOINT id may be a DEFINE name or number; each joint appears at most once, with one value.
+    """
+    _attrs(el, (), (), source, part="START_POSE")
+    define = frozenset(numbers.values())
+    pose: dict[str, float] = {}
+    lines: dict[str, int | None] = {}
+    for joint_el in _children(el, ("JOINT",), source, part="START_POSE"):
+        line = joint_el.sourceline
+        attrs = _attrs(joint_el, ("id",), (), source, part="START_POSE")
+        name = _resolve_joint_id(attrs["id"].strip(), numbers, None, source, line,
+                                 part="START_POSE")
+        if name in pose:
+            raise _error(source, f"duplicate JOINT in START_POSE (first at line {lines[name]})",
+                         part="START_POSE", joint=name, line=line)
+        text = _leaf_text(joint_el, source, part="START_POSE", joint=name)
+        values = _parse_floats(text, "value", source, line, part="START_POSE", joint=name)
+        if len(values) != 1:
+            raise _error(source, f"has {len(values)} values; a START_POSE JOINT holds exactly "
+                         "one", part="START_POSE", joint=name, line=line)
+        with _at_line(line):
+            _check_start_joint(name, values[0], define, source)
+        pose[name], lines[name] = values[0], line
+    if not pose:
+        raise _error(source, "has no JOINT elements (leave START_POSE out for no start pose)",
+                     part="START_POSE", line=el.sourceline)
+    return pose
+
+
+def _read_sequences(
+    el: etree._Element, numbers: dict[int, str], source: str,
+) -> tuple[Sequence, ...]:
+    """All SEQs of MOTION_DEF, in document order."""
+    _attrs(el, (), (), source)
+    ids: set[str] = set()
+    seqs: list[Sequence] = []
+    for seq_el in _children(el, ("SEQ",), source):
+        seq = _read_seq(seq_el, numbers, ids, source)
+        ids.add(seq.id)
+        seqs.append(seq)
+    return tuple(seqs)
+
+
+def _read_seq(el: etree._Element, numbers: dict[int, str], ids: set[str], source: str) -> Sequence:
+    """One SEQ: its JOINTs and TIME_DEF, checked with line numbers."""
+    attrs = _attrs(el, ("id",), ("comment",), source)
+    seq_id, comment = attrs["id"], attrs.get("comment", "")
+    with _at_line(el.sourceline):
+        _check_seq_header(seq_id, comment, ids, source)
+    joints: dict[str, tuple[float, ...]] = {}
+    lines: dict[str, int | None] = {}
+    time_el: etree._Element | None = None
+    for child in _children(el, ("JOINT", "TIME_DEF"), source, seq=seq_id):
+        if child.tag == "TIME_DEF":
+            if time_el is not None:
+                raise _error(source, "more than one <TIME_DEF>", seq=seq_id, line=child.sourceline)
+            time_el = child
+            continue
+        name, values = _read_joint(child, numbers, seq_id, source)
+        if name in joints:
+            raise _error(source, f"duplicate JOINT in SEQ (first at line {lines[name]})",
+                         seq=seq_id, joint=name, line=child.sourceline)
+        joints[name], lines[name] = values, child.sourceline
+    if time_el is None:
+        raise _error(source, "missing <TIME_DEF>", seq=seq_id, line=el.sourceline)
+    time_type, numbers_read = _read_time_def(time_el, seq_id, source)
+    if not joints:
+        raise _error(source, "has no via points (no JOINT elements)", seq=seq_id,
+                     line=el.sourceline)
+    seq = _build_sequence(seq_id, comment, time_type, numbers_read, joints)
+    with _at_line(time_el.sourceline):
+        _check_times(seq, source)
+    define = frozenset(numbers.values())
+    for name, values in seq.values.items():
+        with _at_line(lines[name]):
+            _check_joint_values(seq_id, name, values, seq.n_points, define, source)
+    return seq
+
+
+def _build_sequence(
+    seq_id: str, comment: str, time_type: str, numbers: tuple[float, ...],
+    joints: dict[str, tuple[float, ...]],
+) -> Sequence:
+    """Resolve TIME_DEF numbers to times. For one interval value, the first JOINT gives k."""
+    if time_type == "explicit":
+        return Sequence(seq_id, comment, numbers, joints, "explicit", None)
+    k = len(next(iter(joints.values()))) if len(numbers) == 1 else len(numbers)
+    return Sequence(seq_id, comment, _interval_times(numbers, k), joints, "interval", numbers)
+
+
+def _read_joint(
+    el: etree._Element, numbers: dict[int, str], seq_id: str, source: str,
+) -> tuple[str, tuple[float, ...]]:
+    """One JOINT -> (joint name, values [rad]). The id may be a DEFINE name or number."""
+    attrs = _attrs(el, ("id",), (), source, seq=seq_id)
+    name = _resolve_joint_id(attrs["id"].strip(), numbers, seq_id, source, el.sourceline)
+    text = _leaf_text(el, source, seq=seq_id, joint=name)
+    return name, _parse_floats(text, "value", source, el.sourceline, seq=seq_id, joint=name)
+
+
+def _resolve_joint_id(
+    joint_id: str, numbers: dict[int, str], seq_id: str | None, source: str, line: int | None,
+    *, part: str | None = None,
+) -> str:
+    """Map a JOINT id (a DEFINEd name or DEFINE number) to a joint name."""
+    if joint_id in numbers.values():
+        return joint_id
+    number = _uint(joint_id)
+    if number is not None:
+        if number in numbers:
+            return numbers[number]
+        raise _error(source, "is not a DEFINE number", part=part, seq=seq_id,
+                     joint=joint_id, line=line)
+    if joint_id in BY_NAME:
+        raise _error(source, "is not in DEFINE (add a JOINT_DEF for it)", part=part, seq=seq_id,
+                     joint=joint_id, line=line)
+    raise _error(source, f"JOINT id: {_unknown_joint(joint_id)}", part=part, seq=seq_id,
+                 line=line)
+
+
+def _read_time_def(el: etree._Element, seq_id: str, source: str) -> tuple[str, tuple[float, ...]]:
+    """TIME_DEF -> (type, its numbers [s] as written)."""
+    attrs = _attrs(el, ("type",), (), source, seq=seq_id)
+    time_type = attrs["type"].strip()
+    if time_type not in TIME_TYPES:
+        raise _error(source, f"unknown TIME_DEF type {_quote(time_type)} (expected 'explicit' or "
+                     "'interval')", seq=seq_id, line=el.sourceline)
+    what = "time" if time_type == "explicit" else "interval"
+    text = _leaf_text(el, source, seq=seq_id)
+    return time_type, _parse_floats(text, what, source, el.sourceline, seq=seq_id)
+
+
+def _read_play(
+    el: etree._Element, sequences: tuple[Sequence, ...], source: str,
+) -> tuple[PlayItem, ...]:
+    """PLAY -> items, each checked (known SEQ, positive integer repeat) with its line."""
+    _attrs(el, (), (), source, part="PLAY")
+    by_id = {s.id: s for s in sequences}
+    items: list[PlayItem] = []
+    for item_el in _children(el, ("ITEM",), source, part="PLAY"):
+        attrs = _attrs(item_el, ("seq",), ("repeat",), source, part="PLAY")
+        seq_id = attrs["seq"]
+        _leaf_text(item_el, source, part="PLAY", seq=seq_id)
+        _check_blank(item_el.text, item_el, source, part="PLAY", seq=seq_id)
+        raw_repeat = attrs.get("repeat", "1")
+        repeat = _uint(raw_repeat)
+        # a bad repeat is kept as written so the shared check can quote it
+        item = PlayItem(seq_id, raw_repeat if repeat is None else repeat)  # type: ignore[arg-type]
+        with _at_line(item_el.sourceline):
+            _check_play_item(item, by_id, source)
+        items.append(item)
+    return tuple(items)
+
+
+# --------------------------------------------------------------------------------------------
+# Writing
+
+
+def _numbers_text(numbers: Iterable[float]) -> str:
+    """Space-separated ``repr`` floats (round-trip exact), padded as in Figure 4.1."""
+    return " " + " ".join(repr(float(x)) for x in numbers) + " "
+
+
+def motion_to_bytes(motion: Motion) -> bytes:
+    """Serialize to pretty-printed UTF-8 XML with a declaration.
+
+    Joints are written by name, DEFINE numbers are 0..n-1, and TIME_DEF is written as it was read
+    (explicit times or the interval values). START_POSE (after DEFINE) and PLAY are written only
+    if the motion has them.
+    """
+    root = etree.Element("GLOBAL_DEF")
+    define = etree.SubElement(root, "DEFINE")
+    for number, name in enumerate(motion.joints):
+        etree.SubElement(define, "JOINT_DEF", {"number": str(number)}).text = f" {name} "
+    if motion.start_pose:
+        start_pose = etree.SubElement(root, "START_POSE")
+        for name, value in motion.start_pose.items():
+            etree.SubElement(start_pose, "JOINT", {"id": name}).text = _numbers_text((value,))
+    motion_def = etree.SubElement(root, "MOTION_DEF")
+    for seq in motion.sequences:
+        _seq_element(motion_def, seq)
+    if motion.play is not None:
+        play = etree.SubElement(root, "PLAY")
+        for item in motion.play:
+            etree.SubElement(play, "ITEM", {"seq": item.seq, "repeat": str(item.repeat)})
+    return _XML_DECLARATION + etree.tostring(root, pretty_print=True, encoding="UTF-8")
+
+
+def _seq_element(parent: etree._Element, seq: Sequence) -> None:
+    """Append one <SEQ> (JOINTs in stored order, then TIME_DEF) to ``parent``."""
+    attrib = {"id": seq.id, "comment": seq.comment} if seq.comment else {"id": seq.id}
+    el = etree.SubElement(parent, "SEQ", attrib)
+    for name, values in seq.values.items():
+        etree.SubElement(el, "JOINT", {"id": name}).text = _numbers_text(values)
+    numbers = seq.intervals if seq.time_type == "interval" and seq.intervals else seq.times
+    etree.SubElement(el, "TIME_DEF", {"type": seq.time_type}).text = _numbers_text(numbers)
+
+
+def write_motion(motion: Motion, path: str | os.PathLike[str]) -> None:
+    """Write atomically (``sim.files.atomic_write``: temp file, fsync, ``os.replace``).
+
+    On any error the previous file is untouched and the temp file is removed. OS errors are
+    raised as MotionError naming the path. A new file gets mode 0o644; a replaced file keeps
+    its mode.
+    """
+    target = os.fspath(path)
+    data = motion_to_bytes(motion)  # serialize first: a failure here touches no file at all
+    try:
+        atomic_write(target, data)
+    except OSError as exc:
+        raise _error(target, f"cannot write file: {exc.strerror or exc}") from None
