@@ -21,6 +21,8 @@ is kept in memory while the job runs and written when it ends.
 
 from __future__ import annotations
 
+import os
+import shutil
 import threading
 import time
 from collections import deque
@@ -30,12 +32,15 @@ from typing import Any
 
 from app.errors import Conflict, NotFound, QueueFull
 from app.storage import ACTIVE_STATES, TERMINAL_STATES, Storage, atomic_write
-from app.worker import WorkerHandle
+from app.worker import STAGING, WorkerHandle
 from sim.spec import RunSpec
 
 DEFAULT_MAX_QUEUE = 8
 KEEP_ENDED = 100
 """Ended jobs kept in memory (older ones are read back from the history)."""
+MAX_ATTEMPTS = 2
+"""A job is handed to a worker at most this often: again only if the worker died before it
+started the job."""
 INTERRUPTED = "interrupted: the server stopped before the job finished"
 """The error of a job that a server shut down (or a crashed server left) queued or running."""
 
@@ -71,6 +76,8 @@ class Job:
     finished: float | None = None
     cancel_requested: bool = False
     version: int = 0
+    started_by_worker: bool = False  # the worker said "started" (a job it never started is retried)
+    attempts: int = 0
     frame: dict[str, Any] | None = field(default=None, repr=False)  # the latest frame message
 
     def snapshot(self) -> dict[str, Any]:
@@ -117,6 +124,7 @@ class JobManager:
         self._running: Job | None = None
         self._cond = threading.Condition()
         self._closing = False
+        self._frame_listeners: dict[int, set[Callable[[], None]]] = {}
         self._thread: threading.Thread | None = None
         self.worker_restarts = 0
 
@@ -190,6 +198,30 @@ class JobManager:
                 return dict(job.frame) if job.frame is not None else None
         self.get(job_id)  # NotFound for an unknown id
         return None
+
+    def listen_frames(self, job_id: int, callback: Callable[[], None]) -> Callable[[], None]:
+        """Call ``callback()`` (from the dispatcher thread; it must be quick and must not block)
+        after each new frame of job ``job_id`` and when the job ends. Returns the function that
+        stops it."""
+        with self._cond:
+            self._frame_listeners.setdefault(job_id, set()).add(callback)
+
+        def stop() -> None:
+            with self._cond:
+                listeners = self._frame_listeners.get(job_id)
+                if listeners is not None:
+                    listeners.discard(callback)
+                    if not listeners:
+                        del self._frame_listeners[job_id]
+
+        return stop
+
+    def _tell_frame_listeners(self, job_id: int) -> None:
+        for callback in list(self._frame_listeners.get(job_id, ())):
+            try:
+                callback()
+            except Exception:  # a listener whose loop has closed
+                pass
 
     def list(self, *, limit: int = 100, offset: int = 0) -> list[dict[str, Any]]:
         """Jobs, newest first (live state for this server's jobs)."""
@@ -268,9 +300,10 @@ class JobManager:
 
     def _task(self, job: Job) -> dict[str, Any]:
         return {"job_id": job.id, "kind": job.kind, "spec": job.request, "motion_xml": job.motion_xml,
-                "out_dir": str(self.storage.job_dir(job.id))}
+                "out_dir": str(self.storage.job_dir(job.id) / STAGING)}
 
     def _run(self, job: Job, worker: WorkerHandle) -> None:
+        job.attempts += 1
         worker.submit(self._task(job))
         cancel_deadline: float | None = None
         while True:
@@ -284,6 +317,15 @@ class JobManager:
                 msg = self._drain(worker, job)
                 if msg is not None and self._handle(job, msg):
                     return
+                if not job.started_by_worker and job.attempts < MAX_ATTEMPTS and not job.cancel_requested:
+                    # the worker died before it took the job up (e.g. killed while idle): the job
+                    # never ran, so it runs on a fresh worker
+                    with self._cond:
+                        self._discard_worker()
+                        worker = self._ensure_worker()
+                    job.attempts += 1
+                    worker.submit(self._task(job))
+                    continue
                 with self._cond:
                     reason = f"the worker process {worker.exit_reason()} while running the job"
                     self._discard_worker()
@@ -315,8 +357,12 @@ class JobManager:
         """Apply one message of the running job; True once the job has ended."""
         kind = msg.get("type")
         with self._cond:
+            if kind == "started":
+                job.started_by_worker = True
+                return False
             if kind == "frame":
                 job.frame = msg  # no version bump: the progress stream must not follow frames
+                self._tell_frame_listeners(job.id)
                 return False
             if kind == "progress":
                 job.progress = {"fraction": msg["fraction"], "iteration": msg["iteration"],
@@ -325,6 +371,7 @@ class JobManager:
                 return False
             if kind == "done":
                 job.summary = msg["summary"]
+                self._promote(job, msg.get("files", []))
                 job.files = list(dict.fromkeys(job.files + msg.get("files", [])))
                 job.progress = msg.get("progress", job.progress)
                 self._finish(job, "done")
@@ -337,6 +384,16 @@ class JobManager:
                 return True
             return False
 
+    def _promote(self, job: Job, names: list[str]) -> None:
+        """Move a finished job's files from its staging folder into its folder."""
+        folder = self.storage.job_dir(job.id)
+        staging = folder / STAGING
+        for name in names:
+            src = staging / name
+            if src.is_file():
+                os.replace(src, folder / name)
+        shutil.rmtree(staging, ignore_errors=True)
+
     def _end_stopped(self, job: Job) -> None:
         """End a job the worker stopped: cancelled if a client asked, else the server shut down."""
         if job.cancel_requested:
@@ -348,6 +405,8 @@ class JobManager:
         """End a job (call with the lock held) and record it."""
         assert state in TERMINAL_STATES and job.state in ACTIVE_STATES
         job.state, job.error, job.finished = state, error, time.time()
+        if state != "done":  # what its worker wrote is not the output of a finished job
+            shutil.rmtree(self.storage.jobs_dir / str(job.id) / STAGING, ignore_errors=True)
         job.version += 1
         job.motion_xml = b""  # it is in the job's folder; keep memory bounded
         self.storage.history.update(job.id, state=state, error=error, finished=job.finished,
@@ -355,4 +414,5 @@ class JobManager:
         ended = [i for i, j in self._jobs.items() if j.state in TERMINAL_STATES]
         for old in ended[: max(0, len(ended) - KEEP_ENDED)]:
             del self._jobs[old]  # the history has them
+        self._tell_frame_listeners(job.id)
         self._cond.notify_all()

@@ -97,7 +97,7 @@ def run_experiment(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     from app.experiment_files import run_and_save
 
     exp = run_and_save(spec, motion, out_dir=ctx.out_dir, progress=ctx.progress, monitor=ctx.monitor)
-    return Outcome(exp.summary, exp.trace, exp.to_dict())
+    return Outcome(exp.summary, exp.trace, dict(exp.to_dict(), corrected_motion="corrected.xml"))
 
 
 KINDS: dict[str, Kind] = {k.name: k for k in (

@@ -35,6 +35,7 @@ import fcntl
 import json
 import os
 import re
+import shutil
 import stat
 import threading
 from collections.abc import Callable
@@ -178,6 +179,9 @@ class Storage:
         self._lock_fd = fd
         for stray in self.motions_dir.glob(".*.tmp"):
             stray.unlink(missing_ok=True)
+        # what a worker wrote for a job no server recorded as done (app.worker.STAGING)
+        for staging in self.jobs_dir.glob("*/.run"):
+            shutil.rmtree(staging, ignore_errors=True)
 
     def release(self) -> None:
         """Give the workspace up (closes the lock file)."""

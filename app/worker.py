@@ -49,6 +49,17 @@ PROGRESS_MIN_INTERVAL_S = 0.02
 much faster than real time, and 50 messages a second are plenty for a progress bar."""
 FRAME_HZ = 60
 """Most frame messages a second of wall time (the first step of each run is always sent)."""
+PARENT_CHECK_S = 0.25
+"""How often the worker looks whether the server that started it is still there [s]."""
+WORKER_NICE = 10
+"""The worker's niceness. The physics takes a whole core; on this 2-core machine the server's
+requests and live frames share the other with whatever else runs, and when the scheduler had to
+choose it let them wait behind the physics (``python -m app.load``: p99 103-153 ms at 50 pollers).
+Niced, the physics takes what the server leaves."""
+STAGING = ".run"
+"""The job's files are written into ``jobs/<id>/.run/``; the server moves them into ``jobs/<id>/``
+when it records the job as done, so a job the server gave up (it crashed) leaves no file that
+claims to be its output (``app.storage.Storage.acquire`` removes stale staging folders)."""
 
 
 class JobCancelled(Exception):
@@ -326,22 +337,37 @@ def _write_json(path: Path, obj: Any) -> None:
     atomic_write_json(path, obj)
 
 
+def _watch_parent(ppid: int) -> None:
+    """End this process at once when the server that started it is gone (its parent changes)."""
+    while True:
+        time.sleep(PARENT_CHECK_S)
+        if os.getppid() != ppid:
+            # No flush, no clean-up: nobody reads the queues any more (a queue's feeder thread
+            # would block on the full pipe for ever), and nothing of the job is worth keeping.
+            os._exit(0)
+
+
 def worker_main(tasks: Any, events: Any, cancel: Any) -> None:
     """The worker process: import the simulation, then run tasks until told to stop (None).
 
-    It also stops when its parent (the server) is gone.
+    It ends within ``PARENT_CHECK_S`` when its parent (the server) is gone, mid-job too.
     """
+    import threading
+
+    ppid = os.getppid()
+    threading.Thread(target=_watch_parent, args=(ppid,), name="parent-watch", daemon=True).start()
+    try:
+        os.nice(WORKER_NICE)
+    except OSError:  # not allowed here: the physics keeps its priority
+        pass
     import sim.runner  # noqa: F401  (warm: the first job does not pay for the imports)
     import sim.trace_io  # noqa: F401
 
     events.put({"type": "ready", "pid": os.getpid()})
-    parent = mp.parent_process()
     while True:
         try:
             task = tasks.get(timeout=1.0)
         except queue.Empty:
-            if parent is not None and not parent.is_alive():
-                return
             continue
         if task is None:
             return

@@ -87,7 +87,10 @@ def _marks(label: str, color: str, size: float = 5.0) -> dict:
 
 
 def _column(columns: Mapping[str, list], name: str) -> np.ndarray:
-    return np.array([np.nan if v is None else v for v in columns[name]], dtype=float)
+    values = columns[name]
+    if isinstance(values, np.ndarray):
+        return values.astype(float, copy=False)
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
 def _bins(t: np.ndarray, dt: float) -> np.ndarray:

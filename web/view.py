@@ -60,7 +60,10 @@ class Replay:
         from sim.joints import JOINT_NAMES
 
         def arr(name: str) -> np.ndarray:
-            return np.array([np.nan if v is None else v for v in columns[name]], dtype=float)
+            values = columns[name]
+            if isinstance(values, np.ndarray):
+                return values.astype(float, copy=False)
+            return np.array([np.nan if v is None else v for v in values], dtype=float)
 
         self.job = job
         self.columns = columns
@@ -379,7 +382,7 @@ class View:
     def show_charts(self, job: dict[str, Any], columns: dict[str, list]) -> None:
         """Fill the charts from a finished job: its trace and, for a correcting job, its regular
         run, adjustments and result."""
-        from app.traces import read_trace
+        from app.traces import read_arrays
 
         files = job.get("files") or []
         path = lambda name: self.session.storage.job_file(job["id"], name, files)  # noqa: E731
@@ -393,9 +396,9 @@ class View:
                 if "result.json" in files:
                     joints = json.loads(path("result.json").read_text()).get("joints", joints)
                 self._set_chart(self.g_joint_plot,
-                                plots.joints_chart(read_trace(path("regular.csv")), columns, joints))
+                                plots.joints_chart(read_arrays(path("regular.csv")), columns, joints))
             if "adjustments.csv" in files:
-                self._set_chart(self.g_adjust_plot, plots.adjustments_chart(read_trace(path("adjustments.csv"))))
+                self._set_chart(self.g_adjust_plot, plots.adjustments_chart(read_arrays(path("adjustments.csv"))))
             if "result.json" in files:
                 result = json.loads(path("result.json").read_text())
                 if "iterations" in result:
@@ -407,10 +410,10 @@ class View:
 
     def load_replay(self, job: dict[str, Any]) -> None:
         """Load a finished job's trace, show its first frame and fill the charts."""
-        from app.traces import read_trace
+        from app.traces import read_arrays
 
         path = self.session.storage.job_file(job["id"], "trace.csv", job.get("files") or [])
-        replay = Replay(job, read_trace(path))
+        replay = Replay(job, read_arrays(path))
         with self._lock:
             self.replay = replay
             self.scene.set_slope(replay.slope)

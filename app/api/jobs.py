@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import time
 from typing import Annotated, Any
 
 from fastapi import Path, Query, Request
@@ -17,15 +18,15 @@ from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
 from app.jsonsafe import finite
 from app.storage import TERMINAL_STATES
-from app.traces import read_trace
+from app.traces import json_column, read_arrays
 
 api = router(prefix="/api/jobs", tags=["jobs"])
 
 JobId = Annotated[int, Path(ge=1, le=2**53, description="job id")]
 EVENT_POLL_S = 0.1
-FRAME_POLL_S = 1.0 / 60.0
-"""How often the frames stream looks at the job's latest frame (the worker sends at most 60 a
-second; the server keeps only the latest, so one that is replaced between two looks is skipped)."""
+FRAME_IDLE_S = 0.5
+"""Longest wait of the frames stream for a new frame before it looks at the job, the client and
+the server's shutdown again [s] (a new frame wakes it at once)."""
 HEARTBEAT_S = 10.0
 
 
@@ -128,29 +129,40 @@ async def frame(job_id: JobId, session: SessionDep) -> dict[str, Any]:
 async def frames(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
     session.jobs.get(job_id)  # 404 before the stream starts
     stopping = request.app.state.stopping
+    loop = asyncio.get_running_loop()
+    wake = asyncio.Event()
+    # woken by each frame the dispatcher receives, not polled: a poll every 1/60 s saw 37 of the
+    # worker's 60 frames a second under load (python -m app.load)
+    unlisten = session.jobs.listen_frames(job_id, lambda: loop.call_soon_threadsafe(wake.set))
 
     async def stream():
-        seq, quiet = None, 0.0
-        while True:
-            snapshot = session.jobs.get(job_id)  # before the frame: the last one is not missed
-            latest = session.jobs.frame(job_id)
-            if latest is not None and latest.get("seq") != seq:
-                seq = latest.get("seq")
-                yield f"event: frame\ndata: {json.dumps(finite(latest))}\n\n"
-                quiet = 0.0
-            if snapshot["state"] in TERMINAL_STATES:
-                yield _event("end", snapshot)
-                return
-            if stopping.is_set():
-                yield _event("close", snapshot)  # the server is shutting down
-                return
-            if quiet >= HEARTBEAT_S:
-                yield ": keep-alive\n\n"
-                quiet = 0.0
-            await asyncio.sleep(FRAME_POLL_S)
-            quiet += FRAME_POLL_S
-            if await request.is_disconnected():
-                return
+        seq, last_sent = None, time.monotonic()
+        try:
+            while True:
+                wake.clear()
+                snapshot = session.jobs.get(job_id)  # before the frame: the last one is not missed
+                latest = session.jobs.frame(job_id)
+                if latest is not None and latest.get("seq") != seq:
+                    seq = latest.get("seq")
+                    yield f"event: frame\ndata: {json.dumps(finite(latest))}\n\n"
+                    last_sent = time.monotonic()
+                if snapshot["state"] in TERMINAL_STATES:
+                    yield _event("end", snapshot)
+                    return
+                if stopping.is_set():
+                    yield _event("close", snapshot)  # the server is shutting down
+                    return
+                if time.monotonic() - last_sent >= HEARTBEAT_S:
+                    yield ": keep-alive\n\n"
+                    last_sent = time.monotonic()
+                try:
+                    await asyncio.wait_for(wake.wait(), timeout=FRAME_IDLE_S)
+                except asyncio.TimeoutError:
+                    pass
+                if await request.is_disconnected():
+                    return
+        finally:
+            unlisten()
 
     return StreamingResponse(stream(), media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
@@ -166,7 +178,7 @@ async def trace(job_id: JobId, session: SessionDep,
         raise NotFound(f"job {job_id} has no trace (state: {snapshot['state']})")
     wanted = [c for c in columns.split(",") if c] if columns else None
     path = session.storage.job_file(job_id, "trace.csv", snapshot["files"])
-    data = await run_in_threadpool(read_trace, path)
+    data = await run_in_threadpool(read_arrays, path)
     names = list(data)
     if wanted is not None:
         unknown = [c for c in wanted if c not in data]
@@ -176,7 +188,7 @@ async def trace(job_id: JobId, session: SessionDep,
         names = wanted
     steps = len(data["t"]) if "t" in data else 0
     return {"job": job_id, "steps": steps, "stride": stride,
-            "columns": {c: data[c][::stride] for c in names}}
+            "columns": {c: json_column(c, data[c][::stride]) for c in names}}
 
 
 @api.get("/{job_id}/files/{name}", summary="A file of the job (e.g. trace.csv, summary.json)",
