@@ -9,6 +9,7 @@ shutdown. Errors answer ``{"detail": "<one line>"}``; request validation errors 
 from __future__ import annotations
 
 import os
+import re
 import threading
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -67,6 +68,37 @@ class BodyLimit:
             return message
 
         await self.app(scope, limited, send)
+
+
+class Options:
+    """ASGI middleware: ``OPTIONS`` on a path the API documents answers 204 with ``Allow``
+    listing every method the OpenAPI document gives that path (Starlette's own answer is 405
+    naming only the first route's methods)."""
+
+    def __init__(self, app: ASGIApp, openapi: Any) -> None:
+        self.app = app
+        self._openapi = openapi
+        self._paths: list[tuple[re.Pattern[str], set[str]]] | None = None
+
+    def _allowed(self, path: str) -> set[str]:
+        if self._paths is None:
+            self._paths = [(re.compile("^" + re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(p)) + "$"),
+                            {m.upper() for m in ops})
+                           for p, ops in self._openapi()["paths"].items()]
+        return set().union(*(methods for pattern, methods in self._paths if pattern.match(path)))
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or scope.get("method") != "OPTIONS":
+            await self.app(scope, receive, send)
+            return
+        methods = self._allowed(scope.get("path", ""))
+        if not methods:
+            await self.app(scope, receive, send)
+            return
+        allow = ", ".join(sorted(methods | {"OPTIONS"}))
+        await send({"type": "http.response.start", "status": 204,
+                    "headers": [(b"allow", allow.encode())]})
+        await send({"type": "http.response.body", "body": b""})
 
 
 async def _send_error(send: Send, status: int, detail: str) -> None:
@@ -137,6 +169,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
     app.state.stopping = threading.Event()
     app.add_exception_handler(RequestValidationError, validation_error)  # type: ignore[arg-type]
     app.add_middleware(BodyLimit, limit=max_body_bytes)
+    app.add_middleware(Options, openapi=app.openapi)
     for module in (health, motions, settings, jobs):
         app.include_router(module.api)
     return app

@@ -470,3 +470,51 @@ def test_openapi_and_docs(client):
                  "/api/jobs/{job_id}/trace", "/api/jobs/{job_id}/files/{name}"):
         assert path in spec["paths"], path
     assert client.get("/docs").status_code == 200
+
+
+# -- the defects an adversarial probe found (issue: the API keeps its contract) -------------------
+
+
+def test_a_motion_longer_than_the_bound_is_refused_at_the_door(client):
+    seq = {"id": "S", "times": [1e7], "values": {"back_1": [0.0]}}
+    r = client.put("/api/motions/forever", json={"joints": ["back_1"], "sequences": [seq]})
+    assert r.status_code == 422 and "over the 120 s a motion may last (MAX_DURATION_S)" in r.json()["detail"]
+    xml = hold_motion(121.0).encode()
+    r = client.put("/api/motions/forever/xml", content=xml)
+    assert r.status_code == 422 and "MAX_DURATION_S" in r.json()["detail"]
+    assert client.get("/api/motions/forever").status_code == 404  # nothing was stored
+    seq["times"] = [119.0]
+    assert client.put("/api/motions/forever", json={"joints": ["back_1"], "sequences": [seq]}).status_code == 201
+
+
+def test_an_empty_motion_is_refused_when_it_is_saved(client):
+    r = client.put("/api/motions/empty", json={"joints": [], "sequences": []})
+    assert r.status_code == 422 and "plays no via point" in r.json()["detail"]
+    assert client.get("/api/motions/empty").status_code == 404
+
+
+@pytest.mark.parametrize("path, method, body", [
+    ("/api/motions/strict", "put", {"joints": ["back_1"], "sequences": [
+        {"id": "S", "times": [True], "values": {"back_1": [False]}}]}),
+    ("/api/motions/strict", "put", {"joints": ["back_1"], "sequences": [
+        {"id": "S", "times": [1.0], "values": {"back_1": [0.0]}}], "play": [{"seq": "S", "repeat": True}]}),
+    ("/api/motions/short/sequences/HOLD/joints/back_1/points/0", "patch", {"time": False}),
+    ("/api/motions/short/sequences/HOLD/points", "post", {"time": True}),
+    ("/api/settings", "put", {"alpha": True}),
+    ("/api/settings", "put", {"iterations": True}),
+    ("/api/environment", "put", {"slope": False}),
+    ("/api/environment", "put", {"wind": [True, 0, 0]}),
+])
+def test_booleans_are_not_numbers(client, path, method, body):
+    r = getattr(client, method)(path, json=body)
+    assert r.status_code == 422, r.text
+    assert "valid number" in r.json()["detail"] or "valid integer" in r.json()["detail"], r.text
+    assert client.get("/api/motions/strict").status_code == 404
+
+
+def test_options_lists_every_method_of_a_path(client):
+    r = client.options("/api/environment")
+    assert r.status_code == 204 and r.headers["allow"] == "GET, OPTIONS, PUT"
+    r = client.options("/api/motions/short")
+    assert r.status_code == 204 and r.headers["allow"] == "DELETE, GET, OPTIONS, PUT"
+    assert client.options("/api/nothing-here").status_code == 404

@@ -143,3 +143,81 @@ def test_serve_refuses_a_bad_view_port():
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "port" in lines[0]
+
+
+def _wait_gone(pid: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if _gone(pid):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_the_worker_of_a_killed_server_stops_and_leaves_no_output(tmp_path):
+    s = Server(tmp_path)
+    try:
+        job = s.http.post("/api/jobs", json={"kind": "pipeline", "motion": "walk"}).json()["id"]
+        wait_running(s.http, job)
+        worker = s.http.get("/api/health").json()["worker"]["pid"]
+        time.sleep(0.5)  # the regular run is under way
+        s.proc.kill()  # kill -9 of the server mid-job
+        s.proc.wait(10)
+        # the worker notices its parent is gone and ends at once, mid-job (it used to finish
+        # the job, write its files after the server had given up, and never exit)
+        assert _wait_gone(worker, 3.0)
+        folder = tmp_path / "jobs" / str(job)
+        outputs = {p.name for p in folder.iterdir()} - {"motion.xml", ".run"}
+        assert outputs == set(), outputs
+    finally:
+        s.http.close()
+        for stream in (s.proc.stdout, s.proc.stderr):
+            stream.close()
+    again = Server(tmp_path)
+    try:
+        record = again.http.get(f"/api/jobs/{job}").json()
+        assert record["state"] == "failed" and record["error"].startswith("interrupted")
+        assert record["files"] == ["motion.xml"]
+        assert sorted(p.name for p in (tmp_path / "jobs" / str(job)).iterdir()) == ["motion.xml"]
+    finally:
+        assert again.stop(), again.stderr
+
+
+def test_a_job_submitted_as_the_idle_worker_dies_still_runs(tmp_path):
+    server = Server(tmp_path)
+    try:
+        _submit_as_the_worker_dies(server)
+    finally:
+        assert server.stop(), server.stderr
+
+
+def _submit_as_the_worker_dies(server) -> None:
+    assert server.http.put("/api/motions/short/xml", content=SHORT).status_code == 201
+    for _ in range(3):
+        deadline = time.monotonic() + 30
+        while not (health := server.http.get("/api/health").json())["worker"]["alive"]:
+            assert time.monotonic() < deadline, health
+            server.http.post("/api/jobs", json={"kind": "regular", "motion": "short"})
+            time.sleep(0.2)
+        os.kill(health["worker"]["pid"], signal.SIGKILL)
+        r = server.http.post("/api/jobs", json={"kind": "regular", "motion": "short"})
+        job = wait_job(server.http, r.json()["id"], timeout=60)
+        assert job["state"] == "done", job
+
+
+def test_a_client_that_leaves_mid_upload_costs_one_log_line(tmp_path):
+    import socket
+
+    s = Server(tmp_path)
+    try:
+        with socket.create_connection(("127.0.0.1", s.port)) as sock:
+            sock.sendall(b"PUT /api/motions/gone/xml HTTP/1.1\r\nHost: x\r\nContent-Length: 5000\r\n"
+                         b"Content-Type: application/xml\r\n\r\n<GLOBAL_DEF>")
+            time.sleep(0.3)
+        time.sleep(0.5)
+        assert s.http.get("/api/motions/gone").status_code == 404
+    finally:
+        s.stop()  # False here: stderr holds the one line
+    assert "Traceback" not in s.stderr and "ClientDisconnect" not in s.stderr
+    lines = [line for line in s.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "the client disconnected before the body arrived" in lines[0], s.stderr

@@ -35,7 +35,7 @@ class JobBody(BaseModel):
     preset's), overrides for this job on top of the session's values (an experiment's: on top of
     its preset's environment and joints). The job's record is the resolved specification."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
     kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}")
     motion: str | None = Field(None, description="motion name; the session's motion if omitted")
     preset: str | None = Field(None, description="experiment preset (experiment jobs only)")

@@ -3,17 +3,20 @@ copy, XML."""
 
 from __future__ import annotations
 
+import logging
 from typing import Annotated, Any
 
 from fastapi import Header, Path, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
+from starlette.requests import ClientDisconnect
 
 from app.api.deps import SessionDep, router
 from app.motion_json import motion_from_data, motion_to_data
 from app.storage import NAME_PATTERN, StoredMotion, check_name
 
 api = router(prefix="/api/motions", tags=["motions"])
+LOG = logging.getLogger("counterbalance.api")
 
 Name = Annotated[str, Path(description=f"motion name: a file stem matching {NAME_PATTERN}")]
 IfMatch = Annotated[str | None, Header(description="ETag the write is based on (412 if stale)")]
@@ -28,7 +31,7 @@ class MotionItem(BaseModel):
 
 
 class SequenceBody(BaseModel):
-    model_config = ConfigDict(extra="ignore")
+    model_config = ConfigDict(extra="ignore", strict=True)
     id: str
     comment: str = ""
     time_type: str = "explicit"
@@ -38,6 +41,7 @@ class SequenceBody(BaseModel):
 
 
 class PlayItemBody(BaseModel):
+    model_config = ConfigDict(strict=True)
     seq: str
     repeat: int = 1
 
@@ -45,7 +49,7 @@ class PlayItemBody(BaseModel):
 class MotionBody(BaseModel):
     """A whole motion, as ``GET /api/motions/{name}`` gives it (extra fields are ignored)."""
 
-    model_config = ConfigDict(extra="ignore")
+    model_config = ConfigDict(extra="ignore", strict=True)
     joints: list[str]
     sequences: list[SequenceBody]
     play: list[PlayItemBody] | None = None
@@ -54,18 +58,18 @@ class MotionBody(BaseModel):
 
 
 class PointBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
     value: float | None = Field(None, description="new joint value [rad]")
     time: float | None = Field(None, description="new via-point time from the SEQ start [s]")
 
 
 class NewPointBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
     time: float = Field(description="time of the new via point from the SEQ start [s]")
 
 
 class CopyBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
     to: str = Field(description=f"new motion name ({NAME_PATTERN})")
 
 
@@ -164,7 +168,12 @@ def get_xml(name: Name, session: SessionDep) -> Response:
 async def put_xml(name: Name, request: Request, session: SessionDep, response: Response,
                   if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
     check_name(name)
-    raw = await request.body()
+    try:
+        raw = await request.body()
+    except ClientDisconnect:  # the client left mid-upload: nothing was written, nobody to answer
+        LOG.warning("PUT /api/motions/%s/xml: the client disconnected before the body arrived; "
+                    "nothing written", name)
+        return Response(status_code=400)
     stored, created = await run_in_threadpool(session.storage.save_motion_xml, name, raw,
                                               if_match=if_match, if_none_match=if_none_match)
     return _answer(response, stored, created)

@@ -47,7 +47,7 @@ class EnvironmentBody(BaseModel):
 
 
 class SessionBody(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = _STRICT
     motion: str = Field(description="the motion the session works on")
 
 

@@ -44,7 +44,8 @@ Semantics (the reference for users of this module):
 * Via points are numbered from 0, in messages and in ``Motion.with_point``.
 * Refused: unknown elements, attributes or stray text; any DTD, ``<!DOCTYPE>`` or entity (no
   external data is ever read); input over ``MAX_FILE_BYTES``; motions that play more than
-  ``MAX_PLAYED_POINTS`` via points in all.
+  ``MAX_PLAYED_POINTS`` via points in all, and at least one; it plays at most ``MAX_DURATION_S``
+  seconds, repeats included.
 * Errors are ``sim.errors.MotionError`` with one line,
   ``<source>: [DEFINE|START_POSE|PLAY: ][SEQ '<id>': ][JOINT '<name>': ]<problem>[ (line N)]``.
   The line number is given when the error comes from a file element. Failures to read or write a
@@ -62,7 +63,7 @@ Modules (everything public is re-exported here; import from ``sim.motion``):
 
 from sim.motion.errors import MotionError
 from sim.motion.model import JointPose, JointValues, Keyframes, Motion, PlayItem, Sequence, Span
-from sim.motion.validation import MAX_PLAYED_POINTS, TIME_TYPES, validate
+from sim.motion.validation import MAX_DURATION_S, MAX_PLAYED_POINTS, TIME_TYPES, validate
 from sim.motion.xml_io import (
     MAX_FILE_BYTES,
     motion_to_bytes,
@@ -73,6 +74,7 @@ from sim.motion.xml_io import (
 
 __all__ = [
     "MAX_FILE_BYTES",
+    "MAX_DURATION_S",
     "MAX_PLAYED_POINTS",
     "TIME_TYPES",
     "JointPose",

@@ -14,6 +14,12 @@ MAX_PLAYED_POINTS = 200_000
 """Largest number of via points a motion may play, repeats included. This bounds the memory that
 ``Motion.keyframes`` uses, so a tiny file cannot ask for 10**9 repeats."""
 
+MAX_DURATION_S = 120.0
+"""Longest played motion [s], repeats included: about nine times the shipped 13.5 s walks. A run
+keeps its whole trace (about 2.4 kB a 1 ms step, measured: 144 MB at the peak for a 60 s run), so
+this bounds a run near 300 MB and a counterbalance job, which keeps three runs and a target
+table per iteration, near 1 GB; a 10**7 s via point would ask for 74 GiB."""
+
 TIME_TYPES: tuple[str, ...] = ("explicit", "interval")
 _XML_UNSAFE = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
 
@@ -179,10 +185,19 @@ def _check_play_item(item: object, by_id: Mapping[str, Sequence], source: str) -
 def _check_played_points(
     order: list[PlayItem], by_id: Mapping[str, Sequence], source: str,
 ) -> None:
-    """Total played via points stays within MAX_PLAYED_POINTS (bounds keyframes' memory)."""
+    """Total played via points within MAX_PLAYED_POINTS (bounds keyframes' memory), the played
+    duration within MAX_DURATION_S (bounds a run's), and something to play."""
     total = 0
+    duration = 0.0
     for item in order:
-        total += item.repeat * by_id[item.seq].n_points
+        seq = by_id[item.seq]
+        total += item.repeat * seq.n_points
         if total > MAX_PLAYED_POINTS:
             raise _error(source, f"plays more than MAX_PLAYED_POINTS = {MAX_PLAYED_POINTS} via "
                          "points (lower the repeats)", part="PLAY", seq=item.seq)
+        duration += item.repeat * seq.duration
+        if duration > MAX_DURATION_S:
+            raise _error(source, f"plays {duration:.6g} s by the end of this SEQ, over the "
+                         f"{MAX_DURATION_S:g} s a motion may last (MAX_DURATION_S)", seq=item.seq)
+    if total == 0:
+        raise _error(source, "plays no via point (a motion needs at least one SEQ with via points)")
