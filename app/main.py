@@ -122,6 +122,28 @@ async def validation_error(request: Request, exc: RequestValidationError) -> JSO
     return JSONResponse({"detail": detail, "errors": errors[:20]}, status_code=422)
 
 
+def _document(app: FastAPI) -> Any:
+    """``app.openapi`` with the 422 that this API answers (``validation_error``: ``detail`` one
+    line, ``errors`` the fields) in place of FastAPI's default schema (``detail`` an array)."""
+    from app.api.schemas import ValidationErrorBody
+
+    default = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = default()
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            body = ValidationErrorBody.model_json_schema(ref_template="#/components/schemas/{model}")
+            for name, sub in body.pop("$defs", {}).items():
+                components.setdefault(name, sub)
+            components["HTTPValidationError"] = body
+            components.pop("ValidationError", None)
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    return openapi
+
+
 def request_stop(app: FastAPI) -> None:
     """Tell the app a shutdown has begun: open event streams send ``event: close`` and end."""
     app.state.stopping.set()
@@ -172,4 +194,5 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
     app.add_middleware(Options, openapi=app.openapi)
     for module in (health, motions, settings, jobs):
         app.include_router(module.api)
+    app.openapi = _document(app)  # type: ignore[method-assign]
     return app

@@ -59,7 +59,10 @@ DEFAULT_WORKSPACE = Path("workspace")
 """Default workspace, relative to the current directory (CLI ``--workspace DIR``)."""
 
 NAME_PATTERN = r"[A-Za-z0-9_-]{1,64}"
+NAME_REGEX = "^" + NAME_PATTERN + "$"
+"""A motion name as an anchored pattern (JSON Schema's ``pattern`` is not anchored)."""
 _NAME = re.compile(NAME_PATTERN + r"\Z")
+FILE_NAME_REGEX = r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$"
 _FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}\Z")
 
 TERMINAL_STATES = ("done", "failed", "cancelled")

@@ -518,3 +518,28 @@ def test_options_lists_every_method_of_a_path(client):
     r = client.options("/api/motions/short")
     assert r.status_code == 204 and r.headers["allow"] == "DELETE, GET, OPTIONS, PUT"
     assert client.options("/api/nothing-here").status_code == 404
+
+
+def test_the_openapi_document_describes_the_answers(client):
+    doc = client.get("/openapi.json").json()
+    assert doc["components"]["schemas"]["HTTPValidationError"]["properties"]["detail"]["type"] == "string"
+    r = client.put("/api/settings", json={"alpha": 2})
+    assert r.status_code == 422 and isinstance(r.json()["detail"], str)
+    ops = {(m, p): op for p, item in doc["paths"].items() for m, op in item.items()}
+    assert len(ops) == 26
+    for (method, path), op in ops.items():
+        ok = [c for c in op["responses"] if c.startswith("2")]
+        assert ok and all(op["responses"][c].get("content") for c in ok), (method, path)
+        if "{" in path:
+            assert "422" in op["responses"], (method, path)
+            # every route that reads what it names can answer 404 (a PUT creates what it names)
+            assert ("404" in op["responses"]) == (method != "put"), (method, path)
+    assert "412" in ops[("put", "/api/motions/{name}")]["responses"]
+    assert "409" in ops[("post", "/api/jobs/{job_id}/cancel")]["responses"]
+    assert "429" in ops[("post", "/api/jobs")]["responses"]
+    name = next(p for p in ops[("get", "/api/motions/{name}")]["parameters"] if p["name"] == "name")
+    assert name["schema"]["pattern"] == "^[A-Za-z0-9_-]{1,64}$"
+    assert client.get("/api/motions/%C2%A5").status_code == 422  # outside the documented pattern
+    job_body = doc["components"]["schemas"]["JobBody"]["properties"]
+    assert job_body["kind"]["enum"] == ["regular", "learn", "compensate", "actual", "pipeline", "experiment"]
+    assert job_body["preset"]["enum"] == ["exp1", "exp2", "exp3", "exp4", "exp4-strong"]

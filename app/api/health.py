@@ -6,11 +6,13 @@ from typing import Any
 
 from app import kinds
 from app.api.deps import SessionDep, router
+from app.api.schemas import Health
 
 api = router(prefix="/api", tags=["health"])
 
 
-@api.get("/health", summary="Liveness, queue, worker and the job kinds (name -> description)")
+@api.get("/health", response_model=Health,
+         summary="Liveness, queue, worker and the job kinds (name -> description)")
 def health(session: SessionDep) -> dict[str, Any]:
     return {"status": "ok", "workspace": str(session.storage.root), **session.jobs.status(),
             "kinds": {name: k.description for name, k in kinds.KINDS.items()}}

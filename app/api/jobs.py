@@ -14,10 +14,11 @@ from starlette.concurrency import run_in_threadpool
 
 from app import kinds
 from app.api.deps import SessionDep, given_fields, router
+from app.api.schemas import Frame, Job, TraceColumns, errors, event_stream
 from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
 from app.jsonsafe import finite
-from app.storage import TERMINAL_STATES
+from app.storage import FILE_NAME_REGEX, NAME_REGEX, TERMINAL_STATES
 from app.traces import json_column, read_arrays
 
 api = router(prefix="/api/jobs", tags=["jobs"])
@@ -28,6 +29,8 @@ FRAME_IDLE_S = 0.5
 """Longest wait of the frames stream for a new frame before it looks at the job, the client and
 the server's shutdown again [s] (a new frame wakes it at once)."""
 HEARTBEAT_S = 10.0
+FILE_TYPES = {"csv": "text/csv", "json": "application/json", "xml": "application/xml", "png": "image/png",
+              "svg": "image/svg+xml", "": "application/octet-stream"}
 
 
 class JobBody(BaseModel):
@@ -36,9 +39,13 @@ class JobBody(BaseModel):
     its preset's environment and joints). The job's record is the resolved specification."""
 
     model_config = ConfigDict(extra="forbid", strict=True)
-    kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}")
-    motion: str | None = Field(None, description="motion name; the session's motion if omitted")
-    preset: str | None = Field(None, description="experiment preset (experiment jobs only)")
+    kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}",
+                      json_schema_extra={"enum": list(kinds.KINDS)})
+    motion: str | None = Field(None, description="motion name; the session's motion if omitted (an "
+                               "experiment plays its preset's: leave it out)",
+                               json_schema_extra={"pattern": NAME_REGEX})
+    preset: str | None = Field(None, description="experiment preset (experiment jobs only)",
+                               json_schema_extra={"enum": list(kinds.presets())})
     environment: EnvironmentBody | None = Field(None, description="overrides for this job only")
     settings: SettingsBody | None = Field(None, description="overrides for this job only")
 
@@ -47,7 +54,8 @@ def _public(snapshot: dict[str, Any]) -> dict[str, Any]:
     return finite({k: v for k, v in snapshot.items() if k != "version"})
 
 
-@api.post("", status_code=202, summary="Queue a job (202 with its id; 429 when the queue is full)")
+@api.post("", status_code=202, response_model=Job, responses=errors(404, 413, 422, 429),
+          summary="Queue a job (202 with its id; 429 when the queue is full)")
 def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
     snapshot = session.submit(body.kind, motion=body.motion, preset=body.preset,
                               environment=given_fields(body.environment) if body.environment else None,
@@ -55,19 +63,20 @@ def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
     return _public(snapshot)
 
 
-@api.get("", summary="Jobs, newest first")
+@api.get("", response_model=list[Job], responses=errors(422), summary="Jobs, newest first")
 def list_jobs(session: SessionDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-              offset: Annotated[int, Query(ge=0)] = 0) -> list[dict[str, Any]]:
+              offset: Annotated[int, Query(ge=0, le=2**53)] = 0) -> list[dict[str, Any]]:
     return [_public(s) for s in session.jobs.list(limit=limit, offset=offset)]
 
 
-@api.get("/{job_id}", summary="A job: state, progress, summary, error, files")
+@api.get("/{job_id}", response_model=Job, responses=errors(404, 422),
+         summary="A job: state, progress, summary, error, files")
 async def get_job(job_id: JobId, session: SessionDep) -> dict[str, Any]:
     # on the event loop: a live job is answered from memory, an older one from SQLite (one row)
     return _public(session.jobs.get(job_id))
 
 
-@api.post("/{job_id}/cancel", status_code=202,
+@api.post("/{job_id}/cancel", status_code=202, response_model=Job, responses=errors(404, 409, 422),
           summary="Cancel a job (queued: at once; running: the worker stops it)")
 def cancel(job_id: JobId, session: SessionDep) -> dict[str, Any]:
     return _public(session.jobs.cancel(job_id))
@@ -79,8 +88,7 @@ def _event(name: str, data: dict[str, Any]) -> str:
 
 @api.get("/{job_id}/events",
          summary="Progress as server-sent events ('progress', then 'end'; 'close' if the server stops)",
-         response_class=StreamingResponse,
-         responses={200: {"content": {"text/event-stream": {}}}})
+         response_class=StreamingResponse, responses={**event_stream(["progress", "end", "close"], Job), **errors(404, 422)})
 async def events(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
     first = session.jobs.get(job_id)  # 404 before the stream starts
     stopping = request.app.state.stopping
@@ -111,7 +119,7 @@ async def events(job_id: JobId, session: SessionDep, request: Request) -> Stream
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
 
-@api.get("/{job_id}/frame",
+@api.get("/{job_id}/frame", response_model=Frame, responses=errors(404, 422),
          summary="The latest live frame of a job: pose, base, ZMP, CoM, CoP, FZMP, polygons (404 if none yet)")
 async def frame(job_id: JobId, session: SessionDep) -> dict[str, Any]:
     # on the event loop: answered from memory (NotFound from SQLite for a job of another server)
@@ -124,8 +132,7 @@ async def frame(job_id: JobId, session: SessionDep) -> dict[str, Any]:
 @api.get("/{job_id}/frames",
          summary="Live frames as server-sent events ('frame' for each new one while the job is "
                  "active, then 'end' with the job; 'close' if the server stops)",
-         response_class=StreamingResponse,
-         responses={200: {"content": {"text/event-stream": {}}}})
+         response_class=StreamingResponse, responses={**event_stream(["frame", "end", "close"], Frame, Job), **errors(404, 422)})
 async def frames(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
     session.jobs.get(job_id)  # 404 before the stream starts
     stopping = request.app.state.stopping
@@ -168,7 +175,8 @@ async def frames(job_id: JobId, session: SessionDep, request: Request) -> Stream
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
 
-@api.get("/{job_id}/trace", summary="Per-step data as JSON columns (every stride-th step)")
+@api.get("/{job_id}/trace", response_model=TraceColumns, responses=errors(404, 422),
+         summary="Per-step data as JSON columns (every stride-th step)")
 async def trace(job_id: JobId, session: SessionDep,
                 stride: Annotated[int, Query(ge=1, le=100_000)] = 1,
                 columns: Annotated[str | None, Query(description="comma-separated column names")] = None,
@@ -192,11 +200,14 @@ async def trace(job_id: JobId, session: SessionDep,
 
 
 @api.get("/{job_id}/files/{name}", summary="A file of the job (e.g. trace.csv, summary.json)",
-         response_class=FileResponse)
-def job_file(job_id: JobId, name: str, session: SessionDep) -> FileResponse:
+         response_class=FileResponse,
+         responses={200: {"content": {t: {"schema": {"type": "string", "format": "binary"}}
+                                      for t in FILE_TYPES.values()}, "description": "the file"},
+                    **errors(404, 422)})
+def job_file(job_id: JobId, name: Annotated[str, Path(json_schema_extra={"pattern": FILE_NAME_REGEX},
+                                                     description="file name")],
+             session: SessionDep) -> FileResponse:
     snapshot = session.jobs.get(job_id)
     path = session.storage.job_file(job_id, name, snapshot["files"])
-    media = {"csv": "text/csv", "json": "application/json", "xml": "application/xml",
-             "png": "image/png", "svg": "image/svg+xml"}.get(path.suffix.lstrip("."),
-                                                            "application/octet-stream")
+    media = FILE_TYPES.get(path.suffix.lstrip("."), FILE_TYPES[""])
     return FileResponse(path, media_type=media, filename=name)

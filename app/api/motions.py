@@ -12,13 +12,17 @@ from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
 from app.api.deps import SessionDep, router
+from app.api.schemas import Deleted, MotionData, errors
 from app.motion_json import motion_from_data, motion_to_data
-from app.storage import NAME_PATTERN, StoredMotion, check_name
+from app.storage import NAME_PATTERN, NAME_REGEX, StoredMotion, check_name
 
 api = router(prefix="/api/motions", tags=["motions"])
 LOG = logging.getLogger("counterbalance.api")
 
-Name = Annotated[str, Path(description=f"motion name: a file stem matching {NAME_PATTERN}")]
+# the pattern is documented, and enforced by app.storage.check_name with its own message
+Name = Annotated[str, Path(description=f"motion name: a file stem matching {NAME_PATTERN}",
+                           json_schema_extra={"pattern": NAME_REGEX})]
+Index = Annotated[int, Path(description="via point index, from 0", json_schema_extra={"minimum": 0})]
 IfMatch = Annotated[str | None, Header(description="ETag the write is based on (412 if stale)")]
 IfNoneMatch = Annotated[str | None, Header(description="'*': only create, never overwrite")]
 
@@ -70,7 +74,7 @@ class NewPointBody(BaseModel):
 
 class CopyBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
-    to: str = Field(description=f"new motion name ({NAME_PATTERN})")
+    to: str = Field(description=f"new motion name ({NAME_PATTERN})", json_schema_extra={"pattern": NAME_REGEX})
 
 
 def _data(stored: StoredMotion) -> dict[str, Any]:
@@ -93,13 +97,14 @@ def list_motions(session: SessionDep) -> list[dict[str, Any]]:
             for m in session.storage.list_motions()]
 
 
-@api.get("/{name}", summary="A motion as JSON, with its ETag")
+@api.get("/{name}", response_model=MotionData, responses=errors(404, 422),
+         summary="A motion as JSON, with its ETag")
 def get_motion(name: Name, session: SessionDep, response: Response) -> dict[str, Any]:
     return _answer(response, session.storage.read_motion(name))
 
 
-@api.put("/{name}", summary="Write a whole motion (JSON); If-Match honoured",
-         responses={201: {"description": "created"}, 412: {"description": "stale If-Match"}})
+@api.put("/{name}", summary="Write a whole motion (JSON); If-Match honoured", response_model=MotionData,
+         responses={201: {"model": MotionData, "description": "created"}, **errors(412, 413, 422)})
 def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Response,
                if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
     check_name(name)
@@ -109,9 +114,10 @@ def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Resp
     return _answer(response, stored, created)
 
 
-@api.patch("/{name}/sequences/{seq}/joints/{joint}/points/{index}",
+@api.patch("/{name}/sequences/{seq}/joints/{joint}/points/{index}", response_model=MotionData,
+           responses=errors(404, 412, 413, 422),
            summary="Change one via point's value and/or time; If-Match honoured")
-def patch_point(name: Name, seq: str, joint: str, index: int, body: PointBody,
+def patch_point(name: Name, seq: str, joint: str, index: Index, body: PointBody,
                 session: SessionDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
         return motion.with_point(seq, joint, index, value=body.value, time=body.time)
@@ -119,8 +125,9 @@ def patch_point(name: Name, seq: str, joint: str, index: int, body: PointBody,
     return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
 
 
-@api.post("/{name}/sequences/{seq}/points", summary="Insert a via point at a time (each joint's "
-          "value linear between its neighbours); If-Match honoured")
+@api.post("/{name}/sequences/{seq}/points", response_model=MotionData, responses=errors(404, 412, 413, 422),
+          summary="Insert a via point at a time (each joint's value linear between its neighbours); "
+          "If-Match honoured")
 def add_point(name: Name, seq: str, body: NewPointBody, session: SessionDep, response: Response,
               if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
@@ -129,9 +136,10 @@ def add_point(name: Name, seq: str, body: NewPointBody, session: SessionDep, res
     return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
 
 
-@api.delete("/{name}/sequences/{seq}/points/{index}",
+@api.delete("/{name}/sequences/{seq}/points/{index}", response_model=MotionData,
+            responses=errors(404, 412, 422),
             summary="Remove a via point from every joint of a SEQ; If-Match honoured")
-def remove_point(name: Name, seq: str, index: int, session: SessionDep, response: Response,
+def remove_point(name: Name, seq: str, index: Index, session: SessionDep, response: Response,
                  if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
         return motion.without_point(seq, index)
@@ -139,7 +147,8 @@ def remove_point(name: Name, seq: str, index: int, session: SessionDep, response
     return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
 
 
-@api.post("/{name}/copy", status_code=201, summary="Copy a motion to a new workspace name")
+@api.post("/{name}/copy", status_code=201, response_model=MotionData, responses=errors(404, 409, 413, 422),
+          summary="Copy a motion to a new workspace name")
 def copy_motion(name: Name, body: CopyBody, session: SessionDep, response: Response) -> dict[str, Any]:
     stored = session.storage.copy_motion(name, body.to)
     response.headers["Location"] = f"/api/motions/{stored.name}"
@@ -147,14 +156,17 @@ def copy_motion(name: Name, body: CopyBody, session: SessionDep, response: Respo
     return _data(stored)
 
 
-@api.delete("/{name}", summary="Delete a workspace motion (its template, if any, shows again)")
+@api.delete("/{name}", response_model=Deleted, responses=errors(404, 412, 422),
+            summary="Delete a workspace motion (its template, if any, shows again)")
 def delete_motion(name: Name, session: SessionDep, if_match: IfMatch = None) -> dict[str, Any]:
     template_left = session.storage.delete_motion(name, if_match=if_match)
     return {"name": name, "deleted": True, "template": template_left}
 
 
 @api.get("/{name}/xml", summary="Download the motion file (Figure 4.1 XML)",
-         response_class=Response, responses={200: {"content": {"application/xml": {}}}})
+         response_class=Response,
+         responses={200: {"content": {"application/xml": {"schema": {"type": "string"}}},
+                          "description": "the motion file"}, **errors(404, 422)})
 def get_xml(name: Name, session: SessionDep) -> Response:
     stored = session.storage.read_motion(name)
     return Response(stored.raw, media_type="application/xml",
@@ -163,6 +175,8 @@ def get_xml(name: Name, session: SessionDep) -> Response:
 
 
 @api.put("/{name}/xml", summary="Upload a motion file (raw XML body, validated by the reader)",
+         response_model=MotionData,
+         responses={201: {"model": MotionData, "description": "created"}, **errors(400, 412, 413, 422)},
          openapi_extra={"requestBody": {"required": True,
                                         "content": {"application/xml": {"schema": {"type": "string"}}}}})
 async def put_xml(name: Name, request: Request, session: SessionDep, response: Response,

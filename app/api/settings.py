@@ -12,9 +12,11 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from sim.counterbalance import CorrectionConfig
-from sim.environment import WIND_MODES
+from sim.environment import MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 
+from app.storage import NAME_REGEX
 from app.api.deps import SessionDep, given_fields, router
+from app.api.schemas import Environment, SessionState, Settings, errors
 
 api = router(prefix="/api", tags=["session"])
 
@@ -23,12 +25,12 @@ _TYPES = {tuple: list[str], float: float, int: int, str: str, bool: bool}
 
 
 def _settings_body() -> type[BaseModel]:
-    docs = CorrectionConfig.describe()
+    docs, limits = CorrectionConfig.describe(), CorrectionConfig.constraints()
     defaults = CorrectionConfig()
     spec: dict[str, Any] = {}
     for f in fields(CorrectionConfig):
         typ = _TYPES[type(getattr(defaults, f.name))]
-        spec[f.name] = (typ | None, Field(None, description=docs[f.name]))
+        spec[f.name] = (typ | None, Field(None, description=docs[f.name], json_schema_extra=limits[f.name]))
     return create_model("SettingsBody", __config__=_STRICT,
                         __doc__="Correction settings; fields left out keep their current values.", **spec)
 
@@ -40,43 +42,51 @@ class EnvironmentBody(BaseModel):
     """Environment; fields left out keep their current values."""
 
     model_config = _STRICT
-    wind: list[float] | None = Field(None, description="wind (x, y, z), world frame: a force on the "
-                                     "trunk [N] in 'force' mode, the air's velocity [m/s] in 'aero' mode")
-    wind_mode: str | None = Field(None, description=f"one of {', '.join(WIND_MODES)}")
-    slope: float | None = Field(None, description="ground slope [rad], downhill positive along +x")
+    wind: list[float] | None = Field(
+        None, description="wind (x, y, z), world frame: a force on the trunk [N] in 'force' mode, "
+        "the air's velocity [m/s] in 'aero' mode",
+        json_schema_extra={"minItems": 3, "maxItems": 3, "items": {"minimum": -MAX_WIND, "maximum": MAX_WIND}})
+    wind_mode: str | None = Field(None, description=f"one of {', '.join(WIND_MODES)}",
+                                  json_schema_extra={"enum": list(WIND_MODES)})
+    slope: float | None = Field(None, description="ground slope [rad], downhill positive along +x",
+                                json_schema_extra={"minimum": -MAX_SLOPE_RAD, "maximum": MAX_SLOPE_RAD})
 
 
 class SessionBody(BaseModel):
     model_config = _STRICT
-    motion: str = Field(description="the motion the session works on")
+    motion: str = Field(description="the motion the session works on",
+                        json_schema_extra={"pattern": NAME_REGEX})
 
 
-@api.get("/settings", summary="Correction settings")
+@api.get("/settings", response_model=Settings, summary="Correction settings")
 def get_settings(session: SessionDep) -> dict[str, Any]:
     return session.settings.to_dict()
 
 
-@api.put("/settings", summary="Change correction settings (fields left out are kept)")
+@api.put("/settings", response_model=Settings, responses=errors(413, 422),
+         summary="Change correction settings (fields left out are kept)")
 def put_settings(body: SettingsBody, session: SessionDep) -> dict[str, Any]:
     return session.set_settings(given_fields(body)).to_dict()
 
 
-@api.get("/environment", summary="Wind and slope")
+@api.get("/environment", response_model=Environment, summary="Wind and slope")
 def get_environment(session: SessionDep) -> dict[str, Any]:
     return session.environment.to_dict()
 
 
-@api.put("/environment", summary="Change wind and slope (fields left out are kept)")
+@api.put("/environment", response_model=Environment, responses=errors(413, 422),
+         summary="Change wind and slope (fields left out are kept)")
 def put_environment(body: EnvironmentBody, session: SessionDep) -> dict[str, Any]:
     return session.set_environment(given_fields(body)).to_dict()
 
 
-@api.get("/session", summary="The loaded motion, environment and settings")
+@api.get("/session", response_model=SessionState, summary="The loaded motion, environment and settings")
 def get_session_state(session: SessionDep) -> dict[str, Any]:
     return session.to_dict()
 
 
-@api.put("/session", summary="Load a motion into the session")
+@api.put("/session", response_model=SessionState, responses=errors(404, 413, 422),
+         summary="Load a motion into the session")
 def put_session_state(body: SessionBody, session: SessionDep) -> dict[str, Any]:
     session.load_motion(body.motion)
     return session.to_dict()

@@ -23,8 +23,16 @@ LEANS = ("off", "add", "only", "split", "auto")
 MAX_ITERATIONS = 50
 
 
-def _opt(default: Any, doc: str) -> Any:
-    return field(default=default, metadata={"doc": doc})
+def _opt(default: Any, doc: str, **schema: Any) -> Any:
+    """A field with its one-line meaning and its constraints as JSON Schema keywords (the API's
+    document states what ``__post_init__`` enforces)."""
+    return field(default=default, metadata={"doc": doc, "schema": schema})
+
+
+def _upto(hi: float) -> dict[str, float]:
+    """A non-negative setting with an upper bound: a limit no sensible run reaches, which keeps
+    step counts derived from it finite (a 1e308 s horizon overflowed an int)."""
+    return {"minimum": 0, "maximum": hi}
 
 
 @dataclass(frozen=True)
@@ -32,33 +40,41 @@ class CorrectionConfig:
     """Settings of the ZMP Jacobian Counterbalance (thesis section 4.4) and of the motion's
     interpolation. ``describe()`` gives each field's one-line meaning (the API's schema)."""
 
-    joints: tuple[str, ...] = _opt(("back_1", "back_2"), "joints used for correction (Table 3.3 names)")
-    alpha: float = _opt(0.5, "fraction of each correction taken, in (0, 1] (section 4.4.2)")
-    zeta: float = _opt(0.002, "below this |dp| [m] the full correction is taken")
-    iterations: int = _opt(5, f"most compensation + update iterations, 1..{MAX_ITERATIONS}")
-    jacobian: str = _opt("table-analytic", "Jacobian mode: table- or online-, then analytic or rollout")
-    interp: str = _opt("simple", "interpolation of the via points (sim.interpolate.METHODS)")
-    inverse: str = _opt("pinv", "pinv (Appendix C's pseudo-inverse) or dls (damped least squares)")
-    damping: float = _opt(0.01, "damped-least-squares damping [m/rad]")
-    sample_dt: float = _opt(0.02, "spacing of the learning table's entries [s]")
-    spacing: float = _opt(0.02, "correction points of one episode are pooled over this window [s] (0: none)")
-    lead: float = _opt(0.1, "correction via points go this long before the step that needed them [s]")
+    joints: tuple[str, ...] = _opt(("back_1", "back_2"), "joints used for correction (Table 3.3 names)",
+                                   minItems=1, uniqueItems=True, items={"enum": list(JOINT_NAMES)})
+    alpha: float = _opt(0.5, "fraction of each correction taken, in (0, 1] (section 4.4.2)",
+                        exclusiveMinimum=0, maximum=1)
+    zeta: float = _opt(0.002, "below this |dp| [m] the full correction is taken", **_upto(1.0))
+    iterations: int = _opt(5, f"most compensation + update iterations, 1..{MAX_ITERATIONS}",
+                          minimum=1, maximum=MAX_ITERATIONS)
+    jacobian: str = _opt("table-analytic", "Jacobian mode: table- or online-, then analytic or rollout",
+                         enum=list(JACOBIAN_MODES))
+    interp: str = _opt("simple", "interpolation of the via points (sim.interpolate.METHODS)", enum=list(METHODS))
+    inverse: str = _opt("pinv", "pinv (Appendix C's pseudo-inverse) or dls (damped least squares)",
+                        enum=list(INVERSES))
+    damping: float = _opt(0.01, "damped-least-squares damping [m/rad]", **_upto(10.0))
+    sample_dt: float = _opt(0.02, "spacing of the learning table's entries [s]", **_upto(10.0))
+    spacing: float = _opt(0.02, "correction points of one episode are pooled over this window [s] (0: none)",
+                          **_upto(10.0))
+    lead: float = _opt(0.1, "correction via points go this long before the step that needed them [s]",
+                       **_upto(10.0))
     width: float = _opt(0.1, "each correction is spread over the motion's via points within this "
-                             "time by a raised cosine [s] (0: Figure B.3 exactly)")
-    rollout_horizon: float = _opt(0.06, "horizon of the rollout Jacobian [s]")
-    rollout_delta: float = _opt(0.02, "target change of the rollout Jacobian's finite difference [rad]")
-    max_step: float = _opt(0.05, "largest correction of one joint at one step [rad]")
-    max_dp: float = _opt(0.03, "longest ZMP correction used; longer ones are shortened to it [m]")
+                             "time by a raised cosine [s] (0: Figure B.3 exactly)", **_upto(10.0))
+    rollout_horizon: float = _opt(0.06, "horizon of the rollout Jacobian [s]", **_upto(1.0))
+    rollout_delta: float = _opt(0.02, "target change of the rollout Jacobian's finite difference [rad]",
+                                 **_upto(1.0))
+    max_step: float = _opt(0.05, "largest correction of one joint at one step [rad]", **_upto(3.2))
+    max_dp: float = _opt(0.03, "longest ZMP correction used; longer ones are shortened to it [m]", **_upto(1.0))
     max_total: float = _opt(0.05, "largest summed offset of one joint where spread corrections "
-                                  "overlap [rad] (> 0; inf: no bound)")
+                                  "overlap [rad] (> 0; inf, or null in JSON: no bound)", exclusiveMinimum=0)
     legs: str = _opt("swing", "which leg's selected joints a flagged step corrects: both, swing "
-                              "(the less loaded foot's leg) or stance")
+                              "(the less loaded foot's leg) or stance", enum=list(LEGS))
     leg_double: str = _opt("keep", "drop or keep the leg joints' part of corrections in scheduled "
-                                   "double support")
+                                   "double support", enum=list(LEG_DOUBLE))
     lean: str = _opt("auto", "what an iteration does with the mean correction: off; add (a posture "
                              "offset held from t = 0, besides via points); only (just the offset); "
                              "split (offset plus what each correction has beyond it); auto (only "
-                             "while the corrected motion falls, else off)")
+                             "while the corrected motion falls, else off)", enum=list(LEANS))
     live: bool = _opt(False, "command each correction during the compensation run, as the thesis did")
 
     def __post_init__(self) -> None:
@@ -79,7 +95,6 @@ class CorrectionConfig:
         if not 0.0 < alpha <= 1.0:
             raise SpecError(f"alpha: must be in (0, 1], got {alpha!r}", field="alpha")
         object.__setattr__(self, "alpha", alpha)
-        object.__setattr__(self, "zeta", non_negative(self.zeta, "zeta", "m"))
         integer(self.iterations, "iterations", 1, MAX_ITERATIONS)
         choice(self.jacobian, JACOBIAN_MODES, "jacobian")
         choice(self.interp, METHODS, "interp")
@@ -88,9 +103,14 @@ class CorrectionConfig:
         choice(self.leg_double, LEG_DOUBLE, "leg_double")
         choice(self.lean, LEANS, "lean")
         flag(self.live, "live")
-        for name in ("damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon",
+        limits = CorrectionConfig.constraints()
+        for name in ("zeta", "damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon",
                      "rollout_delta", "max_step", "max_dp"):
-            object.__setattr__(self, name, non_negative(getattr(self, name), name))
+            value = non_negative(getattr(self, name), name)
+            if value > limits[name]["maximum"]:
+                raise SpecError(f"{name}: must be in [0, {limits[name]['maximum']:g}], got {value!r}",
+                                field=name)
+            object.__setattr__(self, name, value)
         total = self.max_total
         if isinstance(total, bool) or not isinstance(total, (int, float)) or math.isnan(total) or total <= 0:
             raise SpecError(f"max_total: must be > 0 [rad] (inf: no bound), got {total!r}",
@@ -129,3 +149,8 @@ class CorrectionConfig:
     def describe() -> dict[str, str]:
         """Field name -> its one-line meaning with its unit."""
         return {f.name: f.metadata["doc"] for f in fields(CorrectionConfig)}
+
+    @staticmethod
+    def constraints() -> dict[str, dict[str, Any]]:
+        """Field name -> its constraints as JSON Schema keywords."""
+        return {f.name: dict(f.metadata["schema"]) for f in fields(CorrectionConfig)}

@@ -1,0 +1,215 @@
+"""What the API answers, as models for the OpenAPI document: every route's body and errors.
+
+The request bodies document the run specification's constraints (ranges, choices) in the schema
+without enforcing them in pydantic, so that sim's own validation answers with its messages
+(``settings.alpha: must be in (0, 1], got 2.0``), the one 422 the document describes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from sim.counterbalance import CorrectionConfig
+from sim.runner import Summary
+
+from app.storage import ACTIVE_STATES, TERMINAL_STATES
+
+# -- errors --------------------------------------------------------------------------------------
+
+
+class ErrorBody(BaseModel):
+    """An error: one line naming what was wrong."""
+
+    detail: str
+
+
+class FieldError(BaseModel):
+    field: str = Field(description="where: body.alpha, path.name, query.limit, ...")
+    message: str
+
+
+class ValidationErrorBody(BaseModel):
+    """A refused input (422): one line, and for a request that does not fit the schema the
+    fields at fault."""
+
+    detail: str
+    errors: list[FieldError] | None = None
+
+
+_MEANING = {400: "the request could not be read (the client left mid-body)",
+            404: "no such motion, job or file",
+            409: "conflicts with the current state",
+            412: "If-Match / If-None-Match does not hold (a stale write)",
+            413: "request body over the size limit",
+            422: "invalid input; detail names the field",
+            429: "the job queue is full (Retry-After)"}
+
+
+def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """The ``responses`` entry of a route that can answer these error statuses."""
+    return {code: {"model": ValidationErrorBody if code == 422 else ErrorBody, "description": _MEANING[code]}
+            for code in codes}
+
+
+# -- session values ------------------------------------------------------------------------------
+
+_PY_TYPES = {tuple: list[str], float: float, int: int, str: str, bool: bool}
+
+
+def _settings_model() -> type[BaseModel]:
+    docs = CorrectionConfig.describe()
+    defaults = CorrectionConfig()
+    spec: dict[str, Any] = {}
+    for f in fields(CorrectionConfig):
+        typ = _PY_TYPES[type(getattr(defaults, f.name))]
+        if f.name == "max_total":
+            typ = float | None  # null: no bound (inf)
+        spec[f.name] = (typ, Field(description=docs[f.name]))
+    return create_model("Settings", __doc__="The correction settings (sim.counterbalance.CorrectionConfig).",
+                        **spec)
+
+
+Settings = _settings_model()
+
+
+class Environment(BaseModel):
+    """The environment (sim.environment.Environment)."""
+
+    wind: list[float] = Field(min_length=3, max_length=3, description="world frame: [N] (force) or [m/s] (aero)")
+    wind_mode: Literal["force", "aero"]
+    slope: float = Field(description="ground slope [rad], downhill positive along +x")
+
+
+class SessionState(BaseModel):
+    motion: str
+    environment: Environment
+    settings: Settings  # type: ignore[valid-type]
+
+
+class WorkerState(BaseModel):
+    alive: bool
+    pid: int | None
+    restarts: int
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    workspace: str
+    waiting: int
+    limit: int
+    running: int | None
+    worker: WorkerState
+    kinds: dict[str, str] = Field(description="job kind -> what it does")
+
+
+# -- motions -------------------------------------------------------------------------------------
+
+
+class SequenceData(BaseModel):
+    id: str
+    comment: str
+    time_type: Literal["explicit", "interval"]
+    times: list[float] = Field(description="via-point times from the SEQ start [s]")
+    intervals: list[float] | None
+    values: dict[str, list[float]] = Field(description="joint -> one value per via point [rad]")
+
+
+class PlayItemData(BaseModel):
+    seq: str
+    repeat: int
+
+
+class MotionData(BaseModel):
+    """A motion as JSON (``app.motion_json``) with where it is stored and its ETag."""
+
+    name: str
+    origin: Literal["workspace", "template"]
+    template: bool
+    edited: bool
+    etag: str
+    joints: list[str]
+    sequences: list[SequenceData]
+    play: list[PlayItemData] | None
+    start_pose: dict[str, float] | None
+    play_order: list[PlayItemData]
+    duration_s: float
+
+
+class Deleted(BaseModel):
+    name: str
+    deleted: bool
+    template: bool = Field(description="a template of this name remains (it shows again)")
+
+
+# -- jobs ----------------------------------------------------------------------------------------
+
+
+class Progress(BaseModel):
+    fraction: float
+    iteration: int
+    fzmp_count: int
+
+
+RunSummary = create_model("RunSummary", __doc__="A run's summary (the keys of counterbalance run --json).",
+                          **{f.name: (f.type if isinstance(f.type, type) else
+                                      {"int": int, "float": float, "bool": bool}[str(f.type)], ...)
+                             for f in fields(Summary)})
+
+
+class Job(BaseModel):
+    """A job: its run specification as it ran (environment and settings, a preset resolved),
+    state, progress, summary and files."""
+
+    model_config = ConfigDict(extra="forbid")
+    id: int
+    kind: str
+    motion: str
+    preset: str | None
+    state: Literal[ACTIVE_STATES + TERMINAL_STATES]  # type: ignore[valid-type]
+    progress: Progress
+    summary: RunSummary | None  # type: ignore[valid-type]
+    error: str | None
+    files: list[str]
+    environment: Environment | None
+    settings: Settings | None  # type: ignore[valid-type]
+    created: float
+    started: float | None
+    finished: float | None
+    cancel_requested: bool
+
+
+class TraceColumns(BaseModel):
+    job: int
+    steps: int
+    stride: int
+    columns: dict[str, list[float | None]] = Field(description="column -> values (null: missing)")
+
+
+class Frame(BaseModel):
+    """The live state of a running job's simulation (``app.worker.FrameEmitter``)."""
+
+    model_config = ConfigDict(extra="allow")
+    type: Literal["frame"]
+    job: int
+    seq: int
+    run: int
+    iteration: int
+    step: int
+    t: float | None
+    q: list[float | None]
+    base: list[float | None]
+
+
+def event_stream(events: list[str], *models: type[BaseModel]) -> dict[int | str, dict[str, Any]]:
+    """The 200 of a server-sent-events route: each event (``event``, ``data``) names one of
+    ``events``, its data is JSON of one of ``models`` (OpenAPI 3.2's event-stream items)."""
+    refs = [{"$ref": f"#/components/schemas/{m.__name__}"} for m in models]
+    item = {"type": "object", "required": ["data"],
+            "properties": {"event": {"type": "string", "enum": events},
+                           "data": {"type": "string", "contentMediaType": "application/json",
+                                    "contentSchema": refs[0] if len(refs) == 1 else {"anyOf": refs}}}}
+    return {200: {"description": "server-sent events (" + ", ".join(events) + "); a comment line keeps "
+                  "the connection alive", "content": {"text/event-stream": {"itemSchema": item}}}}
