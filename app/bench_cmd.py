@@ -10,7 +10,11 @@ Measured in one process (the experiments in two worker processes), as ratios whe
 - ``exp1_wall_s``, ``all_experiments_wall_s`` (exp1..exp4 on both cores);
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
-- ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``).
+- ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
+- ``api_load``: the API and the view under load (``python -m app.load``): 50 clients polling a
+  running job at 10 Hz for 30 s with SSE clients on its events and frames (``p50_ms``, ``p99_ms``,
+  ``max_ms``, ``errors``, ``frames_per_s`` a client receives), and the same with 5 pollers
+  (``p99_ms_5``).
 
 ``--quick`` shortens everything (a 2-step walk, one iteration, fewer frames and requests) for the
 test that checks every key is printed; its figures are not the benchmark's.
@@ -108,6 +112,22 @@ def _api_p99(requests: int) -> float:
     return float(json.loads(out.stdout.strip().splitlines()[-1])["p99_ms"])
 
 
+def _load(pollers: int, seconds: float) -> dict:
+    out = subprocess.run([sys.executable, "-m", "app.load", "--pollers", str(pollers), "--seconds", str(seconds)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    if out.returncode != 0:
+        raise RuntimeError(f"app.load failed: {out.stderr.strip().splitlines()[-1:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _api_load(quick: bool) -> dict:
+    many = _load(50, 3.0 if quick else 30.0)
+    few = _load(5, 3.0 if quick else 15.0)
+    return {"p50_ms": many["p50_ms"], "p99_ms": many["p99_ms"], "max_ms": many["max_ms"],
+            "errors": many["errors"] + few["errors"], "frames_per_s": many["frames_per_s"],
+            "p99_ms_5": few["p99_ms"]}
+
+
 def measure(quick: bool = False) -> dict:
     """All the figures of the module docstring."""
     from sim.counterbalance import CorrectionConfig, learn
@@ -144,6 +164,7 @@ def measure(quick: bool = False) -> dict:
         "all_experiments_wall_s": round(all_wall, 2),
         "view_fps": round(_view_fps(60 if quick else 600), 1),
         "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
+        "api_load": _api_load(quick),
     }
 
 

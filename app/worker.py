@@ -51,11 +51,6 @@ FRAME_HZ = 60
 """Most frame messages a second of wall time (the first step of each run is always sent)."""
 PARENT_CHECK_S = 0.25
 """How often the worker looks whether the server that started it is still there [s]."""
-WORKER_NICE = 10
-"""The worker's niceness. The physics takes a whole core; on this 2-core machine the server's
-requests and live frames share the other with whatever else runs, and when the scheduler had to
-choose it let them wait behind the physics (``python -m app.load``: p99 103-153 ms at 50 pollers).
-Niced, the physics takes what the server leaves."""
 STAGING = ".run"
 """The job's files are written into ``jobs/<id>/.run/``; the server moves them into ``jobs/<id>/``
 when it records the job as done, so a job the server gave up (it crashed) leaves no file that
@@ -356,10 +351,6 @@ def worker_main(tasks: Any, events: Any, cancel: Any) -> None:
 
     ppid = os.getppid()
     threading.Thread(target=_watch_parent, args=(ppid,), name="parent-watch", daemon=True).start()
-    try:
-        os.nice(WORKER_NICE)
-    except OSError:  # not allowed here: the physics keeps its priority
-        pass
     import sim.runner  # noqa: F401  (warm: the first job does not pay for the imports)
     import sim.trace_io  # noqa: F401
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["mj_step_per_s", "regular_ratio", "learning_ratio", "exp1_wall_s", "all_experiments_wall_s",
-        "view_fps", "api_p99_ms"]
+        "view_fps", "api_p99_ms", "api_load"]
 
 
 def test_bench_quick_prints_every_key_as_json():
@@ -17,5 +17,9 @@ def test_bench_quick_prints_every_key_as_json():
     figures = json.loads(out.stdout)
     assert list(figures) == KEYS
     assert set(figures["learning_ratio"]) == {"analytic", "rollout"}
-    flat = [v for k, v in figures.items() if k != "learning_ratio"] + list(figures["learning_ratio"].values())
+    flat = [v for k, v in figures.items() if k not in ("learning_ratio", "api_load")]
+    flat += list(figures["learning_ratio"].values())
     assert all(isinstance(v, (int, float)) and v > 0 for v in flat)
+    load = figures["api_load"]
+    assert set(load) == {"p50_ms", "p99_ms", "max_ms", "errors", "frames_per_s", "p99_ms_5"}
+    assert load["errors"] == 0 and 0 < load["p50_ms"] <= load["p99_ms"] <= load["max_ms"]
