@@ -250,3 +250,18 @@ def test_a_counterbalance_job_stops_at_its_next_frame_once_cancelled(tmp_path):
     final = execute(_task(tmp_path, "learn"), emit, stop.is_set)
     assert final == {"type": "cancelled", "job": 7}
     assert [m["type"] for m in messages] == ["frame"] and messages[0]["step"] == 0
+
+
+def test_the_last_step_of_a_run_always_gets_a_frame(tmp_path):
+    clock = iter(range(10**9))  # a frame is due only every 10**6 clock reads: the throttle drops all but the first
+    sent: list[dict] = []
+    report = Reporter(sent.append, lambda: False, 7)
+    from sim.environment import Environment
+    from sim.motion import parse_motion
+    from sim.runner import RunConfig, run
+
+    emitter = FrameEmitter(sent.append, 7, list(range(7, 29)), reporter=report, hz=1e-6,
+                           clock=lambda: float(next(clock)))
+    result = run(parse_motion(SHORT), RunConfig(Environment()), monitor=emitter)
+    steps = [m["step"] for m in sent if m["type"] == "frame"]
+    assert steps == [0, result.summary.steps - 1]
