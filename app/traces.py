@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-INT_COLUMNS = frozenset({"flag", "flat_left", "flat_right"})
+INT_COLUMNS = frozenset({"flag", "flat_left", "flat_right", "edge"})
 """Columns written as integers (0/1)."""
 
 _CACHE: OrderedDict[tuple[str, int, int], dict[str, np.ndarray]] = OrderedDict()

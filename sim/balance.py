@@ -53,18 +53,34 @@ from sim.zmp import Contacts, GroundFrame, MultibodyZmp, cross3, foot_contacts, 
 
 NAN2 = (math.nan, math.nan)
 ALPHA_WINDOW = 5  # [steps] the support foot's angular acceleration is averaged over this many
+EDGE_STEPS = 5
+"""[steps] consecutive steps on an edge before the robot counts as rotating about it (5 ms at the
+1 ms step: the shortest edge event, ``sim.runner.EDGE_EVENT_S``)."""
 
 
 @dataclass(frozen=True)
 class BalanceConfig:
-    """Settings of the FZMP flag.
+    """Settings of the FZMP flag and of the edge measure (README, "The fictitious ZMP").
 
     Attributes:
         tolerance: Distance [m] the FZMP must be outside the flat-sole polygon to count. It keeps
             contact-solver noise of a flat, still foot (measured well under 1 mm) from counting.
+        load_share: A contact bears load when it carries at least this share of the total normal
+            force. The support that holds the robot (is it on an area or on an edge?) is that of
+            the bearing contacts: counted whatever they carried, a nearly unloaded corner turned
+            an edge into an area and hid 0.35 s of the 0.65 s walk.xml stands on an edge.
+        foot_load: A foot carries load above this fraction of the robot's weight (2%: 1.25 N for
+            QRIO); below it a foot that should be flat counts as not holding the robot.
+        roll_stop_s: A steady roll counts as the angular acceleration that would stop it within
+            this time [s]: the FZMP of a foot rolling on an edge at angular velocity w, lifting
+            its sole, moves out as if it accelerated by w / roll_stop_s, so a roll onto the toes is
+            flagged while it lasts, not only while it speeds up.
     """
 
     tolerance: float = 0.002
+    load_share: float = 0.01
+    foot_load: float = 0.02
+    roll_stop_s: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -84,6 +100,9 @@ class BalanceRecord:
         flag: Whether this step is a fictitious-ZMP step.
         correction: Shortest vector from the FZMP to ``flat_polygon`` (0 when inside).
         foot_force: Normal force on the left and right foot.
+        edge: Whether the robot is on an edge: every bearing contact (``load_share``) lies on one
+            line (or there is one), so the whole robot can rotate about it.
+        sole_tilt: Tilt of the left and right sole from the ground plane [deg].
     """
 
     zmp: tuple[float, float]
@@ -98,6 +117,8 @@ class BalanceRecord:
     flag: bool
     correction: tuple[float, float]
     foot_force: tuple[float, float]
+    edge: bool = False
+    sole_tilt: tuple[float, float] = (0.0, 0.0)
 
 
 class BalanceMeter:
@@ -123,6 +144,7 @@ class BalanceMeter:
         self.frame = frame
         self.config = config or BalanceConfig()
         self.zmp_model = MultibodyZmp(model)
+        self.foot_load_n = self.config.foot_load * self.zmp_model.total_mass * 9.81  # [N]
         self.floor = model.geom("floor").id
         self.sole_geoms = tuple(model.geom(f"{f}_sole").id for f in self.FEET)
         self.foot_bodies = tuple(int(model.geom_bodyid[g]) for g in self.sole_geoms)
@@ -132,6 +154,7 @@ class BalanceMeter:
         rot = frame.rotation
         self._level = bool(np.array_equal(rot, np.eye(3)))  # flat ground: no rotations at all
         self._rot = rot.tolist()  # rows: world axis k in ground coordinates is _rot[k]
+        self._ground_normal = rot[:, 2].tolist()  # the ground's normal, world frame
         # efc rows of a contact by its dimension: a pyramidal cone has 2 (dim - 1) edges (one
         # row for a frictionless contact), an elliptic one has the normal force in its first row.
         pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
@@ -168,6 +191,7 @@ class BalanceMeter:
         self._sole_row = (0, 1) if self.sole_geoms[0] == lo else (1, 0)
         self._feet_cvel = [data.cvel[b] for b in self.foot_bodies]
         self._omega = deque(maxlen=ALPHA_WINDOW + 1)  # (time, (w_left, w_right)) of recent steps
+        self._edge_run = 0  # consecutive steps on an edge
 
     def _remember_omega(self, data: mujoco.MjData) -> None:
         """Keep the feet's angular velocities of the last ALPHA_WINDOW steps (once per step)."""
@@ -259,23 +283,29 @@ class BalanceMeter:
         zmp_simple = (-simple[1] / fz, simple[0] / fz) if fz > 1e-6 else NAN2
         com = (com[0], com[1], com[2])
 
-        by_foot, forces, cop = self._contact_pass(data)
+        by_foot, forces, cop, bearing = self._contact_pass(data)
         polygon = support.convex_hull_of(by_foot[0] + by_foot[1])  # order-free: the hull sorts
         margin = support.margin(zmp, polygon)[0] if zmp[0] == zmp[0] else -math.inf
         if flat_feet is None:
             flat_feet = (forces[0] > 0.0, forces[1] > 0.0)
         flat_polygon = self._flat_polygon(flat_feet)
+        # what holds the robot: the hull of the bearing contacts (an area, an edge, a corner)
+        edge = bool(bearing) and not support.spans_area(bearing)
+        self._edge_run = self._edge_run + 1 if edge else 0
+        # the robot rotates about an edge once it has stood on it for EDGE_STEPS steps: at a heel
+        # strike the bearing contacts are on a line for 1-4 ms while the impact rocks the foot
+        tipping = self._edge_run >= EDGE_STEPS
         # The anchor: the more loaded of the feet that should be flat and carry load.
-        loaded_l = flat_feet[0] and forces[0] > 1e-6
-        loaded_r = flat_feet[1] and forces[1] > 1e-6
+        loaded_l = flat_feet[0] and forces[0] > self.foot_load_n
+        loaded_r = flat_feet[1] and forces[1] > self.foot_load_n
         loaded = loaded_l or loaded_r
         if loaded:
             anchor = 0 if loaded_l and (not loaded_r or forces[0] >= forces[1]) else 1
-            if len(polygon) > 2:
-                # The contacts span an area, so the robot is not rotating about an edge (in
-                # double support the two feet hold it even while one heel comes up): what cacc
-                # shows of the anchor's rotation is contact-solver rocking (measured up to 7 mm
-                # of FZMP jitter) or one foot rolling. Holding it flat takes nothing out.
+            if not tipping:
+                # The bearing contacts span an area (or have been on a line for less than EDGE_STEPS), so the robot is not rotating about an edge
+                # (in double support the two feet hold it even while one heel comes up): what
+                # cacc shows of the anchor's rotation is contact-solver rocking (measured up to
+                # 7 mm of FZMP jitter) or one foot rolling. Holding it flat takes nothing out.
                 fzmp = zmp
             else:
                 fzmp = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com, anchor)
@@ -288,7 +318,18 @@ class BalanceMeter:
         else:
             correction = (0.0, 0.0)
         return (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin,
-                flag, correction, forces)
+                flag, correction, forces, edge, self._sole_tilts())
+
+    def _sole_tilts(self) -> tuple[float, float]:
+        """Each sole's tilt from the ground plane [deg] (the angle of its normal to the ground's)."""
+        mats = self._soles_xmat.tolist()
+        n0, n1, n2 = self._ground_normal
+        out = []
+        for k in (0, 1):
+            m = mats[self._sole_row[k]]  # row-major 3x3: the sole's normal is column 2
+            c = m[2] * n0 + m[5] * n1 + m[8] * n2
+            out.append(math.degrees(math.acos(max(-1.0, min(1.0, c)))))
+        return (out[0], out[1])
 
     def _contact_pass(self, data: mujoco.MjData) -> tuple[tuple, tuple, tuple]:
         """The floor-sole contacts, read as :func:`sim.zmp.foot_contacts` reads them (the normal
@@ -296,11 +337,12 @@ class BalanceMeter:
         plain lists: a numpy call per field and per sum would cost more than the whole loop.
 
         Returns:
-            (by_foot, foot forces, cop): each foot's contact points (x, y) on the ground plane
-            [m], the total normal force on each foot [N], and the centre of pressure (nan
-            without load).
+            (by_foot, foot forces, cop, bearing): each foot's contact points (x, y) on the
+            ground plane [m], the total normal force on each foot [N], the centre of pressure
+            (nan without load), and the points of the contacts that bear load (``load_share``).
         """
         by_foot = ([], [])
+        loads: list[tuple[float, float, float]] = []  # (x, y, normal force) of every contact
         force = [0.0, 0.0]
         total = sx = sy = 0.0
         con = data.contact  # every field access builds an array: read each once
@@ -320,6 +362,7 @@ class BalanceMeter:
                     continue
                 n = sum(efc[adr:adr + (foot_rows[k] if r < 0 else r)])
                 by_foot[k].append((x, y))
+                loads.append((x, y, n))
                 force[k] += n
                 total += n
                 sx += n * x
@@ -330,7 +373,9 @@ class BalanceMeter:
                 if not math.isfinite(sum([x + y for x, y in by_foot[0] + by_foot[1]])):
                     raise ValueError("points must be finite (got nan or inf)")
         cop = (sx / total, sy / total) if total > 1e-9 else NAN2
-        return by_foot, (force[0], force[1]), cop
+        least = self.config.load_share * total
+        bearing = [(x, y) for x, y, n in loads if n >= least] if total > 1e-9 else []
+        return by_foot, (force[0], force[1]), cop, bearing
 
     def _flat_polygon(self, flat_feet: tuple[bool, bool]) -> tuple[tuple[float, float], ...]:
         """Hull of the full sole rectangles of the feet that should be flat, as
@@ -374,6 +419,12 @@ class BalanceMeter:
         # rock) rotates the other way, and holding it flat would put the FZMP on the sole's own
         # side, hundreds of millimetres off (measured on walk.xml before this check).
         centre = data.geom_xpos[self.sole_geoms[anchor]] @ rot
+        # A steady roll that lifts the sole is a tip as well (its acceleration may be nil): it
+        # counts as the acceleration that would stop it within roll_stop_s.
+        omega = data.cvel[self.foot_bodies[anchor], :3] @ rot
+        omega = np.array((omega[0], omega[1], 0.0))
+        if float(cross3(omega, centre - c)[2]) > 0.0:
+            alpha = alpha + omega / self.config.roll_stop_s
         if float(cross3(alpha, centre - c)[2]) <= 0.0:
             return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
         rho = data.xipos[1:] @ rot - c

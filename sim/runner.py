@@ -129,6 +129,11 @@ class Summary:
         steps_taken: Foot touch-downs (``sim.gait_metrics``).
         heading_drift_deg: Heading change of the walk [deg] (``sim.gait_metrics``).
         foot_slip_m: Largest slide of a stance foot [m] (``sim.gait_metrics``).
+        edge_time_s: Time the robot stood on an edge (``BalanceRecord.edge``) in events of at
+            least ``EDGE_EVENT_S`` [s].
+        edge_events: Those events.
+        max_sole_tilt_deg: Largest tilt from the ground of a sole whose foot carries load
+            (``BalanceConfig.foot_load``) [deg].
     """
 
     fzmp_episodes: int
@@ -142,6 +147,9 @@ class Summary:
     steps_taken: int = 0
     heading_drift_deg: float = 0.0
     foot_slip_m: float = 0.0
+    edge_time_s: float = 0.0
+    edge_events: int = 0
+    max_sole_tilt_deg: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -169,6 +177,8 @@ class Trace:
     polygon: list
     flat_polygon: list
     base: np.ndarray | None = None  # (n, 7) waist position and quaternion, world frame
+    edge: np.ndarray | None = None  # (n,) bool: on an edge (BalanceRecord.edge)
+    sole_tilt: np.ndarray | None = None  # (n, 2) each sole's tilt from the ground [deg]
 
     def truncate(self, n: int) -> "Trace":
         """The first ``n`` steps."""
@@ -290,9 +300,9 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
             external = ((trunk, wind_g),) if has_wind else _fluid_wrench(fluid, root_pos, root_mat, rot) if aero else ()
             fields = meter.measure_fields(data, flat_rows[i], external)
             (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin, flag,
-             correction, foot_force) = fields
+             correction, foot_force, edge, tilt) = fields
             rows[i] = (*zmp, *zmp_simple, *com, *cop, margin, *fzmp, fzmp_margin, flag, *correction,
-                       *foot_force, *trunk)
+                       *foot_force, *trunk, edge, *tilt)
             polygons[i] = polygon
             flat_polygons[i] = flat_polygon
             if hooked:
@@ -312,7 +322,7 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
     trace = _trace(t[:n], q_target, qpos_log[:n, robot.qpos_index], rows[:n], flat[:n],
                    polygons[:n], flat_polygons[:n])
     trace.base = np.ascontiguousarray(qpos_log[:n, :7])
-    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot))
+    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n))
 
 
 def _record(fields: tuple, new=object.__new__, cls=BalanceRecord) -> BalanceRecord:
@@ -322,7 +332,8 @@ def _record(fields: tuple, new=object.__new__, cls=BalanceRecord) -> BalanceReco
     rec = new(cls)
     d = rec.__dict__
     (d["zmp"], d["zmp_simple"], d["com"], d["cop"], d["polygon"], d["margin"], d["flat_polygon"],
-     d["fzmp"], d["fzmp_margin"], d["flag"], d["correction"], d["foot_force"]) = fields
+     d["fzmp"], d["fzmp_margin"], d["flag"], d["correction"], d["foot_force"], d["edge"],
+     d["sole_tilt"]) = fields
     return rec
 
 
@@ -341,7 +352,7 @@ def _fluid_wrench(fluid: np.ndarray, root_pos: np.ndarray, root_mat: np.ndarray,
 # Columns of the runner's per-step row: Trace field -> its columns.
 _ROW = ("zmp", "zmp", "zmp_simple", "zmp_simple", "com", "com", "com", "cop", "cop", "margin",
         "fzmp", "fzmp", "fzmp_margin", "flag", "correction", "correction", "foot_force",
-        "foot_force", "trunk", "trunk", "trunk")
+        "foot_force", "trunk", "trunk", "trunk", "edge", "sole_tilt", "sole_tilt")
 
 
 def _trace(t, q_target, q_actual, rows, flat, polygon, flat_polygon) -> Trace:
@@ -354,13 +365,41 @@ def _trace(t, q_target, q_actual, rows, flat, polygon, flat_polygon) -> Trace:
         block = rows[:, ks[0]:ks[-1] + 1]
         arrays[name] = np.ascontiguousarray(block if len(ks) > 1 else block[:, 0])
     arrays["flag"] = arrays["flag"] != 0.0
+    arrays["edge"] = arrays["edge"] != 0.0
     return Trace(t=t.copy(), q_target=np.array(q_target), q_actual=np.ascontiguousarray(q_actual),
                  flat=np.array(flat, dtype=bool), polygon=list(polygon),
                  flat_polygon=list(flat_polygon), **arrays)
 
 
-def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None) -> Summary:
-    """The run summary of a trace (with the gait figures when ``robot`` and ``trace.base`` are given)."""
+EDGE_EVENT_S = 0.005
+"""Shortest time on an edge that counts as an event [s]: the issue's yardstick; shorter ones are
+the contact solver settling a corner."""
+
+
+def edge_events(edge: np.ndarray, dt: float) -> tuple[int, float]:
+    """(events, time [s]) of maximal runs of ``edge`` (steps,) that last at least EDGE_EVENT_S."""
+    e = np.asarray(edge, dtype=bool)
+    if not e.size:
+        return 0, 0.0
+    change = np.flatnonzero(np.diff(np.concatenate(([False], e, [False])).astype(np.int8)))
+    lengths = change[1::2] - change[::2]
+    least = int(round(EDGE_EVENT_S / dt))
+    kept = lengths[lengths >= least]
+    return int(len(kept)), round(float(kept.sum()) * dt, 6)
+
+
+def max_loaded_tilt(trace: Trace, foot_load_n: float) -> float:
+    """Largest tilt [deg] of a sole whose foot carries more than ``foot_load_n`` [N]."""
+    if trace.sole_tilt is None or not len(trace.t):
+        return 0.0
+    loaded = trace.foot_force > foot_load_n
+    return round(float(np.max(np.where(loaded, trace.sole_tilt, 0.0))), 4)
+
+
+def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
+              foot_load_n: float = 0.0) -> Summary:
+    """The run summary of a trace (with the gait figures when ``robot`` and ``trace.base`` are
+    given; ``foot_load_n`` [N]: a foot carrying more is loaded, for the sole tilt)."""
     steps = len(trace.t)
     flagged = int(np.count_nonzero(trace.flag))
     gait = {}
@@ -378,6 +417,8 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None) -
         duration_s=round(steps * dt, 6),
         steps=steps,
         **gait,
+        **dict(zip(("edge_events", "edge_time_s"), edge_events(trace.edge, dt) if trace.edge is not None else (0, 0.0))),
+        max_sole_tilt_deg=max_loaded_tilt(trace, foot_load_n),
     )
 
 

@@ -19,7 +19,8 @@ def trace_columns() -> list[str]:
             "cop_x", "cop_y", "margin", "fzmp_x", "fzmp_y", "fzmp_margin", "flag",
             "correction_x", "correction_y", "force_left", "force_right", "flat_left", "flat_right",
             "trunk_x", "trunk_y", "trunk_z", "base_x", "base_y", "base_z", "base_qw", "base_qx",
-            "base_qy", "base_qz", "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax"]
+            "base_qy", "base_qz", "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax",
+            "edge", "tilt_left", "tilt_right"]
     cols += [f"target_{n}" for n in JOINT_NAMES] + [f"actual_{n}" for n in JOINT_NAMES]
     return cols
 
@@ -39,6 +40,9 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
     base = trace.base if trace.base is not None else np.full((len(trace.t), 7), np.nan)
 
     extent = _extents(trace.flat_polygon, len(trace.t))
+    n = len(trace.t)
+    edge = trace.edge if trace.edge is not None else np.zeros(n, dtype=bool)
+    tilt = trace.sole_tilt if trace.sole_tilt is not None else np.full((n, 2), np.nan)
 
     def rows(fh) -> None:
         w = csv.writer(fh)
@@ -47,7 +51,7 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
             row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
                    trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
                    *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
-                   int(trace.flat[i, 1]), *trace.trunk[i], *base[i], *extent[i]]
+                   int(trace.flat[i, 1]), *trace.trunk[i], *base[i], *extent[i], int(edge[i]), *tilt[i]]
             w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
                        + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
 

@@ -341,7 +341,7 @@ def test_a_regular_job_gives_the_run_summary_trace_and_files(client):
     assert trace["steps"] == 1001 and trace["stride"] == 10
     cols = trace["columns"]
     assert len(cols["t"]) == 101 and cols["t"][1] == pytest.approx(0.01) and "fzmp_margin" in cols
-    assert len(cols) == 79
+    assert len(cols) == 82 and {"edge", "tilt_left", "tilt_right"} <= set(cols)
     few = client.get(f"/api/jobs/{job['id']}/trace", params={"columns": "t,flag"}).json()
     assert set(few["columns"]) == {"t", "flag"} and set(few["columns"]["flag"]) == {0}
     r = client.get(f"/api/jobs/{job['id']}/trace", params={"columns": "t,nope"})

@@ -21,7 +21,10 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def exp1_short(motions_dir):
     motion = read_motion(motions_dir / "walk.xml")
-    return motion, counterbalance(motion, RunConfig(), CorrectionConfig(joints=("back_1", "back_2"), iterations=3))
+    # One iteration: Figure B.3 keeps the other joints exactly on their curve for one merge; a
+    # second merge samples the first one's re-fitted curve (with the yardstick of issue 13, exp1
+    # takes two: the other joints then drift by up to 1.1 mrad at the second's correction times).
+    return motion, counterbalance(motion, RunConfig(), CorrectionConfig(joints=("back_1", "back_2"), iterations=1))
 
 
 def test_a_shortened_exp1_cuts_the_episodes_of_its_regular_run(exp1_short):
@@ -119,12 +122,19 @@ def test_exp3_downhill_walk_is_saved_by_a_held_torso_lean():
     assert np.median(lean_seen) == pytest.approx(held["back_1"], abs=0.02)  # held all along
 
 
-def test_exp2_hip_rolls_of_the_unloaded_leg_remove_the_episodes():
+def test_exp2_hip_rolls_remove_the_episodes_but_the_tilted_sole_is_not_kept():
+    """The unloaded leg's hip rolls remove exp2's episodes and its edge time, but they prop the
+    robot on a sole tilted past the regular run's largest tilt: judged on the flag, the edge
+    time and the sole tilt together, that motion is not better, and the actual run stays the
+    regular one (docs/results.md: exp2 misses)."""
     res = run_experiment("exp2").result
-    assert res.regular.summary.fzmp_episodes >= 10
-    assert res.actual.summary.fzmp_episodes <= 0.1 * res.regular.summary.fzmp_episodes
-    assert not res.actual.summary.fell
-    moved = np.abs(res.actual.trace.q_target - res.regular.trace.q_target).max(axis=0)
+    regular = res.regular.summary
+    assert regular.fzmp_episodes >= 10 and regular.edge_events >= 10
+    first = res.iterations[0].summary
+    assert first.fzmp_episodes <= 0.1 * regular.fzmp_episodes and first.edge_time_s == 0.0
+    assert not first.fell and first.max_sole_tilt_deg > regular.max_sole_tilt_deg + 1.0
+    assert res.actual.summary == regular
+    moved = np.abs(res.iterations[0].traj_targets - res.regular.trace.q_target).max(axis=0)
     assert moved[JOINT_NAMES.index("left_hip_3")] > 1e-3 or moved[JOINT_NAMES.index("right_hip_3")] > 1e-3
 
 

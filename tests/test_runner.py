@@ -11,8 +11,7 @@ from sim.environment import Environment
 from sim.runner import RunConfig, _record, count_episodes, run
 from tests.test_api_support import hold_motion
 
-SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
-                "distance_m", "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m"]
+from tests.test_api_support import SUMMARY_KEYS  # noqa: E402  (one list of the summary keys)
 
 
 def test_standing_5_s_no_fall_no_drift_zmp_under_com(motions_dir):

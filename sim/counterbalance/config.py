@@ -75,6 +75,8 @@ class CorrectionConfig:
                              "offset held from t = 0, besides via points); only (just the offset); "
                              "split (offset plus what each correction has beyond it); auto (only "
                              "while the corrected motion falls, else off)", enum=list(LEANS))
+    lean_alpha: float = _opt(1.0, "fraction of the mean correction an iteration holds as a lean "
+                                  "(alpha scales the via-point corrections)", exclusiveMinimum=0, maximum=1)
     live: bool = _opt(False, "command each correction during the compensation run, as the thesis did")
 
     def __post_init__(self) -> None:
@@ -91,10 +93,11 @@ class CorrectionConfig:
         if len(set(joints)) != len(joints):
             raise SpecError("joints: a joint is listed twice", field="joints")
         object.__setattr__(self, "joints", joints)
-        alpha = number(self.alpha, "alpha")
-        if not 0.0 < alpha <= 1.0:
-            raise SpecError(f"alpha: must be in (0, 1], got {alpha!r}", field="alpha")
-        object.__setattr__(self, "alpha", alpha)
+        for name in ("alpha", "lean_alpha"):
+            value = number(getattr(self, name), name)
+            if not 0.0 < value <= 1.0:
+                raise SpecError(f"{name}: must be in (0, 1], got {value!r}", field=name)
+            object.__setattr__(self, name, value)
         integer(self.iterations, "iterations", 1, MAX_ITERATIONS)
         choice(self.jacobian, JACOBIAN_MODES, "jacobian")
         choice(self.interp, METHODS, "interp")

@@ -22,6 +22,7 @@ iterations, actual run.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -151,6 +152,8 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         return result, obs
 
     regular, watch = play(traj, iteration=0, episodes=0)
+    # a falling regular run's tilt is the fall's: it bounds nothing
+    tilt_limit = math.inf if regular.summary.fell else regular.summary.max_sole_tilt_deg + TILT_SLACK_DEG
     table: JacobianTable | None = watch.new_table() if settings.table else None
     none = Corrections.none(setup.joints)
     cur = best = Candidate(traj, motion, regular, watch, none, np.zeros(k))
@@ -171,7 +174,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         if mode == "only":
             corr = none
         new_traj = merge(cur.trajectory, corr, settings.width, settings.max_total)
-        held = mean if mode != "off" else np.zeros(k)
+        held = (comp.corrections(settings.lean_alpha, table)[1] if mode != "off" else np.zeros(k))
         if mode != "off":
             new_traj = lean(new_traj, setup.joints, held)
         new_motion, new_traj = as_played(new_traj, spans, motion)
@@ -184,7 +187,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
             cur = Candidate(new_traj, new_motion, update, obs, cur.corrections + corr, cur.held + held)
             if settings.table:
                 table = obs.new_table()
-            if better(cur.summary, best.summary):
+            if better(cur.summary, best.summary, tilt_limit=tilt_limit):
                 best = cur
         else:
             alpha = alpha / 2  # back to the last motion that did not fall, gentler
@@ -194,14 +197,31 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
                                 corrections=best.corrections.sorted(), settings=settings, held=best.held)
 
 
-def better(a: Summary, b: Summary) -> bool:
-    """Whether run ``a`` is better balanced than ``b``: no fall (or, both fallen, a later fall),
-    then fewer episodes, then fewer flagged steps."""
+TILT_SLACK_DEG = 0.05
+"""How much more a loaded sole may tilt than in the regular run before a motion counts as worse
+[deg]: a sole's tilt in single support varies by a few hundredths of a degree from run to run."""
+
+
+def better(a: Summary, b: Summary, *, tilt_limit: float = float("inf")) -> bool:
+    """Whether run ``a`` is better balanced than ``b``, judged on the flag, the edge time and the
+    sole tilt together:
+
+    1. no fall (or, both fallen, a later fall);
+    2. no loaded sole tilted beyond ``tilt_limit`` [deg] (the regular run's largest tilt and a
+       slack): a correction that props the robot on a tilted sole is no better;
+    3. fewer imbalance events: FZMP episodes plus edge events, so trading a flagged tip for a prop
+       on the other foot's edge is not a gain;
+    4. less time on an edge, then fewer flagged steps.
+    """
     if a.fell != b.fell:
         return not a.fell
     if a.fell and a.steps != b.steps:
         return a.steps > b.steps
-    return (a.fzmp_episodes, a.fzmp_steps) < (b.fzmp_episodes, b.fzmp_steps)
+    over_a, over_b = a.max_sole_tilt_deg > tilt_limit, b.max_sole_tilt_deg > tilt_limit
+    if over_a != over_b:
+        return not over_a
+    key = lambda s: (s.fzmp_episodes + s.edge_events, s.edge_time_s, s.fzmp_steps)  # noqa: E731
+    return key(a) < key(b)
 
 
 @dataclass
