@@ -210,7 +210,8 @@ class FrameEmitter:
                 "step": int(step), "t": _finite((t,))[0],
                 "q": _finite(qpos[self._qpos_index]), "base": _finite(qpos[:7]),
                 "zmp": _finite(record.zmp), "com": _finite(record.com), "cop": _finite(record.cop),
-                "fzmp": _finite(record.fzmp), "flag": bool(record.flag),
+                "fzmp": _finite(record.fzmp), "flag": bool(record.flag), "edge": bool(record.edge),
+                "sole_tilt": _finite(record.sole_tilt),
                 "polygon": [_finite(p) for p in record.polygon],
                 "flat_polygon": [_finite(p) for p in record.flat_polygon],
                 "wind": list(self._wind), "slope": self._slope}

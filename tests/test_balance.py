@@ -107,3 +107,87 @@ def test_support_polygon_of_both_feet_and_of_one_foot(robot):
     ys = [p[1] for p in flat_left.flat_polygon]
     assert min(ys) == pytest.approx(0.018, abs=0.002) and max(ys) == pytest.approx(0.078, abs=0.002)
 
+
+
+# -- the yardstick that sees every tip (load-bearing support, steady rolls, edge time, sole tilt) --
+
+
+def _pushed(robot, meter, push_of_t, seconds):
+    """Step a settled robot under a trunk push ``push_of_t(t, d)`` [N]; the records until a fall."""
+    d = _settled(robot)
+    records = []
+    for i in range(int(seconds * 1000)):
+        push = np.array([push_of_t(i * 0.001, d), 0.0, 0.0])
+        d.xfrc_applied[robot.trunk, :3] = push
+        records.append(_step(robot, d, meter, ((d.xipos[robot.trunk].copy(), push),)))
+        if math.acos(d.xmat[robot.trunk].reshape(3, 3)[2, 2]) > 0.8:
+            break
+    return records, i * 0.001
+
+
+def test_an_edge_with_a_lightly_touching_corner_is_an_edge_and_is_flagged(robot):
+    # A growing push rolls both soles onto their toes while the heels still touch, lightly: all
+    # the contacts span an area, the ones bearing load lie on the toe line.
+    meter = BalanceMeter(robot.model, robot.frame)
+    records, fell = _pushed(robot, meter, lambda t, d: 4.0 * t, 4.0)
+    light = [k for k, r in enumerate(records) if r.edge and len(r.polygon) > 2]
+    assert light, "never on an edge with a corner touching"
+    flagged = [k for k in light if records[k].flag]
+    assert flagged and flagged[0] * 0.001 < fell - 0.3
+    assert all(max(p[0] for p in records[k].polygon) > 0.04 for k in flagged)  # on the toes
+
+
+def test_a_steady_roll_onto_the_toes_is_flagged_before_the_fall(robot):
+    # A push held so that the stance feet roll onto their toes at a steady 0.1-0.3 rad/s: the
+    # foot hardly accelerates, so only its rolling counts.
+    foot = robot.model.body("left_foot").id
+
+    def holding(t, d, state={"F": 0.0}):
+        if t < 1.0:
+            state["F"] = 8.0 * t
+        else:  # hold the toes' roll rate at 0.2 rad/s
+            state["F"] = min(20.0, max(0.0, state["F"] + 2.0 * (0.2 - abs(d.cvel[foot, 1]))))
+        return state["F"]
+
+    for config, steady_flagged in ((BalanceConfig(), True), (BalanceConfig(roll_stop_s=math.inf), False)):
+        records, fell = _pushed(robot, BalanceMeter(robot.model, robot.frame, config), holding, 4.0)
+        steady = records[1200:1600]  # t = 1.2-1.6 s: on the toes, rolling steadily
+        assert all(r.edge for r in steady)
+        assert all(r.flag for r in steady) is steady_flagged
+        assert fell > 1.9  # the fall comes after
+
+
+def test_a_flat_footed_sway_has_no_edge_time_and_no_flag(motions_dir):
+    from sim.motion import read_motion
+    from sim.runner import run
+
+    summary = run(read_motion(motions_dir / "sway.xml")).summary
+    assert summary.edge_time_s == 0.0 and summary.edge_events == 0 and summary.fzmp_episodes == 0
+
+
+@pytest.mark.parametrize("tilt_deg", [2.0, 5.0])
+def test_the_sole_tilt_matches_a_posed_tilt(robot, tilt_deg):
+    from sim.runner import Trace, max_loaded_tilt
+
+    # the whole robot rolled about x by tilt_deg, its right sole's outer edge touching the floor
+    d = mujoco.MjData(robot.model)
+    robot.place(d, initial_pose())
+    half = math.radians(tilt_deg) / 2
+    d.qpos[3:7] = (math.cos(half), math.sin(half), 0.0, 0.0)
+    mujoco.mj_forward(robot.model, d)
+    lowest = min(d.geom_xpos[g][2] - abs(d.geom_xmat[g].reshape(3, 3)[2, 1]) * robot.model.geom_size[g][1]
+                 - abs(d.geom_xmat[g].reshape(3, 3)[2, 2]) * robot.model.geom_size[g][2]
+                 for g in (robot.model.geom("left_sole").id, robot.model.geom("right_sole").id))
+    d.qpos[2] -= lowest + 0.0005  # 0.5 mm into the floor: a contact that carries load
+    mujoco.mj_forward(robot.model, d)
+    mujoco.mj_rnePostConstraint(robot.model, d)
+    rec = BalanceMeter(robot.model, robot.frame).measure(d, (True, True))
+    assert rec.sole_tilt == pytest.approx((tilt_deg, tilt_deg), abs=0.1)
+    assert max(rec.foot_force) > 1.25
+    n = 1
+    trace = Trace(t=np.zeros(n), q_target=np.zeros((n, 22)), q_actual=np.zeros((n, 22)), zmp=np.zeros((n, 2)),
+                  zmp_simple=np.zeros((n, 2)), com=np.zeros((n, 3)), cop=np.zeros((n, 2)), margin=np.zeros(n),
+                  fzmp=np.zeros((n, 2)), fzmp_margin=np.zeros(n), flag=np.zeros(n, bool),
+                  correction=np.zeros((n, 2)), foot_force=np.array([rec.foot_force]), flat=np.ones((n, 2), bool),
+                  trunk=np.zeros((n, 3)), polygon=[()], flat_polygon=[()], sole_tilt=np.array([rec.sole_tilt]))
+    assert max_loaded_tilt(trace, 1.25) == pytest.approx(tilt_deg, abs=0.1)

@@ -135,7 +135,7 @@ def test_a_task_whose_spec_is_invalid_fails_naming_the_field(tmp_path):
 # -- live frames -------------------------------------------------------------------------------
 
 FRAME_KEYS = ["type", "job", "seq", "run", "iteration", "step", "t", "q", "base", "zmp", "com", "cop",
-              "fzmp", "flag", "polygon", "flat_polygon", "wind", "slope"]
+              "fzmp", "flag", "edge", "sole_tilt", "polygon", "flat_polygon", "wind", "slope"]
 
 
 def test_a_regular_job_sends_frames_of_the_live_state(tmp_path):
@@ -180,6 +180,8 @@ class _Rec:
     flag: bool = False
     polygon: tuple = ()
     flat_polygon: tuple = ((0.0, 0.0), (0.1, 0.0), (0.0, 0.1))
+    edge: bool = False
+    sole_tilt: tuple = (0.0, 0.0)
 
 
 class _Data:

@@ -124,6 +124,14 @@ def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
         series += [_line("polygon min", "#00bcd4", 1.0, (4, 3)), _line("polygon max", "#00bcd4", 1.0, (4, 3))]
     data.append(marked)
     series.append(_marks("FZMP (fictitious)", "#e74c3c", 4.0))
+    if "edge" in columns:  # steps on an edge, marked at the ZMP (each bin with any such step)
+        edge = np.asarray(_column(columns, "edge") > 0.5)
+        on = np.full(len(start), np.nan)
+        hits = np.flatnonzero(edge)
+        bins, first = np.unique(np.searchsorted(start, hits, side="right") - 1, return_index=True)
+        on[bins] = _column(columns, f"zmp_{axis}")[hits[first]]
+        data.append(on)
+        series.append(_marks("on an edge", "#f39c12", 3.0))
     n_ep = int(np.count_nonzero(np.diff(np.concatenate(([0], flag.astype(int)))) == 1))
     return Chart(title or f"ZMP {axis} over time ({n_ep} FZMP episodes)", tuple(data), tuple(series))
 

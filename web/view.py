@@ -360,7 +360,9 @@ class View:
         self.progress.value = 100.0 if job["state"] == "done" else 0.0
         summary = job.get("summary") or {}
         if job["state"] == "done":
-            body = f"FZMP episodes {summary.get('fzmp_episodes', '?')}, fell {summary.get('fell', '?')}"
+            body = (f"FZMP episodes {summary.get('fzmp_episodes', '?')}, on an edge "
+                    f"{summary.get('edge_time_s', '?')} s ({summary.get('edge_events', '?')} events), "
+                    f"sole tilt {summary.get('max_sole_tilt_deg', '?')}°, fell {summary.get('fell', '?')}")
         else:
             body = job.get("error") or job["state"]
         self.status.content = f"**{job['kind']} job {job['id']}**: {job['state']} — {body}"
@@ -479,7 +481,8 @@ class View:
         flat = frame.get("flat_polygon") or []
         ext = ((min(p[0] for p in flat), max(p[0] for p in flat), min(p[1] for p in flat),
                 max(p[1] for p in flat)) if flat else (np.nan,) * 4)
-        live["rows"].append((float(frame["t"]), *zmp, *com[:2], *fzmp, bool(frame.get("flag")), *ext))
+        live["rows"].append((float(frame["t"]), *zmp, *com[:2], *fzmp, bool(frame.get("flag")), *ext,
+                             bool(frame.get("edge"))))
         with self._lock:
             self.scene.set_slope(float(frame.get("slope") or 0.0))
             self.scene.pose(frame["q"], None, frame.get("base"))
@@ -492,13 +495,16 @@ class View:
                        wind=tuple(frame.get("wind") or (0, 0, 0)),
                        wind_mode=live.get("wind_mode", "force"), trunk=None)
             self.live_frames += 1
+            tilt = [v for v in (frame.get("sole_tilt") or []) if v is not None]
             self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
-                                          f"iteration {frame.get('iteration')}, t = {frame['t']:.2f} s")
+                                          f"iteration {frame.get('iteration')}, t = {frame['t']:.2f} s"
+                                          + (" — **on an edge**" if frame.get("edge") else "")
+                                          + (f", sole tilt {max(tilt):.1f}°" if tilt else ""))
         now = time.monotonic()
         if now - live["drawn"] >= LIVE_CHART_S and len(live["rows"]) >= 2:
             live["drawn"] = now
             cols = dict(zip(("t", "zmp_x", "zmp_y", "com_x", "com_y", "fzmp_x", "fzmp_y", "flag",
-                             "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax"),
+                             "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax", "edge"),
                             (list(c) for c in zip(*live["rows"]))))
             for handle, axis in ((self.g_zmp_x, "x"), (self.g_zmp_y, "y")):
                 chart = plots.zmp_chart(cols, axis, dt=0.0)
