@@ -65,7 +65,7 @@ def test_contact_pass_reads_what_foot_contacts_reads(robot):
     meter = BalanceMeter(m, robot.frame)
     for d in _swaying_states(robot):
         ref = foot_contacts(m, d, robot.frame, meter.floor, meter.sole_geoms)
-        by_foot, forces, cop = meter._contact_pass(d)
+        by_foot, forces, cop, bearing = meter._contact_pass(d)
         assert forces == pytest.approx((ref.foot_force(0), ref.foot_force(1)), abs=1e-12)
         assert cop == pytest.approx(ref.cop() or (math.nan, math.nan), abs=1e-12, nan_ok=True)
         for k in (0, 1):
@@ -102,3 +102,15 @@ def test_measure_returns_the_fields_of_measure_fields(robot):
         rec = meter.measure(d, (True, True), ((d.xipos[robot.trunk].copy(), np.array([1.5, -0.5, 0.3])),))
         fields = meter.measure_fields(d, (True, True), ((d.xipos[robot.trunk].copy(), (1.5, -0.5, 0.3)),))
         assert tuple(getattr(rec, name) for name in rec.__dataclass_fields__) == fields
+
+
+def test_the_bearing_contacts_are_those_with_a_share_of_the_load(robot):
+    m = robot.model
+    meter = BalanceMeter(m, robot.frame)
+    for d in _swaying_states(robot, steps=500):
+        ref = foot_contacts(m, d, robot.frame, meter.floor, meter.sole_geoms)
+        _, _, _, bearing = meter._contact_pass(d)
+        total = float(ref.normal.sum()) if len(ref.points) else 0.0
+        want = [tuple(p) for p, n in zip(ref.points.tolist(), ref.normal.tolist()) if n >= 0.01 * total] \
+            if total > 1e-9 else []
+        assert np.allclose(np.array(bearing).reshape(-1, 2), np.array(want).reshape(-1, 2), atol=1e-12, rtol=0)

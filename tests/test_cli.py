@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell", "distance_m",
-        "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m"]
+from tests.test_api_support import SUMMARY_KEYS as KEYS  # noqa: E402  (one list of the summary keys)
 
 
 def _cli(*args):
