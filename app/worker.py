@@ -184,17 +184,14 @@ class FrameEmitter:
         else:
             self.run += 1
         self._next = now + self._period
-        reporter = self._reporter
-        if reporter is not None and reporter.should_stop():
-            raise JobCancelled()
-        self._emit(self.frame(step, t, record, data))
-        self.seq += 1
-        self._last_step = step
+        self._send(step, t, record, data)
 
     def end(self, step: int, t: float, record: Any, data: Any) -> None:
         """The run's last state (``sim.runner.Monitor.end``): sent unless it was the last frame."""
-        if self._last_step == step:
-            return
+        if self._last_step != step:
+            self._send(step, t, record, data)
+
+    def _send(self, step: int, t: float, record: Any, data: Any) -> None:
         reporter = self._reporter
         if reporter is not None and reporter.should_stop():
             raise JobCancelled()

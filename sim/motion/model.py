@@ -17,67 +17,51 @@ from sim.joints import BY_NAME, JOINT_INDEX, JOINT_NAMES
 from sim.motion.errors import _error, _quote, _unknown_joint
 
 
-class JointValues(Mapping[str, tuple[float, ...]]):
-    """Read-only mapping from joint name to that joint's via-point values [rad], shape (k,).
-
-    It keeps insertion (file) order for writing. Equality ignores order, as dict equality does.
-    It is hashable and can be pickled.
-    """
+class _ByJoint(Mapping[str, Any]):
+    """A read-only mapping from joint name, in insertion (file) order for writing; equality
+    ignores order, as dict equality does; hashable and picklable. Subclasses convert values."""
 
     __slots__ = ("_items",)
+    _items: dict[str, Any]
+
+    def __getitem__(self, name: str) -> Any:
+        return self._items[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(frozenset(self._items.items()))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self._items!r})"
+
+
+class JointValues(_ByJoint):
+    """Joint name -> that joint's via-point values [rad], shape (k,)."""
+
+    __slots__ = ()
 
     def __init__(
         self,
         items: Mapping[str, Iterable[float]] | Iterable[tuple[str, Iterable[float]]] = (),
     ) -> None:
         pairs = items.items() if isinstance(items, Mapping) else items
-        self._items: dict[str, tuple[float, ...]] = {
-            name: tuple(float(v) for v in values) for name, values in pairs
-        }
-
-    def __getitem__(self, name: str) -> tuple[float, ...]:
-        return self._items[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._items)
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def __hash__(self) -> int:
-        return hash(frozenset(self._items.items()))
-
-    def __repr__(self) -> str:
-        return f"JointValues({self._items!r})"
+        self._items = {name: tuple(float(v) for v in values) for name, values in pairs}
 
 
-class JointPose(Mapping[str, float]):
-    """Read-only mapping from joint name to one value [rad]: a motion's START_POSE.
+class JointPose(_ByJoint):
+    """Joint name -> one value [rad]: a motion's START_POSE."""
 
-    It keeps insertion (file) order for writing. Equality ignores order, as dict equality does.
-    It is hashable and can be pickled.
-    """
-
-    __slots__ = ("_items",)
+    __slots__ = ()
 
     def __init__(self, items: Mapping[str, float] | Iterable[tuple[str, float]] = ()) -> None:
         pairs = items.items() if isinstance(items, Mapping) else items
-        self._items: dict[str, float] = {name: float(value) for name, value in pairs}
+        self._items = {name: float(value) for name, value in pairs}
 
-    def __getitem__(self, name: str) -> float:
-        return self._items[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._items)
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def __hash__(self) -> int:
-        return hash(frozenset(self._items.items()))
-
-    def __repr__(self) -> str:
-        return f"JointPose({self._items!r})"
 
 
 def _interval_times(intervals: tuple[float, ...], k: int) -> tuple[float, ...]:
