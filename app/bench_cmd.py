@@ -13,8 +13,9 @@ Measured in one process (the experiments in two worker processes), as ratios whe
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
 - ``api_load``: the API and the view under load (``python -m app.load``): 50 clients polling a
   running job at 10 Hz for 30 s with SSE clients on its events and frames (``p50_ms``, ``p99_ms``,
-  ``max_ms``, ``errors``, ``frames_per_s`` a client receives), and the same with 5 pollers
-  (``p99_ms_5``).
+  ``max_ms``, ``errors``, ``frames_per_s`` a client receives while a run streams,
+  ``frames_per_s_job`` over the whole job with the pauses between its runs), and the same with 5
+  pollers (``p99_ms_5``).
 
 ``--quick`` shortens everything (a 2-step walk, one iteration, fewer frames and requests) for the
 test that checks every key is printed; its figures are not the benchmark's.
@@ -125,7 +126,7 @@ def _api_load(quick: bool) -> dict:
     few = _load(5, 3.0 if quick else 15.0)
     return {"p50_ms": many["p50_ms"], "p99_ms": many["p99_ms"], "max_ms": many["max_ms"],
             "errors": many["errors"] + few["errors"], "frames_per_s": many["frames_per_s"],
-            "p99_ms_5": few["p99_ms"]}
+            "frames_per_s_job": many["frames_per_s_job"], "p99_ms_5": few["p99_ms"]}
 
 
 def measure(quick: bool = False) -> dict:

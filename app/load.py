@@ -8,7 +8,10 @@ along (pipeline jobs of a long walk, queued back to back). Meanwhile ``--pollers
 ``GET /api/jobs/{id}`` of the running job ``--hz`` times a second, ``--sse`` clients follow its
 progress events (``/events``) and one client receives its live frames (``/frames``). It prints
 one JSON line: the pollers' p50, p99 and max latency [ms], errors, and the frames per second the
-frames client received (with its longest gap [ms]). Only loopback addresses are accepted; every
+frames client received while a run streams (frames a second within each run of a job; the
+pauses between the runs of a pipeline job, where nothing is simulated, are left out) and its
+longest gap within a run [ms], and the frames a second over the whole job (``frames_per_s_job``,
+the pauses included). Only loopback addresses are accepted; every
 loop is bounded by ``--seconds``.
 """
 
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -29,6 +33,7 @@ import httpx
 from app.latency import _free_port, _percentile
 
 ROOT = Path(__file__).resolve().parents[1]
+_RUN = re.compile(r'"run": (\d+)')
 LONG_WALK = "load_walk"
 """A motion the command stores: walk.xml with its steady steps twice as often (about 25 s)."""
 
@@ -120,9 +125,9 @@ async def _poller(url: str, state: dict, stop: float, period: float, phase: floa
 
 
 async def _stream(http: httpx.AsyncClient, state: dict, stop: float, what: str,
-                  stamps: list[list[float]] | None, errors: list[str]) -> None:
+                  stamps: list[list[tuple[float, str]]] | None, errors: list[str]) -> None:
     """Follow the running job's ``what`` stream (events or frames), job after job; ``stamps``
-    gets one list of arrival times per job followed."""
+    gets, per job followed, the (arrival time, run) of each frame."""
     while time.monotonic() < stop:
         job = state.get("running")
         if job is None:
@@ -131,12 +136,18 @@ async def _stream(http: httpx.AsyncClient, state: dict, stop: float, what: str,
         try:
             async with http.stream("GET", f"/api/jobs/{job}/{what}",
                                    timeout=httpx.Timeout(5.0, read=max(1.0, stop - time.monotonic()))) as r:
-                mine: list[float] = []
+                mine: list[tuple[float, str]] = []  # (arrival time, run) of each frame
                 if stamps is not None:
                     stamps.append(mine)
+                frame_next = False
                 async for line in r.aiter_lines():
                     if line.startswith("event: frame"):
-                        mine.append(time.monotonic())
+                        frame_next = True
+                        continue
+                    if frame_next and line.startswith("data: "):
+                        frame_next = False
+                        found = _RUN.search(line)
+                        mine.append((time.monotonic(), found.group(1) if found else ""))
                     if line.startswith("event: end") or time.monotonic() >= stop:
                         break
         except httpx.ReadTimeout:
@@ -164,7 +175,7 @@ async def measure(url: str, *, pollers: int, hz: float, seconds: float, sse: int
         stop = time.monotonic() + seconds
         latencies: list[float] = []
         errors: list[str] = []
-        stamps: list[list[float]] = []
+        stamps: list[list[tuple[float, str]]] = []
         # independent clients: their phases spread evenly over the period (all in step, 50 of
         # them arrive as one burst 10 times a second, and the last waits for the other 49)
         tasks = [asyncio.create_task(_poller(url, state, stop, 1.0 / hz, 0.0 if in_step else k / (pollers * hz),
@@ -178,17 +189,25 @@ async def measure(url: str, *, pollers: int, hz: float, seconds: float, sse: int
             if job["state"] in ("queued", "running"):
                 await http.post(f"/api/jobs/{job['id']}/cancel")
     latencies.sort()
-    # frames within one job (a job's end and the next one's start are not a gap in the stream)
-    gaps = [b - a for job in stamps for a, b in zip(job, job[1:])]
-    span = sum(job[-1] - job[0] for job in stamps if len(job) > 1)
-    received = sum(len(job) - 1 for job in stamps if len(job) > 1)
+    # per run of a job: between two runs of a pipeline (the loop computing the next motion) and
+    # between jobs nothing is simulated, so nothing streams; per job: those pauses included
+    runs: dict[tuple[int, str], list[float]] = {}
+    for k, job in enumerate(stamps):
+        for t, run in job:
+            runs.setdefault((k, run), []).append(t)
+    gaps = [b - a for ts in runs.values() for a, b in zip(ts, ts[1:])]
+    span = sum(ts[-1] - ts[0] for ts in runs.values() if len(ts) > 1)
+    received = sum(len(ts) - 1 for ts in runs.values() if len(ts) > 1)
+    job_span = sum(job[-1][0] - job[0][0] for job in stamps if len(job) > 1)
+    job_received = sum(len(job) - 1 for job in stamps if len(job) > 1)
     if not latencies:
         raise SystemExit("no request was timed")
     return {"pollers": pollers, "hz": hz, "seconds": seconds, "in_step": in_step, "requests": len(latencies),
             "errors": len(errors), "p50_ms": round(_percentile(latencies, 50), 1),
             "p99_ms": round(_percentile(latencies, 99), 1), "max_ms": round(latencies[-1], 1),
             "frames_per_s": round(received / span, 1) if span > 0 else 0.0,
-            "frame_gap_max_ms": round(max(gaps) * 1000.0, 1) if gaps else None}
+            "frame_gap_max_ms": round(max(gaps) * 1000.0, 1) if gaps else None,
+            "frames_per_s_job": round(job_received / job_span, 1) if job_span > 0 else 0.0}
 
 
 def serve(view: bool = True):

@@ -21,5 +21,5 @@ def test_bench_quick_prints_every_key_as_json():
     flat += list(figures["learning_ratio"].values())
     assert all(isinstance(v, (int, float)) and v > 0 for v in flat)
     load = figures["api_load"]
-    assert set(load) == {"p50_ms", "p99_ms", "max_ms", "errors", "frames_per_s", "p99_ms_5"}
+    assert set(load) == {"p50_ms", "p99_ms", "max_ms", "errors", "frames_per_s", "frames_per_s_job", "p99_ms_5"}
     assert load["errors"] == 0 and 0 < load["p50_ms"] <= load["p99_ms"] <= load["max_ms"]
