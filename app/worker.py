@@ -32,6 +32,7 @@ a fresh one for the next job.
 
 from __future__ import annotations
 
+import functools
 import math
 import multiprocessing as mp
 import os
@@ -214,30 +215,19 @@ class FrameEmitter:
                 "wind": list(self._wind), "slope": self._slope}
 
 
-class _Robots:
-    """Loaded robots by slope, kept for the worker's life (loading compiles the model)."""
+@functools.lru_cache(maxsize=1)
+def _qpos_index() -> tuple[int, ...]:
+    """The joints' qpos addresses (the same on every slope), loaded once per worker."""
+    from sim.robot import Robot
 
-    def __init__(self) -> None:
-        self._cache: dict[float, Any] = {}
-
-    def get(self, slope: float) -> Any:
-        from sim.robot import Robot
-
-        if slope not in self._cache:
-            if len(self._cache) >= 4:
-                self._cache.clear()
-            self._cache[slope] = Robot.load(slope)
-        return self._cache[slope]
-
-
-_ROBOTS = _Robots()
+    return tuple(int(k) for k in Robot.load().qpos_index)
 
 
 def frame_emitter(spec: Any, report: Reporter) -> FrameEmitter:
     """The ``FrameEmitter`` of a job: its recorded environment (a preset's own, resolved when the
     job was submitted) and the robot's joint addresses."""
     env = spec.environment
-    return FrameEmitter(report.emit, report.job_id, _ROBOTS.get(0.0).qpos_index,
+    return FrameEmitter(report.emit, report.job_id, _qpos_index(),
                         wind=env.wind, slope=env.slope, reporter=report)
 
 

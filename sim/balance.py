@@ -288,7 +288,8 @@ class BalanceMeter:
         margin = support.margin(zmp, polygon)[0] if zmp[0] == zmp[0] else -math.inf
         if flat_feet is None:
             flat_feet = (forces[0] > 0.0, forces[1] > 0.0)
-        flat_polygon = self._flat_polygon(flat_feet)
+        mats = self._soles_xmat.tolist()  # both soles' orientations, read once a step
+        flat_polygon = self._flat_polygon(flat_feet, mats)
         # what holds the robot: the hull of the bearing contacts (an area, an edge, a corner)
         edge = bool(bearing) and not support.spans_area(bearing)
         self._edge_run = self._edge_run + 1 if edge else 0
@@ -302,8 +303,9 @@ class BalanceMeter:
         if loaded:
             anchor = 0 if loaded_l and (not loaded_r or forces[0] >= forces[1]) else 1
             if not tipping:
-                # The bearing contacts span an area (or have been on a line for less than EDGE_STEPS), so the robot is not rotating about an edge
-                # (in double support the two feet hold it even while one heel comes up): what
+                # The bearing contacts span an area (or have been on a line for less than
+                # EDGE_STEPS), so the robot is not rotating about an edge (in double support the
+                # two feet hold it even while one heel comes up): what
                 # cacc shows of the anchor's rotation is contact-solver rocking (measured up to
                 # 7 mm of FZMP jitter) or one foot rolling. Holding it flat takes nothing out.
                 fzmp = zmp
@@ -318,11 +320,11 @@ class BalanceMeter:
         else:
             correction = (0.0, 0.0)
         return (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin,
-                flag, correction, forces, edge, self._sole_tilts())
+                flag, correction, forces, edge, self._sole_tilts(mats))
 
-    def _sole_tilts(self) -> tuple[float, float]:
-        """Each sole's tilt from the ground plane [deg] (the angle of its normal to the ground's)."""
-        mats = self._soles_xmat.tolist()
+    def _sole_tilts(self, mats: list[list[float]]) -> tuple[float, float]:
+        """Each sole's tilt from the ground plane [deg] (the angle of its normal to the ground's),
+        from ``mats``: the soles' ``geom_xmat`` rows as lists."""
         n0, n1, n2 = self._ground_normal
         out = []
         for k in (0, 1):
@@ -377,13 +379,16 @@ class BalanceMeter:
         bearing = [(x, y) for x, y, n in loads if n >= least] if total > 1e-9 else []
         return by_foot, (force[0], force[1]), cop, bearing
 
-    def _flat_polygon(self, flat_feet: tuple[bool, bool]) -> tuple[tuple[float, float], ...]:
+    def _flat_polygon(self, flat_feet: tuple[bool, bool],
+                      mats: list[list[float]] | None = None) -> tuple[tuple[float, float], ...]:
         """Hull of the full sole rectangles of the feet that should be flat, as
-        :meth:`sole_rectangle` gives them (from cached views: that method costs ~3 us a foot)."""
+        :meth:`sole_rectangle` gives them (from cached views: that method costs ~3 us a foot);
+        ``mats``: the soles' orientations if the step has read them already."""
         if not (flat_feet[0] or flat_feet[1]):
             return ()
         centres = self._soles_xpos.tolist()
-        mats = self._soles_xmat.tolist()
+        if mats is None:
+            mats = self._soles_xmat.tolist()
         corners = []
         for k in (0, 1):
             if flat_feet[k]:

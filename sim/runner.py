@@ -402,6 +402,7 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
     given; ``foot_load_n`` [N]: a foot carrying more is loaded, for the sole tilt)."""
     steps = len(trace.t)
     flagged = int(np.count_nonzero(trace.flag))
+    events, edge_time = edge_events(trace.edge, dt) if trace.edge is not None else (0, 0.0)
     gait = {}
     if robot is not None and trace.base is not None:
         fig = gait_figures(robot.model, trace, robot.qpos_index, robot.sole_sites, robot.frame.rotation, dt)
@@ -417,7 +418,8 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
         duration_s=round(steps * dt, 6),
         steps=steps,
         **gait,
-        **dict(zip(("edge_events", "edge_time_s"), edge_events(trace.edge, dt) if trace.edge is not None else (0, 0.0))),
+        edge_time_s=edge_time,
+        edge_events=events,
         max_sole_tilt_deg=max_loaded_tilt(trace, foot_load_n),
     )
 

@@ -57,22 +57,31 @@ def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
 # -- session values ------------------------------------------------------------------------------
 
 _PY_TYPES = {tuple: list[str], float: float, int: int, str: str, bool: bool}
+STRICT = ConfigDict(extra="forbid", strict=True)
+"""Request bodies: no unknown field, no boolean for a number."""
 
 
-def _settings_model() -> type[BaseModel]:
-    docs = CorrectionConfig.describe()
+def _settings_model(body: bool) -> type[BaseModel]:
+    """``CorrectionConfig`` as a pydantic model: as answered (every field; ``max_total`` null for no
+    bound), or as a request body (every field optional, strict, its constraints in the schema)."""
+    docs, limits = CorrectionConfig.describe(), CorrectionConfig.constraints()
     defaults = CorrectionConfig()
     spec: dict[str, Any] = {}
     for f in fields(CorrectionConfig):
         typ = _PY_TYPES[type(getattr(defaults, f.name))]
-        if f.name == "max_total":
-            typ = float | None  # null: no bound (inf)
-        spec[f.name] = (typ, Field(description=docs[f.name]))
+        if body:
+            spec[f.name] = (typ | None, Field(None, description=docs[f.name], json_schema_extra=limits[f.name]))
+        else:
+            spec[f.name] = (typ | None if f.name == "max_total" else typ, Field(description=docs[f.name]))
+    if body:
+        return create_model("SettingsBody", __config__=STRICT,
+                            __doc__="Correction settings; fields left out keep their current values.", **spec)
     return create_model("Settings", __doc__="The correction settings (sim.counterbalance.CorrectionConfig).",
                         **spec)
 
 
-Settings = _settings_model()
+Settings = _settings_model(body=False)
+SettingsBody = _settings_model(body=True)
 
 
 class Environment(BaseModel):

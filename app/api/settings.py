@@ -6,37 +6,18 @@ The bodies are made from the run specification's own types (``CorrectionConfig``
 
 from __future__ import annotations
 
-from dataclasses import fields
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, create_model
+from pydantic import BaseModel, Field
 
-from sim.counterbalance import CorrectionConfig
 from sim.environment import MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 
 from app.storage import NAME_REGEX
 from app.api.deps import SessionDep, given_fields, router
-from app.api.schemas import Environment, SessionState, Settings, errors
+from app.api.schemas import STRICT as _STRICT
+from app.api.schemas import Environment, SessionState, Settings, SettingsBody, errors
 
 api = router(prefix="/api", tags=["session"])
-
-_STRICT = ConfigDict(extra="forbid", strict=True)
-_TYPES = {tuple: list[str], float: float, int: int, str: str, bool: bool}
-
-
-def _settings_body() -> type[BaseModel]:
-    docs, limits = CorrectionConfig.describe(), CorrectionConfig.constraints()
-    defaults = CorrectionConfig()
-    spec: dict[str, Any] = {}
-    for f in fields(CorrectionConfig):
-        typ = _TYPES[type(getattr(defaults, f.name))]
-        spec[f.name] = (typ | None, Field(None, description=docs[f.name], json_schema_extra=limits[f.name]))
-    return create_model("SettingsBody", __config__=_STRICT,
-                        __doc__="Correction settings; fields left out keep their current values.", **spec)
-
-
-SettingsBody = _settings_body()
-
 
 class EnvironmentBody(BaseModel):
     """Environment; fields left out keep their current values."""

@@ -62,7 +62,7 @@ class CorrectionConfig:
                              "time by a raised cosine [s] (0: Figure B.3 exactly)", **_upto(10.0))
     rollout_horizon: float = _opt(0.06, "horizon of the rollout Jacobian [s]", **_upto(1.0))
     rollout_delta: float = _opt(0.02, "target change of the rollout Jacobian's finite difference [rad]",
-                                 **_upto(1.0))
+                                 exclusiveMinimum=0, maximum=1.0)
     max_step: float = _opt(0.05, "largest correction of one joint at one step [rad]", **_upto(3.2))
     max_dp: float = _opt(0.03, "longest ZMP correction used; longer ones are shortened to it [m]", **_upto(1.0))
     max_total: float = _opt(0.05, "largest summed offset of one joint where spread corrections "
@@ -109,9 +109,10 @@ class CorrectionConfig:
         limits = CorrectionConfig.constraints()
         for name in ("zeta", "damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon",
                      "rollout_delta", "max_step", "max_dp"):
-            value = non_negative(getattr(self, name), name)
-            if value > limits[name]["maximum"]:
-                raise SpecError(f"{name}: must be in [0, {limits[name]['maximum']:g}], got {value!r}",
+            value, hi = non_negative(getattr(self, name), name), limits[name]["maximum"]
+            open_low = "exclusiveMinimum" in limits[name]  # e.g. a finite difference's step
+            if value > hi or (open_low and value == 0.0):
+                raise SpecError(f"{name}: must be in {'(' if open_low else '['}0, {hi:g}], got {value!r}",
                                 field=name)
             object.__setattr__(self, name, value)
         total = self.max_total

@@ -114,10 +114,28 @@ def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.n
     return t, traj.sample(t)
 
 
-def _check_interp(config: RunConfig, settings: CorrectionConfig) -> None:
-    if config.interp != settings.interp:
-        raise ValueError(f"the run's interpolation {config.interp!r} is not the settings' "
-                         f"{settings.interp!r}")
+class _Player:
+    """Plays trajectories on one loaded robot with an ``Observer`` watching each run."""
+
+    def __init__(self, config: RunConfig | None, settings: CorrectionConfig | None, monitor: Monitor | None) -> None:
+        self.settings = settings = settings or CorrectionConfig()
+        self.config = config = config or RunConfig(interp=settings.interp)
+        if config.interp != settings.interp:
+            raise ValueError(f"the run's interpolation {config.interp!r} is not the settings' "
+                             f"{settings.interp!r}")
+        self.monitor = monitor
+        self.robot = Robot.load(config.slope)
+        self.dt = float(self.robot.model.opt.timestep)
+        self.setup = JacobianSetup.create(self.robot.model, settings.joints)
+
+    def play(self, trajectory: Trajectory, *, learn: bool, live: bool = False, alpha: float | None = None,
+             table: JacobianTable | None = None) -> tuple[RunResult, Observer]:
+        t, q_t = sample_targets(trajectory, self.config, self.dt)
+        obs = Observer(JacobianSource(self.robot, self.setup, self.settings, q_t), self.robot, self.setup,
+                       self.settings, learn=learn, dt=self.dt, live=live, alpha=alpha, table=table)
+        result = run(None, self.config, controller=obs, robot=self.robot, targets=(t, q_t),
+                     monitor=self.monitor)
+        return result, obs
 
 
 def counterbalance(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None,
@@ -127,13 +145,9 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
 
     ``monitor`` (``sim.runner.Monitor``) watches every run the loop makes, in order; ``progress``
     is told the iteration before each run starts, so whatever labels the runs is right."""
-    settings = settings or CorrectionConfig()
-    config = config or RunConfig(interp=settings.interp)
-    _check_interp(config, settings)
+    player = _Player(config, settings, monitor)
+    settings, dt, setup = player.settings, player.dt, player.setup
     progress = progress or (lambda *a, **k: None)
-    robot = Robot.load(config.slope)
-    dt = float(robot.model.opt.timestep)
-    setup = JacobianSetup.create(robot.model, settings.joints)
     k = len(setup.joints)
     traj, spans = motion_trajectory(motion, settings.interp)
     runs_total = 1 + (2 if settings.live else 1) * settings.iterations
@@ -142,10 +156,8 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
     def play(trajectory, *, iteration, episodes, live=False, alpha=None, table=None):
         nonlocal runs_done
         progress(runs_done / runs_total, iteration=iteration, fzmp_count=episodes)
-        t, q_t = sample_targets(trajectory, config, dt)
-        obs = Observer(JacobianSource(robot, setup, settings, q_t), robot, setup, settings,
-                       learn=settings.table and not live, dt=dt, live=live, alpha=alpha, table=table)
-        result = run(None, config, controller=obs, robot=robot, targets=(t, q_t), monitor=monitor)
+        result, obs = player.play(trajectory, learn=settings.table and not live, live=live, alpha=alpha,
+                                  table=table)
         runs_done += 1
         progress(min(1.0, runs_done / runs_total), iteration=iteration,
                  fzmp_count=result.summary.fzmp_episodes)
@@ -246,16 +258,9 @@ class LearnResult:
 def learn(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None, *,
           progress: ProgressFn | None = None, monitor: Monitor | None = None) -> LearnResult:
     """The learning run: play ``motion`` and store (q_a, J) every ``sample_dt`` (section 4.4.1)."""
-    settings = settings or CorrectionConfig()
-    config = config or RunConfig(interp=settings.interp)
-    _check_interp(config, settings)
-    robot = Robot.load(config.slope)
-    dt = float(robot.model.opt.timestep)
-    setup = JacobianSetup.create(robot.model, settings.joints)
-    traj, _ = motion_trajectory(motion, settings.interp)
-    t, q_t = sample_targets(traj, config, dt)
-    obs = Observer(JacobianSource(robot, setup, settings, q_t), robot, setup, settings, learn=True, dt=dt)
-    result = run(None, config, controller=obs, robot=robot, targets=(t, q_t), monitor=monitor)
+    player = _Player(config, settings, monitor)
+    traj, _ = motion_trajectory(motion, player.settings.interp)
+    result, obs = player.play(traj, learn=True)
     if progress is not None:
         progress(1.0, iteration=0, fzmp_count=result.summary.fzmp_episodes)
     return LearnResult(run=result, table=obs.new_table())
