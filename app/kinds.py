@@ -27,14 +27,14 @@ class JobContext:
         progress: ``progress(fraction, iteration=0, fzmp_count=0)``; raises
             ``app.worker.JobCancelled`` once the job is cancelled.
         monitor: Watches every run (the live frames); a ``sim.runner.Monitor``.
-        step_progress: ``step_progress(total_steps)`` -> a ``sim.runner.Controller`` that changes
-            nothing and reports the progress of one run step by step.
+        run_progress: A ``sim.runner.Progress`` (``(fraction, episodes)``) that reports the
+            progress of a job's single run.
     """
 
     out_dir: Path
     progress: Callable[..., None]
     monitor: Monitor | None = None
-    step_progress: Callable[[int], Any] | None = None
+    run_progress: Callable[[float, int], None] | None = None
 
 
 @dataclass
@@ -69,8 +69,7 @@ def run_regular(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     config = spec.run_config()
     robot = Robot.load(config.slope)
     t, q = motion_targets(motion, config, float(robot.model.opt.timestep))
-    controller = ctx.step_progress(len(t)) if ctx.step_progress is not None else None
-    result = run(motion, config, controller=controller, robot=robot, targets=(t, q), monitor=ctx.monitor)
+    result = run(motion, config, robot=robot, targets=(t, q), monitor=ctx.monitor, progress=ctx.run_progress)
     return Outcome(result.summary, result.trace)
 
 

@@ -8,8 +8,9 @@ Messages (plain dicts, worker -> server, on the ``events`` queue):
 * ``{"type": "ready", "pid": ...}`` once the worker has imported the simulation;
 * ``{"type": "started", "job": id}``;
 * ``{"type": "progress", "job": id, "fraction": f, "iteration": i, "fzmp_count": n}``: checked
-  every ``PROGRESS_STEPS`` control steps (50 ms of simulated time at the 1 ms step), sent when the
-  FZMP count changed or ``PROGRESS_MIN_INTERVAL_S`` has passed since the last one;
+  after every chunk of a run (``sim.engine.rollout.CHUNK_STEPS``, 0.25 s of simulated time) and
+  around each run of a pipeline, sent when the FZMP count changed or ``PROGRESS_MIN_INTERVAL_S``
+  has passed since the last one;
 * ``{"type": "frame", "job": id, "seq": n, "run": k, "iteration": i, "step": s, "t": t, "q": [22],
   "base": [7], "zmp": [x, y], "com": [x, y, z], "cop": [x, y], "fzmp": [x, y], "flag": b,
   "polygon": [[x, y], ...], "flat_polygon": [[x, y], ...], "wind": [fx, fy, fz], "slope": s}``:
@@ -43,8 +44,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-PROGRESS_STEPS = 50
-"""Control steps between progress checks (50 ms of simulated time at the 1 ms step)."""
 PROGRESS_MIN_INTERVAL_S = 0.02
 """Least wall time between two progress messages with the same FZMP count: the physics runs
 much faster than real time, and 50 messages a second are plenty for a progress bar."""
@@ -101,40 +100,6 @@ class Reporter:
         self.emit({"type": "progress", "job": self.job_id,
                    "fraction": min(1.0, max(0.0, float(fraction))),
                    "iteration": int(iteration), "fzmp_count": int(fzmp_count)})
-
-
-class ProgressAdapter:
-    """A ``sim.runner.Controller`` that changes nothing and reports progress.
-
-    ``command`` returns the motion's target unchanged; ``observe`` counts FZMP episodes (rising
-    edges of the flag, the thesis' count) and reports every ``every`` steps.
-
-    Args:
-        report: A ``Reporter``.
-        total_steps: Recorded steps the run will take (for the fraction).
-        iteration: Iteration number to report.
-        every: Steps between reports.
-    """
-
-    def __init__(self, report: Reporter, total_steps: int, *, iteration: int = 0,
-                 every: int = PROGRESS_STEPS) -> None:
-        self._report = report
-        self._total = max(1, int(total_steps))
-        self._every = max(1, int(every))
-        self.iteration = iteration
-        self.episodes = 0
-        self._flag = False
-
-    def command(self, step: int, t: float, q_target: Any) -> Any:
-        return q_target
-
-    def observe(self, step: int, t: float, record: Any, data: Any) -> None:
-        flag = bool(record.flag)
-        if flag and not self._flag:
-            self.episodes += 1
-        self._flag = flag
-        if (step + 1) % self._every == 0:
-            self._report((step + 1) / self._total, self.iteration, self.episodes)
 
 
 def _finite(values: Any) -> list:
@@ -273,7 +238,7 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
         spec = RunSpec.from_dict(task["spec"])
         motion = parse_motion(task["motion_xml"], source=spec.motion)
         ctx = JobContext(out_dir=out, progress=report, monitor=frame_emitter(spec, report),
-                         step_progress=lambda total: ProgressAdapter(report, total))
+                         run_progress=lambda fraction, episodes: report(fraction, 0, episodes))
         outcome = kind.run(spec, motion, ctx)
         summary = outcome.summary.to_dict()
         files: list[str] = []  # motion.xml is the server's (written when the job was queued)

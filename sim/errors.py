@@ -11,3 +11,7 @@ class MotionError(SimError, ValueError):
 
 class ModelError(SimError, ValueError):
     """The robot model or an environment option is invalid."""
+
+
+class Diverged(SimError):
+    """The simulation became numerically unstable."""

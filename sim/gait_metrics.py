@@ -52,8 +52,12 @@ def _yaw(quat: np.ndarray) -> float:
 
 
 def gait_figures(model: mujoco.MjModel, trace, qpos_index: np.ndarray, sole_sites: tuple[int, int],
-                 rotation: np.ndarray, dt: float, stride: int = 5) -> GaitFigures:
-    """The figures of ``trace`` (needs its ``base`` (n, 7), ``q_actual`` and ``foot_force``)."""
+                 rotation: np.ndarray, dt: float, stride: int = 5,
+                 feet: np.ndarray | None = None) -> GaitFigures:
+    """The figures of ``trace`` (needs its ``base`` (n, 7), ``q_actual`` and ``foot_force``).
+
+    ``feet``: (n, 2, 3) the sole sites' world positions at every step, if recorded (the rollout
+    engine's sensors: the same numbers the forward kinematics of the trace's states give)."""
     n = len(trace.t)
     if n == 0:
         return GaitFigures(0, 0.0, 0.0)
@@ -62,15 +66,11 @@ def gait_figures(model: mujoco.MjModel, trace, qpos_index: np.ndarray, sole_site
     travel = trace.trunk[-1, :2] - trace.trunk[0, :2]
     if float(np.hypot(*travel)) > 0.05:
         drift = max(drift, abs(math.degrees(math.atan2(travel[1], travel[0]))))
-    data = mujoco.MjData(model)
     rows = np.arange(0, n, max(1, stride))
-    feet = np.empty((len(rows), 2, 2))
-    for k, i in enumerate(rows):
-        data.qpos[:7] = trace.base[i]
-        data.qpos[qpos_index] = trace.q_actual[i]
-        mujoco.mj_kinematics(model, data)
-        for f, site in enumerate(sole_sites):
-            feet[k, f] = (data.site_xpos[site] @ rotation)[:2]
+    if feet is not None:
+        feet = (feet[rows] @ rotation)[..., :2]
+    else:
+        feet = _feet(model, trace, qpos_index, sole_sites, rotation, rows)
     slip = 0.0
     for f in range(2):
         loaded = trace.foot_force[rows, f] > LOAD_N
@@ -83,3 +83,16 @@ def gait_figures(model: mujoco.MjModel, trace, qpos_index: np.ndarray, sole_site
             else:
                 start = None
     return GaitFigures(steps_taken=steps, heading_drift_deg=round(drift, 6), foot_slip_m=slip)
+
+
+def _feet(model, trace, qpos_index, sole_sites, rotation, rows) -> np.ndarray:
+    """(len(rows), 2, 2) the sole sites on the ground plane by forward kinematics."""
+    data = mujoco.MjData(model)
+    feet = np.empty((len(rows), 2, 2))
+    for k, i in enumerate(rows):
+        data.qpos[:7] = trace.base[i]
+        data.qpos[qpos_index] = trace.q_actual[i]
+        mujoco.mj_kinematics(model, data)
+        for f, site in enumerate(sole_sites):
+            feet[k, f] = (data.site_xpos[site] @ rotation)[:2]
+    return feet

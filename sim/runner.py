@@ -18,7 +18,7 @@ import contextlib
 import gc
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Protocol
+from typing import Callable, Protocol
 
 import mujoco
 import numpy as np
@@ -26,16 +26,16 @@ import numpy as np
 from sim.balance import BalanceConfig, BalanceMeter, BalanceRecord
 from sim.checks import choice
 from sim.environment import Environment
-from sim.errors import SimError
+from sim.errors import Diverged
 from sim.gait_metrics import gait_figures
 from sim.interpolate import METHODS, Trajectory
 from sim.motion import Motion
 from sim.robot import Robot, initial_pose
+from sim.engine.geometry import Polygons
+from sim.engine.measures import ArrayMeter, Block
+from sim.engine.rollout import CHUNK_STEPS, chunks
+from sim.sensors import FEET, has_balance_sensors, rne_in_step
 from sim.stance import flat_schedule
-
-
-class Diverged(SimError):
-    """The simulation became numerically unstable."""
 
 
 AIR_DENSITY = 1.204
@@ -188,10 +188,12 @@ class Trace:
 
 @dataclass
 class RunResult:
-    """A run's trace and summary."""
+    """A run's trace and summary; ``end_qpos`` (nq,) is the state after the last step (the
+    trace's rows are each step's start)."""
 
     trace: Trace
     summary: Summary
+    end_qpos: np.ndarray | None = None
 
 
 def count_episodes(flag: np.ndarray) -> int:
@@ -211,19 +213,35 @@ def motion_targets(motion: Motion, config: RunConfig, dt: float) -> tuple[np.nda
     return t, traj.sample(t)
 
 
+ENGINES = ("auto", "step", "rollout")
+"""How :func:`run` steps: "step" is the per-step Python loop (closed loop: a controller; the
+reference), "rollout" the open-loop engine (``sim.engine``: ``mujoco.rollout`` in chunks, the
+balance from the recorded arrays), "auto" the rollout wherever it applies."""
+
+Progress = Callable[[float, int], None]
+"""``progress(fraction, episodes)``: share of the run's steps done and FZMP episodes so far."""
+
+
 def run(motion: Motion, config: RunConfig | None = None, *, controller: Controller | None = None,
         robot: Robot | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None,
-        monitor: Monitor | None = None) -> RunResult:
+        monitor: Monitor | None = None, progress: Progress | None = None,
+        engine: str = "auto") -> RunResult:
     """Play ``motion`` on the robot and record every step.
 
     Args:
         motion: The motion to play.
         config: Environment and run settings.
-        controller: Optional hook that changes the commanded pose step by step.
+        controller: Optional hook that changes the commanded pose step by step (closed loop:
+            the per-step engine).
         robot: A loaded robot (its slope must match ``config.slope``); loaded if None.
         targets: Pre-sampled (times, targets) to play instead of sampling ``motion``.
-        monitor: Optional watcher called after each step's balance measures (``Monitor``).
+        monitor: Optional watcher (``Monitor``): every step in the per-step engine, at every
+            chunk's last step (and the run's first) in the rollout engine.
+        progress: Optional ``Progress`` callback, called a few times a second of simulated time.
+        engine: One of ``ENGINES``. The rollout applies to open-loop runs (no controller) whose
+            wind is not "aero" (its forces on the links are not recorded).
     """
+    choice(engine, ENGINES, "engine")
     config = config or RunConfig()
     robot = robot or Robot.load(config.slope)
     if abs(robot.frame.slope - config.slope) > 1e-12:
@@ -236,21 +254,116 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     robot.place(data, q_t[0])
     wind = np.asarray(config.wind, dtype=float)
     aero = config.wind_mode == "aero" and bool(np.any(wind != 0.0))
+    rollout_ok = controller is None and not aero and has_balance_sensors(model)
+    if engine == "rollout" and not rollout_ok:
+        raise ValueError("the rollout engine plays open-loop runs only (no controller, no aero "
+                         "wind, a model with the balance sensors of sim.sensors)")
     # The model is cached and shared by runs: the air that "aero" switches on goes off again.
     old_wind, old_density = model.opt.wind.copy(), float(model.opt.density)
     try:
-        return _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero)
+        if rollout_ok and engine != "step":
+            return _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind)
+        return _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero)
     finally:
         model.opt.wind[:] = old_wind
         model.opt.density = old_density
 
 
-def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) -> RunResult:
-    """The settle and the recorded steps of :func:`run`."""
+def _settle(config: RunConfig, robot: Robot, data: mujoco.MjData) -> None:
+    """Hold the initial pose for ``settle_s`` (not recorded)."""
+    for _ in range(int(round(config.settle_s / float(robot.model.opt.timestep)))):
+        mujoco.mj_step(robot.model, data)
+
+
+def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind) -> RunResult:
+    """:func:`run` on the open-loop engine: chunks of ``mujoco.rollout``, each chunk's balance
+    from its recorded arrays (``sim.engine.measures``), a fall checked after each chunk."""
     model = robot.model
     dt = float(model.opt.timestep)
-    for _ in range(int(round(config.settle_s / dt))):
-        mujoco.mj_step(model, data)
+    _settle(config, robot, data)
+    data.xfrc_applied[robot.trunk, :3] = wind
+    meter = ArrayMeter(model, robot.frame, config.balance, robot.trunk, wind)
+    layout = meter.layout
+    fall = _FallCheck(data, robot, config)
+    normal = robot.frame.rotation[:, 2]
+    steps = len(t)
+    blocks: list = []
+    qpos_parts: list = []
+    feet_parts: list = []
+    fell = False
+    n = 0
+    scratch = mujoco.MjData(model)
+    record = None
+    first = True
+    chunk = CHUNK_STEPS if (monitor is not None or progress is not None) else 4 * CHUNK_STEPS
+    for part in chunks(model, data, q_t, xfrc=data.xfrc_applied, chunk=chunk, scratch=scratch, times=t):
+        block = meter.measure(part.time, part.qpos, part.sensordata, flat[part.start:part.start + len(part.time)])
+        height = layout.get(part.sensordata, "base_pos") @ normal
+        up = np.clip(layout.get(part.sensordata, "base_zaxis") @ normal, -1.0, 1.0)
+        down = np.flatnonzero((height < fall.min_height) | (np.arccos(up) > config.fall_tilt))
+        keep = len(part.time) if not down.size else int(down[0]) + 1
+        end_qpos = part.qpos_end if keep == len(part.time) else part.qpos[keep]
+        if keep < len(part.time):
+            block = _cut(block, keep)
+        blocks.append(block)
+        qpos_parts.append(part.qpos[:keep])
+        feet_parts.append(np.stack([layout.get(part.sensordata[:keep], f"{f}_sole_site") for f in FEET], axis=1))
+        n = part.start + keep
+        if monitor is not None:
+            if first:  # the state after step 0, as the per-step engine shows it
+                view = mujoco.MjData(model)
+                view.qpos[:] = part.qpos[1] if len(part.time) > 1 else part.qpos_end
+                view.time = part.time[0]
+                monitor(0, float(t[0]), _block_record(block, 0), view)
+            record = _block_record(block, keep - 1)
+            monitor(n - 1, float(t[n - 1]), record, scratch)
+        first = False
+        if progress is not None:
+            progress(n / steps, count_episodes(np.concatenate([b.flag for b in blocks])))
+        if down.size:
+            fell = True
+            break
+    end = getattr(monitor, "end", None)
+    if end is not None and n:
+        end(n - 1, float(t[n - 1]), record, scratch)
+    qpos = np.concatenate(qpos_parts)
+    trace = Trace(
+        t=t[:n].copy(), q_target=np.array(q_t[:n]), q_actual=np.ascontiguousarray(qpos[:, robot.qpos_index]),
+        flat=np.array(flat[:n], dtype=bool), base=np.ascontiguousarray(qpos[:, :7]),
+        polygon=Polygons.concat([b.polygon for b in blocks]),
+        flat_polygon=Polygons.concat([b.flat_polygon for b in blocks]),
+        **{name: np.concatenate([getattr(b, name) for b in blocks]) for name in _BLOCK_ARRAYS})
+    feet = np.concatenate(feet_parts)
+    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n, feet),
+                     end_qpos=end_qpos.copy())
+
+
+_BLOCK_ARRAYS = ("zmp", "zmp_simple", "com", "cop", "margin", "fzmp", "fzmp_margin", "flag",
+                 "correction", "foot_force", "trunk", "edge", "sole_tilt")
+
+
+def _cut(block: Block, n: int) -> Block:
+    """The first ``n`` rows of a block."""
+    return Block(**{k: v[:n] for k, v in block.__dict__.items()})
+
+
+def _block_record(block: Block, i: int) -> BalanceRecord:
+    """Row ``i`` of a block as the per-step engine's record."""
+    def pair(a):
+        return tuple(a[i].tolist())
+    return BalanceRecord(
+        zmp=pair(block.zmp), zmp_simple=pair(block.zmp_simple), com=pair(block.com), cop=pair(block.cop),
+        polygon=block.polygon[i], margin=float(block.margin[i]), flat_polygon=block.flat_polygon[i],
+        fzmp=pair(block.fzmp), fzmp_margin=float(block.fzmp_margin[i]), flag=bool(block.flag[i]),
+        correction=pair(block.correction), foot_force=pair(block.foot_force), edge=bool(block.edge[i]),
+        sole_tilt=pair(block.sole_tilt))
+
+
+def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero) -> RunResult:
+    """:func:`run` on the per-step engine: the settle and the recorded steps."""
+    model = robot.model
+    dt = float(model.opt.timestep)
+    _settle(config, robot, data)
     if aero:  # from here on, as the force mode's wind: the settle is windless in both modes
         model.opt.wind[:] = wind
         model.opt.density = AIR_DENSITY
@@ -271,6 +384,7 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
     ctrl, qpos, qacc = data.ctrl, data.qpos, data.qacc
     trunk_pos = data.xipos[robot.trunk]
     bad_qacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]  # a live view of the counter
+    rne_after = not rne_in_step(model)  # a model without the balance sensors (sim.sensors)
     zero_v = np.zeros(model.nv)
     flat_rows = [tuple(r) for r in flat.tolist()]
     qpos_log = np.empty((steps, model.nq))
@@ -292,7 +406,8 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
             ctrl[:] = q_cmd
             qpos_log[i] = qpos
             mujoco.mj_step(model, data)
-            mujoco.mj_rnePostConstraint(model, data)
+            if rne_after:
+                mujoco.mj_rnePostConstraint(model, data)
             # qacc . 0 is nan exactly when some entry is nan or inf (0.3 us; isfinite().all() ~0.9 us).
             if bad_qacc.number > 0 or not qacc.dot(zero_v) == 0.0:
                 raise Diverged(f"simulation diverged at t = {t[i]:.3f} s (non-finite acceleration)")
@@ -312,6 +427,8 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
                 if monitor is not None:
                     monitor(i, t_i, record, data)
             n = i + 1
+            if progress is not None and n % CHUNK_STEPS == 0:
+                progress(n / steps, count_episodes(rows[:n, _FLAG] != 0.0))
             if fallen():
                 fell = True
                 break
@@ -322,7 +439,8 @@ def _play(config, robot, controller, monitor, t, q_t, flat, data, wind, aero) ->
     trace = _trace(t[:n], q_target, qpos_log[:n, robot.qpos_index], rows[:n], flat[:n],
                    polygons[:n], flat_polygons[:n])
     trace.base = np.ascontiguousarray(qpos_log[:n, :7])
-    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n))
+    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n),
+                     end_qpos=data.qpos.copy())
 
 
 def _record(fields: tuple, new=object.__new__, cls=BalanceRecord) -> BalanceRecord:
@@ -353,6 +471,9 @@ def _fluid_wrench(fluid: np.ndarray, root_pos: np.ndarray, root_mat: np.ndarray,
 _ROW = ("zmp", "zmp", "zmp_simple", "zmp_simple", "com", "com", "com", "cop", "cop", "margin",
         "fzmp", "fzmp", "fzmp_margin", "flag", "correction", "correction", "foot_force",
         "foot_force", "trunk", "trunk", "trunk", "edge", "sole_tilt", "sole_tilt")
+
+
+_FLAG = _ROW.index("flag")
 
 
 def _trace(t, q_target, q_actual, rows, flat, polygon, flat_polygon) -> Trace:
@@ -397,22 +518,25 @@ def max_loaded_tilt(trace: Trace, foot_load_n: float) -> float:
 
 
 def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
-              foot_load_n: float = 0.0) -> Summary:
+              foot_load_n: float = 0.0, feet: np.ndarray | None = None) -> Summary:
     """The run summary of a trace (with the gait figures when ``robot`` and ``trace.base`` are
-    given; ``foot_load_n`` [N]: a foot carrying more is loaded, for the sole tilt)."""
+    given; ``foot_load_n`` [N]: a foot carrying more is loaded, for the sole tilt; ``feet``:
+    the sole sites' recorded positions, ``sim.gait_metrics.gait_figures``)."""
     steps = len(trace.t)
     flagged = int(np.count_nonzero(trace.flag))
     events, edge_time = edge_events(trace.edge, dt) if trace.edge is not None else (0, 0.0)
     gait = {}
     if robot is not None and trace.base is not None:
-        fig = gait_figures(robot.model, trace, robot.qpos_index, robot.sole_sites, robot.frame.rotation, dt)
+        fig = gait_figures(robot.model, trace, robot.qpos_index, robot.sole_sites, robot.frame.rotation, dt,
+                           feet=feet)
         gait = dict(steps_taken=fig.steps_taken, heading_drift_deg=fig.heading_drift_deg,
                     foot_slip_m=fig.foot_slip_m)
     return Summary(
         fzmp_episodes=count_episodes(trace.flag),
         fzmp_steps=flagged,
         fzmp_time_s=round(flagged * dt, 6),
-        min_margin_m=float(np.min(trace.fzmp_margin)) if steps else 0.0,
+        # to 1e-12 m: the engines sum the wrenches in different orders (last-digit differences)
+        min_margin_m=round(float(np.min(trace.fzmp_margin)), 12) if steps else 0.0,
         fell=bool(fell),
         distance_m=float(trace.trunk[-1, 0] - trace.trunk[0, 0]) if steps else 0.0,
         duration_s=round(steps * dt, 6),
@@ -450,7 +574,7 @@ class _FallCheck:
         self._xpos = data.xpos[robot.base]
         self._xmat = data.xmat[robot.base]
         self._normal = robot.frame.rotation[:, 2].tolist()  # the ground's normal, world frame
-        self._min_height = config.fall_height * self._height()
+        self.min_height = config.fall_height * self._height()
         self._max_tilt = config.fall_tilt
 
     def _height(self) -> float:
@@ -460,7 +584,7 @@ class _FallCheck:
 
     def __call__(self) -> bool:
         """Whether the waist is now below its minimum height or tilted too far."""
-        if self._height() < self._min_height:
+        if self._height() < self.min_height:
             return True
         nx, ny, nz = self._normal
         m = self._xmat.tolist()  # row-major 3x3: the waist's z axis is column 2

@@ -10,10 +10,11 @@ from dataclasses import dataclass
 import pytest
 
 import sim.runner
+from sim.engine.rollout import CHUNK_STEPS
 from sim.runner import Diverged, Summary
 
 from app import kinds
-from app.worker import FRAME_HZ, FrameEmitter, JobCancelled, ProgressAdapter, Reporter, execute
+from app.worker import FRAME_HZ, FrameEmitter, JobCancelled, Reporter, execute
 from tests.test_api_support import SHORT, SUMMARY_KEYS
 
 
@@ -35,7 +36,9 @@ def test_a_regular_job_reports_progress_and_writes_its_files(tmp_path):
     assert json.loads((tmp_path / "out" / "summary.json").read_text()) == final["summary"]
     progress = [m for m in messages if m["type"] == "progress"]
     fractions = [m["fraction"] for m in progress]
-    assert len(progress) == 1001 // 50 and fractions == sorted(fractions)
+    # one check after each chunk of the run (sim.engine.rollout.CHUNK_STEPS steps)
+    assert len(progress) == math.ceil(1001 / CHUNK_STEPS) and fractions == sorted(fractions)
+    assert fractions[-1] == 1.0
     assert all(m["job"] == 7 and m["fzmp_count"] == 0 for m in progress)
     assert {m["type"] for m in messages} == {"progress", "frame"}
 
@@ -72,22 +75,6 @@ def test_an_invalid_environment_fails_cleanly(tmp_path):
     task["spec"]["environment"]["slope"] = 0.9  # past the Environment's limit
     final = execute(task, [].append, lambda: False)
     assert final["type"] == "failed" and "slope" in final["error"]
-
-
-def test_the_adapter_passes_targets_through_and_counts_episodes():
-    messages = []
-    adapter = ProgressAdapter(Reporter(messages.append, lambda: False, 1, min_interval_s=0.0),
-                              total_steps=8, every=2)
-
-    @dataclass
-    class Rec:
-        flag: bool
-    target = object()
-    for step, flag in enumerate([False, True, True, False, True, False, False, True]):
-        assert adapter.command(step, step * 0.001, target) is target
-        adapter.observe(step, step * 0.001, Rec(flag), None)
-    assert adapter.episodes == 3
-    assert [(m["fraction"], m["fzmp_count"]) for m in messages] == [(0.25, 1), (0.5, 1), (0.75, 2), (1.0, 3)]
 
 
 def test_the_reporter_throttles_by_wall_time_but_not_a_new_count():

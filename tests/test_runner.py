@@ -94,9 +94,9 @@ def test_a_monitor_sees_every_step_with_the_controllers_record_and_changes_nothi
     def monitor(step, t, record, data):
         seen.append((step, t, record, float(data.time)))
 
-    plain = run(motion)
+    plain = run(motion, engine="step")  # the per-step engine's monitor (test_engine: the rollout's)
     watched = run(motion, controller=Watch(), monitor=monitor)
-    alone = run(motion, monitor=lambda *a: None)
+    alone = run(motion, monitor=lambda *a: None, engine="step")
     n = plain.summary.steps
     assert [s for s, *_ in seen] == list(range(n)) and [t for _, t, *_ in seen] == plain.trace.t.tolist()
     assert all(r is o for (_, _, r, _), o in zip(seen, observed))  # one record a step, shared

@@ -133,8 +133,12 @@ class _Player:
         t, q_t = sample_targets(trajectory, self.config, self.dt)
         obs = Observer(JacobianSource(self.robot, self.setup, self.settings, q_t), self.robot, self.setup,
                        self.settings, learn=learn, dt=self.dt, live=live, alpha=alpha, table=table)
-        result = run(None, self.config, controller=obs, robot=self.robot, targets=(t, q_t),
-                     monitor=self.monitor)
+        if live or self.settings.source != "analytic":  # closed loop: the per-step engine
+            result = run(None, self.config, controller=obs, robot=self.robot, targets=(t, q_t),
+                         monitor=self.monitor)
+        else:  # open loop: the rollout engine, the observer afterwards
+            result = run(None, self.config, robot=self.robot, targets=(t, q_t), monitor=self.monitor)
+            obs.replay(result)
         return result, obs
 
 

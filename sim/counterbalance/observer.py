@@ -130,6 +130,15 @@ class FlaggedSteps:
     jacobians: np.ndarray | None  # (p, 2, k) [m/rad]
 
 
+@dataclass(frozen=True)
+class _Row:
+    """The fields of a ``sim.balance.BalanceRecord`` the observer reads, from a trace row."""
+
+    flag: bool
+    correction: tuple[float, float]
+    foot_force: tuple[float, float]
+
+
 class Observer:
     """A ``sim.runner.Controller`` for one run of the loop: stores (q_a, J) every ``sample_dt``
     (``learn``) and the flagged steps. With ``live`` it also commands each correction at the
@@ -184,6 +193,37 @@ class Observer:
             raw = _dq(j, row, self, self.alpha)
             self.pending = np.clip(raw, -self.cfg.max_step, self.cfg.max_step)
             self._live_dq.append(raw)
+
+    def replay(self, result) -> None:
+        """:meth:`observe` every step of a run played open loop without this observer (the
+        rollout engine): the steps it looks at (every ``sample_dt`` when learning, the flagged
+        ones) get a scratch MjData as the per-step engine leaves it after the step, the
+        kinematics of the step's start (``mj_kinematics`` + ``mj_comPos`` from the recorded
+        state: the same numbers) and the step's end in ``qpos``. Not for live runs (they
+        command) nor rollout Jacobians (they step on from the full state)."""
+        if self.live or self.cfg.source != "analytic":
+            raise ValueError("replay serves open-loop runs with analytic Jacobians only")
+        tr = result.trace
+        n = len(tr.t)
+        if n == 0:
+            return
+        steps = set(np.flatnonzero(tr.flag).tolist())
+        if self.learn:
+            steps.update(range(0, n, self.every))
+        model, index = self.robot.model, self.robot.qpos_index
+        d = mujoco.MjData(model)
+        qpos = np.empty((n + 1, model.nq))
+        qpos[:n, :7] = tr.base
+        qpos[:n, index] = tr.q_actual
+        qpos[n] = result.end_qpos
+        for i in sorted(steps):
+            d.qpos[:] = qpos[i]
+            mujoco.mj_kinematics(model, d)
+            mujoco.mj_comPos(model, d)
+            d.qpos[:] = qpos[i + 1]
+            record = _Row(flag=bool(tr.flag[i]), correction=tuple(tr.correction[i].tolist()),
+                          foot_force=tuple(tr.foot_force[i].tolist()))
+            self.observe(i, float(tr.t[i]), record, d)
 
     def flagged(self) -> FlaggedSteps:
         k = len(self.setup.joints)

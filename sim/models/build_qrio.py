@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sim.joints import BY_NAME
+from sim.sensors import sensor_mjcf
 
 MODEL_PATH = Path(__file__).with_name("qrio.xml")
 
@@ -107,6 +108,7 @@ class _Writer:
     def __init__(self) -> None:
         self.lines: list[str] = []
         self.depth = 0
+        self.bodies: list[str] = []  # in the order they are written
 
     def add(self, text: str) -> None:
         self.lines.append("  " * self.depth + text)
@@ -123,6 +125,7 @@ class _Writer:
 def _body_open(w: _Writer, name: str, pos, mass: float, com, size, hinges=(), rgba="0.85 0.85 0.88 1"):
     """Open a body with an explicit inertial (a box of ``size`` centred at ``com``) and a visual box."""
     w.open(f'<body name="{name}" pos="{_fmt(pos)}">')
+    w.bodies.append(name)
     inertia = box_inertia(mass, size)
     w.add(f'<inertial pos="{_fmt(com)}" mass="{mass:.6g}" diaginertia="{_fmt(inertia)}"/>')
     for h in hinges:
@@ -199,6 +202,7 @@ def build_mjcf() -> str:
           'condim="3" friction="1.0 0.005 0.0001" rgba="0.55 0.6 0.65 1"/>')
     _body_open(w, "waist", (0, 0, standing_height()), MASS["waist"], (0, 0, 0), (0.08, 0.12, 0.04))
     w.add('<freejoint name="root"/>')
+    w.add('<site name="root_site" size="0.005"/>')  # the waist's cfrc_int sensors (sim.sensors)
     _leg(w, "left")
     _leg(w, "right")
     trunk_size = (0.10, 0.16, 0.12)
@@ -218,6 +222,10 @@ def build_mjcf() -> str:
     for name in BY_NAME:
         w.add(f'<position name="{name}" joint="{name}" ctrlrange="{BY_NAME[name].lower:.6g} {BY_NAME[name].upper:.6g}"/>')
     w.close("actuator")
+    w.open("<sensor>")
+    for line in sensor_mjcf(w.bodies):
+        w.add(line)
+    w.close("sensor")
     w.close("mujoco")
     return "\n".join(w.lines) + "\n"
 

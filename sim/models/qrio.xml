@@ -20,6 +20,7 @@
       <inertial pos="0 0 0" mass="0.325" diaginertia="0.000433333 0.000216667 0.000563333"/>
       <geom name="waist_vis" type="box" pos="0 0 0" size="0.04 0.06 0.02" rgba="0.85 0.85 0.88 1"/>
       <freejoint name="root"/>
+      <site name="root_site" size="0.005"/>
       <body name="left_hip" pos="0 0.048 -0.024">
         <inertial pos="0 0 -0.0065" mass="0.009" diaginertia="4.2675e-07 4.2675e-07 6e-07"/>
         <joint name="left_hip_1" axis="0 0 1" pos="0 0 0" range="-1.4 1.7"/>
@@ -129,4 +130,57 @@
     <position name="neck" joint="neck" ctrlrange="-2 2"/>
     <position name="neck_tilt" joint="neck_tilt" ctrlrange="-0.3 1.1"/>
   </actuator>
+  <sensor>
+    <contact name="left_contacts" geom1="floor" geom2="left_sole" num="4" data="found force pos normal tangent"/>
+    <contact name="right_contacts" geom1="floor" geom2="right_sole" num="4" data="found force pos normal tangent"/>
+    <force name="root_force" site="root_site"/>
+    <torque name="root_torque" site="root_site"/>
+    <subtreecom name="com" body="waist"/>
+    <framepos name="base_pos" objtype="xbody" objname="waist"/>
+    <framexaxis name="base_xaxis" objtype="xbody" objname="waist"/>
+    <frameyaxis name="base_yaxis" objtype="xbody" objname="waist"/>
+    <framezaxis name="base_zaxis" objtype="xbody" objname="waist"/>
+    <frameangvel name="left_foot_angvel" objtype="xbody" objname="left_foot"/>
+    <frameangacc name="left_foot_angacc" objtype="xbody" objname="left_foot"/>
+    <framepos name="left_sole_pos" objtype="geom" objname="left_sole"/>
+    <framexaxis name="left_sole_xaxis" objtype="geom" objname="left_sole"/>
+    <framezaxis name="left_sole_zaxis" objtype="geom" objname="left_sole"/>
+    <framepos name="left_sole_site" objtype="site" objname="left_sole_site"/>
+    <frameangvel name="right_foot_angvel" objtype="xbody" objname="right_foot"/>
+    <frameangacc name="right_foot_angacc" objtype="xbody" objname="right_foot"/>
+    <framepos name="right_sole_pos" objtype="geom" objname="right_sole"/>
+    <framexaxis name="right_sole_xaxis" objtype="geom" objname="right_sole"/>
+    <framezaxis name="right_sole_zaxis" objtype="geom" objname="right_sole"/>
+    <framepos name="right_sole_site" objtype="site" objname="right_sole_site"/>
+    <framepos name="link_pos:waist" objtype="body" objname="waist"/>
+    <framelinacc name="link_acc:waist" objtype="body" objname="waist"/>
+    <framepos name="link_pos:left_hip" objtype="body" objname="left_hip"/>
+    <framelinacc name="link_acc:left_hip" objtype="body" objname="left_hip"/>
+    <framepos name="link_pos:left_thigh" objtype="body" objname="left_thigh"/>
+    <framelinacc name="link_acc:left_thigh" objtype="body" objname="left_thigh"/>
+    <framepos name="link_pos:left_shank" objtype="body" objname="left_shank"/>
+    <framelinacc name="link_acc:left_shank" objtype="body" objname="left_shank"/>
+    <framepos name="link_pos:left_foot" objtype="body" objname="left_foot"/>
+    <framelinacc name="link_acc:left_foot" objtype="body" objname="left_foot"/>
+    <framepos name="link_pos:right_hip" objtype="body" objname="right_hip"/>
+    <framelinacc name="link_acc:right_hip" objtype="body" objname="right_hip"/>
+    <framepos name="link_pos:right_thigh" objtype="body" objname="right_thigh"/>
+    <framelinacc name="link_acc:right_thigh" objtype="body" objname="right_thigh"/>
+    <framepos name="link_pos:right_shank" objtype="body" objname="right_shank"/>
+    <framelinacc name="link_acc:right_shank" objtype="body" objname="right_shank"/>
+    <framepos name="link_pos:right_foot" objtype="body" objname="right_foot"/>
+    <framelinacc name="link_acc:right_foot" objtype="body" objname="right_foot"/>
+    <framepos name="link_pos:body" objtype="body" objname="body"/>
+    <framelinacc name="link_acc:body" objtype="body" objname="body"/>
+    <framepos name="link_pos:left_upper_arm" objtype="body" objname="left_upper_arm"/>
+    <framelinacc name="link_acc:left_upper_arm" objtype="body" objname="left_upper_arm"/>
+    <framepos name="link_pos:left_lower_arm" objtype="body" objname="left_lower_arm"/>
+    <framelinacc name="link_acc:left_lower_arm" objtype="body" objname="left_lower_arm"/>
+    <framepos name="link_pos:right_upper_arm" objtype="body" objname="right_upper_arm"/>
+    <framelinacc name="link_acc:right_upper_arm" objtype="body" objname="right_upper_arm"/>
+    <framepos name="link_pos:right_lower_arm" objtype="body" objname="right_lower_arm"/>
+    <framelinacc name="link_acc:right_lower_arm" objtype="body" objname="right_lower_arm"/>
+    <framepos name="link_pos:head" objtype="body" objname="head"/>
+    <framelinacc name="link_acc:head" objtype="body" objname="head"/>
+  </sensor>
 </mujoco>
