@@ -2,11 +2,18 @@
 
 Measured in one process (the experiments in two worker processes), as ratios where a ratio fits:
 
-- ``mj_step_per_s``: raw stepping of the default walk's targets (set ctrl, mj_step), the limit;
+- ``mj_step_per_s``: raw stepping of the default walk's targets (set ctrl, mj_step), the limit,
+  on the project's model (its balance sensors, ``sim.sensors``, are evaluated in every step);
+  ``mj_step_bare_per_s`` the same on the model less its sensors;
 - ``regular_ratio``: a regular run of walk.xml (balance measures every step) over raw stepping
-  of as many steps (settling included on both sides);
+  of as many steps (settling included on both sides), fastest of 3; ``regular_ratio_bare`` over
+  the raw stepping of the model without sensors;
 - ``learning_ratio``: a learning run (3 selected joints) over the same raw stepping, per way of
   obtaining J (``analytic``, ``rollout``);
+- ``batch_speedup``: 8 walks (head winds 0 to -1.75 N) by ``sim.engine.batch.run_batch`` on 2
+  threads against 1, and ``batch_steps_per_s`` the recorded steps a second on 2;
+- ``run_memory_mb``: the peak of Python-tracked memory (numpy's included) during a regular run,
+  of walk.xml (13.5 s: ``walk``) and of a 60 s stand (``long_60s``);
 - ``exp1_wall_s``, ``all_experiments_wall_s`` (exp1..exp4 on both cores);
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
@@ -66,6 +73,49 @@ def _raw_seconds(robot, q: np.ndarray, settle: int) -> float:
         data.ctrl[:] = row
         mujoco.mj_step(model, data)
     return time.perf_counter() - t0
+
+
+def _bare_raw_seconds(q: np.ndarray, settle: int) -> float:
+    """:func:`_raw_seconds` on the model without its sensors."""
+    from sim.models.build_qrio import MODEL_PATH
+    from sim.robot import Robot
+
+    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    for sensor in list(spec.sensors):
+        spec.delete(sensor)
+    robot = Robot.load()
+    robot.model = spec.compile()
+    return _raw_seconds(robot, q, settle)
+
+
+def _batch(motion, quick: bool) -> tuple[float, float]:
+    """(speedup of 2 threads over 1, steps a second on 2) for 8 walks in head winds."""
+    from sim.engine.batch import run_batch
+    from sim.environment import Environment
+    from sim.runner import RunConfig
+
+    items = [(motion, RunConfig(environment=Environment(wind=(-0.25 * k, 0.0, 0.0)))) for k in range(8)]
+    wall = {}
+    for threads in (1, 2):
+        t0 = time.perf_counter()
+        results = run_batch(items, threads=threads)
+        wall[threads] = time.perf_counter() - t0
+    steps = sum(r.summary.steps for r in results)
+    return wall[1] / wall[2], steps / wall[2]
+
+
+def _peak_mb(motion) -> float:
+    """Peak of tracemalloc-tracked memory [MB] while ``motion`` runs."""
+    import tracemalloc
+
+    from sim.runner import run
+
+    tracemalloc.start()
+    try:
+        run(motion)
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
 
 
 def _experiment(args) -> float:
@@ -142,14 +192,23 @@ def measure(quick: bool = False) -> dict:
     settle = int(round(config.settle_s / dt))
     _, q = motion_targets(motion, config, dt)
     raw = min(_raw_seconds(robot, q, settle) for _ in range(2 if quick else 3))
-    t0 = time.perf_counter()
-    run(motion, config, robot=robot)
-    regular = time.perf_counter() - t0
+    bare = min(_bare_raw_seconds(q, settle) for _ in range(2 if quick else 3))
+    regular = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        run(motion, config, robot=robot)
+        regular.append(time.perf_counter() - t0)
+    regular = min(regular)
     learning = {}
     for source in ("analytic", "rollout"):
         t0 = time.perf_counter()
         learn(motion, config, CorrectionConfig(joints=LEARN_JOINTS, jacobian=f"table-{source}"))
         learning[source] = round((time.perf_counter() - t0) / raw, 2)
+    speedup, batch_rate = _batch(motion, quick)
+    from sim.motion import parse_motion
+
+    stand = parse_motion(_hold_xml(1.0 if quick else 60.0), source="stand")
+    memory = {"walk": round(_peak_mb(motion), 1), "long_60s": round(_peak_mb(stand), 1)}
     iterations = 1 if quick else 5
     names = ("exp1", "exp2", "exp3", "exp4")
     exp1 = _experiment(("exp1", iterations))
@@ -159,14 +218,28 @@ def measure(quick: bool = False) -> dict:
     all_wall = time.perf_counter() - t0
     return {
         "mj_step_per_s": round((len(q) + settle) / raw),
+        "mj_step_bare_per_s": round((len(q) + settle) / bare),
         "regular_ratio": round(regular / raw, 2),
+        "regular_ratio_bare": round(regular / bare, 2),
         "learning_ratio": learning,
+        "batch_speedup": round(speedup, 2),
+        "batch_steps_per_s": round(batch_rate),
+        "run_memory_mb": memory,
         "exp1_wall_s": round(exp1, 2),
         "all_experiments_wall_s": round(all_wall, 2),
         "view_fps": round(_view_fps(60 if quick else 600), 1),
         "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
         "api_load": _api_load(quick),
     }
+
+
+def _hold_xml(seconds: float) -> str:
+    """A Figure 4.1 motion that holds the initial pose for ``seconds`` (two via points)."""
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n<GLOBAL_DEF><DEFINE>'
+            '<JOINT_DEF number="0"> back_1 </JOINT_DEF></DEFINE><MOTION_DEF>'
+            f'<SEQ id="HOLD" comment="hold"><JOINT id="back_1"> 0 0 </JOINT>'
+            f'<TIME_DEF type="explicit"> {seconds / 2!r} {seconds!r} </TIME_DEF></SEQ>'
+            '</MOTION_DEF></GLOBAL_DEF>\n')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,12 +8,13 @@ prints, as JSON, microseconds per control step on ``motions/sway.xml``:
 - ``measure_us``: ``BalanceMeter.measure`` (the record-returning call) on a settled state, and
   ``measure_fields_us`` the runner's fast path (both without ``mj_rnePostConstraint``, ~1 us);
 - ``run_step_us``: a whole ``sim.runner.run`` (settling and schedule included) over its recorded
-  steps, and ``controller_run_step_us`` the same with a pass-through controller, as the app's
-  regular jobs run it (it gets a ``BalanceRecord`` every step); ``monitor_run_step_us`` the plain
-  run with a monitor that only checks the wall clock (as ``app.worker.FrameEmitter`` does at the
-  steps it sends no frame);
-- ``regular_ratio`` = ``run_step_us / mj_step_us``, ``controller_ratio`` and ``monitor_ratio``
-  likewise.
+  steps, on the engine it picks for an open-loop run (the rollout, ``sim.engine``);
+  ``step_run_step_us`` the same forced onto the per-step loop; ``controller_run_step_us`` the
+  per-step loop with a pass-through controller (a closed loop: it gets a ``BalanceRecord`` every
+  step); ``monitor_run_step_us`` the plain run with a monitor that only checks the wall clock (as
+  ``app.worker.FrameEmitter`` does when it sends no frame: the rollout engine calls it once a chunk);
+- ``regular_ratio`` = ``run_step_us / mj_step_us``; ``step_ratio``, ``controller_ratio`` and
+  ``monitor_ratio`` likewise.
 
 Raw stepping and the runs alternate in one process, timed in process CPU time
 (``time.process_time``), and each figure is the fastest of its repeats, so that other processes
@@ -78,10 +79,10 @@ def _raw_step_us(robot: Robot, q) -> float:
     return (time.process_time() - t0) / len(q) * 1e6
 
 
-def _run_step_us(motion, robot: Robot, targets, controller=None, monitor=None) -> float:
+def _run_step_us(motion, robot: Robot, targets, controller=None, monitor=None, engine="auto") -> float:
     t0 = time.process_time()
     result = run(motion, RunConfig(), robot=robot, targets=targets, controller=controller,
-                 monitor=monitor)
+                 monitor=monitor, engine=engine)
     return (time.process_time() - t0) / result.summary.steps * 1e6
 
 
@@ -116,14 +117,17 @@ def measure_costs(seconds: float = 2.0) -> dict:
     robot = Robot.load()
     t, q = motion_targets(motion, RunConfig(), float(robot.model.opt.timestep))
     # ~150 us a step for raw + plain run + controller run together, on this machine (kept
-    # when the monitor run came: the same steps as before, so the figures stay comparable).
+    # when the monitor and per-step runs came: the same steps as before, so the figures stay
+    # comparable).
     steps = max(50, min(len(t), int(seconds / 3.0 / 150e-6)))
     targets = (t[:steps], q[:steps])
-    best = {"mj_step_us": float("inf"), "run_step_us": float("inf"),
+    best = {"mj_step_us": float("inf"), "run_step_us": float("inf"), "step_run_step_us": float("inf"),
             "controller_run_step_us": float("inf"), "monitor_run_step_us": float("inf")}
     while True:
         best["mj_step_us"] = min(best["mj_step_us"], _raw_step_us(robot, q[:steps]))
         best["run_step_us"] = min(best["run_step_us"], _run_step_us(motion, robot, targets))
+        best["step_run_step_us"] = min(best["step_run_step_us"],
+                                       _run_step_us(motion, robot, targets, engine="step"))
         best["controller_run_step_us"] = min(best["controller_run_step_us"],
                                              _run_step_us(motion, robot, targets, _PassThrough()))
         best["monitor_run_step_us"] = min(best["monitor_run_step_us"],
@@ -137,9 +141,11 @@ def measure_costs(seconds: float = 2.0) -> dict:
         "measure_us": measure,
         "measure_fields_us": fields,
         "run_step_us": best["run_step_us"],
+        "step_run_step_us": best["step_run_step_us"],
         "controller_run_step_us": best["controller_run_step_us"],
         "monitor_run_step_us": best["monitor_run_step_us"],
         "regular_ratio": best["run_step_us"] / best["mj_step_us"],
+        "step_ratio": best["step_run_step_us"] / best["mj_step_us"],
         "controller_ratio": best["controller_run_step_us"] / best["mj_step_us"],
         "monitor_ratio": best["monitor_run_step_us"] / best["mj_step_us"],
         "steps": steps,

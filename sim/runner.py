@@ -18,6 +18,7 @@ import contextlib
 import gc
 import math
 from dataclasses import asdict, dataclass, field
+from collections.abc import Iterable
 from typing import Callable, Protocol
 
 import mujoco
@@ -33,7 +34,7 @@ from sim.motion import Motion
 from sim.robot import Robot, initial_pose
 from sim.engine.geometry import Polygons
 from sim.engine.measures import ArrayMeter, Block
-from sim.engine.rollout import CHUNK_STEPS, chunks
+from sim.engine.rollout import CHUNK_STEPS, Chunk, chunks
 from sim.sensors import FEET, has_balance_sensors, rne_in_step
 from sim.stance import flat_schedule
 
@@ -189,11 +190,15 @@ class Trace:
 @dataclass
 class RunResult:
     """A run's trace and summary; ``end_qpos`` (nq,) is the state after the last step (the
-    trace's rows are each step's start)."""
+    trace's rows are each step's start); ``engine`` the one that stepped it (``ENGINES``);
+    ``states``: step -> (``sim.engine.rollout.STATE`` (nstate,), warm start (nv,)) after it, for
+    the steps ``run`` was asked to keep."""
 
     trace: Trace
     summary: Summary
     end_qpos: np.ndarray | None = None
+    engine: str = "step"
+    states: dict = field(default_factory=dict)
 
 
 def count_episodes(flag: np.ndarray) -> int:
@@ -225,7 +230,7 @@ Progress = Callable[[float, int], None]
 def run(motion: Motion, config: RunConfig | None = None, *, controller: Controller | None = None,
         robot: Robot | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None,
         monitor: Monitor | None = None, progress: Progress | None = None,
-        engine: str = "auto") -> RunResult:
+        engine: str = "auto", snapshots: Iterable[int] = ()) -> RunResult:
     """Play ``motion`` on the robot and record every step.
 
     Args:
@@ -240,6 +245,8 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
         progress: Optional ``Progress`` callback, called a few times a second of simulated time.
         engine: One of ``ENGINES``. The rollout applies to open-loop runs (no controller) whose
             wind is not "aero" (its forces on the links are not recorded).
+        snapshots: Steps after which the rollout engine keeps the full state and warm start
+            (``RunResult.states``: what it takes to step on from there, bit for bit).
     """
     choice(engine, ENGINES, "engine")
     config = config or RunConfig()
@@ -262,7 +269,7 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     old_wind, old_density = model.opt.wind.copy(), float(model.opt.density)
     try:
         if rollout_ok and engine != "step":
-            return _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind)
+            return _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots)
         return _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero)
     finally:
         model.opt.wind[:] = old_wind
@@ -275,7 +282,7 @@ def _settle(config: RunConfig, robot: Robot, data: mujoco.MjData) -> None:
         mujoco.mj_step(robot.model, data)
 
 
-def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind) -> RunResult:
+def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots) -> RunResult:
     """:func:`run` on the open-loop engine: chunks of ``mujoco.rollout``, each chunk's balance
     from its recorded arrays (``sim.engine.measures``), a fall checked after each chunk."""
     model = robot.model
@@ -296,7 +303,10 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind) ->
     record = None
     first = True
     chunk = CHUNK_STEPS if (monitor is not None or progress is not None) else 4 * CHUNK_STEPS
-    for part in chunks(model, data, q_t, xfrc=data.xfrc_applied, chunk=chunk, scratch=scratch, times=t):
+    wanted = set(int(s) for s in snapshots)
+    states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    parts = chunks(model, data, q_t, xfrc=data.xfrc_applied, chunk=chunk, scratch=scratch, times=t, stops=wanted)
+    for part in _merged(parts, chunk, wanted, states):
         block = meter.measure(part.time, part.qpos, part.sensordata, flat[part.start:part.start + len(part.time)])
         height = layout.get(part.sensordata, "base_pos") @ normal
         up = np.clip(layout.get(part.sensordata, "base_zaxis") @ normal, -1.0, 1.0)
@@ -335,7 +345,36 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind) ->
         **{name: np.concatenate([getattr(b, name) for b in blocks]) for name in _BLOCK_ARRAYS})
     feet = np.concatenate(feet_parts)
     return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n, feet),
-                     end_qpos=end_qpos.copy())
+                     end_qpos=end_qpos.copy(), engine="rollout",
+                     states={k: v for k, v in states.items() if k < n})
+
+
+def _merged(parts, rows: int, wanted: set[int], states: dict):
+    """Chunks (cut short where a state is wanted) merged back into chunks of at least ``rows``
+    steps, so the balance measures work on blocks of the usual size; the wanted states are put
+    in ``states`` (step -> (state, warm start) after that step) on the way."""
+    buf: list = []
+    count = 0
+    for part in parts:
+        last = part.start + len(part.time) - 1
+        if last in wanted:
+            states[last] = (part.state_end, part.warmstart_end)
+        buf.append(part)
+        count += len(part.time)
+        if count >= rows:
+            yield _join(buf)
+            buf, count = [], 0
+    if buf:
+        yield _join(buf)
+
+
+def _join(parts: list) -> Chunk:
+    if len(parts) == 1:
+        return parts[0]
+    return Chunk(start=parts[0].start, time=np.concatenate([p.time for p in parts]),
+                 qpos=np.concatenate([p.qpos for p in parts]), qpos_end=parts[-1].qpos_end,
+                 sensordata=np.concatenate([p.sensordata for p in parts]),
+                 state_end=parts[-1].state_end, warmstart_end=parts[-1].warmstart_end)
 
 
 _BLOCK_ARRAYS = ("zmp", "zmp_simple", "com", "cop", "margin", "fzmp", "fzmp_margin", "flag",

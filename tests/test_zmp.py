@@ -108,3 +108,54 @@ def test_ground_frame_on_a_slope():
     assert frame.to_world(frame.to_ground(np.array([1.0, 2.0, 3.0]))) == pytest.approx([1, 2, 3])
     with pytest.raises(ValueError, match="slope"):
         GroundFrame.from_slope(float("nan"))
+
+
+def _contact_wrench_zmp(model, data, floor, soles):
+    """The point of zero horizontal moment of the floor-sole contact forces' own wrench [m]."""
+    force, moment = np.zeros(3), np.zeros(3)
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        con = data.contact[i]
+        if {int(con.geom1), int(con.geom2)} not in ({floor, soles[0]}, {floor, soles[1]}):
+            continue
+        mujoco.mj_contactForce(model, data, i, f6)
+        frame = con.frame.reshape(3, 3)  # rows: the contact frame's axes, world
+        f = frame.T @ f6[:3]
+        if int(con.geom1) != floor:  # the force on geom2 by geom1: on the sole by the floor
+            f = -f
+        force += f
+        moment += np.cross(con.pos, f)
+    return zmp_from_wrench(moment, force)
+
+
+@pytest.mark.parametrize("rne_after_step", [False, True])
+def test_the_walks_zmp_is_the_contact_forces_own_point_when_all_terms_are_the_steps_start(
+        robot, motions_dir, rne_after_step):
+    from sim.motion import read_motion
+    from sim.runner import RunConfig, motion_targets
+
+    model = robot.model
+    _, q = motion_targets(read_motion(motions_dir / "walk.xml"), RunConfig(), 0.001)
+    data = mujoco.MjData(model)
+    robot.place(data, q[0])
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+    zm = MultibodyZmp(model)
+    floor = model.geom("floor").id
+    soles = (model.geom("left_sole").id, model.geom("right_sole").id)
+    worst = 0.0
+    for row in q[:4000]:  # 4 s: the first steps of the walk, heel strikes and toe-offs
+        data.ctrl[:] = row
+        mujoco.mj_step(model, data)
+        if rne_after_step:  # what the runner did before: the step's end velocity mixed in
+            mujoco.mj_rnePostConstraint(model, data)
+        force, moment, _, _ = zm.wrench_sums(data)
+        if force[2] < 1.0:
+            continue
+        a = zmp_from_wrench(np.array(moment), np.array(force))
+        b = _contact_wrench_zmp(model, data, floor, soles)
+        worst = max(worst, math.hypot(a[0] - b[0], a[1] - b[1]))
+    if rne_after_step:
+        assert worst > 1e-4  # measured 0.8 mm over the whole walk
+    else:
+        assert worst < 5e-6  # measured 2.3 um over the whole walk

@@ -31,6 +31,7 @@ import numpy as np
 from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.observer import Corrections, JacobianSource, JacobianTable, Observer
 from sim.counterbalance.shaping import as_played, lean, merge, motion_trajectory, shape, single_support_legs
+from sim.engine.batch import default_threads
 from sim.interpolate import Trajectory
 from sim.jacobian import JacobianSetup
 from sim.motion import Motion
@@ -133,12 +134,26 @@ class _Player:
         t, q_t = sample_targets(trajectory, self.config, self.dt)
         obs = Observer(JacobianSource(self.robot, self.setup, self.settings, q_t), self.robot, self.setup,
                        self.settings, learn=learn, dt=self.dt, live=live, alpha=alpha, table=table)
-        if live or self.settings.source != "analytic":  # closed loop: the per-step engine
+        aero = self.config.wind_mode == "aero" and any(v != 0.0 for v in self.config.wind)
+        if live or aero:  # closed loop, or the air's forces: the per-step engine
             result = run(None, self.config, controller=obs, robot=self.robot, targets=(t, q_t),
                          monitor=self.monitor)
-        else:  # open loop: the rollout engine, the observer afterwards
+            return result, obs
+        # open loop: the rollout engine, the observer afterwards
+        if self.settings.source == "analytic":
             result = run(None, self.config, robot=self.robot, targets=(t, q_t), monitor=self.monitor)
             obs.replay(result)
+            return result, obs
+        # rollout Jacobians: the run keeps its state where J is wanted, then every horizon at once
+        wanted = obs.jacobian_steps(len(t))
+        if not self.settings.table:  # online: J at the flagged steps, known once the run is seen
+            first = run(None, self.config, robot=self.robot, targets=(t, q_t))
+            wanted = obs.jacobian_steps(len(t), np.flatnonzero(first.trace.flag))
+        result = run(None, self.config, robot=self.robot, targets=(t, q_t), monitor=self.monitor,
+                     snapshots=wanted)
+        xfrc = np.zeros((self.robot.model.nbody, 6))
+        xfrc[self.robot.trunk, :3] = self.config.wind
+        obs.replay(result, obs.source.batch(result.states, xfrc, threads=default_threads()))
         return result, obs
 
 

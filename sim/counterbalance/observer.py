@@ -7,13 +7,18 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from mujoco import rollout as mj_rollout
 
 from sim.counterbalance.config import CorrectionConfig
 from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
 from sim.joints import BY_NAME
+from sim.engine.rollout import STATE
 from sim.robot import Robot
+from sim.sensors import CONTACT_SLOTS, SensorLayout, has_balance_sensors
 from sim.zmp import foot_contacts
 
+BATCH_STEPS = 32
+"""Steps whose finite-difference horizons go into one ``mujoco.rollout`` call."""
 BOTH_LOADED_N = 10.0
 """Both feet carry more than this [N]: the legs close a chain through the ground, and one leg
 joint alone cannot sway the body without fighting the other leg (correcting exp2's hip rolls in
@@ -78,6 +83,7 @@ class JacobianSource:
         self.horizon = max(2, int(round(cfg.rollout_horizon / self.model.opt.timestep)))
         self.floor = self.model.geom("floor").id
         self.soles = (self.model.geom("left_sole").id, self.model.geom("right_sole").id)
+        self.layout = SensorLayout.of(self.model) if has_balance_sensors(self.model) else None
 
     def __call__(self, step: int, record, data: mujoco.MjData) -> np.ndarray:
         support = self.feet[0] if record.foot_force[0] >= record.foot_force[1] else self.feet[1]
@@ -91,6 +97,75 @@ class JacobianSource:
         cols = [(self._mean_cop(step, data, k) - base) / self.cfg.rollout_delta
                 for k in range(len(self.setup.joints))]
         return np.array(cols).T
+
+    def batch(self, states: dict[int, tuple[np.ndarray, np.ndarray]], xfrc: np.ndarray,
+              threads: int = 1) -> dict[int, np.ndarray]:
+        """:meth:`_rollout` at many steps at once: every finite-difference horizon of every step
+        as one ``mujoco.rollout`` call on ``threads`` threads, from the states a rollout-engine
+        run kept (``sim.runner.RunResult.states``: state and warm start after each step), with
+        the run's ``xfrc`` (nbody, 6) held. The same physics as stepping each horizon from a copy
+        of the run's data; the mean CoP is summed in another order (last-digit differences).
+
+        Returns:
+            step -> J (2, k) [m/rad].
+        """
+        steps = sorted(states)
+        out: dict[int, np.ndarray] = {}
+        datas = [mujoco.MjData(self.model) for _ in range(max(1, int(threads)))]
+        for a in range(0, len(steps), BATCH_STEPS):  # bounded memory: ~25 MB of sensors a group
+            out.update(self._batch(steps[a:a + BATCH_STEPS], states, xfrc, datas))
+        return out
+
+    def _batch(self, steps, states, xfrc, datas) -> dict[int, np.ndarray]:
+        """:meth:`batch` for one group of steps."""
+        m, k, h = self.model, len(self.setup.joints), self.horizon
+        per = k + 1  # the base horizon, then one per joint
+        last = len(self.targets) - 1
+        init = np.empty((len(steps) * per, mujoco.mj_stateSize(m, STATE)))
+        warm = np.empty((len(steps) * per, m.nv))
+        spec = mujoco.mjtState.mjSTATE_CTRL
+        xfrc = np.asarray(xfrc, dtype=float).reshape(-1)
+        push = bool(np.any(xfrc != 0.0))
+        width = m.nu + (len(xfrc) if push else 0)
+        if push:
+            spec = spec | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+        ctrl = np.empty((len(steps) * per, h, width))
+        for a, step in enumerate(steps):
+            state, w = states[step]
+            rows = self.targets[np.minimum(step + 1 + np.arange(h), last)]
+            for j in range(per):
+                b = a * per + j
+                init[b], warm[b] = state, w
+                ctrl[b, :, :m.nu] = rows
+                if j:
+                    ctrl[b, :, self.setup.columns[j - 1]] += self.cfg.rollout_delta
+                if push:
+                    ctrl[b, :, m.nu:] = xfrc
+        _, sd = mj_rollout.rollout(m, datas, init, ctrl, control_spec=spec, initial_warmstart=warm)
+        cop = self._cops(sd[:, h // 2:])  # (batch, h - h // 2, 2), nan without load
+        loaded = ~np.isnan(cop[..., 0])
+        mean = np.where(loaded[..., None], cop, 0.0).sum(axis=1) / np.maximum(loaded.sum(axis=1), 1)[:, None]
+        mean = mean.reshape(len(steps), per, 2)
+        jac = (mean[:, 1:] - mean[:, :1]) / self.cfg.rollout_delta  # (p, k, 2)
+        return {step: jac[a].T.copy() for a, step in enumerate(steps)}
+
+    def _cops(self, sd: np.ndarray) -> np.ndarray:
+        """(..., 2) the CoP of the foot contacts in recorded sensor rows (..., nsensordata)."""
+        lay = self.layout
+        shape = sd.shape[:-1]
+        flat = sd.reshape(-1, sd.shape[-1])
+        num = np.zeros((len(flat), 2))
+        total = np.zeros(len(flat))
+        for foot in (0, 1):
+            slots = lay.contacts(flat, foot)
+            valid = np.arange(CONTACT_SLOTS)[None, :] < slots[:, 0, 0][:, None]
+            n = np.where(valid, slots[..., 1], 0.0)
+            pts = slots[..., 4:7] @ self.robot.frame.rotation
+            num += (n[..., None] * pts[..., :2]).sum(axis=1)
+            total += n.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cop = np.where((total > 1e-9)[:, None], num / total[:, None], np.nan)
+        return cop.reshape(*shape, 2)
 
     def _mean_cop(self, step: int, data: mujoco.MjData, joint: int | None) -> np.ndarray:
         m, d = self.model, self.scratch
@@ -194,29 +269,56 @@ class Observer:
             self.pending = np.clip(raw, -self.cfg.max_step, self.cfg.max_step)
             self._live_dq.append(raw)
 
-    def replay(self, result) -> None:
+    def replay(self, result, jacobians: dict[int, np.ndarray] | None = None) -> None:
         """:meth:`observe` every step of a run played open loop without this observer (the
         rollout engine): the steps it looks at (every ``sample_dt`` when learning, the flagged
         ones) get a scratch MjData as the per-step engine leaves it after the step, the
         kinematics of the step's start (``mj_kinematics`` + ``mj_comPos`` from the recorded
         state: the same numbers) and the step's end in ``qpos``. Not for live runs (they
-        command) nor rollout Jacobians (they step on from the full state)."""
-        if self.live or self.cfg.source != "analytic":
-            raise ValueError("replay serves open-loop runs with analytic Jacobians only")
+        command). Rollout Jacobians come in ``jacobians`` (step -> J, :meth:`JacobianSource.batch`)
+        for every step the observer looks at."""
+        if self.live:
+            raise ValueError("replay serves open-loop runs only")
+        if self.cfg.source != "analytic" and jacobians is None:
+            raise ValueError("replay of a rollout-Jacobian run needs the Jacobians (JacobianSource.batch)")
         tr = result.trace
         n = len(tr.t)
         if n == 0:
             return
-        steps = set(np.flatnonzero(tr.flag).tolist())
-        if self.learn:
-            steps.update(range(0, n, self.every))
         model, index = self.robot.model, self.robot.qpos_index
         d = mujoco.MjData(model)
         qpos = np.empty((n + 1, model.nq))
         qpos[:n, :7] = tr.base
         qpos[:n, index] = tr.q_actual
         qpos[n] = result.end_qpos
-        for i in sorted(steps):
+        source = self.source
+        if jacobians is not None:
+            self.source = lambda step, record, data: jacobians[step]
+        try:
+            self._replay_steps(self.replay_steps(result), qpos, tr, d)
+        finally:
+            self.source = source
+
+    def replay_steps(self, result) -> list[int]:
+        """The steps :meth:`replay` looks at: the flagged ones, and every ``sample_dt`` when learning."""
+        tr = result.trace
+        steps = set(np.flatnonzero(tr.flag).tolist())
+        if self.learn:
+            steps.update(range(0, len(tr.t), self.every))
+        return sorted(steps)
+
+    def jacobian_steps(self, steps: int, flagged: np.ndarray | None = None) -> list[int]:
+        """The steps of a ``steps``-step run at which :meth:`observe` asks for J: every
+        ``sample_dt`` when learning, the flagged ones (``flagged``: their indices) when J is
+        computed online."""
+        out = set(range(0, steps, self.every)) if self.learn else set()
+        if not self.cfg.table and flagged is not None:
+            out.update(int(i) for i in flagged)
+        return sorted(out)
+
+    def _replay_steps(self, steps, qpos, tr, d) -> None:
+        model = self.robot.model
+        for i in steps:
             d.qpos[:] = qpos[i]
             mujoco.mj_kinematics(model, d)
             mujoco.mj_comPos(model, d)

@@ -5,8 +5,11 @@ Why compiled: the rollout engine steps a run at ~18 us a step; the same geometry
 Python row by row (``sim.support`` on tuples) cost ~33 us a step on walk.xml (cProfile: the
 hulls 0.33 s, the margins 0.10 s, the rectangles 0.05 s of a 13.5 s walk), twice the physics.
 numba compiles these loops; they are line-for-line ports of ``sim.support`` (same operations
-in the same order, so the same doubles come out: tests/test_engine.py compares them with the
-Python functions), on padded arrays: a polygon is (MAX_VERTICES, 2) coordinates and a count.
+in the same order, so the same doubles come out, but for the last digit of a distance to a
+one-point hull, where C's ``hypot`` and CPython's may differ: tests/test_engine.py compares them
+with the Python functions), on padded arrays: a polygon is (MAX_POINTS, 2) coordinates and a
+count. The Newton-Euler sums and the contact pass of a row are here too (in numpy on (n, 8, 3)
+blocks they cost ~2.5 us a step more: ``python -m sim.bench``'s regular_ratio 1.45 against 1.32).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ checked for that and for non-finite numbers, raising :class:`sim.errors.Diverged
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import mujoco
@@ -38,6 +38,9 @@ class Chunk:
         qpos: (n, nq) the state at each step's start (before it).
         qpos_end: (nq,) the state after the chunk's last step.
         sensordata: (n, nsensordata) the sensors, evaluated at each step's start.
+        state_end: (nstate,) the full ``STATE`` after the chunk's last step.
+        warmstart_end: (nv,) the solver's warm start then (with ``state_end``, what it takes to
+            step on from there bit for bit).
     """
 
     start: int
@@ -45,6 +48,8 @@ class Chunk:
     qpos: np.ndarray
     qpos_end: np.ndarray
     sensordata: np.ndarray
+    state_end: np.ndarray
+    warmstart_end: np.ndarray
 
 
 def state_of(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
@@ -56,7 +61,8 @@ def state_of(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 
 def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
            xfrc: np.ndarray | None = None, chunk: int = CHUNK_STEPS,
-           scratch: mujoco.MjData | None = None, times: np.ndarray | None = None) -> Iterator[Chunk]:
+           scratch: mujoco.MjData | None = None, times: np.ndarray | None = None,
+           stops: Iterable[int] = ()) -> Iterator[Chunk]:
     """Step ``model`` from ``data``'s state with the controls ``ctrl``, one chunk at a time.
 
     Args:
@@ -69,6 +75,8 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
             after the chunk's last step.
         times: (steps,) the run's own time of each step [s], for the divergence's message
             (None: the simulation time).
+        stops: Steps after which a chunk must end as well (where the caller wants the full
+            state: ``Chunk.state_end``).
 
     Yields:
         :class:`Chunk` after chunk; the caller may stop early (a fall).
@@ -89,9 +97,14 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
     state = state_of(model, data)
     warm = data.qacc_warmstart.copy()
     nq = model.nq
+    ends = sorted({int(s) + 1 for s in stops if 0 <= int(s) < steps})
     start = 0
     while start < steps:
         stop = min(steps, start + chunk)
+        while ends and ends[0] <= start:
+            ends.pop(0)
+        if ends and ends[0] < stop:
+            stop = ends[0]
         control = ctrl[start:stop]
         if xfrc_row is not None:
             control = np.hstack((control, np.repeat(xfrc_row, stop - start, axis=0)))
@@ -105,10 +118,10 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
         qpos = np.empty((stop - start, nq))
         qpos[0] = state[1:1 + nq]
         qpos[1:] = st[:-1, 1:1 + nq]
-        yield Chunk(start=start, time=st[:, 0].copy(), qpos=qpos, qpos_end=st[-1, 1:1 + nq].copy(),
-                    sensordata=sd)
-        state = st[-1]
+        state = st[-1].copy()
         warm = d.qacc_warmstart.copy()
+        yield Chunk(start=start, time=st[:, 0].copy(), qpos=qpos, qpos_end=st[-1, 1:1 + nq].copy(),
+                    sensordata=sd, state_end=state, warmstart_end=warm)
         start = stop
 
 
