@@ -32,7 +32,7 @@ from sim.gait_metrics import gait_figures
 from sim.interpolate import METHODS, Trajectory
 from sim.motion import Motion
 from sim.robot import Robot, initial_pose
-from sim.engine.geometry import Polygons
+from sim.engine.geometry import MAX_POINTS, Polygons
 from sim.engine.measures import ArrayMeter, Block
 from sim.engine.rollout import CHUNK_STEPS, Chunk, chunks
 from sim.sensors import FEET, has_balance_sensors, rne_in_step
@@ -284,7 +284,11 @@ def _settle(config: RunConfig, robot: Robot, data: mujoco.MjData) -> None:
 
 def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots) -> RunResult:
     """:func:`run` on the open-loop engine: chunks of ``mujoco.rollout``, each chunk's balance
-    from its recorded arrays (``sim.engine.measures``), a fall checked after each chunk."""
+    from its recorded arrays (``sim.engine.measures``), a fall checked after each chunk.
+
+    Memory: the trace's arrays are allocated once for the whole run (~0.9 kB a step) and filled
+    block by block; what a block needs besides (its sensor rows, ~2 kB a step) lives only while
+    it is measured."""
     model = robot.model
     dt = float(model.opt.timestep)
     _settle(config, robot, data)
@@ -294,9 +298,7 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
     fall = _FallCheck(data, robot, config)
     normal = robot.frame.rotation[:, 2]
     steps = len(t)
-    blocks: list = []
-    qpos_parts: list = []
-    feet_parts: list = []
+    out = _TraceBuffer(steps, model.nq)
     fell = False
     n = 0
     scratch = mujoco.MjData(model)
@@ -313,11 +315,8 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
         down = np.flatnonzero((height < fall.min_height) | (np.arccos(up) > config.fall_tilt))
         keep = len(part.time) if not down.size else int(down[0]) + 1
         end_qpos = part.qpos_end if keep == len(part.time) else part.qpos[keep]
-        if keep < len(part.time):
-            block = _cut(block, keep)
-        blocks.append(block)
-        qpos_parts.append(part.qpos[:keep])
-        feet_parts.append(np.stack([layout.get(part.sensordata[:keep], f"{f}_sole_site") for f in FEET], axis=1))
+        feet = np.stack([layout.get(part.sensordata[:keep], f"{f}_sole_site") for f in FEET], axis=1)
+        out.put(part.start, keep, block, part.qpos, feet)
         n = part.start + keep
         if monitor is not None:
             if first:  # the state after step 0, as the per-step engine shows it
@@ -329,24 +328,56 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
             monitor(n - 1, float(t[n - 1]), record, scratch)
         first = False
         if progress is not None:
-            progress(n / steps, count_episodes(np.concatenate([b.flag for b in blocks])))
+            progress(n / steps, count_episodes(out.arrays["flag"][:n]))
         if down.size:
             fell = True
             break
     end = getattr(monitor, "end", None)
     if end is not None and n:
         end(n - 1, float(t[n - 1]), record, scratch)
-    qpos = np.concatenate(qpos_parts)
-    trace = Trace(
-        t=t[:n].copy(), q_target=np.array(q_t[:n]), q_actual=np.ascontiguousarray(qpos[:, robot.qpos_index]),
-        flat=np.array(flat[:n], dtype=bool), base=np.ascontiguousarray(qpos[:, :7]),
-        polygon=Polygons.concat([b.polygon for b in blocks]),
-        flat_polygon=Polygons.concat([b.flat_polygon for b in blocks]),
-        **{name: np.concatenate([getattr(b, name) for b in blocks]) for name in _BLOCK_ARRAYS})
-    feet = np.concatenate(feet_parts)
+    trace, feet = out.trace(n, t, q_t, flat, robot.qpos_index)
     return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n, feet),
                      end_qpos=end_qpos.copy(), engine="rollout",
                      states={k: v for k, v in states.items() if k < n})
+
+
+class _TraceBuffer:
+    """A rollout run's trace arrays, allocated for all its steps and filled block by block."""
+
+    COLUMNS = {"zmp": 2, "zmp_simple": 2, "com": 3, "cop": 2, "margin": (), "fzmp": 2, "fzmp_margin": (),
+               "flag": (), "correction": 2, "foot_force": 2, "trunk": 3, "edge": (), "sole_tilt": 2}
+
+    def __init__(self, steps: int, nq: int) -> None:
+        def shape(c):
+            return (steps,) if c == () else (steps, c)
+        self.arrays = {k: np.zeros(shape(c), dtype=bool if k in ("flag", "edge") else float)
+                       for k, c in self.COLUMNS.items()}
+        self.qpos = np.zeros((steps, nq))
+        self.feet = np.zeros((steps, 2, 3))
+        self.polygon = Polygons(np.zeros((steps, MAX_POINTS, 2)), np.zeros(steps, dtype=np.int64))
+        self.flat_polygon = Polygons(np.zeros((steps, MAX_POINTS, 2)), np.zeros(steps, dtype=np.int64))
+
+    def put(self, start: int, keep: int, block: Block, qpos: np.ndarray, feet: np.ndarray) -> None:
+        """Rows ``start .. start + keep - 1`` from a block (its first ``keep`` rows)."""
+        rows = slice(start, start + keep)
+        for k, arr in self.arrays.items():
+            arr[rows] = getattr(block, k)[:keep]
+        self.qpos[rows] = qpos[:keep]
+        self.feet[rows] = feet
+        for mine, theirs in ((self.polygon, block.polygon), (self.flat_polygon, block.flat_polygon)):
+            mine.coords[rows] = theirs.coords[:keep]
+            mine.count[rows] = theirs.count[:keep]
+
+    def trace(self, n: int, t, q_t, flat, qpos_index) -> tuple[Trace, np.ndarray]:
+        """The first ``n`` steps as a Trace, and the sole sites' positions (n, 2, 3)."""
+        cut = (lambda a: a[:n]) if n == len(t) else (lambda a: a[:n].copy())  # a fall frees the rest
+        qpos = self.qpos[:n]
+        trace = Trace(t=t[:n].copy(), q_target=np.array(q_t[:n]), q_actual=np.ascontiguousarray(qpos[:, qpos_index]),
+                      flat=np.array(flat[:n], dtype=bool), base=np.ascontiguousarray(qpos[:, :7]),
+                      polygon=Polygons(cut(self.polygon.coords), cut(self.polygon.count)),
+                      flat_polygon=Polygons(cut(self.flat_polygon.coords), cut(self.flat_polygon.count)),
+                      **{k: cut(v) for k, v in self.arrays.items()})
+        return trace, self.feet[:n]
 
 
 def _merged(parts, rows: int, wanted: set[int], states: dict):
@@ -375,15 +406,6 @@ def _join(parts: list) -> Chunk:
                  qpos=np.concatenate([p.qpos for p in parts]), qpos_end=parts[-1].qpos_end,
                  sensordata=np.concatenate([p.sensordata for p in parts]),
                  state_end=parts[-1].state_end, warmstart_end=parts[-1].warmstart_end)
-
-
-_BLOCK_ARRAYS = ("zmp", "zmp_simple", "com", "cop", "margin", "fzmp", "fzmp_margin", "flag",
-                 "correction", "foot_force", "trunk", "edge", "sole_tilt")
-
-
-def _cut(block: Block, n: int) -> Block:
-    """The first ``n`` rows of a block."""
-    return Block(**{k: v[:n] for k, v in block.__dict__.items()})
 
 
 def _block_record(block: Block, i: int) -> BalanceRecord:
