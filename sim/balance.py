@@ -415,40 +415,65 @@ class BalanceMeter:
         con = self.contacts(data)
         pivot = con.cop(con.foot == anchor)  # the anchor foot's centre of pressure
         c = np.array((pivot[0], pivot[1], 0.0))
-        moment, force, com = np.array(moment), np.array(force), np.array(com)
         rot = self.frame.rotation
-        alpha = self._foot_alpha(data, anchor) @ rot
-        alpha = np.array((alpha[0], alpha[1], 0.0))
-        # Only a rotation that lifts the sole off the ground is a tip: the sole's centre must
-        # accelerate away from the plane. A foot rocking back down onto its sole (or braking a
-        # rock) rotates the other way, and holding it flat would put the FZMP on the sole's own
-        # side, hundreds of millimetres off (measured on walk.xml before this check).
         centre = data.geom_xpos[self.sole_geoms[anchor]] @ rot
-        # A steady roll that lifts the sole is a tip as well (its acceleration may be nil): it
-        # counts as the acceleration that would stop it within roll_stop_s.
-        omega = data.cvel[self.foot_bodies[anchor], :3] @ rot
-        omega = np.array((omega[0], omega[1], 0.0))
-        if float(cross3(omega, centre - c)[2]) > 0.0:
-            alpha = alpha + omega / self.config.roll_stop_s
-        if float(cross3(alpha, centre - c)[2]) <= 0.0:
-            return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
-        rho = data.xipos[1:] @ rot - c
-        mass = self.zmp_model.mass
-        # Whole-robot inertia about the pivot: sum of m (|rho|^2 E - rho rho^T) + link spin inertias.
-        mrr = (rho.T * mass) @ rho
-        inertia = np.trace(mrr) * np.eye(3) - mrr + self._spin_inertia(data)
-        n_c = moment - cross3(c, force)
-        n_flat = n_c - inertia @ alpha
-        # First order: the normal force of the actual motion. (Dividing by the held-flat normal
-        # force instead sent the FZMP kilometres away whenever a jolt made it near zero.)
-        fz = float(force[2])
-        if not fz > 1e-6:
-            return (float(c[0]), float(c[1]))
-        return (float(c[0] - n_flat[1] / fz), float(c[1] + n_flat[0] / fz))
+        return held_flat_point(c, self._foot_alpha(data, anchor), data.cvel[self.foot_bodies[anchor], :3],
+                               centre, np.array(moment), np.array(force), rot, self.config.roll_stop_s,
+                               lambda: (data.xipos[1:], self._spin_inertia(data)), self.zmp_model.mass)
 
     def _spin_inertia(self, data: mujoco.MjData) -> np.ndarray:
         """(3, 3) sum of the links' own inertia tensors, in the ground frame [kg m^2]."""
-        rmat = data.ximat[1:].reshape(-1, 3, 3)
-        world = (rmat * self.zmp_model.inertia[:, None, :]) @ rmat.transpose(0, 2, 1)
-        rot = self.frame.rotation
-        return rot.T @ world.sum(axis=0) @ rot
+        return spin_inertia(data.ximat[1:], self.zmp_model.inertia, self.frame.rotation)
+
+
+def spin_inertia(ximat: np.ndarray, inertia: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """(3, 3) sum of the links' own inertia tensors in the ground frame [kg m^2], from their
+    orientations ``ximat`` (nb, 9) and principal inertias ``inertia`` (nb, 3)."""
+    rmat = ximat.reshape(-1, 3, 3)
+    world = (rmat * inertia[:, None, :]) @ rmat.transpose(0, 2, 1)
+    return rot.T @ world.sum(axis=0) @ rot
+
+
+def held_flat_point(c, alpha, omega, centre, moment, force, rot, roll_stop_s, links, mass
+                    ) -> tuple[float, float]:
+    """The FZMP of a tipping anchor foot (module docstring), ground frame.
+
+    Args:
+        c: (3,) the pivot: the anchor foot's CoP on the plane [m].
+        alpha, omega: (3,) world-frame angular acceleration [rad/s^2] and velocity [rad/s] of the
+            anchor foot.
+        centre: (3,) its sole's centre, ground frame [m].
+        moment, force: (3,) the ground's wrench of the actual motion (about the origin) [N m, N].
+        rot: The ground frame's rotation.
+        roll_stop_s: ``BalanceConfig.roll_stop_s`` [s].
+        links: ``links()`` -> the links' CoMs (nb, 3) world [m] and their spin inertia (3, 3)
+            ground [kg m^2]; called only if the foot lifts its sole (it may cost a kinematics pass).
+        mass: (nb,) the links' masses [kg].
+    """
+    alpha = np.asarray(alpha) @ rot
+    alpha = np.array((alpha[0], alpha[1], 0.0))
+    omega = np.asarray(omega) @ rot
+    omega = np.array((omega[0], omega[1], 0.0))
+    # Only a rotation that lifts the sole off the ground is a tip: the sole's centre must
+    # accelerate away from the plane. A foot rocking back down onto its sole (or braking a
+    # rock) rotates the other way, and holding it flat would put the FZMP on the sole's own
+    # side, hundreds of millimetres off (measured on walk.xml before this check).
+    # A steady roll that lifts the sole is a tip as well (its acceleration may be nil): it
+    # counts as the acceleration that would stop it within roll_stop_s.
+    if float(cross3(omega, centre - c)[2]) > 0.0:
+        alpha = alpha + omega / roll_stop_s
+    if float(cross3(alpha, centre - c)[2]) <= 0.0:
+        return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
+    xipos, spin = links()
+    rho = xipos @ rot - c
+    # Whole-robot inertia about the pivot: sum of m (|rho|^2 E - rho rho^T) + link spin inertias.
+    mrr = (rho.T * mass) @ rho
+    inertia = np.trace(mrr) * np.eye(3) - mrr + spin
+    n_c = moment - cross3(c, force)
+    n_flat = n_c - inertia @ alpha
+    # First order: the normal force of the actual motion. (Dividing by the held-flat normal
+    # force instead sent the FZMP kilometres away whenever a jolt made it near zero.)
+    fz = float(force[2])
+    if not fz > 1e-6:
+        return (float(c[0]), float(c[1]))
+    return (float(c[0] - n_flat[1] / fz), float(c[1] + n_flat[0] / fz))

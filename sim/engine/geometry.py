@@ -119,6 +119,32 @@ def _cleanup(hx, hy, m, eps2):
 
 
 @njit(cache=True, nogil=True)
+def _chain(sx, sy, k, reverse, cx, cy, eps2):
+    """One monotone chain of the sorted points sx/sy[:k] (the lower one, or the upper one when
+    ``reverse``) into cx/cy; returns its length (``convex_hull_of``'s two loops)."""
+    n = 0
+    for j in range(k):
+        i = k - 1 - j if reverse else j
+        qx = sx[i]
+        qy = sy[i]
+        while n >= 2:
+            ox = cx[n - 2]
+            oy = cy[n - 2]
+            ax = cx[n - 1]
+            ay = cy[n - 1]
+            bx = qx - ox
+            by = qy - oy
+            c = (ax - ox) * by - (ay - oy) * bx
+            if c > 0.0 and (c * c > eps2 * (bx * bx + by * by) or not _near_segment(ax, ay, ox, oy, qx, qy, eps2)):
+                break
+            n -= 1
+        cx[n] = qx
+        cy[n] = qy
+        n += 1
+    return n
+
+
+@njit(cache=True, nogil=True)
 def hull(px, py, k, hx, hy):
     """``sim.support.convex_hull_of`` of the k points px/py[:k] into hx/hy; returns the count."""
     eps2 = EPS2
@@ -133,44 +159,10 @@ def hull(px, py, k, hx, hy):
         return 1
     lx = np.empty(k)
     ly = np.empty(k)
-    nl = 0
-    for i in range(k):
-        qx = sx[i]
-        qy = sy[i]
-        while nl >= 2:
-            ox = lx[nl - 2]
-            oy = ly[nl - 2]
-            ax = lx[nl - 1]
-            ay = ly[nl - 1]
-            bx = qx - ox
-            by = qy - oy
-            c = (ax - ox) * by - (ay - oy) * bx
-            if c > 0.0 and (c * c > eps2 * (bx * bx + by * by) or not _near_segment(ax, ay, ox, oy, qx, qy, eps2)):
-                break
-            nl -= 1
-        lx[nl] = qx
-        ly[nl] = qy
-        nl += 1
+    nl = _chain(sx, sy, k, False, lx, ly, eps2)
     ux = np.empty(k)
     uy = np.empty(k)
-    nu = 0
-    for i in range(k - 1, -1, -1):
-        qx = sx[i]
-        qy = sy[i]
-        while nu >= 2:
-            ox = ux[nu - 2]
-            oy = uy[nu - 2]
-            ax = ux[nu - 1]
-            ay = uy[nu - 1]
-            bx = qx - ox
-            by = qy - oy
-            c = (ax - ox) * by - (ay - oy) * bx
-            if c > 0.0 and (c * c > eps2 * (bx * bx + by * by) or not _near_segment(ax, ay, ox, oy, qx, qy, eps2)):
-                break
-            nu -= 1
-        ux[nu] = qx
-        uy[nu] = qy
-        nu += 1
+    nu = _chain(sx, sy, k, True, ux, uy, eps2)
     m = 0
     for i in range(nl - 1):
         hx[m] = lx[i]

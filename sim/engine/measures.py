@@ -13,16 +13,15 @@ angular velocity over ``ALPHA_WINDOW`` steps, the run of steps on an edge) are c
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from sim.engine import geometry
-from sim.balance import ALPHA_WINDOW, EDGE_STEPS, NAN2, BalanceConfig
+from sim.balance import ALPHA_WINDOW, EDGE_STEPS, NAN2, BalanceConfig, held_flat_point, spin_inertia
 from sim.sensors import CONTACT_SLOTS, FEET, SensorLayout
-from sim.zmp import GroundFrame, MultibodyZmp, cross3
+from sim.zmp import GroundFrame, MultibodyZmp
 
 
 @dataclass
@@ -189,32 +188,19 @@ class ArrayMeter:
         h = lead + i  # this step in the history arrays
         first = max(0, h - ALPHA_WINDOW)
         if h == 0:  # the run's first step: the foot's acceleration itself
-            alpha = sensors[lay.columns[f"{FEET[anchor]}_foot_angacc"]] @ rot
+            alpha = sensors[lay.columns[f"{FEET[anchor]}_foot_angacc"]]
         else:
-            alpha = (hist_w[h, anchor] - hist_w[first, anchor]) / (hist_t[h] - hist_t[first]) @ rot
-        alpha = np.array((alpha[0], alpha[1], 0.0))
+            alpha = (hist_w[h, anchor] - hist_w[first, anchor]) / (hist_t[h] - hist_t[first])
         centre = sensors[lay.columns[f"{FEET[anchor]}_sole_pos"]] @ rot
-        omega = hist_w[h, anchor] @ rot
-        omega = np.array((omega[0], omega[1], 0.0))
-        if float(cross3(omega, centre - c)[2]) > 0.0:
-            alpha = alpha + omega / self.config.roll_stop_s
-        if float(cross3(alpha, centre - c)[2]) <= 0.0:
-            return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
-        d = self._scratch
-        d.qpos[:] = qpos
-        mujoco.mj_kinematics(self.model, d)
-        rho = d.xipos[1:] @ rot - c
-        mass = self.model.body_mass[1:]
-        mrr = (rho.T * mass) @ rho
-        rmat = d.ximat[1:].reshape(-1, 3, 3)
-        spin = rot.T @ ((rmat * self.inertia[:, None, :]) @ rmat.transpose(0, 2, 1)).sum(axis=0) @ rot
-        inertia = np.trace(mrr) * np.eye(3) - mrr + spin
-        n_c = moment - cross3(c, force)
-        n_flat = n_c - inertia @ alpha
-        fz = float(force[2])
-        if not fz > 1e-6:
-            return (float(c[0]), float(c[1]))
-        return (float(c[0] - n_flat[1] / fz), float(c[1] + n_flat[0] / fz))
+
+        def links():  # the links' poses at the step's start, from its recorded state
+            d = self._scratch
+            d.qpos[:] = qpos
+            mujoco.mj_kinematics(self.model, d)
+            return d.xipos[1:], spin_inertia(d.ximat[1:], self.inertia, rot)
+
+        return held_flat_point(c, alpha, hist_w[h, anchor], centre, moment, force, rot,
+                               self.config.roll_stop_s, links, self.model.body_mass[1:])
 
 
 def _point(moment: np.ndarray, fz: np.ndarray) -> np.ndarray:
