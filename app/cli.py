@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import bench_cmd, experiment_cmd, gait_cmd
+from app import bench_cmd, experiment_cmd, gait_cmd, sweep_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     gait_cmd.add_parser(sub)
     experiment_cmd.add_parser(sub, _finite)
     bench_cmd.add_parser(sub)
+    sweep_cmd.add_parser(sub)
     return parser
 
 
@@ -202,6 +203,8 @@ def main(argv: list[str] | None = None) -> int:
             return experiment_cmd.run(args, UsageError)
         if args.command == "bench":
             return bench_cmd.run(args)
+        if args.command == "sweep":
+            return sweep_cmd.run(args, UsageError)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

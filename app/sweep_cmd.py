@@ -1,0 +1,260 @@
+"""``counterbalance sweep``: a grid (or a random sample) of runs or experiments, on this machine's
+cores or a Ray cluster, resumable, with a robustness map.
+
+    counterbalance sweep --motion motions/walk.xml --kind experiment \\
+        --slope 0:0.06:10 --wind=-2:0:10 --joints back_1,back_2 --out sweeps/slope_wind
+
+Swept flags take a comma list (``0,0.02``) or ``start:stop:count`` (both ends included); a flag
+with one value fixes that field. ``--config FILE.toml`` gives the same as a file (flags win)::
+
+    kind = "experiment"
+    motion = "motions/walk.xml"
+    [axes]
+    slope = "0:0.06:10"
+    wind_x = [-2.0, -1.0, 0.0]
+    joints = "back_1,back_2;back_1"
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import signal
+import sys
+from pathlib import Path
+
+from sim import sweep as sw
+
+# swept flag -> (axis, type)
+_SCALARS = (("--slope", "slope", float), ("--wind", "wind_x", float), ("--wind-y", "wind_y", float),
+            ("--alpha", "alpha", float), ("--iterations", "iterations", int), ("--zeta", "zeta", float),
+            ("--step-length", "step_length", float), ("--step-period", "step_period", float),
+            ("--sway", "sway", float), ("--zmp-offset", "zmp_offset", float))
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="run a grid of runs or experiments (local cores or Ray) and map the results")
+    p.add_argument("--config", metavar="FILE.toml", help="the sweep as a TOML file (flags override it)")
+    p.add_argument("--motion", metavar="FILE", help="the motion every cell plays (Figure 4.1 XML)")
+    p.add_argument("--gait", metavar="K=V,...", help="generate the walk instead (sim.gait.plan.GaitParams fields); "
+                                                    "its step length, period, sway, ZMP offset can be swept")
+    for flag, axis, typ in _SCALARS:
+        p.add_argument(flag, dest=axis, metavar="VALUES", help=f"{axis}: comma list or start:stop:count")
+    p.add_argument("--wind-mode", choices=("force", "aero"), help="the wind's mode (default force)")
+    p.add_argument("--joints", metavar="A,B;C", help="joint sets to correct, ';' between sets (default back_1,back_2)")
+    p.add_argument("--jacobian", help="Jacobian mode of every cell (default table-analytic)")
+    p.add_argument("--kind", choices=sw.KINDS, help="each cell a regular run or a whole experiment (default experiment)")
+    p.add_argument("--sample", type=int, metavar="N", help="run N cells drawn at random from the grid")
+    p.add_argument("--seed", type=int, default=None, help="the random sample's seed (default 0)")
+    p.add_argument("--backend", choices=("local", "ray"), help="where the cells run (default local: every core)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: every core)")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address; 'auto' (default) joins one "
+                                                      "running here or starts a local one")
+    p.add_argument("--out", metavar="DIR", help="the sweep's folder (default workspace/sweeps/<digest>); "
+                                                "the same folder again resumes the sweep")
+    p.add_argument("--map", metavar="PNG", help="the robustness map's file (default DIR/map.png)")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON at the end")
+
+
+def _load_toml(path: str, usage_error) -> dict:
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise usage_error(f"{path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise usage_error(f"{path}: not TOML: {exc}") from None
+
+
+def _axis_values(name: str, raw, typ, usage_error) -> tuple:
+    try:
+        if name == "joints":
+            return sw.parse_joint_sets(raw if isinstance(raw, str) else ";".join(raw))
+        if isinstance(raw, (list, tuple)):
+            return sw.parse_values(",".join(str(v) for v in raw), typ)
+        return sw.parse_values(str(raw), typ)
+    except ValueError as exc:
+        raise usage_error(f"{name}: {exc}") from None
+
+
+def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
+    """The sweep the flags (and ``--config``) describe, and the other options."""
+    from sim.checks import SpecError
+    from sim.counterbalance import CorrectionConfig
+    from sim.environment import Environment
+    from sim.spec import RunSpec
+
+    conf = _load_toml(args.config, usage_error) if args.config else {}
+    unknown = sorted(set(conf) - {"kind", "motion", "gait", "axes", "settings", "wind_mode", "sample", "seed",
+                                  "backend", "workers", "ray_address", "out", "map"})
+    if unknown:
+        raise usage_error(f"{args.config}: unknown key {unknown[0]!r}")
+    opt = {k: conf.get(k) for k in ("backend", "workers", "ray_address", "out", "map")}
+    for k in opt:
+        if getattr(args, k, None) is not None:
+            opt[k] = getattr(args, k)
+    axes_raw = dict(conf.get("axes", {}))
+    types = {axis: typ for _, axis, typ in _SCALARS}
+    for _, axis, _ in _SCALARS:
+        if getattr(args, axis) is not None:
+            axes_raw[axis] = getattr(args, axis)
+    if args.joints is not None:
+        axes_raw["joints"] = args.joints
+    axes = []
+    for name, raw in axes_raw.items():
+        if name not in sw.AXES:
+            raise usage_error(f"axes: {name!r} is not a field a sweep can vary ({', '.join(sw.AXES)})")
+        axes.append(sw.Axis(name, _axis_values(name, raw, types.get(name, float), usage_error)))
+    motion_path = args.motion or conf.get("motion")
+    gait_text = args.gait if args.gait is not None else conf.get("gait")
+    if motion_path and gait_text is not None:
+        raise usage_error("give --motion or --gait, not both")
+    gait = None
+    motion_xml = ""
+    name = "walk"
+    if gait_text is not None:
+        gait = _gait(gait_text, usage_error)
+        name = "gait"
+    else:
+        motion_path = motion_path or str(Path(__file__).resolve().parents[1] / "motions" / "walk.xml")
+        try:
+            motion_xml = Path(motion_path).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise usage_error(f"{motion_path}: {exc.strerror}") from None
+        from sim.motion import parse_motion
+        from app.cli import _motion_name
+
+        name = _motion_name(motion_path)
+        parse_motion(motion_xml, source=motion_path)  # a bad file fails here, not in every cell
+    settings = dict(conf.get("settings", {}))
+    if args.jacobian is not None:
+        settings["jacobian"] = args.jacobian
+    try:
+        base = RunSpec(motion=name, environment=Environment(wind_mode=args.wind_mode or conf.get("wind_mode", "force")),
+                       settings=CorrectionConfig().with_changes(settings) if settings else CorrectionConfig())
+        sweep = sw.Sweep(kind=args.kind or conf.get("kind", "experiment"), base=base, axes=tuple(axes),
+                         motion_xml=motion_xml, gait=gait,
+                         sample=args.sample if args.sample is not None else conf.get("sample"),
+                         seed=args.seed if args.seed is not None else conf.get("seed", 0))
+        cells = sweep.cells()  # every cell's spec is checked here
+    except (SpecError, ValueError, TypeError) as exc:
+        raise usage_error(str(exc)) from None
+    return sweep, {**opt, "cells": cells}
+
+
+def _gait(text, usage_error) -> dict:
+    from dataclasses import asdict
+
+    from sim.gait.plan import GaitParams
+
+    pairs = text if isinstance(text, dict) else dict(
+        (kv.split("=", 1) if "=" in kv else (kv, "")) for kv in str(text).split(",") if kv.strip())
+    fields = asdict(GaitParams())
+    out = {}
+    for k, v in pairs.items():
+        k = k.strip()
+        if k not in fields:
+            raise usage_error(f"gait: unknown parameter {k!r}; the parameters are {', '.join(fields)}")
+        try:
+            out[k] = type(fields[k])(v) if fields[k] is not None and not isinstance(fields[k], bool) else float(v)
+        except ValueError:
+            raise usage_error(f"gait: {k}={v!r} is not a number") from None
+    try:
+        GaitParams(**out)
+    except (ValueError, TypeError) as exc:
+        raise usage_error(f"gait: {exc}") from None
+    return out
+
+
+def definition(sweep: sw.Sweep) -> dict:
+    """What identifies a sweep (its folder's sweep.json)."""
+    return {"kind": sweep.kind, "base": sweep.base.to_dict(), "gait": sweep.gait,
+            "motion_sha256": hashlib.sha256(sweep.motion_xml.encode()).hexdigest() if sweep.motion_xml else None,
+            "axes": [{"name": a.name, "values": [list(v) if isinstance(v, tuple) else v for v in a.values]}
+                     for a in sweep.axes],
+            "sample": sweep.sample, "seed": sweep.seed}
+
+
+def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr) -> tuple[list[dict], bool]:
+    """Run the cells not yet done in ``out``'s journal on ``backend``; returns (rows in grid order,
+    whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept."""
+    from app.sweep_store import SweepStore
+
+    store = SweepStore(out, definition(sweep))
+    done = store.done()
+    keys = {c.index: c.key(sweep.kind, sweep.motion_xml) for c in cells}
+    rows = {c.index: done[keys[c.index]] for c in cells if keys[c.index] in done}
+    todo = [c for c in cells if keys[c.index] not in done]
+    by_key = {keys[c.index]: c for c in todo}
+    tally = sw.Tally(total=len(cells), done=len(rows))
+    if rows:
+        print(f"resuming: {len(rows)} of {len(cells)} cells already done in {out}", file=log)
+
+    def on_result(key, result, error):
+        cell = by_key[key]
+        r = sw.row(cell, sweep.kind, result, error)
+        rows[cell.index] = r
+        store.append(key, r)
+        if error:
+            tally.failed += 1
+            print(f"\ncell {cell.index} {cell.values} failed: {error}", file=log)
+        else:
+            tally.done += 1
+        store.write_csv([rows[i] for i in sorted(rows)])
+        print("\r" + tally.line(), end="", file=log, flush=True)
+
+    tasks = [(keys[c.index], (sweep.kind, c.spec.to_dict(), c.gait, sweep.motion_xml)) for c in todo]
+    complete = True
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        print("\r" + tally.line(), end="", file=log, flush=True)
+        backend.map(tasks, on_result)
+    except KeyboardInterrupt:
+        complete = False
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        print(file=log)
+        ordered = [rows[i] for i in sorted(rows)]
+        if ordered:
+            store.write_csv(ordered)
+            store.write_parquet(ordered)
+    return [rows[i] for i in sorted(rows)], complete
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace, usage_error) -> int:
+    from app.sweep_backends import backend as make_backend
+
+    sweep, opt = build_sweep(args, usage_error)
+    cells = opt["cells"]
+    out = Path(opt["out"]) if opt["out"] else Path("workspace") / "sweeps" / hashlib.sha256(
+        json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
+    try:
+        backend = make_backend(opt["backend"] or "local", workers=opt["workers"],
+                               address=opt["ray_address"] or "auto")
+    except RuntimeError as exc:
+        raise usage_error(str(exc)) from None
+    print(f"sweep: {len(cells)} cells ({' x '.join(str(n) for n in sweep.shape) or '1'}), kind {sweep.kind}, "
+          f"backend {backend.name}, folder {out}", file=sys.stderr)
+    rows, complete = execute(sweep, cells, out, backend)
+    failed = sum(r["status"] == "failed" for r in rows)
+    if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
+        from app.sweep_figures import robustness_map
+
+        png = Path(opt["map"]) if opt["map"] else out / "map.png"
+        robustness_map(sweep, rows, png)
+        print(f"map: {png}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(f"{len(rows)} of {len(cells)} cells in {out / 'results.csv'} ({failed} failed)")
+    if not complete:
+        print("counterbalance: stopped; the same command goes on where it stopped", file=sys.stderr)
+        return 130
+    return 0

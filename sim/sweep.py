@@ -1,0 +1,275 @@
+"""Sweeps: many run specifications from a grid (or a random sample) over their fields, one row a
+cell. Backend-agnostic: :func:`run_cell` is a plain function of plain data, so a process pool,
+a thread or a Ray task runs it alike, and the same cell gives the same row on each.
+
+A cell runs a regular run or a whole experiment (regular, iterations, actual). Its row holds the
+cell's coordinates, its whole specification (JSON), both summaries (the regular run's and, for an
+experiment, the actual run's), the iterations and the wall time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from sim.checks import SpecError
+from sim.environment import Environment
+from sim.spec import RunSpec
+
+KINDS = ("regular", "experiment")
+
+ENV_AXES = ("slope", "wind_x", "wind_y", "wind_z", "wind_mode")
+SETTINGS_AXES = ("alpha", "iterations", "joints", "jacobian", "zeta", "interp")
+GAIT_AXES = ("step_length", "step_period", "sway", "zmp_offset", "double_support", "step_height")
+AXES = ENV_AXES + SETTINGS_AXES + GAIT_AXES
+"""The fields a sweep can vary: the environment's, the counterbalance settings', and for a
+generated walk (``gait``) the gait parameters (``sim.gait.plan.GaitParams``)."""
+
+SUMMARY_FIELDS = ("fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell", "distance_m",
+                  "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m",
+                  "edge_time_s", "edge_events", "max_sole_tilt_deg")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept field and its values (joint sets as tuples of names)."""
+
+    name: str
+    values: tuple
+
+    def __post_init__(self) -> None:
+        if self.name not in AXES:
+            raise SpecError(f"{self.name}: not a field a sweep can vary; the fields are {', '.join(AXES)}",
+                            field=self.name)
+        if not self.values:
+            raise SpecError(f"{self.name}: no values to sweep", field=self.name)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One point of a sweep: its index, its coordinates, and what it runs."""
+
+    index: int
+    values: dict
+    spec: RunSpec
+    gait: dict | None  # GaitParams fields of a generated walk, None for the sweep's motion
+
+    def key(self, kind: str, motion_xml: str) -> str:
+        """A digest of everything the cell's row depends on: cells with equal keys give equal rows."""
+        doc = json.dumps({"kind": kind, "spec": self.spec.to_dict(), "gait": self.gait,
+                          "motion": hashlib.sha256(motion_xml.encode()).hexdigest() if self.gait is None else None},
+                         sort_keys=True)
+        return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep's definition.
+
+    Attributes:
+        kind: "regular" or "experiment" (``KINDS``).
+        base: The specification every cell starts from (motion name, environment, settings).
+        axes: The swept fields; the grid is their product (in the given order, the last fastest).
+        motion_xml: The motion every cell plays (Figure 4.1 XML), unless ``gait`` is set.
+        gait: GaitParams fields of a generated walk (the cells' gait axes override them), or None.
+        sample: Run only this many cells drawn at random from the grid (None: all).
+        seed: The random sample's seed.
+    """
+
+    kind: str
+    base: RunSpec
+    axes: tuple[Axis, ...]
+    motion_xml: str = ""
+    gait: dict | None = None
+    sample: int | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise SpecError(f"kind: must be one of {', '.join(KINDS)}, got {self.kind!r}", field="kind")
+        names = [a.name for a in self.axes]
+        if len(set(names)) != len(names):
+            raise SpecError(f"axes: a field is swept twice in {names}", field="axes")
+        if self.gait is None and not self.motion_xml:
+            raise SpecError("motion: a sweep needs a motion or gait parameters", field="motion")
+        if self.gait is None and any(n in GAIT_AXES for n in names):
+            raise SpecError("gait: gait parameters are swept only for a generated walk (gait)", field="gait")
+        if self.sample is not None and self.sample < 1:
+            raise SpecError(f"sample: must be at least 1, got {self.sample}", field="sample")
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(a.values) for a in self.axes)
+
+    def cells(self) -> list[Cell]:
+        """Every cell, in grid order (or the random sample's, sorted by grid index)."""
+        grid = list(itertools.product(*(a.values for a in self.axes)))
+        index = list(range(len(grid)))
+        if self.sample is not None and self.sample < len(grid):
+            index = sorted(np.random.default_rng(self.seed).choice(len(grid), self.sample, replace=False).tolist())
+        out = []
+        for i in index:
+            values = {a.name: v for a, v in zip(self.axes, grid[i])}
+            spec, gait = _apply(self.base, self.gait, values)
+            out.append(Cell(index=i, values=values, spec=spec, gait=gait))
+        return out
+
+
+def _apply(base: RunSpec, gait: dict | None, values: Mapping[str, Any]) -> tuple[RunSpec, dict | None]:
+    """The spec (and gait fields) of a cell: ``base`` with the swept ``values``."""
+    env = base.environment
+    wind = list(env.wind)
+    for k, name in enumerate(("wind_x", "wind_y", "wind_z")):
+        if name in values:
+            wind[k] = float(values[name])
+    environment = Environment(wind=tuple(wind), wind_mode=values.get("wind_mode", env.wind_mode),
+                              slope=float(values.get("slope", env.slope)))
+    changes = {}
+    for name in SETTINGS_AXES:
+        if name in values:
+            changes[name] = list(values[name]) if name == "joints" else values[name]
+    settings = base.settings.with_changes(changes) if changes else base.settings
+    spec = replace(base, environment=environment, settings=settings, preset=None)
+    if gait is None:
+        return spec, None
+    g = dict(gait)
+    g.update({k: float(v) for k, v in values.items() if k in GAIT_AXES})
+    return spec, g
+
+
+def motion_of(cell: Cell, motion_xml: str):
+    """The motion a cell plays: the sweep's, or its generated walk."""
+    if cell.gait is None:
+        from sim.motion import parse_motion
+
+        return parse_motion(motion_xml, source=cell.spec.motion)
+    return _walk(json.dumps(cell.gait, sort_keys=True))
+
+
+def _walk(gait_json: str):
+    from sim.gait.generator import make_walk
+    from sim.gait.plan import GaitParams
+
+    return make_walk(GaitParams(**json.loads(gait_json))).motion
+
+
+def run_cell(kind: str, spec: dict, gait: dict | None, motion_xml: str) -> dict:
+    """Run one cell and return its row's results (plain JSON types): the regular run's summary,
+    for an experiment the actual run's and the iterations, and the wall time [s].
+
+    Plain arguments (``RunSpec.to_dict()``), so any backend can ship them."""
+    from sim.runner import run
+
+    start = time.perf_counter()
+    rspec = RunSpec.from_dict(spec)
+    cell = Cell(index=-1, values={}, spec=rspec, gait=gait)
+    motion = motion_of(cell, motion_xml)
+    out: dict[str, Any] = {}
+    if kind == "regular":
+        res = run(motion, rspec.run_config())
+        out["regular"] = res.summary.to_dict()
+        out["actual"] = None
+        out["iterations"] = 0
+    else:
+        from sim.experiments import run_experiment
+
+        exp = run_experiment(rspec, motion)
+        d = exp.to_dict()
+        out["regular"] = d["regular"]
+        out["actual"] = d["actual"]
+        out["iterations"] = len(d["iterations"])
+    out["wall_s"] = round(time.perf_counter() - start, 3)
+    return out
+
+
+def row(cell: Cell, kind: str, result: Mapping[str, Any] | None, error: str | None = None) -> dict:
+    """The flat row of a cell: coordinates, specification, status, summaries, iterations, wall time."""
+    r: dict[str, Any] = {"cell": cell.index}
+    for name, value in cell.values.items():
+        r[name] = ",".join(value) if name == "joints" else value
+    r["status"] = "failed" if error else "done"
+    r["error"] = error or ""
+    r["kind"] = kind
+    r["spec"] = json.dumps(cell.spec.to_dict(), sort_keys=True)
+    r["gait"] = json.dumps(cell.gait, sort_keys=True) if cell.gait is not None else ""
+    for part in ("regular", "actual"):  # None where there is no such run (an empty CSV field)
+        summary = (result or {}).get(part) or {}
+        for f in SUMMARY_FIELDS:
+            r[f"{part}_{f}"] = summary.get(f)
+    r["iterations"] = (result or {}).get("iterations", 0)
+    r["wall_s"] = (result or {}).get("wall_s")
+    return r
+
+
+def parse_values(text: str, kind: type = float) -> tuple:
+    """A swept flag's values: a comma list (``0,0.02``) or ``start:stop:count`` (``0:0.06:4``,
+    both ends included). Raises ValueError naming the problem."""
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"{text!r}: a range is start:stop:count")
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+        if count < 1:
+            raise ValueError(f"{text!r}: count must be at least 1")
+        values = np.linspace(start, stop, count).tolist() if count > 1 else [start]
+        values = [round(v, 12) for v in values]
+    else:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    if not values:
+        raise ValueError(f"{text!r}: no values")
+    if kind is int:
+        if any(v != int(v) for v in values):
+            raise ValueError(f"{text!r}: whole numbers only")
+        values = [int(v) for v in values]
+    if any(not math.isfinite(float(v)) for v in values):
+        raise ValueError(f"{text!r}: values must be finite")
+    return tuple(values)
+
+
+def parse_joint_sets(text: str) -> tuple[tuple[str, ...], ...]:
+    """``a,b;c`` -> (("a", "b"), ("c",))."""
+    sets = tuple(tuple(j.strip() for j in part.split(",") if j.strip()) for part in text.split(";"))
+    if not sets or any(not s for s in sets):
+        raise ValueError(f"{text!r}: joint sets are comma lists separated by ';'")
+    return sets
+
+
+@dataclass
+class Tally:
+    """Cells done and failed so far, for a progress line."""
+
+    total: int
+    done: int = 0
+    failed: int = 0
+    started: float = field(default_factory=time.monotonic)
+
+    def line(self) -> str:
+        finished = self.done + self.failed
+        elapsed = time.monotonic() - self.started
+        left = (self.total - finished) * elapsed / finished if finished else math.nan
+        width = 30
+        filled = int(width * finished / max(1, self.total))
+        eta = f"{left:.0f} s left" if math.isfinite(left) else "time left unknown"
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {finished}/{self.total} cells, "
+                f"{self.done} done, {self.failed} failed, {eta}")
+
+
+def summary_grid(rows: Sequence[Mapping[str, Any]], sweep: Sweep, column: str) -> np.ndarray:
+    """The values of ``column`` over the sweep's grid (nan where a cell has no row)."""
+    grid = np.full(sweep.shape, np.nan)
+    for r in rows:
+        if r.get("status") != "done":
+            continue
+        idx = np.unravel_index(int(r["cell"]), sweep.shape)
+        v = r.get(column)
+        grid[idx] = float(v) if v is not None else np.nan
+    return grid
