@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import bench_cmd, experiment_cmd, gait_cmd, sweep_cmd
+from app import bench_cmd, experiment_cmd, gait_cmd, suggest_cmd, sweep_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -68,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_cmd.add_parser(sub, _finite)
     bench_cmd.add_parser(sub)
     sweep_cmd.add_parser(sub)
+    suggest_cmd.add_parser(sub, _finite)
     return parser
 
 
@@ -205,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
             return bench_cmd.run(args)
         if args.command == "sweep":
             return sweep_cmd.run(args, UsageError)
+        if args.command == "suggest":
+            return suggest_cmd.run(args, UsageError)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

@@ -43,7 +43,7 @@ def add_parser(sub) -> None:
         p.add_argument(flag, dest=axis, metavar="VALUES", help=f"{axis}: comma list or start:stop:count")
     p.add_argument("--wind-mode", choices=("force", "aero"), help="the wind's mode (default force)")
     p.add_argument("--joints", metavar="A,B;C", help="joint sets to correct, ';' between sets (default back_1,back_2)")
-    p.add_argument("--jacobian", help="Jacobian mode of every cell (default table-analytic)")
+    p.add_argument("--jacobian", metavar="MODES", help="Jacobian mode(s), comma list (default table-analytic)")
     p.add_argument("--kind", choices=sw.KINDS, help="each cell a regular run or a whole experiment (default experiment)")
     p.add_argument("--sample", type=int, metavar="N", help="run N cells drawn at random from the grid")
     p.add_argument("--seed", type=int, default=None, help="the random sample's seed (default 0)")
@@ -71,6 +71,11 @@ def _load_toml(path: str, usage_error) -> dict:
 
 def _axis_values(name: str, raw, typ, usage_error) -> tuple:
     try:
+        if name in ("jacobian", "interp", "wind_mode"):  # names, not numbers
+            values = tuple(v.strip() for v in (raw.split(",") if isinstance(raw, str) else raw) if v.strip())
+            if not values:
+                raise ValueError(f"{raw!r}: no values")
+            return values
         if name == "joints":
             return sw.parse_joint_sets(raw if isinstance(raw, str) else ";".join(raw))
         if isinstance(raw, (list, tuple)):
@@ -103,6 +108,8 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
             axes_raw[axis] = getattr(args, axis)
     if args.joints is not None:
         axes_raw["joints"] = args.joints
+    if args.jacobian is not None:
+        axes_raw["jacobian"] = args.jacobian
     axes = []
     for name, raw in axes_raw.items():
         if name not in sw.AXES:
@@ -130,8 +137,6 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
         name = _motion_name(motion_path)
         parse_motion(motion_xml, source=motion_path)  # a bad file fails here, not in every cell
     settings = dict(conf.get("settings", {}))
-    if args.jacobian is not None:
-        settings["jacobian"] = args.jacobian
     try:
         base = RunSpec(motion=name, environment=Environment(wind_mode=args.wind_mode or conf.get("wind_mode", "force")),
                        settings=CorrectionConfig().with_changes(settings) if settings else CorrectionConfig())

@@ -156,3 +156,25 @@ def test_one_iteration_plays_two_runs_each_labelled_with_its_iteration(motions_d
                          monitor=monitor)
     assert res.regular.summary.fzmp_episodes > 0 and len(res.iterations) == 1
     assert labels == [0, 1]
+
+
+def test_the_regression_table_recovers_a_jacobian_that_varies_with_the_pose_where_nearest_steps():
+    from sim.counterbalance.observer import JacobianTable
+
+    rng = np.random.default_rng(3)
+    # a walk-like table: the poses vary along 2 directions, J linearly with them
+    dirs = rng.normal(size=(2, 22))
+    s = rng.uniform(-0.2, 0.2, size=(300, 2))
+    keys = s @ dirs
+    slope = rng.normal(scale=0.05, size=(2, 2, 3))  # dJ / ds
+    jac = 0.1 + np.einsum("ns,abs->nab", s, slope.transpose(1, 2, 0))
+    table = JacobianTable(keys=keys, jacobians=jac)
+    fit = JacobianTable(keys=keys, jacobians=jac, regression=True)
+    q_s = np.array([0.013, -0.071])
+    truth = 0.1 + np.einsum("s,abs->ab", q_s, slope.transpose(1, 2, 0))
+    q = q_s @ dirs
+    assert np.abs(fit.lookup(q) - truth).max() < 1e-9  # a linear J is fitted exactly
+    assert np.abs(table.lookup(q) - truth).max() > 1e-4  # the nearest entry is a step away
+    assert CorrectionConfig(jacobian="regression-analytic").table and CorrectionConfig(jacobian="regression-analytic").regression
+    with pytest.raises(ValueError, match="empty"):
+        JacobianTable(keys=np.zeros((0, 22)), jacobians=np.zeros((0, 2, 3)), regression=True).lookup(q)

@@ -15,7 +15,8 @@ from sim.checks import SpecError, choice, flag, integer, non_negative, number, w
 from sim.interpolate import METHODS
 from sim.joints import BY_NAME, JOINT_NAMES
 
-JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout")
+JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout",
+                  "regression-analytic", "regression-rollout")
 INVERSES = ("pinv", "dls")
 LEGS = ("both", "swing", "stance")
 LEG_DOUBLE = ("drop", "keep")
@@ -123,8 +124,14 @@ class CorrectionConfig:
 
     @property
     def table(self) -> bool:
-        """Whether J comes from the learning table (else it is computed online)."""
-        return self.jacobian.startswith("table")
+        """Whether J comes from the learning table (else it is computed online): by its nearest
+        entry ("table-") or by a regression over its entries ("regression-", thesis 7.2)."""
+        return self.jacobian.startswith(("table", "regression"))
+
+    @property
+    def regression(self) -> bool:
+        """Whether the table is read by locally weighted regression (``JacobianTable.regress``)."""
+        return self.jacobian.startswith("regression")
 
     @property
     def source(self) -> str:

@@ -25,19 +25,54 @@ joint alone cannot sway the body without fighting the other leg (correcting exp2
 double support threw the robot every time)."""
 
 
+REGRESSION_NEIGHBOURS = 40
+"""Table entries a regression lookup fits (the nearest ones)."""
+REGRESSION_DIRECTIONS = 3
+"""Principal directions of the neighbours' joint offsets the local linear model uses: 40 entries
+cannot fit a slope in each of 22 joints, and a walk's table varies along few directions."""
+
+
 @dataclass
 class JacobianTable:
-    """(q_a, J) pairs of a learning run; lookup by nearest q_a in squared joint distance."""
+    """(q_a, J) pairs of a learning run; read by the nearest q_a (squared joint distance) or, with
+    ``regression``, by locally weighted linear regression over the entries near q (thesis 7.2)."""
 
     keys: np.ndarray  # (n, 22) [rad]
     jacobians: np.ndarray  # (n, 2, k) [m/rad]
+    regression: bool = False
 
     def lookup(self, q: np.ndarray) -> np.ndarray:
-        """J (2, k) [m/rad] of the entry nearest to the joint angles ``q`` (22,) [rad]."""
+        """J (2, k) [m/rad] at the joint angles ``q`` (22,) [rad], as the table is read."""
+        return self.regress(q) if self.regression else self.nearest(q)
+
+    def nearest(self, q: np.ndarray) -> np.ndarray:
+        """J (2, k) [m/rad] of the entry nearest to ``q`` (22,) [rad]."""
         if len(self.keys) == 0:
             raise ValueError("the Jacobian table is empty (the learning run stored nothing)")
         d = self.keys - q
         return self.jacobians[int(np.argmin(np.einsum("ij,ij->i", d, d)))]
+
+    def regress(self, q: np.ndarray) -> np.ndarray:
+        """J (2, k) [m/rad] at ``q`` by locally weighted linear regression: the
+        ``REGRESSION_NEIGHBOURS`` nearest entries, Gaussian weights of width half the farthest
+        one's distance, a linear model in their offsets' ``REGRESSION_DIRECTIONS`` principal
+        directions; J is the model's value at ``q`` (its intercept)."""
+        n = len(self.keys)
+        if n == 0:
+            raise ValueError("the Jacobian table is empty (the learning run stored nothing)")
+        d = self.keys - q
+        dist2 = np.einsum("ij,ij->i", d, d)
+        near = np.argsort(dist2, kind="stable")[:REGRESSION_NEIGHBOURS]
+        if len(near) < REGRESSION_DIRECTIONS + 2:
+            return self.jacobians[near[0]]
+        h2 = max(float(dist2[near[-1]]) / 4.0, 1e-12)
+        w = np.sqrt(np.exp(-dist2[near] / (2.0 * h2)))
+        offsets = d[near]
+        _, _, vt = np.linalg.svd(offsets * w[:, None], full_matrices=False)
+        x = np.hstack((np.ones((len(near), 1)), offsets @ vt[:REGRESSION_DIRECTIONS].T))
+        y = self.jacobians[near].reshape(len(near), -1)
+        beta, *_ = np.linalg.lstsq(x * w[:, None], y * w[:, None], rcond=None)
+        return beta[0].reshape(self.jacobians.shape[1:])
 
 
 @dataclass
@@ -339,7 +374,7 @@ class Observer:
 
     def new_table(self) -> JacobianTable:
         k = len(self.setup.joints)
-        return JacobianTable(keys=np.array(self.keys).reshape(-1, 22),
+        return JacobianTable(regression=self.cfg.regression, keys=np.array(self.keys).reshape(-1, 22),
                              jacobians=np.array(self.jacs).reshape(-1, 2, k))
 
     def raw_corrections(self, alpha: float, table: JacobianTable | None) -> np.ndarray:

@@ -1,0 +1,30 @@
+"""``counterbalance suggest``: its top suggestion verified by running the counterbalance."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_on_exp3_the_top_suggestion_is_within_the_top_three_measured():
+    out = subprocess.run([sys.executable, "-m", "app", "suggest", "motions/walk.xml", "--slope", "0.063",
+                          "--verify", "3", "--json"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    top = report["ranking"][0]["joints"]
+    verified = {tuple(v["joints"]): v for v in report["verified"]}
+    assert len(verified) >= 3 and verified[tuple(top)]["predicted_rank"] == 1
+    assert verified[tuple(top)]["measured_rank"] <= 3
+    assert report["regular"]["fell"] and verified[tuple(top)]["actual_fell"] is False
+
+
+def test_bad_input_exits_2_with_one_line():
+    for args, why in ((["nope.xml"], "nope.xml"), (["motions/walk.xml", "--candidates", "tail"], "unknown joint"),
+                      (["motions/walk.xml", "--max-joints", "0"], "max_joints")):
+        out = subprocess.run([sys.executable, "-m", "app", "suggest", *args], cwd=ROOT, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 2 and why in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
