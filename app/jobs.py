@@ -53,6 +53,7 @@ class JobRequest:
     kind: str
     spec: RunSpec
     motion_xml: bytes
+    options: dict | None = None  # a kind's own parameters (a sweep's axes), recorded beside the spec
 
 
 @dataclass
@@ -167,6 +168,8 @@ class JobManager:
                                 "when one has finished")
             spec = request.spec
             record = spec.to_dict()  # the job's record is its run specification, as it will run
+            if request.options:
+                record["options"] = request.options
             job_id = self.storage.history.insert(kind=request.kind, motion=spec.motion,
                                                  preset=spec.preset, request=record)
             job = Job(job_id, request.kind, spec.motion, spec.preset, record, request.motion_xml)

@@ -8,9 +8,10 @@ progress, cancel and the frame sink), and returns an :class:`Outcome`. The worke
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from sim.motion import Motion
 from sim.runner import Monitor, Summary, Trace
@@ -28,12 +29,14 @@ class JobContext:
         monitor: Watches every run (the live frames); a ``sim.runner.Monitor``.
         run_progress: A ``sim.runner.Progress`` (``(fraction, episodes)``) that reports the
             progress of a job's single run.
+        options: The kind's own parameters from the job's record (a sweep's axes).
     """
 
     out_dir: Path
     progress: Callable[..., None]
     monitor: Monitor | None = None
     run_progress: Callable[[float, int], None] | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -41,7 +44,7 @@ class Outcome:
     """What a job produced: its summary, the trace of its (last or actual) run, and the
     document saved as result.json (None: none)."""
 
-    summary: Summary
+    summary: Summary | None  # None: the job has no one run (a sweep)
     trace: Trace | None = None
     result: dict | None = field(default=None, repr=False)
 
@@ -98,6 +101,83 @@ def run_experiment(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     return Outcome(exp.summary, exp.trace, dict(exp.to_dict(), corrected_motion="corrected.xml"))
 
 
+def sweep_of(spec: RunSpec, motion_xml: str, options: Mapping[str, Any]):
+    """The ``sim.sweep.Sweep`` of a sweep job: the spec as its base, ``options`` {"kind",
+    "axes": {name: [values]}}. Raises SpecError naming the field."""
+    from sim import sweep as sw
+    from sim.checks import SpecError
+
+    axes = options.get("axes") or {}
+    if not isinstance(axes, Mapping) or not axes:
+        raise SpecError("sweep.axes: give at least one field and its values", field="sweep.axes")
+    out = []
+    for name, values in axes.items():
+        if not isinstance(values, (list, tuple)) or not values:
+            raise SpecError(f"sweep.axes.{name}: a list of values", field=f"sweep.axes.{name}")
+        if name == "joints":
+            values = tuple(tuple(v) if isinstance(v, (list, tuple)) else tuple(str(v).split(",")) for v in values)
+        out.append(sw.Axis(name, tuple(values)))
+    sweep = sw.Sweep(kind=options.get("kind", "regular"), base=spec, axes=tuple(out), motion_xml=motion_xml)
+    if len(sweep.cells()) > MAX_SWEEP_CELLS:
+        raise SpecError(f"sweep.axes: {len(sweep.cells())} cells; a job sweeps at most {MAX_SWEEP_CELLS}",
+                        field="sweep.axes")
+    return sweep
+
+
+MAX_SWEEP_CELLS = 100
+
+
+def run_sweep(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """A grid of runs or experiments around the spec (``options``: the sweep's kind and axes),
+    on this machine's cores; the journal and results.csv grow as each cell ends (the view draws
+    its map from them), the robustness map (map.png) at the end, the rows in result.json."""
+    from app.sweep_backends import LocalBackend
+    from app.sweep_cmd import execute
+    from sim.motion import motion_to_bytes
+
+    xml = motion_to_bytes(motion).decode("utf-8")
+    sweep = sweep_of(spec, xml, ctx.options)
+    cells = sweep.cells()
+
+    def tick(rows):
+        done = sum(r["status"] == "done" for r in rows)
+        ctx.progress(len(rows) / len(cells), iteration=len(rows), fzmp_count=len(rows) - done)
+
+    # the sweep's folder is the job's: sweep.json, journal.jsonl, results.csv and .parquet
+    rows, _ = execute(sweep, cells, ctx.out_dir, LocalBackend(), log=_Quiet(), on_row=tick)
+    if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
+        from app.sweep_figures import robustness_map
+
+        robustness_map(sweep, rows, ctx.out_dir / "map.png")
+    return Outcome(None, None, {"spec": spec.to_dict(), "sweep": dict(ctx.options), "shape": list(sweep.shape),
+                                "rows": rows})
+
+
+class _Quiet:
+    """A log that drops what it is given (a job reports through its progress)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+def run_suggest(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """Rank joint sets for correction on the spec's motion and environment (``sim.suggest``);
+    the ranking in result.json, the regular run as the job's run."""
+    from sim import suggest as sg
+
+    max_joints = int(ctx.options.get("max_joints", 2))
+    need = sg.demand(motion, spec.run_config(), spec.settings)
+    ranked = sg.rank(need, sg.candidate_sets(sg.default_candidates(), max_joints), spec.settings.max_step,
+                     spec.settings.legs)
+    ranking = [{"joints": list(r.joints), "score": r.score, "residual": r.residual,
+                "conditioning": r.conditioning, "headroom": r.headroom} for r in ranked[:10]]
+    return Outcome(need.run.summary, need.run.trace, {"spec": spec.to_dict(), "ranking": ranking,
+                                                      "flagged_steps": int(len(need.dp))})
+
+
 KINDS: dict[str, Kind] = {k.name: k for k in (
     Kind("regular", run_regular, "play the motion in the environment"),
     Kind("learn", run_learn, "learning run: record (q, J) along the motion (section 4.4.1)"),
@@ -109,6 +189,8 @@ KINDS: dict[str, Kind] = {k.name: k for k in (
          corrects=True),
     Kind("experiment", run_experiment, "one of chapter 5's experiment presets", needs_preset=True,
          corrects=True),
+    Kind("sweep", run_sweep, "a grid of runs or experiments around the spec (the body's sweep: kind, axes)"),
+    Kind("suggest", run_suggest, "rank joint sets for correction on the motion (sim.suggest)"),
 )}
 
 

@@ -181,9 +181,23 @@ class Session:
 
     def submit(self, kind: str, *, motion: str | None = None, preset: str | None = None,
                environment: Mapping[str, Any] | None = None,
-               settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
+               settings: Mapping[str, Any] | None = None,
+               options: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """Queue a job on :meth:`spec`'s specification and return its snapshot (``state``
-        queued). Raises InvalidInput (422), NotFound (404), QueueFull (429)."""
+        queued). ``options``: a sweep job's {"kind", "axes"}, a suggest job's {"max_joints"}
+        (other kinds take none). Raises InvalidInput (422), NotFound (404), QueueFull (429)."""
         spec, xml = self.spec(kind, motion=motion, preset=preset, environment=environment,
                               settings=settings)
-        return self.jobs.submit(JobRequest(kind=kind, spec=spec, motion_xml=xml))
+        options = dict(options or {})
+        if kind == "sweep":
+            try:
+                kinds.sweep_of(spec, xml.decode("utf-8"), options)
+            except SpecError as exc:
+                raise InvalidInput(str(exc), field=exc.field) from None
+        elif kind == "suggest":
+            k = options.get("max_joints", 2)
+            if not isinstance(k, int) or isinstance(k, bool) or not 1 <= k <= 3:
+                raise InvalidInput(f"suggest.max_joints: 1, 2 or 3, got {k!r}", field="suggest.max_joints")
+        elif options:
+            raise InvalidInput(f"{kind} jobs take no sweep or suggest options", field="kind")
+        return self.jobs.submit(JobRequest(kind=kind, spec=spec, motion_xml=xml, options=options or None))

@@ -59,6 +59,10 @@ def run(args: argparse.Namespace, usage_error) -> int:
         raise usage_error("--verify must be 0 or more")
     need = sg.demand(motion, RunConfig(environment=env), settings)
     ranked = sg.rank(need, sets, settings.max_step, settings.legs)
+    if not ranked:
+        print(f"no flagged steps: the run ({need.run.summary.fzmp_episodes} FZMP episodes, fell "
+              f"{need.run.summary.fell}) asks for no correction, so there is nothing to rank")
+        return 0
     print(f"{len(need.dp)} flagged steps ask for corrections; {len(sets)} joint sets scored", file=sys.stderr)
     verify = [r.joints for r in ranked[:args.verify]]
     thesis = ("back_1", "back_2")

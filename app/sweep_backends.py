@@ -10,11 +10,14 @@ cell is deterministic: it would fail again). The sweep goes on either way.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
+import pickle
+import select
+import struct
+import subprocess
+import sys
 import traceback
 from collections.abc import Callable, Sequence
-from multiprocessing.connection import wait
 from typing import Any
 
 Task = tuple[str, tuple]
@@ -28,18 +31,69 @@ def _call(target: str, args: tuple) -> Any:
     return getattr(importlib.import_module(module), name)(*args)
 
 
-def _worker(conn, target: str) -> None:
-    """A local worker: run each task it is sent, send back (key, result, error)."""
+def _send(fh, obj) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    fh.write(struct.pack("<Q", len(data)) + data)
+    fh.flush()
+
+
+def _recv(fh):
+    head = fh.read(8)
+    if len(head) < 8:
+        raise EOFError
+    size = struct.unpack("<Q", head)[0]
+    data = fh.read(size)
+    if len(data) < size:
+        raise EOFError
+    return pickle.loads(data)
+
+
+def serve(target: str) -> None:
+    """A local worker's loop (``python -m app.sweep_backends TARGET``): run each task read from
+    stdin, write (key, result, error) to stdout."""
+    inp, out = sys.stdin.buffer, sys.stdout.buffer
+    sys.stdout = sys.stderr  # what the cells print must not corrupt the results' stream
     while True:
-        msg = conn.recv()
+        try:
+            msg = _recv(inp)
+        except EOFError:
+            return
         if msg is None:
             return
         key, args = msg
         try:
-            conn.send((key, _call(target, args), None))
+            _send(out, (key, _call(target, args), None))
         except Exception as exc:  # reported as the cell's failure, the worker goes on
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-            conn.send((key, None, last))
+            _send(out, (key, None, last))
+
+
+class _Worker:
+    """One worker process and its pipes."""
+
+    def __init__(self, target: str) -> None:
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        # a plain subprocess, not multiprocessing: a job's worker is itself a daemonic process,
+        # which multiprocessing does not let have children
+        self.proc = subprocess.Popen([sys.executable, "-m", "app.sweep_backends", target], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, env=env)
+        self.task: Task | None = None
+
+    def fileno(self) -> int:
+        return self.proc.stdout.fileno()
+
+    def stop(self) -> None:
+        try:
+            _send(self.proc.stdin, None)
+            self.proc.stdin.close()
+        except (OSError, ValueError):
+            pass
+        try:
+            self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
 
 
 class LocalBackend:
@@ -55,62 +109,42 @@ class LocalBackend:
     def __init__(self, workers: int | None = None, target: str = "sim.sweep:run_cell") -> None:
         self.workers = max(1, int(workers or len(os.sched_getaffinity(0))))
         self.target = target
-        self._ctx = mp.get_context("spawn")  # no inherited threads or locks (the app's server has some)
-
-    def _start(self):
-        parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker, args=(child, self.target), daemon=True)
-        proc.start()
-        child.close()
-        return proc, parent
 
     def map(self, tasks: Sequence[Task], on_result: OnResult) -> None:
         pending = list(tasks)[::-1]  # popped from the end: in order
         tries: dict[str, int] = {}
-        workers = [self._start() for _ in range(min(self.workers, len(pending)))]
-        busy: dict[int, Task] = {}  # worker index -> its task
+        workers = [_Worker(self.target) for _ in range(min(self.workers, len(pending)))]
         try:
-            while pending or busy:
-                for w, (proc, conn) in enumerate(workers):
-                    if w not in busy and pending:
-                        task = pending.pop()
-                        tries[task[0]] = tries.get(task[0], 0) + 1
-                        conn.send(task)
-                        busy[w] = task
-                if not busy:
-                    continue
-                ready = wait([workers[w][1] for w in busy] + [workers[w][0].sentinel for w in busy])
-                for w in list(busy):
-                    proc, conn = workers[w]
-                    if conn in ready or conn.poll():
+            while pending or any(w.task is not None for w in workers):
+                for w in workers:
+                    if w.task is None and pending:
+                        w.task = pending.pop()
+                        tries[w.task[0]] = tries.get(w.task[0], 0) + 1
                         try:
-                            key, result, error = conn.recv()
-                        except EOFError:
-                            key = None
-                        if key is not None:
-                            del busy[w]
-                            on_result(key, result, error)
-                            continue
-                    if proc.sentinel in ready or not proc.is_alive():
-                        key, args = busy.pop(w)
-                        code = proc.exitcode
-                        conn.close()
-                        workers[w] = self._start()
+                            _send(w.proc.stdin, w.task)
+                        except (BrokenPipeError, OSError):
+                            pass  # it died: seen below
+                busy = [w for w in workers if w.task is not None]
+                ready, _, _ = select.select(busy, [], [], 1.0)
+                for k, w in enumerate(workers):
+                    if w.task is None or (w not in ready and w.proc.poll() is None):
+                        continue
+                    try:
+                        key, result, error = _recv(w.proc.stdout)
+                    except EOFError:  # the worker died with the task
+                        key, args = w.task
+                        code = w.proc.wait()
+                        workers[k] = _Worker(self.target)
                         if tries[key] < 2:
                             pending.append((key, args))  # once more, on a fresh worker
                         else:
                             on_result(key, None, f"the worker died twice (exit code {code})")
+                        continue
+                    w.task = None
+                    on_result(key, result, error)
         finally:
-            for proc, conn in workers:
-                try:
-                    conn.send(None)
-                except (OSError, BrokenPipeError):
-                    pass
-            for proc, conn in workers:
-                proc.join(timeout=2)
-                if proc.is_alive():
-                    proc.terminate()
-                    proc.join(timeout=2)
+            for w in workers:
+                w.stop()
 
 
 class RayBackend:
@@ -169,3 +203,7 @@ def backend(name: str, *, workers: int | None = None, address: str = "auto",
     if name == "ray":
         return RayBackend(address, target)
     raise ValueError(f"unknown backend {name!r}; choose local or ray")
+
+
+if __name__ == "__main__":
+    serve(sys.argv[1])

@@ -183,9 +183,12 @@ def definition(sweep: sw.Sweep) -> dict:
             "sample": sweep.sample, "seed": sweep.seed}
 
 
-def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr) -> tuple[list[dict], bool]:
+def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
+            on_row=None) -> tuple[list[dict], bool]:
     """Run the cells not yet done in ``out``'s journal on ``backend``; returns (rows in grid order,
-    whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept."""
+    whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept.
+    ``on_row(rows)`` is told the rows so far (grid order) after each cell; what it raises stops
+    the sweep as Ctrl-C does, and is raised again."""
     from app.sweep_store import SweepStore
 
     store = SweepStore(out, definition(sweep))
@@ -210,17 +213,17 @@ def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr)
             tally.done += 1
         store.write_csv([rows[i] for i in sorted(rows)])
         print("\r" + tally.line(), end="", file=log, flush=True)
+        if on_row is not None:
+            on_row([rows[i] for i in sorted(rows)])
 
     tasks = [(keys[c.index], (sweep.kind, c.spec.to_dict(), c.gait, sweep.motion_xml)) for c in todo]
     complete = True
-    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         print("\r" + tally.line(), end="", file=log, flush=True)
         backend.map(tasks, on_result)
     except KeyboardInterrupt:
         complete = False
     finally:
-        signal.signal(signal.SIGTERM, previous)
         print(file=log)
         ordered = [rows[i] for i in sorted(rows)]
         if ordered:
@@ -247,7 +250,11 @@ def run(args: argparse.Namespace, usage_error) -> int:
         raise usage_error(str(exc)) from None
     print(f"sweep: {len(cells)} cells ({' x '.join(str(n) for n in sweep.shape) or '1'}), kind {sweep.kind}, "
           f"backend {backend.name}, folder {out}", file=sys.stderr)
-    rows, complete = execute(sweep, cells, out, backend)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops it as Ctrl-C does
+    try:
+        rows, complete = execute(sweep, cells, out, backend)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     failed = sum(r["status"] == "failed" for r in rows)
     if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
         from app.sweep_figures import robustness_map

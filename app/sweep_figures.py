@@ -25,8 +25,8 @@ def survived(values: Sequence[float], fell: np.ndarray) -> float | None:
     return best
 
 
-def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
-    """Write the sweep's map to ``path``; returns it."""
+def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> Any:
+    """Write the sweep's map to ``path`` (a file name, or a binary file object); returns it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -92,9 +92,12 @@ def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path: Pat
         raise ValueError("a robustness map needs one or two axes with several values")
     fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    if hasattr(path, "write"):  # a file object (the view draws into memory)
+        fig.savefig(path, dpi=80, format="png")
+    else:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 

@@ -235,12 +235,15 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
         report = Reporter(emit, cancelled, job_id, min_interval_s=min_interval_s)
         out = Path(task["out_dir"])
         out.mkdir(parents=True, exist_ok=True)
-        spec = RunSpec.from_dict(task["spec"])
+        record = dict(task["spec"])
+        options = record.pop("options", None)
+        spec = RunSpec.from_dict(record)
         motion = parse_motion(task["motion_xml"], source=spec.motion)
         ctx = JobContext(out_dir=out, progress=report, monitor=frame_emitter(spec, report),
-                         run_progress=lambda fraction, episodes: report(fraction, 0, episodes))
+                         run_progress=lambda fraction, episodes: report(fraction, 0, episodes),
+                         options=options or {})
         outcome = kind.run(spec, motion, ctx)
-        summary = outcome.summary.to_dict()
+        summary = outcome.summary.to_dict() if outcome.summary is not None else None
         files: list[str] = []  # motion.xml is the server's (written when the job was queued)
         if outcome.trace is not None:
             _check_finite_trace(outcome.trace)
@@ -249,14 +252,15 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
         if outcome.result is not None:
             _write_json(out / "result.json", outcome.result)
             files.append("result.json")
-        _write_json(out / "summary.json", summary)
-        files.append("summary.json")
+        if summary is not None:
+            _write_json(out / "summary.json", summary)
+            files.append("summary.json")
         files += sorted(p.name for p in out.iterdir()
                         if p.is_file() and not p.name.startswith(".")
                         and p.name not in files and p.name != "motion.xml")
         return {"type": "done", "job": job_id, "summary": summary, "files": files,
                 "progress": {"fraction": 1.0, "iteration": report.iteration,
-                             "fzmp_count": int(summary.get("fzmp_episodes", 0))}}
+                             "fzmp_count": int((summary or {}).get("fzmp_episodes", 0))}}
     except JobCancelled:
         return {"type": "cancelled", "job": job_id}
     except Diverged as exc:

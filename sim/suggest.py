@@ -146,7 +146,10 @@ def score(joints: tuple[str, ...], need: Demand, max_step: float, legs: str = "s
 
 
 def rank(need: Demand, sets: list[tuple[str, ...]], max_step: float, legs: str = "swing") -> list[Ranked]:
-    """``sets`` best first (score, then conditioning, then fewer joints)."""
+    """``sets`` best first (score, then conditioning, then fewer joints); empty when the run has
+    no flagged step (nothing asks for a correction)."""
+    if not len(need.dp):
+        return []
     return sorted((score(s, need, max_step, legs) for s in sets),
                   key=lambda r: (-round(r.score, 9), -r.conditioning, len(r.joints)))
 

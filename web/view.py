@@ -40,6 +40,7 @@ from web import overlays as ov
 from web import plots
 from web.editor import ViaPointEditor
 from web.scene import RobotScene
+from web.sweep_panel import SweepPanel
 
 CAMERA_POSITION = (0.75, -0.95, 0.55)
 CAMERA_LOOK_AT = (0.25, 0.0, 0.15)
@@ -139,6 +140,9 @@ class View:
         with gui.add_folder("Via point"):
             self.editor = ViaPointEditor(gui, self.session, self._guard, self._notify, self._lock)
         with gui.add_folder("Correction joints"):
+            self.g_suggest = gui.add_button("Suggest joints", hint="rank joint sets on the motion and "
+                                            "environment (counterbalance suggest) and tick the best")
+            self.g_suggest.on_click(lambda e: self._submit(e, "suggest"))
             self.g_joints: dict[str, Any] = {}
             for group in GROUPS:
                 with gui.add_folder(group.replace("_", " "), expand_by_default=group == "torso"):
@@ -206,6 +210,9 @@ class View:
                 self.g_adjust_plot = gui.add_uplot(*empty, title="adjustments (run a pipeline)",
                                                    aspect=1.3, **opts)
                 self.g_iter_plot = gui.add_uplot(*empty, title="FZMP per iteration", aspect=1.5, **opts)
+            sweep_tab = tabs.add_tab("Sweep")
+            with sweep_tab:
+                self.sweeps = SweepPanel(gui, sweep_tab, self.session, self._submit, self._notify)
 
     def _notify(self, title: str, body: str, event=None, color: str | None = None) -> None:
         clients = [event.client] if event is not None and event.client is not None else \
@@ -344,6 +351,8 @@ class View:
         shown = None
         for job_id in sorted(watched):
             job = self.session.jobs.get(job_id)
+            if job["kind"] == "sweep":
+                self.sweeps.follow(job)
             if job["state"] in TERMINAL_STATES:
                 with self._lock:
                     self._watched.pop(job_id, None)
@@ -368,8 +377,22 @@ class View:
         self.status.content = f"**{job['kind']} job {job['id']}**: {job['state']} — {body}"
         self._notify(f"Job {job['id']} {job['state']}", f"{job['kind']}: {body}",
                      color="green" if job["state"] == "done" else "red")
-        if job["state"] == "done" and "trace.csv" in (job.get("files") or []):
+        if job["state"] == "done" and job["kind"] == "suggest":
+            self._apply_suggestion(job)
+        if job["state"] == "done" and "trace.csv" in (job.get("files") or []) and job["kind"] != "suggest":
             self.load_replay(job)
+
+    def _apply_suggestion(self, job: dict[str, Any]) -> None:
+        """Tick the best joint set of a finished suggest job."""
+        path = self.session.storage.job_file(job["id"], "result.json", job.get("files") or [])
+        ranking = json.loads(path.read_text()).get("ranking") or []
+        if not ranking:
+            self._notify("Suggest joints", "the run has no flagged step: nothing to correct", color="yellow")
+            return
+        best = ranking[0]
+        self.session.set_settings({"joints": best["joints"]})
+        self._notify("Suggest joints", f"{', '.join(best['joints'])} (score {best['score']:.3f}; "
+                     f"next {', '.join('+'.join(r['joints']) for r in ranking[1:3])})", color="green")
 
     # -- charts ---------------------------------------------------------------------------------
 

@@ -33,6 +33,36 @@ FILE_TYPES = {"csv": "text/csv", "json": "application/json", "xml": "application
               "svg": "image/svg+xml", "": "application/octet-stream"}
 
 
+_MAX_VALUES = 10
+
+
+class SweepBody(BaseModel):
+    """A sweep job's grid (kind "sweep"): the fields to vary around the job's specification, each
+    with its values; the grid is their product (at most 100 cells)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    kind: str = Field("regular", description="each cell a regular run or a whole experiment",
+                      json_schema_extra={"enum": ["regular", "experiment"]})
+    slope: list[float] | None = Field(None, min_length=1, max_length=_MAX_VALUES, description="[rad]")
+    wind_x: list[float] | None = Field(None, min_length=1, max_length=_MAX_VALUES, description="[N] (head wind < 0)")
+    wind_y: list[float] | None = Field(None, min_length=1, max_length=_MAX_VALUES, description="[N]")
+    alpha: list[float] | None = Field(None, min_length=1, max_length=_MAX_VALUES)
+    iterations: list[int] | None = Field(None, min_length=1, max_length=_MAX_VALUES)
+    joints: list[list[str]] | None = Field(None, min_length=1, max_length=_MAX_VALUES,
+                                           description="joint sets (Table 3.3 names)")
+
+    def options(self) -> dict[str, Any]:
+        axes = {k: v for k, v in self.model_dump().items() if k != "kind" and v is not None}
+        return {"kind": self.kind, "axes": axes}
+
+
+class SuggestBody(BaseModel):
+    """A suggest job's options (kind "suggest")."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    max_joints: int = Field(2, ge=1, le=3, description="largest joint set ranked")
+
+
 class JobBody(BaseModel):
     """A job to run: its kind, the motion (default: the session's; an experiment plays its
     preset's), overrides for this job on top of the session's values (an experiment's: on top of
@@ -48,6 +78,8 @@ class JobBody(BaseModel):
                                json_schema_extra={"enum": list(kinds.presets())})
     environment: EnvironmentBody | None = Field(None, description="overrides for this job only")
     settings: SettingsBody | None = Field(None, description="overrides for this job only")
+    sweep: SweepBody | None = Field(None, description="the grid of a sweep job (kind sweep only)")
+    suggest: SuggestBody | None = Field(None, description="the options of a suggest job (kind suggest only)")
 
 
 def _public(snapshot: dict[str, Any]) -> dict[str, Any]:
@@ -57,9 +89,18 @@ def _public(snapshot: dict[str, Any]) -> dict[str, Any]:
 @api.post("", status_code=202, response_model=Job, responses=errors(404, 413, 422, 429),
           summary="Queue a job (202 with its id; 429 when the queue is full)")
 def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
+    if body.sweep is not None and body.kind != "sweep":
+        raise InvalidInput(f"sweep: only sweep jobs take a sweep, not {body.kind} jobs", field="sweep")
+    if body.suggest is not None and body.kind != "suggest":
+        raise InvalidInput(f"suggest: only suggest jobs take suggest options, not {body.kind} jobs", field="suggest")
+    if body.kind == "sweep" and body.sweep is None:
+        raise InvalidInput("sweep: a sweep job needs its grid (sweep.slope, sweep.wind_x, ...)", field="sweep")
+    options = body.sweep.options() if body.sweep is not None else (
+        body.suggest.model_dump() if body.suggest is not None else None)
     snapshot = session.submit(body.kind, motion=body.motion, preset=body.preset,
                               environment=given_fields(body.environment) if body.environment else None,
-                              settings=given_fields(body.settings) if body.settings else None)
+                              settings=given_fields(body.settings) if body.settings else None,
+                              options=options)
     return _public(snapshot)
 
 

@@ -1,0 +1,98 @@
+"""The view's Sweep tab and its Suggest button, bound to a session with a real worker: a sweep
+job's map and cell buttons fill in, a click queues that cell's run, the suggestion is ticked."""
+
+from __future__ import annotations
+
+import json
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from app.session import Session
+from app.storage import Storage
+from sim.spec import RunSpec
+from web.view import View
+
+USER = SimpleNamespace(client=object())
+
+
+@pytest.fixture
+def live_view(tmp_path):
+    session = Session(Storage(tmp_path / "ws"))
+    session.storage.acquire()
+    session.jobs.start()
+    v = View(session, port=0)
+    yield v
+    v.close()
+    session.jobs.close()
+    session.storage.release()
+
+
+def _wait(view, kind, timeout=240):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        jobs = [j for j in view.session.jobs.list(limit=20) if j["kind"] == kind]
+        if jobs and jobs[0]["state"] in ("done", "failed", "cancelled"):
+            time.sleep(2 * 0.25)  # the view's poll sees the end
+            return jobs[0]
+        time.sleep(0.1)
+    raise AssertionError(f"no {kind} job ended in {timeout} s")
+
+
+def test_a_sweep_fills_its_map_and_a_cell_click_queues_that_cells_run(live_view):
+    view, panel = live_view, live_view.sweeps
+    view.session.load_motion("sway")
+    panel.axes[0][0].value, panel.axes[0][1].value = "wind_x", "-2,0"
+    panel.axes[1][0].value, panel.axes[1][1].value = "slope", "0,0.02"
+    panel.g_kind.value = "regular"
+    panel._on_start(USER)
+    job = _wait(view, "sweep")
+    assert job["state"] == "done", job.get("error")
+    view._follow_jobs()
+    panel.follow(job)
+    assert panel.g_map.image.shape[0] > 100  # the map, not the blank placeholder
+    assert [g.label for g in panel.g_rows] == ["wind_x -2", "wind_x 0"]
+    labels = [list(g.options) for g in panel.g_rows]
+    rows = json.loads(view.session.storage.job_file(job["id"], "result.json", job["files"]).read_text())["rows"]
+    assert {"journal.jsonl", "results.csv", "results.parquet", "map.png", "sweep.json"} <= set(job["files"])
+    assert labels == [[f"{j + 1}: {rows[i * 2 + j]['regular_fzmp_episodes']}" for j in range(2)] for i in range(2)]
+    # a click on (wind -2, slope 0.02) queues a regular run of that cell's specification
+    panel._on_cell(SimpleNamespace(client=object(), target=SimpleNamespace(value=labels[0][1])), 0)
+    run = _wait(view, "regular")
+    cell = RunSpec.from_dict(json.loads(rows[1]["spec"]))
+    assert run["environment"]["wind"] == list(cell.environment.wind) == [-2.0, 0.0, 0.0]
+    assert run["environment"]["slope"] == 0.02
+    assert run["summary"]["fzmp_episodes"] == rows[1]["regular_fzmp_episodes"]  # the run the sweep made
+    assert run["summary"]["steps"] == rows[1]["regular_steps"]
+
+
+def test_bad_sweep_inputs_are_refused_in_the_tab(live_view):
+    panel = live_view.sweeps
+    panel.axes[1][0].value = panel.axes[0][0].value
+    with pytest.raises(ValueError, match="chosen twice"):
+        panel.sweep_body()
+    panel.axes[0][0].value, panel.axes[1][0].value = "slope", "wind_x"
+    panel.axes[1][1].value = "0:1"
+    with pytest.raises(ValueError, match="start:stop:count"):
+        panel.sweep_body()
+
+
+def test_suggest_joints_ticks_the_best_set(live_view):
+    view = live_view
+    view.session.load_motion("walk")
+    view.session.set_environment({"slope": 0.063})
+    view.session.set_settings({"joints": ["neck"]})
+    view.g_suggest_click = view._submit(USER, "suggest")
+    job = _wait(view, "suggest")
+    assert job["state"] == "done", job.get("error")
+    view._follow_jobs()
+    deadline = time.monotonic() + 10
+    while view.session.settings.joints == ("neck",) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    result = json.loads(view.session.storage.job_file(job["id"], "result.json", job["files"]).read_text())
+    assert tuple(view.session.settings.joints) == tuple(result["ranking"][0]["joints"]) == ("back_1", "back_2")
+    view._sync_from_session(force=True)
+    assert view.g_joints["back_1"].value and view.g_joints["back_2"].value and not view.g_joints["neck"].value
+    assert np.isfinite(result["ranking"][0]["score"])
