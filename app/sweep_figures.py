@@ -62,8 +62,8 @@ def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> 
                 for (i, j), v in np.ndenumerate(data):
                     if np.isfinite(v) and metric == "fzmp_episodes":
                         ax.text(xs[i, j], ys[i, j], f"{v:.0f}", ha="center", va="center", fontsize=7, color="white")
-                ax.set_xticks(_centres(xa.values), [_tick(v) for v in xa.values], rotation=45, fontsize=7)
-                ax.set_yticks(_centres(ya.values), [_tick(v) for v in ya.values], fontsize=7)
+                ax.set_xticks(_centres(xa.values), [tick(v) for v in xa.values], rotation=45, fontsize=7)
+                ax.set_yticks(_centres(ya.values), [tick(v) for v in ya.values], fontsize=7)
                 ax.set_xlabel(_label(xa.name))
                 ax.set_ylabel(_label(ya.name))
                 ax.set_title(f"{part}: {label}")
@@ -72,10 +72,11 @@ def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> 
     elif len(varied) == 1:
         xa = sweep.axes[varied[0]]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), squeeze=False)
-        values = [float(v) for v in xa.values]
+        numeric = all(isinstance(v, (int, float)) for v in xa.values)
+        values = [float(v) for v in xa.values] if numeric else list(range(len(xa.values)))
         for part, style in zip(parts, ("o-", "s-")):
             fell = grid(f"{part}_fell")
-            best = survived(values, fell)
+            best = survived(values, fell) if numeric else None
             axes[0][0].plot(values, grid(f"{part}_fzmp_episodes"), style,
                             label=f"{part} (survives up to {best if best is not None else 'none'})")
             axes[0][1].plot(values, grid(f"{part}_edge_time_s"), style, label=part)
@@ -85,6 +86,8 @@ def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> 
         axes[0][0].set_ylabel("FZMP episodes (x: fell)")
         axes[0][1].set_ylabel("edge time [s]")
         for ax in axes[0]:
+            if not numeric:
+                ax.set_xticks(values, [tick(v) for v in xa.values], fontsize=8)
             ax.set_xlabel(_label(xa.name))
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
@@ -106,8 +109,11 @@ def _centres(values) -> np.ndarray:
     return np.arange(len(values), dtype=float)
 
 
-def _tick(v) -> str:
-    return ",".join(v) if isinstance(v, tuple) else f"{v:g}"
+def tick(v) -> str:
+    """An axis value as a label: a joint set joined by commas, a name as it is, a number short."""
+    if isinstance(v, tuple):
+        return ",".join(v)
+    return v if isinstance(v, str) else f"{v:g}"
 
 
 def _extent(xv, yv):

@@ -54,7 +54,8 @@ def _run(client, body=None, timeout=60.0) -> dict:
 def test_health_reports_queue_worker_and_kinds(client):
     body = client.get("/api/health").json()
     assert body["status"] == "ok" and body["limit"] == 8 and "regular" in body["kinds"]
-    assert set(body["kinds"]) == {"regular", "learn", "compensate", "actual", "pipeline", "experiment"}
+    assert set(body["kinds"]) == {"regular", "learn", "compensate", "actual", "pipeline", "experiment",
+                                  "sweep", "suggest"}
     assert wait_for(lambda: client.get("/api/health").json()["worker"]["alive"])
 
 
@@ -541,5 +542,40 @@ def test_the_openapi_document_describes_the_answers(client):
     assert name["schema"]["pattern"] == "^[A-Za-z0-9_-]{1,64}$"
     assert client.get("/api/motions/%C2%A5").status_code == 422  # outside the documented pattern
     job_body = doc["components"]["schemas"]["JobBody"]["properties"]
-    assert job_body["kind"]["enum"] == ["regular", "learn", "compensate", "actual", "pipeline", "experiment"]
+    assert job_body["kind"]["enum"] == ["regular", "learn", "compensate", "actual", "pipeline", "experiment",
+                                        "sweep", "suggest"]
     assert job_body["preset"]["enum"] == ["exp1", "exp2", "exp3", "exp4", "exp4-strong"]
+
+
+def test_a_sweep_job_runs_its_grid_and_keeps_the_sweeps_files(client):
+    before = client.get("/api/session").json()["motion"]
+    client.put("/api/session", json={"motion": "sway"})
+    r = client.post("/api/jobs", json={"kind": "sweep", "sweep": {"wind_x": [-1.0, 0.0], "slope": [0.0, 0.01]}})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=240)
+    assert job["state"] == "done", job.get("error")
+    assert job["summary"] is None and {"journal.jsonl", "results.csv", "results.parquet", "map.png",
+                                       "sweep.json", "result.json"} <= set(job["files"])
+    result = client.get(f"/api/jobs/{job['id']}/files/result.json").json()
+    assert result["shape"] == [2, 2] and [r["status"] for r in result["rows"]] == ["done"] * 4
+    # each cell is the regular run of its specification
+    cell = result["rows"][1]
+    again = wait_job(client, client.post("/api/jobs", json={
+        "kind": "regular", "environment": {"wind": [cell["wind_x"], 0.0, 0.0], "slope": cell["slope"]}}).json()["id"])
+    assert again["summary"]["steps"] == cell["regular_steps"]
+    assert again["summary"]["fzmp_steps"] == cell["regular_fzmp_steps"]
+    client.put("/api/session", json={"motion": before})
+
+
+def test_sweep_and_suggest_bodies_are_checked(client):
+    for body, why in (({"kind": "sweep"}, "a sweep job needs its grid"),
+                      ({"kind": "regular", "sweep": {"slope": [0.0]}}, "only sweep jobs take a sweep"),
+                      ({"kind": "sweep", "sweep": {"slope": [0.9]}}, "slope"),
+                      ({"kind": "sweep", "sweep": {"joints": [["tail"]]}}, "tail"),
+                      ({"kind": "sweep", "sweep": {"slope": [0.0] * 10, "wind_x": [0.0] * 10, "alpha": [0.5, 0.6]}},
+                       "at most 100"),
+                      ({"kind": "pipeline", "suggest": {"max_joints": 2}}, "only suggest jobs")):
+        r = client.post("/api/jobs", json=body)
+        assert r.status_code == 422 and why in r.json()["detail"], (body, r.text)
+    r = client.post("/api/jobs", json={"kind": "suggest", "suggest": {"max_joints": 4}})
+    assert r.status_code == 422

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from app.sweep_figures import robustness_map, tick
 from sim import sweep as sw
 from sim.spec import RunSpec
 
@@ -91,8 +92,6 @@ class SweepPanel:
                                f"{int(np.prod(sweep.shape))} cells, {sum(r['status'] == 'failed' for r in rows)} failed")
         varied = [a for a in sweep.axes if len(a.values) > 1]
         if rows and len(varied) in (1, 2):
-            from app.sweep_figures import robustness_map
-
             buf = io.BytesIO()
             robustness_map(sweep, rows, buf)
             self.g_map.image = _decode(buf.getvalue())
@@ -137,7 +136,7 @@ class SweepPanel:
             self.g_rows = []
             with self.container:
                 for i, v in enumerate(first.values):
-                    g = self.gui.add_button_group(f"{first.name} {v:g}", labels[i])
+                    g = self.gui.add_button_group(f"{first.name} {tick(v)}", labels[i])
                     g.on_click(lambda event, i=i: self._on_cell(event, i))
                     self.g_rows.append(g)
         else:
