@@ -579,3 +579,13 @@ def test_sweep_and_suggest_bodies_are_checked(client):
         assert r.status_code == 422 and why in r.json()["detail"], (body, r.text)
     r = client.post("/api/jobs", json={"kind": "suggest", "suggest": {"max_joints": 4}})
     assert r.status_code == 422
+
+
+def test_a_running_sweep_job_is_cancelled_between_cells(client):
+    r = client.post("/api/jobs", json={"kind": "sweep", "sweep": {"wind_x": [-2.0, -1.5, -1.0, -0.5, 0.0],
+                                                                   "alpha": [0.3, 0.5]}})
+    job_id = r.json()["id"]
+    wait_running(client, job_id)
+    assert client.post(f"/api/jobs/{job_id}/cancel").status_code == 202
+    job = wait_job(client, job_id, timeout=120)
+    assert job["state"] == "cancelled"
