@@ -95,3 +95,19 @@ def test_the_ray_backend_gives_the_local_rows(tmp_path):
         assert res.returncode == 0, res.stderr
         rows[name] = [{k: v for k, v in r.items() if k != "wall_s"} for r in json.loads(res.stdout)]
     assert len(rows["local"]) == 4 and rows["local"] == rows["ray"]
+
+
+def test_a_toml_file_gives_the_sweep_and_flags_override_it(tmp_path):
+    motion = tmp_path / "hold.xml"
+    motion.write_text(hold_motion(0.5))
+    conf = tmp_path / "sweep.toml"
+    conf.write_text(f'kind = "regular"\nmotion = "{motion}"\n[axes]\nslope = "0:0.02:3"\nwind_x = [-1.0, 0.0]\n')
+    res = _sweep("--config", str(conf), "--wind=-2", "--out", str(tmp_path / "out"), "--json")
+    assert res.returncode == 0, res.stderr
+    rows = json.loads(res.stdout)
+    assert [(r["slope"], r["wind_x"]) for r in rows] == [(0.0, -2.0), (0.01, -2.0), (0.02, -2.0)]
+    assert all(r["kind"] == "regular" and r["status"] == "done" for r in rows)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('kind = "regular"\nspeed = 3\n')
+    res = _sweep("--config", str(bad))
+    assert res.returncode == 2 and "unknown key 'speed'" in res.stderr
