@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="force: a constant force on the trunk; aero: MuJoCo's fluid model, air "
                           "moving at --wind [m/s] on every link")
     run.add_argument("--slope", type=_finite, default=0.0, help="ground slope [rad], downhill positive")
+    add_push_argument(run)
     run.add_argument("--interp", default="simple", help=f"interpolation: {', '.join(METHODS)}")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument("--trace", metavar="CSV", help="also write the per-step trace as CSV")
@@ -163,7 +164,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown interpolation {args.interp!r}; choose one of {', '.join(METHODS)}")
     try:
         spec = RunSpec(motion=_motion_name(args.motion),
-                       environment=Environment(wind=tuple(args.wind), wind_mode=args.wind_mode, slope=args.slope),
+                       environment=Environment(wind=tuple(args.wind), wind_mode=args.wind_mode, slope=args.slope,
+                                               pushes=pushes_of(args.push)),
                        settings=CorrectionConfig(interp=args.interp))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
@@ -179,6 +181,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for key, value in summary.items():
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def add_push_argument(parser) -> None:
+    """``--push T BODY FX FY FZ DURATION`` (repeatable): a scheduled push."""
+    parser.add_argument("--push", nargs=6, action="append", default=[],
+                        metavar=("T", "BODY", "FX", "FY", "FZ", "DURATION"),
+                        help="push BODY's centre of mass with the world-frame force (FX, FY, FZ) [N] "
+                             "from T [s] (motion time) for DURATION [s]; repeatable")
+
+
+def pushes_of(items) -> tuple:
+    """The ``--push`` values as ``sim.environment.Push`` objects (UsageError naming a bad one)."""
+    from sim.environment import Push
+
+    out = []
+    for k, (t, body, fx, fy, fz, duration) in enumerate(items or ()):
+        try:
+            out.append(Push(start_s=_finite(t), body=body, force=(_finite(fx), _finite(fy), _finite(fz)),
+                            duration_s=_finite(duration)))
+        except (argparse.ArgumentTypeError, ValueError) as exc:
+            raise UsageError(f"--push {k + 1}: {exc}") from None
+    return tuple(out)
 
 
 def _motion_name(path: str) -> str:

@@ -24,6 +24,9 @@ def add_parser(sub, finite) -> None:
     p.add_argument("--joints", help="comma-separated joints to correct (with --motion)")
     p.add_argument("--wind", nargs=3, type=finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0))
     p.add_argument("--slope", type=finite, default=0.0)
+    from app.cli import add_push_argument
+
+    add_push_argument(p)
 
 
 def _line(d: dict) -> str:
@@ -52,16 +55,19 @@ def run(args: argparse.Namespace, usage_error) -> int:
             raise usage_error("give a preset name or --motion, not both")
         if not args.joints:
             raise usage_error("--motion needs --joints a,b,...")
-        from app.cli import _motion_name
+        from app.cli import _motion_name, pushes_of
 
         try:
             spec = RunSpec(motion=_motion_name(args.motion),
-                           environment=Environment(wind=tuple(args.wind), slope=args.slope),
+                           environment=Environment(wind=tuple(args.wind), slope=args.slope,
+                                                   pushes=pushes_of(args.push)),
                            settings=base.with_changes(
                                {"joints": [j.strip() for j in args.joints.split(",") if j.strip()]}))
         except ValueError as exc:
             raise usage_error(str(exc)) from None
         runs = [(spec, read_motion(args.motion))]
+    elif args.push:
+        raise usage_error("--push goes with --motion (a preset plays its own environment)")
     elif args.name == "all":
         runs = [(PRESETS[n].spec(base), read_motion(PRESETS[n].motion_path)) for n in CHAPTER5]
     elif args.name in PRESETS:

@@ -16,6 +16,7 @@ job's record is what the worker runs.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Mapping
 from typing import Any, TypeVar
@@ -33,6 +34,25 @@ from app.storage import Storage, check_name
 DEFAULT_MOTION = "stand"
 
 T = TypeVar("T", Environment, CorrectionConfig)
+
+
+@functools.lru_cache(maxsize=1)
+def body_names() -> tuple[str, ...]:
+    """The robot model's bodies (what a push may name), read once."""
+    from sim.robot import Robot
+
+    model = Robot.load().model
+    return tuple(model.body(b).name for b in range(1, model.nbody))
+
+
+def check_pushes(environment: Environment) -> Environment:
+    """InvalidInput (422) naming a push whose body the robot lacks."""
+    names = body_names()
+    for k, push in enumerate(environment.pushes):
+        if push.body not in names:
+            raise InvalidInput(f"environment.pushes[{k}].body: no body {push.body!r}; the bodies are "
+                               f"{', '.join(names)}", field="environment")
+    return environment
 
 
 def updated(value: T, changes: Mapping[str, Any] | None, section: str) -> T:
@@ -115,7 +135,7 @@ class Session:
     def set_environment(self, changes: Mapping[str, Any]) -> Environment:
         """Apply a partial update (fields not given keep their values)."""
         with self._lock:
-            self._environment = updated(self._environment, changes, "environment")
+            self._environment = check_pushes(updated(self._environment, changes, "environment"))
             self._save()
             return self._environment
 
@@ -167,7 +187,7 @@ class Session:
             chosen = PRESETS[preset]
             base = chosen.spec(self._settings)
             spec = RunSpec(motion=base.motion, preset=preset,
-                           environment=updated(base.environment, environment, "environment"),
+                           environment=check_pushes(updated(base.environment, environment, "environment")),
                            settings=updated(base.settings, settings, "settings"))
             return spec, chosen.motion_path.read_bytes()
         if preset is not None:
@@ -175,7 +195,7 @@ class Session:
                                field="preset")
         name = self._motion if motion is None else check_name(motion, field="motion")
         stored = self.storage.read_motion(name)
-        spec = RunSpec(motion=name, environment=updated(self._environment, environment, "environment"),
+        spec = RunSpec(motion=name, environment=check_pushes(updated(self._environment, environment, "environment")),
                        settings=updated(self._settings, settings, "settings"))
         return spec, stored.raw
 

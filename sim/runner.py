@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from sim.balance import BalanceConfig, BalanceMeter, BalanceRecord
-from sim.checks import choice
+from sim.checks import SpecError, choice
 from sim.environment import Environment
 from sim.errors import Diverged
 from sim.gait_metrics import gait_figures
@@ -276,6 +276,51 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
         model.opt.density = old_density
 
 
+@dataclass(frozen=True)
+class PushSteps:
+    """A push resolved on a run: the body id, the steps ``first .. stop - 1`` it acts in, its
+    world-frame force [N]."""
+
+    body: int
+    first: int
+    stop: int
+    force: np.ndarray
+
+
+def push_steps(model: mujoco.MjModel, environment: Environment, dt: float) -> list[PushSteps]:
+    """The environment's pushes on ``model``'s steps of ``dt`` [s] (step i is at t = i dt); a
+    push acts in the steps whose time falls in [start, start + duration).
+
+    Raises:
+        SpecError: naming the push whose body the model lacks.
+    """
+    out = []
+    for k, push in enumerate(environment.pushes):
+        try:
+            body = model.body(push.body).id
+        except KeyError:
+            names = ", ".join(model.body(b).name for b in range(1, model.nbody))
+            raise SpecError(f"pushes[{k}].body: the model has no body {push.body!r}; its bodies are {names}",
+                            field="pushes") from None
+        first = math.ceil(push.start_s / dt - 1e-9)
+        stop = math.ceil((push.start_s + push.duration_s) / dt - 1e-9)
+        out.append(PushSteps(body, first, stop, np.asarray(push.force, dtype=float)))
+    return out
+
+
+def external_forces(model: mujoco.MjModel, trunk: int, wind: np.ndarray, pushes: list[PushSteps],
+                    start: int, n: int) -> np.ndarray:
+    """(n, nbody, 3) the world-frame forces [N] on each body's centre of mass in steps
+    ``start .. start + n - 1``: a force-mode wind on the trunk and the pushes acting then."""
+    out = np.zeros((n, model.nbody, 3))
+    out[:, trunk] += wind
+    for p in pushes:
+        a, b = max(p.first, start), min(p.stop, start + n)
+        if a < b:
+            out[a - start:b - start, p.body] += p.force
+    return out
+
+
 def _settle(config: RunConfig, robot: Robot, data: mujoco.MjData) -> None:
     """Hold the initial pose for ``settle_s`` (not recorded)."""
     for _ in range(int(round(config.settle_s / float(robot.model.opt.timestep)))):
@@ -292,8 +337,12 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
     model = robot.model
     dt = float(model.opt.timestep)
     _settle(config, robot, data)
-    data.xfrc_applied[robot.trunk, :3] = wind
-    meter = ArrayMeter(model, robot.frame, config.balance, robot.trunk, wind)
+    pushes = push_steps(model, config.environment, dt)
+
+    def forces(start: int, n: int) -> np.ndarray:
+        return external_forces(model, robot.trunk, wind, pushes, start, n)
+
+    meter = ArrayMeter(model, robot.frame, config.balance, forces)
     layout = meter.layout
     fall = _FallCheck(data, robot, config)
     normal = robot.frame.rotation[:, 2]
@@ -307,9 +356,16 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
     chunk = CHUNK_STEPS if (monitor is not None or progress is not None) else 4 * CHUNK_STEPS
     wanted = set(int(s) for s in snapshots)
     states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    parts = chunks(model, data, q_t, xfrc=data.xfrc_applied, chunk=chunk, scratch=scratch, times=t, stops=wanted)
+    xfrc = None
+    if np.any(wind != 0.0) or pushes:
+        def xfrc(start, stop):  # (k, nbody, 6): the forces, no torques
+            rows = np.zeros((stop - start, model.nbody, 6))
+            rows[..., :3] = forces(start, stop - start)
+            return rows
+    parts = chunks(model, data, q_t, xfrc=xfrc, chunk=chunk, scratch=scratch, times=t, stops=wanted)
     for part in _merged(parts, chunk, wanted, states):
-        block = meter.measure(part.time, part.qpos, part.sensordata, flat[part.start:part.start + len(part.time)])
+        block = meter.measure(part.time, part.qpos, part.sensordata, flat[part.start:part.start + len(part.time)],
+                              part.start)
         height = layout.get(part.sensordata, "base_pos") @ normal
         up = np.clip(layout.get(part.sensordata, "base_zaxis") @ normal, -1.0, 1.0)
         down = np.flatnonzero((height < fall.min_height) | (np.arccos(up) > config.fall_tilt))
@@ -430,6 +486,9 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
         model.opt.density = AIR_DENSITY
     else:
         data.xfrc_applied[robot.trunk, :3] = wind
+    pushes = push_steps(model, config.environment, dt)
+    changes = sorted({i for p in pushes for i in (p.first, p.stop)})  # steps where the pushes change
+    active: list[PushSteps] = []
     meter = BalanceMeter(model, robot.frame, config.balance)
     rot = robot.frame.rotation
     level = bool(np.array_equal(rot, np.eye(3)))
@@ -465,6 +524,13 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
             else:
                 q_cmd = q_cmd_log[i] = controller.command(i, float(t[i]), q_t[i])
             ctrl[:] = q_cmd
+            if changes and i in changes:  # rare: a push starts or ends at this step
+                active = [p for p in pushes if p.first <= i < p.stop]
+                data.xfrc_applied[:, :3] = 0.0
+                if not aero:
+                    data.xfrc_applied[robot.trunk, :3] = wind
+                for p in active:
+                    data.xfrc_applied[p.body, :3] += p.force
             qpos_log[i] = qpos
             mujoco.mj_step(model, data)
             if rne_after:
@@ -474,6 +540,9 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
                 raise Diverged(f"simulation diverged at t = {t[i]:.3f} s (non-finite acceleration)")
             trunk = trunk_pos.tolist() if level else (trunk_pos @ rot).tolist()
             external = ((trunk, wind_g),) if has_wind else _fluid_wrench(fluid, root_pos, root_mat, rot) if aero else ()
+            if active:  # each push at its body's centre of mass, as xfrc_applied acts
+                external = external + tuple(((data.xipos[p.body] @ rot).tolist(), (p.force @ rot).tolist())
+                                            for p in active)
             fields = meter.measure_fields(data, flat_rows[i], external)
             (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin, flag,
              correction, foot_force, edge, tilt) = fields

@@ -589,3 +589,16 @@ def test_a_running_sweep_job_is_cancelled_between_cells(client):
     assert client.post(f"/api/jobs/{job_id}/cancel").status_code == 202
     job = wait_job(client, job_id, timeout=120)
     assert job["state"] == "cancelled"
+
+
+def test_scheduled_pushes_travel_in_the_environment_into_a_jobs_record(client):
+    push = {"start_s": 0.2, "body": "body", "force": [-3.0, 0.0, 0.0], "duration_s": 0.1}
+    r = client.put("/api/environment", json={"pushes": [push]})
+    assert r.status_code == 200 and r.json()["pushes"] == [push]
+    bad = client.put("/api/environment", json={"pushes": [dict(push, body="nose")]})
+    assert bad.status_code == 422 and "pushes[0].body: no body 'nose'" in bad.json()["detail"]
+    bad = client.put("/api/environment", json={"pushes": [dict(push, duration_s=0.0)]})
+    assert bad.status_code == 422
+    job = wait_job(client, client.post("/api/jobs", json={"kind": "regular"}).json()["id"], timeout=120)
+    assert job["state"] == "done" and job["environment"]["pushes"] == [push]
+    assert client.put("/api/environment", json={"pushes": []}).json()["pushes"] == []

@@ -12,7 +12,7 @@ from sim import support
 from sim.engine import geometry
 from sim.engine.batch import run_batch
 from sim.engine.rollout import CHUNK_STEPS, chunks
-from sim.environment import Environment
+from sim.environment import Environment, Push
 from sim.errors import Diverged
 from sim.motion import parse_motion, read_motion
 from sim.runner import RunConfig, run
@@ -24,6 +24,8 @@ CASES = {
     "wind": ("walk.xml", Environment(wind=(-1.5, 0.5, 0.0))),
     "fall": ("walk.xml", Environment(wind=(-6.0, 0.0, 0.0))),
     "slope": ("walk.xml", Environment(slope=0.063)),
+    "push": ("walk.xml", Environment(wind=(-0.5, 0.0, 0.0), pushes=(Push(2.0, "body", (-8.0, 3.0, 0.0), 0.3),
+                                                                   Push(5.0, "left_shank", (0.0, 5.0, 0.0), 0.1)))),
 }
 
 
@@ -49,7 +51,7 @@ def test_the_rollout_engine_gives_the_per_step_engines_run(case, motions_dir):
         assert len(pa) == len(pb)
         assert all(len(x) == len(y) and np.allclose(x, y, atol=1e-12, rtol=0) for x, y in zip(pa, pb))
     assert ref.summary == fast.summary
-    if case in ("fall", "slope"):  # the walk falls on the 0.063 rad slope (exp3's regular run)
+    if case in ("fall", "slope", "push"):  # the walk falls on the 0.063 rad slope (exp3's regular run)
         assert fast.summary.fell and fast.summary.steps < len(motion_steps(motion))
     else:
         assert not fast.summary.fell
@@ -157,3 +159,37 @@ def test_a_batch_gives_each_runs_own_result_whatever_the_threads(motions_dir):
         run_batch([("walk.xml", RunConfig())])
     with pytest.raises(ValueError, match="threads"):
         run_batch(items, threads=0)
+
+
+def test_a_push_moves_the_flying_robots_centre_of_mass_by_its_impulse(robot):
+    """Free flight (the robot 1 m above the floor): only the push changes the horizontal momentum."""
+    from sim.runner import external_forces, push_steps
+    from sim.sensors import SensorLayout
+
+    model = robot.model
+    data = mujoco.MjData(model)
+    robot.place(data, np.array(robot_initial()))
+    data.qpos[2] += 1.0
+    mujoco.mj_forward(model, data)
+    env = Environment(pushes=(Push(0.05, "body", (12.0, -6.0, 0.0), 0.04),))
+    pushes = push_steps(model, env, 0.001)
+    assert (pushes[0].first, pushes[0].stop) == (50, 90)  # 40 steps of 1 ms
+
+    def xfrc(start, stop):
+        rows = np.zeros((stop - start, model.nbody, 6))
+        rows[..., :3] = external_forces(model, robot.trunk, np.zeros(3), pushes, start, stop - start)
+        return rows
+
+    ctrl = np.repeat(data.ctrl[None].copy(), 150, axis=0)
+    com = np.concatenate([SensorLayout.of(model).get(c.sensordata, "com") for c in chunks(model, data, ctrl, xfrc=xfrc)])
+    vel = np.diff(com, axis=0) / 0.001  # the CoM's velocity between step starts
+    mass = float(model.body_mass[1:].sum())
+    dv = vel[120] - vel[20]  # well after against well before the push
+    expected = np.array((12.0, -6.0)) * 0.04 / mass
+    assert np.allclose(dv[:2], expected, rtol=0.02, atol=0)
+
+
+def robot_initial():
+    from sim.robot import initial_pose
+
+    return initial_pose()

@@ -133,3 +133,26 @@ def test_aero_wind_is_mujocos_fluid_model_and_the_zmp_accounts_for_it(motions_di
     assert not res[10.0].summary.fell and res[20.0].summary.fell  # 16.6 N of drag topples it
     with pytest.raises(ValueError, match="wind_mode must be one of"):
         RunConfig(Environment(wind_mode="breeze"))
+
+
+@pytest.mark.parametrize("engine", ["step", "rollout"])
+def test_a_scheduled_push_is_in_the_physics_and_the_zmp_counts_it(motions_dir, robot, engine):
+    from sim.environment import Push
+
+    stand = read_motion(motions_dir / "stand.xml")
+    push = Push(start_s=1.0, body="body", force=(3.0, 0.0, 0.0), duration_s=1.0)  # 6 N topples it
+    res = run(stand, RunConfig(Environment(pushes=(push,)), tail_s=0.0), robot=robot, engine=engine)
+    quiet = run(stand, RunConfig(tail_s=0.0), robot=robot, engine=engine)
+    tr = res.trace
+    # the ZMP with the push as an external force (Eq. 2.14) is the CoP of the contact forces,
+    # within the tolerance of the wind's test above
+    gap = np.linalg.norm(tr.zmp - tr.cop, axis=1)
+    assert np.median(gap) < 1e-4 and gap.max() < 5e-4
+    # while it acts the CoP moves with the push: F h / (m g) = 18.5 mm at the trunk's height, and
+    # the servos let the robot lean into it (measured 21.4 mm in all, as the 2 N test above finds)
+    during = (tr.t > 1.5) & (tr.t < 2.0)
+    before = tr.t < 1.0
+    shift = tr.cop[during, 0].mean() - quiet.trace.cop[during, 0].mean()
+    assert 0.015 < shift < 0.03
+    assert np.array_equal(tr.cop[before], quiet.trace.cop[before])  # nothing before it starts
+    assert not res.summary.fell

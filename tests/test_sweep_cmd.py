@@ -31,7 +31,7 @@ def _journal(folder: Path) -> list[dict]:
 
 def test_a_sweep_stopped_halfway_resumes_without_running_its_done_cells_again(tmp_path):
     motion = tmp_path / "hold.xml"
-    motion.write_text(hold_motion(2.0))
+    motion.write_text(hold_motion(6.0))
     out = tmp_path / "sweep"
     args = ["--motion", str(motion), "--kind", "regular", "--wind=-3:0:6", "--workers", "1", "--out", str(out)]
     proc = subprocess.Popen([sys.executable, "-m", "app", "sweep", *args], cwd=ROOT, stdout=subprocess.PIPE,
@@ -39,7 +39,9 @@ def test_a_sweep_stopped_halfway_resumes_without_running_its_done_cells_again(tm
     deadline = time.monotonic() + 300
     while len(_journal(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGINT)
+    # SIGTERM, handled as Ctrl-C is (a shell that runs a job in the background ignores SIGINT
+    # for it, and so does the Python it starts)
+    os.kill(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "the same command goes on where it stopped" in err

@@ -84,12 +84,22 @@ Settings = _settings_model(body=False)
 SettingsBody = _settings_model(body=True)
 
 
+class PushState(BaseModel):
+    """A scheduled push (sim.environment.Push)."""
+
+    start_s: float = Field(description="start, motion time [s]")
+    body: str = Field(description="the body pushed")
+    force: list[float] = Field(min_length=3, max_length=3, description="world-frame force [N]")
+    duration_s: float = Field(description="[s]")
+
+
 class Environment(BaseModel):
     """The environment (sim.environment.Environment)."""
 
     wind: list[float] = Field(min_length=3, max_length=3, description="world frame: [N] (force) or [m/s] (aero)")
     wind_mode: Literal["force", "aero"]
     slope: float = Field(description="ground slope [rad], downhill positive along +x")
+    pushes: list[PushState] = Field(default_factory=list, description="scheduled pushes")
 
 
 class SessionState(BaseModel):

@@ -10,7 +10,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from sim.environment import MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
+from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 
 from app.storage import NAME_REGEX
 from app.api.deps import SessionDep, given_fields, router
@@ -18,6 +18,21 @@ from app.api.schemas import STRICT as _STRICT
 from app.api.schemas import Environment, SessionState, Settings, SettingsBody, errors
 
 api = router(prefix="/api", tags=["session"])
+
+class PushBody(BaseModel):
+    """A scheduled push: a constant world-frame force on a body's centre of mass for a while."""
+
+    model_config = _STRICT
+    start_s: float = Field(description="start, in the motion's time [s]",
+                           json_schema_extra={"minimum": 0.0, "maximum": MAX_PUSH_S})
+    body: str = Field(description="the body pushed (a body of the robot model, e.g. 'body': the trunk)",
+                      json_schema_extra={"pattern": NAME_REGEX})
+    force: list[float] = Field(description="world-frame force (x, y, z) [N]",
+                               json_schema_extra={"minItems": 3, "maxItems": 3,
+                                                  "items": {"minimum": -MAX_PUSH_N, "maximum": MAX_PUSH_N}})
+    duration_s: float = Field(description="how long it acts [s]",
+                              json_schema_extra={"exclusiveMinimum": 0.0, "maximum": MAX_PUSH_S})
+
 
 class EnvironmentBody(BaseModel):
     """Environment; fields left out keep their current values."""
@@ -31,6 +46,8 @@ class EnvironmentBody(BaseModel):
                                   json_schema_extra={"enum": list(WIND_MODES)})
     slope: float | None = Field(None, description="ground slope [rad], downhill positive along +x",
                                 json_schema_extra={"minimum": -MAX_SLOPE_RAD, "maximum": MAX_SLOPE_RAD})
+    pushes: list[PushBody] | None = Field(None, description="scheduled pushes (replaces the list)",
+                                          json_schema_extra={"maxItems": MAX_PUSHES})
 
 
 class SessionBody(BaseModel):

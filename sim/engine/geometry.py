@@ -427,13 +427,14 @@ class Polygons:
 
 
 @njit(cache=True, nogil=True)
-def wrenches_and_contacts(sd, col, link_pos, link_acc, mass, wind, trunk, slots, load_share, rot):
+def wrenches_and_contacts(sd, col, link_pos, link_acc, mass, ext, slots, load_share, rot):
     """Per recorded row of sensor data ``sd`` (n, nsensordata): the robot's Newton-Euler sums and
     its foot contacts (``sim.engine.measures``; world frame).
 
     ``col``: column of base_xaxis, base_yaxis, base_zaxis, root_force, root_torque, base_pos,
     left_contacts, right_contacts; ``link_pos``/``link_acc``: each link's columns; ``mass`` (nb,);
-    ``wind`` (3,) [N] at link ``trunk``; ``slots`` contacts a foot; ``load_share`` as
+    ``ext`` (n, nb, 3) the external forces [N] at each link's centre of mass (wind, pushes: in
+    ``cfrc_ext``, so in the sums); ``slots`` contacts a foot; ``load_share`` as
     ``BalanceConfig.load_share``; ``rot`` (3, 3) the ground frame (columns: its axes).
 
     Returns:
@@ -518,14 +519,16 @@ def wrenches_and_contacts(sd, col, link_pos, link_acc, mass, wind, trunk, slots,
             sm0 += qy * az - qz * ay
             sm1 += qz * ax - qx * az
             sm2 += qx * ay - qy * ax
-        if wind[0] != 0.0 or wind[1] != 0.0 or wind[2] != 0.0:  # at the trunk's centre of mass
-            qx, qy, qz = r[link_pos[trunk]], r[link_pos[trunk] + 1], r[link_pos[trunk] + 2]
-            fx += wind[0]
-            fy += wind[1]
-            fz += wind[2]
-            mx += qy * wind[2] - qz * wind[1]
-            my += qz * wind[0] - qx * wind[2]
-            mz += qx * wind[1] - qy * wind[0]
+        for b in range(len(mass)):
+            ex, ey, ez = ext[i, b, 0], ext[i, b, 1], ext[i, b, 2]
+            if ex != 0.0 or ey != 0.0 or ez != 0.0:
+                qx, qy, qz = r[link_pos[b]], r[link_pos[b] + 1], r[link_pos[b] + 2]
+                fx += ex
+                fy += ey
+                fz += ez
+                mx += qy * ez - qz * ey
+                my += qz * ex - qx * ez
+                mz += qx * ey - qy * ex
         force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
         moment[i, 0], moment[i, 1], moment[i, 2] = mx, my, mz
         simple[i, 0], simple[i, 1], simple[i, 2] = sm0, sm1, sm2

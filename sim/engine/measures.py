@@ -56,12 +56,13 @@ class ArrayMeter:
         model: The robot model with the balance sensors (``sim.sensors.sensor_mjcf``).
         frame: The ground plane's frame.
         config: FZMP flag settings.
-        trunk: Body id where a force-mode wind acts.
-        wind: (3,) force-mode wind [N], world frame (zero for none).
+        forces: ``forces(start, n)`` -> (n, nbody, 3) the world-frame external forces [N] on each
+            body's centre of mass in steps start .. start + n - 1 (a force-mode wind, pushes;
+            ``sim.runner.external_forces``); None: none.
     """
 
     def __init__(self, model: mujoco.MjModel, frame: GroundFrame, config: BalanceConfig | None,
-                 trunk: int, wind: np.ndarray) -> None:
+                 forces=None) -> None:
         self.model, self.frame = model, frame
         self.config = config or BalanceConfig()
         self.layout = SensorLayout.of(model)
@@ -75,14 +76,14 @@ class ArrayMeter:
         self.rect_is_hull = min(self.sole_half) > 1e-6
         self.rot = frame.rotation
         self.level = bool(np.array_equal(self.rot, np.eye(3)))
-        self.wind = np.asarray(wind, dtype=float)
-        self.trunk_col = int(np.flatnonzero(self.layout.links == trunk)[0])
+        self.forces = forces
         self._scratch = mujoco.MjData(model)
         c = self.layout.columns
         self._cols = np.array([c[k].start for k in ("base_xaxis", "base_yaxis", "base_zaxis", "root_force",
                                                      "root_torque", "base_pos", "left_contacts", "right_contacts")])
         self._link_pos = np.array([c[f"link_pos:{model.body(int(b)).name}"].start for b in self.layout.links])
         self._link_acc = np.array([c[f"link_acc:{model.body(int(b)).name}"].start for b in self.layout.links])
+        self._trunk = "link_pos:body"  # the trace's trunk column: the "body" link's centre of mass
         # carried from block to block: the last ALPHA_WINDOW steps' (time, foot angular
         # velocities), and the steps on an edge so far
         self._hist_t = np.zeros(0)
@@ -94,7 +95,7 @@ class ArrayMeter:
         return v if self.level else v @ self.rot
 
     def measure(self, time: np.ndarray, qpos: np.ndarray, sensordata: np.ndarray,
-                flat: np.ndarray) -> Block:
+                flat: np.ndarray, start: int = 0) -> Block:
         """The measures of the next ``n`` steps.
 
         Args:
@@ -102,6 +103,7 @@ class ArrayMeter:
             qpos: (n, nq) the state at each step's start.
             sensordata: (n, nsensordata) the sensors at each step's start.
             flat: (n, 2) bool, which feet should be flat (``sim.stance``).
+            start: The block's first step in the run (for the external forces).
         """
         lay, n = self.layout, len(time)
         get = lambda name: lay.get(sensordata, name)  # noqa: E731
@@ -112,16 +114,25 @@ class ArrayMeter:
                              f"{time[row]:.3f} s; the contact sensors keep {CONTACT_SLOTS}")
         # the whole robot's Newton-Euler sums (sim.zmp.MultibodyZmp.wrench_sums: the waist's
         # cfrc_int plus every external wrench) and the contact pass (BalanceMeter._contact_pass)
+        ext = None if self.forces is None else self.forces(start, n)[:, self.layout.links]  # (n, nb, 3)
+        if ext is not None and not np.any(ext != 0.0):
+            ext = None
         force, moment, simple, all_pts, valid, bearing, foot_force, cop = geometry.wrenches_and_contacts(
             np.ascontiguousarray(sensordata), self._cols, self._link_pos, self._link_acc, self.mass,
-            self.wind, self.trunk_col, CONTACT_SLOTS, self.config.load_share, self.rot)
-        trunk = get(f"link_pos:{self.model.body(int(self.layout.links[self.trunk_col])).name}")
+            np.zeros((n, len(self.mass), 3)) if ext is None else np.ascontiguousarray(ext),
+            CONTACT_SLOTS, self.config.load_share, self.rot)
+        trunk = get(self._trunk).copy()
         com = self._g(get("com"))
         force, moment, simple, trunk = (self._g(v) for v in (force, moment, simple, trunk))
-        # the ZMPs (Eqs. 2.9-2.15): the ground need not supply the wind
-        wind_g = self._g(self.wind)
-        f_ext = force - wind_g
-        m_ext = moment - np.cross(trunk, wind_g) if np.any(wind_g != 0.0) else moment
+        # the ZMPs (Eqs. 2.9-2.15): the ground need not supply the external forces
+        if ext is None:
+            f_ext, m_ext = force, moment
+        else:
+            pos_g = self._g(np.stack([get(f"link_pos:{self.model.body(int(b)).name}") for b in self.layout.links],
+                                     axis=1))
+            ext_g = self._g(ext)
+            f_ext = force - ext_g.sum(axis=1)
+            m_ext = moment - np.cross(pos_g, ext_g).sum(axis=1)
         zmp = _point(m_ext, f_ext[:, 2])
         zmp_simple = _point(simple, force[:, 2])
         # --- soles: tilts, flat polygons ---

@@ -69,7 +69,8 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
         model: The model (its options, e.g. ``opt.wind``, as they are now).
         data: The starting state (time, qpos, qvel, act, warm start); not changed.
         ctrl: (steps, nu) the control of each step.
-        xfrc: (nbody, 6) ``xfrc_applied`` held through the run (None: zero).
+        xfrc: ``xfrc(start, stop)`` -> (stop - start, nbody, 6) the ``xfrc_applied`` of those
+            steps (winds, pushes), or None: zero.
         chunk: Steps per chunk.
         scratch: MjData rollout steps in (made if None); after each chunk it holds the state
             after the chunk's last step.
@@ -89,10 +90,8 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
     if nu != model.nu:
         raise ValueError(f"ctrl has {nu} columns, the model {model.nu} actuators")
     spec = mujoco.mjtState.mjSTATE_CTRL
-    xfrc_row = None
-    if xfrc is not None and np.any(xfrc != 0.0):
+    if xfrc is not None:
         spec = spec | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-        xfrc_row = np.asarray(xfrc, dtype=float).reshape(1, -1)
     d = scratch if scratch is not None else mujoco.MjData(model)
     state = state_of(model, data)
     warm = data.qacc_warmstart.copy()
@@ -106,8 +105,8 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
         if ends and ends[0] < stop:
             stop = ends[0]
         control = ctrl[start:stop]
-        if xfrc_row is not None:
-            control = np.hstack((control, np.repeat(xfrc_row, stop - start, axis=0)))
+        if xfrc is not None:
+            control = np.hstack((control, np.asarray(xfrc(start, stop), dtype=float).reshape(stop - start, -1)))
         st, sd = mj_rollout.rollout(model, d, state[None], control[None], control_spec=spec,
                                     initial_warmstart=warm[None])
         st, sd = st[0], sd[0]
