@@ -290,7 +290,8 @@ def test_settings_get_put_and_refusals(client):
 
 def test_environment_get_put_and_refusals(client):
     r = client.put("/api/environment", json={"wind": [-0.2, 0, 0], "slope": 0.05})
-    assert r.status_code == 200 and r.json() == {"wind": [-0.2, 0.0, 0.0], "wind_mode": "force", "slope": 0.05}
+    assert r.status_code == 200 and r.json() == {"wind": [-0.2, 0.0, 0.0], "wind_mode": "force", "slope": 0.05,
+                                                  "pushes": []}
     assert client.get("/api/environment").json()["slope"] == 0.05
     for body, words in [({"slope": 0.5}, "environment.slope"), ({"wind": [1, 2]}, "environment.wind"),
                         ({"wind": [1e9, 0, 0]}, "environment.wind[0]"),

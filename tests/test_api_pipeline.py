@@ -80,7 +80,7 @@ def test_an_exp3_job_records_replays_and_reports_what_ran(client):
     assert job["state"] == "done", job
     # the record: the preset's environment and joints, the session's other settings
     assert job["preset"] == "exp3" and job["motion"] == "walk"
-    assert job["environment"] == {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.063}
+    assert job["environment"] == {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.063, "pushes": []}
     assert job["settings"]["joints"] == ["back_1", "back_2"]
     assert job["settings"]["zeta"] == 0.004 and job["settings"]["iterations"] == 4
     # result.json says the same

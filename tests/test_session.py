@@ -31,7 +31,7 @@ def session(tmp_path):
 
 def test_defaults_are_valid():
     env, cfg = Environment(), CorrectionConfig()
-    assert env.to_dict() == {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.0}
+    assert env.to_dict() == {"wind": [0.0, 0.0, 0.0], "wind_mode": "force", "slope": 0.0, "pushes": []}
     assert cfg.alpha == 0.5 and cfg.iterations == 5 and cfg.interp == "simple"
     assert cfg.jacobian == "table-analytic"
 
