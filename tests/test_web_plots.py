@@ -103,3 +103,19 @@ def test_charts_reach_uplot_without_nan_and_with_a_y_range_that_holds_every_valu
     assert np.count_nonzero(marked < hi) == 3  # the three flagged bins, the rest off the chart
     assert np.all(marked[marked > hi] == plots.OFF_CHART)
     assert scales["x"]["time"] is False and scales["x"]["range"] == [0.0, pytest.approx(0.09)]
+
+
+def test_the_three_zmps_and_their_gaps_to_the_cop():
+    cols = _columns()
+    t = np.asarray(cols["t"])
+    cols["cop_x"] = list(0.01 * np.sin(t) + 2e-6)  # the full ZMP 2 um off the CoP
+    cols["zmp_simple_x"] = list(0.01 * np.sin(t) + 0.004)  # the simplified one 4 mm off
+    points, gaps = plots.three_zmps_chart(cols, "x")
+    tb, zmp, cop, simple = points.data
+    assert len(tb) == 10 and [s["label"] for s in points.series[1:]] == [
+        "ZMP (all terms)", "CoP (contact forces)", "simplified ZMP (Eq. 2.9-2.10)"]
+    _, full_gap, simple_gap = gaps.data
+    assert np.allclose(full_gap, 0.002) and np.allclose(simple_gap, 3.998)
+    assert "ZMP worst 0.002" in gaps.title and "simplified worst 4.0" in gaps.title
+    with pytest.raises(ValueError, match="axis"):
+        plots.three_zmps_chart(cols, "z")

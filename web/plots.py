@@ -136,6 +136,34 @@ def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
     return Chart(title or f"ZMP {axis} over time ({n_ep} FZMP episodes)", tuple(data), tuple(series))
 
 
+def three_zmps_chart(columns: Mapping[str, list], axis: str, dt: float = PLOT_DT) -> tuple[Chart, Chart]:
+    """The thesis' section 2.2 argument made visible, along ``axis``: the ZMP with every term of
+    Eq. 2.13, the centre of pressure of the contact forces and the simplified ZMP of Eqs.
+    2.9-2.10 (no link inertia, no external force) as three lines [m], and their gaps to the CoP
+    [mm] (a bin's first step, as the other charts sample).
+
+    Returns:
+        (the three points over time, the two gaps over time).
+    """
+    if axis not in ("x", "y"):
+        raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
+    t = _column(columns, "t")
+    start = _bins(t, dt)
+    zmp, cop, simple = (_column(columns, f"{name}_{axis}")[start] for name in ("zmp", "cop", "zmp_simple"))
+    full_gap, simple_gap = 1e3 * np.abs(zmp - cop), 1e3 * np.abs(simple - cop)
+    with np.errstate(invalid="ignore"):
+        worst = (float(np.nanmax(full_gap)) if np.isfinite(full_gap).any() else float("nan"),
+                 float(np.nanmax(simple_gap)) if np.isfinite(simple_gap).any() else float("nan"))
+    points = Chart(f"three ZMPs, {axis} [m]", (t[start], zmp, cop, simple),
+                   ({"label": "t [s]"}, _line("ZMP (all terms)", "#8e44ad"), _line("CoP (contact forces)", "#27ae60", 1.0),
+                    _line("simplified ZMP (Eq. 2.9-2.10)", "#e67e22", 1.0, (4, 3))))
+    gaps = Chart(f"gap to the CoP, {axis} [mm]: ZMP worst {worst[0]:.3f}, simplified worst {worst[1]:.1f}",
+                 (t[start], full_gap, simple_gap),
+                 ({"label": "t [s]"}, _line("|ZMP - CoP| [mm]", "#8e44ad"),
+                  _line("|simplified ZMP - CoP| [mm]", "#e67e22", 1.0, (4, 3))))
+    return points, gaps
+
+
 def joints_chart(regular: Mapping[str, list], corrected: Mapping[str, list],
                  joints: Sequence[str], dt: float = PLOT_DT) -> Chart:
     """Fig. 5.2: each joint's target [rad], regular run (dashed) vs corrected run, on the regular

@@ -203,6 +203,9 @@ class View:
             with tabs.add_tab("ZMP"):
                 self.g_zmp_x = gui.add_uplot(*empty, title="ZMP x (run a job)", aspect=1.5, **opts)
                 self.g_zmp_y = gui.add_uplot(*empty, title="ZMP y (run a job)", aspect=1.5, **opts)
+            with tabs.add_tab("Three ZMPs"):
+                self.g_three = gui.add_uplot(*empty, title="ZMP, CoP, simplified ZMP (run a job)", aspect=1.5, **opts)
+                self.g_three_gap = gui.add_uplot(*empty, title="their gaps to the CoP", aspect=1.5, **opts)
             with tabs.add_tab("Joints"):
                 self.g_joint_plot = gui.add_uplot(*empty, title="corrected joints (run a pipeline)",
                                                   aspect=1.3, **opts)
@@ -415,6 +418,10 @@ class View:
         for handle, axis in ((self.g_zmp_x, "x"), (self.g_zmp_y, "y")):
             chart = plots.zmp_chart(columns, axis)
             self._set_chart(handle, plots.Chart(f"{label}: {chart.title}", chart.data, chart.series))
+        if "zmp_simple_x" in columns and "cop_x" in columns:
+            points, gaps = plots.three_zmps_chart(columns, "x")
+            self._set_chart(self.g_three, plots.Chart(f"{label}: {points.title}", points.data, points.series))
+            self._set_chart(self.g_three_gap, gaps)
         joints = list((job.get("settings") or {}).get("joints") or [])
         try:
             if "regular.csv" in files:
