@@ -96,3 +96,35 @@ def test_suggest_joints_ticks_the_best_set(live_view):
     view._sync_from_session(force=True)
     assert view.g_joints["back_1"].value and view.g_joints["back_2"].value and not view.g_joints["neck"].value
     assert np.isfinite(result["ranking"][0]["score"])
+
+
+def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live_view):
+    from web.results_panel import table
+
+    view = live_view
+    view.session.load_motion("walk")
+    view.session.set_settings({"iterations": 2})
+    view._submit(USER, "pipeline")
+    job = _wait(view, "pipeline")
+    assert job["state"] == "done", job.get("error")
+    view._follow_jobs()
+    files = job["files"]
+    result = json.loads(view.session.storage.job_file(job["id"], "result.json", files).read_text())
+    deadline = time.monotonic() + 10
+    while (view.results.job is None or view.results.job["id"] != job["id"]) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    text = view.results.g_table.content
+    assert text == table(view.results.job, result)
+    reg, act = result["regular"], result["actual"]
+    assert f"| FZMP episodes | {reg['fzmp_episodes']} | {act['fzmp_episodes']} |" in text
+    assert f"| flagged steps | {reg['fzmp_steps']} | {act['fzmp_steps']} |" in text
+    assert f"| fell | {'yes' if reg['fell'] else 'no'} | {'yes' if act['fell'] else 'no'} |" in text
+    assert "iterations: " in text and "wall time" in text
+    # every file is offered; the corrected motion is chosen and downloads as a valid motion
+    assert tuple(view.results.g_file.options) == tuple(files) and view.results.g_file.value == "corrected.xml"
+    sent = []
+    view.results._on_download(SimpleNamespace(client=SimpleNamespace(send_file_download=lambda n, d: sent.append((n, d)))))
+    from sim.motion import parse_motion
+
+    assert sent and sent[0][0] == "corrected.xml"
+    assert parse_motion(sent[0][1], source="corrected.xml").sequences

@@ -39,6 +39,7 @@ from sim.joints import GROUPS, JOINTS
 from web import overlays as ov
 from web import plots
 from web.editor import ViaPointEditor
+from web.results_panel import ResultsPanel
 from web.scene import RobotScene
 from web.sweep_panel import SweepPanel
 
@@ -189,6 +190,8 @@ class View:
             self.g_experiment.on_click(self._on_experiment)
             self.g_cancel = gui.add_button("Cancel job", color="red")
             self.g_cancel.on_click(self._on_cancel)
+        with gui.add_folder("Results"):
+            self.results = ResultsPanel(gui, self.session, self._notify)
         with gui.add_folder("Replay"):
             self.g_replay_info = gui.add_markdown("no run loaded")
             self.g_play = gui.add_checkbox("Play", False)
@@ -380,6 +383,8 @@ class View:
         self.status.content = f"**{job['kind']} job {job['id']}**: {job['state']} — {body}"
         self._notify(f"Job {job['id']} {job['state']}", f"{job['kind']}: {body}",
                      color="green" if job["state"] == "done" else "red")
+        if job["state"] == "done":
+            self.results.show(job)
         if job["state"] == "done" and job["kind"] == "suggest":
             self._apply_suggestion(job)
         if job["state"] == "done" and "trace.csv" in (job.get("files") or []) and job["kind"] != "suggest":

@@ -1,0 +1,96 @@
+"""The view's results at a glance: for the job shown, its regular run against its actual run
+(FZMP episodes, flagged steps, edge time and events, the smallest margin, a fall), the episodes of
+each iteration and the wall time; and every file of the job, downloadable from the browser."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+ROWS = (("FZMP episodes", "fzmp_episodes"), ("flagged steps", "fzmp_steps"), ("edge time [s]", "edge_time_s"),
+        ("edge events", "edge_events"), ("min margin [mm]", "min_margin_m"), ("fell", "fell"))
+
+
+def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
+    """The panel's markdown for a finished job and its result.json (None: it has none)."""
+    head = f"**job {job['id']}**: {job['kind']} of {job['motion']}"
+    regular = (result or {}).get("regular")
+    actual = (result or {}).get("actual")
+    if isinstance(regular, dict) and isinstance(actual, dict):
+        lines = [head, "", "| | regular | actual |", "|---|---|---|"]
+        lines += [f"| {label} | {_cell(regular, key)} | {_cell(actual, key)} |" for label, key in ROWS]
+        its = result.get("iterations") or []
+        lines += ["", "iterations: " + (", ".join(f"{it.get('iteration', k + 1)}: {it.get('fzmp_episodes')}"
+                                                  + (" (fell)" if it.get("fell") else "")
+                                                  for k, it in enumerate(its)) or "none needed")]
+    elif job.get("summary"):
+        lines = [head, "", "| | run |", "|---|---|"]
+        lines += [f"| {label} | {_cell(job['summary'], key)} |" for label, key in ROWS]
+    else:
+        lines = [head, "", "no run summary (a sweep: see its map)" if job["kind"] == "sweep" else "no summary"]
+    wall = (result or {}).get("wall_time_s")
+    if wall is None and job.get("started") and job.get("finished"):
+        wall = float(job["finished"]) - float(job["started"])
+    if wall is not None:
+        lines.append(f"\nwall time {float(wall):.1f} s")
+    return "\n".join(lines)
+
+
+def _cell(summary: dict, key: str) -> str:
+    v = summary.get(key)
+    if v is None:
+        return "-"
+    if key == "min_margin_m":
+        return f"{1e3 * float(v):.1f}"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+class ResultsPanel:
+    """The results folder's handles.
+
+    Args:
+        gui: The viser GUI (called inside the folder's context).
+        session: The app session (the job's files are read through its storage).
+        notify: The view's notifier.
+    """
+
+    def __init__(self, gui, session, notify) -> None:
+        self.session, self._notify = session, notify
+        self.job: dict[str, Any] | None = None
+        self.g_table = gui.add_markdown("no job finished yet")
+        self.g_file = gui.add_dropdown("File", ("-",), initial_value="-")
+        self.g_download = gui.add_button("Download", hint="the chosen file of the job shown, to this browser")
+        self.g_download.on_click(self._on_download)
+
+    def show(self, job: dict[str, Any]) -> None:
+        """Show a finished job."""
+        files = [f for f in job.get("files") or [] if f]
+        result = None
+        if "result.json" in files:
+            try:
+                result = json.loads(self.session.storage.job_file(job["id"], "result.json", files).read_text())
+            except (OSError, ValueError):
+                result = None
+        self.job = job
+        self.g_table.content = table(job, result)
+        self.g_file.options = tuple(files) or ("-",)
+        preferred = "corrected.xml" if "corrected.xml" in files else (files[0] if files else "-")
+        self.g_file.value = preferred
+
+    def file_bytes(self, name: str) -> bytes:
+        """The content of one of the shown job's files."""
+        if self.job is None:
+            raise ValueError("no job shown")
+        return self.session.storage.job_file(self.job["id"], name, self.job.get("files") or []).read_bytes()
+
+    def _on_download(self, event) -> None:
+        name = self.g_file.value
+        try:
+            data = self.file_bytes(name)
+        except Exception as exc:  # noqa: BLE001 - shown to the user
+            self._notify("Download", f"{name}: {exc}", event, color="red")
+            return
+        if event.client is not None:
+            event.client.send_file_download(name, data)
