@@ -128,3 +128,32 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
 
     assert sent and sent[0][0] == "corrected.xml"
     assert parse_motion(sent[0][1], source="corrected.xml").sequences
+
+
+def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
+    from app.traces import read_arrays
+    from web.view import Replay
+
+    view = live_view
+    view.session.load_motion("walk")
+    view.session.set_settings({"iterations": 1})
+    view._submit(USER, "pipeline")
+    job = _wait(view, "pipeline")
+    assert job["state"] == "done", job.get("error")
+    view.load_replay(job)
+    regular = Replay(job, read_arrays(view.session.storage.job_file(job["id"], "regular.csv", job["files"])))
+    seen = []
+    for t in (1.0, 4.0):
+        i = view.replay.index(t)
+        view.show_frame(i)
+        j = regular.index(view.replay.t[i])
+        assert view.scene.h_ghost.visible
+        expected = view.scene.ghost_segments(regular.q[j], regular.base[j])
+        assert np.allclose(view.scene.h_ghost.points, expected)
+        seen.append(np.array(view.scene.h_ghost.points))
+    assert np.abs(seen[1] - seen[0]).max() > 0.05  # it walked on between the two frames
+    # the waist's segment starts where the regular run's waist was
+    assert np.allclose(seen[1][0][0], regular.base[regular.index(4.0), :3], atol=1e-9)
+    view.g_ghost_on.value = False
+    view._redraw()
+    assert not view.scene.h_ghost.visible

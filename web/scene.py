@@ -26,6 +26,7 @@ from web import overlays as ov
 
 CONTACT_TOL = 0.005
 """Height above the plane [m] below which a sole corner counts as a contact point."""
+GHOST_COLOR = (150, 170, 200)
 
 
 class RobotScene:
@@ -69,6 +70,12 @@ class RobotScene:
                                    visible=False)
         self.h_trail = s.add_line_segments("/overlay/trail", np.zeros((1, 2, 3)), ov.PURPLE,
                                            thickness=0.0015)
+        # the ghost: another run's robot as a light stick figure (its links' origins joined to
+        # their parents', its soles' outlines), posed in step with the run shown
+        self.ghost_data = mujoco.MjData(self.robot.model)
+        self.h_ghost = s.add_line_segments("/ghost", np.zeros((1, 2, 3)), GHOST_COLOR, thickness=0.008,
+                                           visible=False)
+        self._ghost: np.ndarray | None = None  # segments to send with the next update
         self.pose(self._initial())
 
     # -- environment ----------------------------------------------------------------------------
@@ -110,6 +117,24 @@ class RobotScene:
             self.data.qpos[:3] += target - self.data.xipos[self.robot.trunk]
             mujoco.mj_kinematics(self.robot.model, self.data)
 
+    def ghost_segments(self, q: Sequence[float], base: Sequence[float]) -> np.ndarray:
+        """(k, 2, 3) the ghost's stick figure for joints ``q`` (22,) and waist ``base`` (7,),
+        world frame [m]: each link's origin joined to its parent's, each sole's outline."""
+        model, d = self.robot.model, self.ghost_data
+        d.qpos[:7] = base
+        d.qpos[self.robot.qpos_index] = np.asarray(q, dtype=float)
+        mujoco.mj_kinematics(model, d)
+        segs = [(d.xpos[int(model.body_parentid[b])], d.xpos[b]) for b in range(2, model.nbody)]
+        for g in self._soles:
+            size = model.geom_size[g]
+            rect = ov.sole_rectangle(d.geom_xpos[g], d.geom_xmat[g], (size[0], size[1]))
+            segs += [(rect[k], rect[(k + 1) % 4]) for k in range(4)]
+        return np.array(segs, dtype=float)
+
+    def set_ghost(self, q: Sequence[float] | None, base: Sequence[float] | None = None) -> None:
+        """Pose the ghost (shown with the next ``show``), or hide it (``q`` None)."""
+        self._ghost = None if q is None else self.ghost_segments(q, base)
+
     def contacts(self, flat: Sequence[bool] = (True, True)) -> tuple[list, list]:
         """(contact points, support polygon) of the posed data, ground frame (x, y)."""
         model, data = self.robot.model, self.data
@@ -133,6 +158,9 @@ class RobotScene:
             self.mj.update_from_mjdata(self.data)
             if overlay is not None:
                 self._draw(overlay, trail)
+            if self._ghost is not None:
+                self.h_ghost.points = self._ghost
+            self.h_ghost.visible = self._ghost is not None
         # Without this, viser's sender, which skips windows while an atomic block is open, can
         # keep missing the gaps between our blocks: measured 5 poses/s delivered of 50 made
         # while a job ran; with it, 48 of 48 (python -m web.measure_fps --mode stream).

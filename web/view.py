@@ -55,6 +55,9 @@ CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
 """Job kinds whose folder holds a corrected motion (corrected.xml) for the actual run."""
 
 
+GHOST_REGULAR = "regular run of the job shown"
+
+
 class Replay:
     """A finished job's trace as arrays, for posing frames."""
 
@@ -102,6 +105,8 @@ class View:
         self._last_state: dict[str, Any] | None = None
         self._last_etag: str | None = None
         self.replay: Replay | None = None
+        self.ghost: Replay | None = None  # another run drawn in step with the replay
+        self._ghost_regular: Replay | None = None
         self._replay_t = 0.0
         self.frame_rate = 0.0
         """Scene updates sent per second over the last second (live frames or replay)."""
@@ -199,6 +204,11 @@ class View:
             self.g_speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
             self.g_scrub = gui.add_slider("Replay time [s]", min=0.0, max=1.0, step=0.001, initial_value=0.0)
             self.g_scrub.on_update(self._on_scrub)
+            self.g_ghost_on = gui.add_checkbox("Ghost", True, hint="draw another run as a stick figure, in step")
+            self.g_ghost = gui.add_dropdown("Ghost run", (GHOST_REGULAR,), initial_value=GHOST_REGULAR,
+                                            hint="the regular run of the job shown, or an earlier job")
+            self.g_ghost_on.on_update(lambda e: self._redraw())
+            self.g_ghost.on_update(self._on_ghost_choice)
         with gui.add_folder("Plots"):
             tabs = gui.add_tab_group()
             empty = ((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}))
@@ -451,8 +461,18 @@ class View:
 
         path = self.session.storage.job_file(job["id"], "trace.csv", job.get("files") or [])
         replay = Replay(job, read_arrays(path))
+        files = job.get("files") or []
+        ghost = None
+        if "regular.csv" in files:  # a correcting job: its regular run is the default ghost
+            ghost = Replay(job, read_arrays(self.session.storage.job_file(job["id"], "regular.csv", files)))
         with self._lock:
             self.replay = replay
+            self.ghost = ghost
+            self._ghost_regular = ghost
+            earlier = [f"job {j['id']} ({j['kind']}, {j['motion']})" for j in self.session.jobs.list(limit=50)
+                       if j["state"] == "done" and j["id"] != job["id"] and "trace.csv" in (j.get("files") or [])]
+            self.g_ghost.options = (GHOST_REGULAR, *earlier)
+            self.g_ghost.value = GHOST_REGULAR
             self.scene.set_slope(replay.slope)
             self._replay_t = 0.0
             self.g_scrub.max = max(replay.duration, 0.001)
@@ -461,6 +481,28 @@ class View:
                                           f"{replay.duration:.2f} s")
         self.show_frame(0)
         self.show_charts(job, replay.columns)
+
+    def _on_ghost_choice(self, event) -> None:
+        """Another run as the ghost: the job's regular run, or an earlier job's trace."""
+        from app.traces import read_arrays
+
+        choice = self.g_ghost.value
+        try:
+            if choice == GHOST_REGULAR:
+                ghost = self._ghost_regular
+            else:
+                job = self.session.jobs.get(int(choice.split()[1]))
+                ghost = Replay(job, read_arrays(self.session.storage.job_file(job["id"], "trace.csv", job["files"])))
+        except (AppError, OSError, ValueError, IndexError) as exc:
+            self._notify("Ghost", f"{choice}: {exc}", event, color="red")
+            return
+        with self._lock:
+            self.ghost = ghost
+        self._redraw()
+
+    def _redraw(self) -> None:
+        if self.replay is not None:
+            self.show_frame(self.replay.index(self._replay_t))
 
     def _on_scrub(self, event) -> None:
         if event.client is not None and self.replay is not None:
@@ -476,6 +518,12 @@ class View:
         row = ov.trace_row(r.columns, i)
         with self._lock:
             self.scene.pose(r.q[i], row["trunk"], None if r.base is None else r.base[i])
+            g = self.ghost
+            if g is not None and self.g_ghost_on.value and g.base is not None:
+                j = g.index(r.t[i])  # in step: the ghost's row at this frame's time
+                self.scene.set_ghost(g.q[j], g.base[j])
+            else:
+                self.scene.set_ghost(None)
             contacts, polygon = self.scene.contacts(row["flat"])
             start = r.index(r.t[i] - TRAIL_S)
             self._draw(r.zmp[start:i + 1:20], zmp=row["zmp"], com=row["com"], cop=row["cop"],
