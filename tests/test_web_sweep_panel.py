@@ -157,3 +157,21 @@ def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
     view.g_ghost_on.value = False
     view._redraw()
     assert not view.scene.h_ghost.visible
+
+
+def test_a_push_shows_as_an_arrow_on_its_body_while_it_acts(live_view):
+    view = live_view
+    view.session.load_motion("stand")
+    push = {"start_s": 1.0, "body": "body", "force": [2.0, 0.0, 0.0], "duration_s": 0.5}
+    view.session.set_environment({"pushes": [push]})
+    view._submit(USER, "regular")
+    job = _wait(view, "regular")
+    assert job["state"] == "done" and job["environment"]["pushes"] == [push]  # the record carries it
+    view.load_replay(job)
+    for t, acting in ((0.5, False), (1.2, True), (1.6, False)):
+        view.show_frame(view.replay.index(t))
+        assert view.scene.h_push.visible == acting, t
+        if acting:
+            tail, tip = np.array(view.scene.h_push.points)[0]
+            trunk = view.scene.data.xipos[view.scene.robot.trunk]
+            assert np.allclose(tip, trunk) and np.allclose(tip - tail, [0.04, 0.0, 0.0])  # 0.02 m/N

@@ -27,6 +27,9 @@ from web import overlays as ov
 CONTACT_TOL = 0.005
 """Height above the plane [m] below which a sole corner counts as a contact point."""
 GHOST_COLOR = (150, 170, 200)
+PUSH_COLOR = (220, 40, 40)
+PUSH_ARROW_M_PER_N = 0.02
+"""A push's arrow: this long per newton [m], ending at the pushed body's centre of mass."""
 
 
 class RobotScene:
@@ -76,6 +79,9 @@ class RobotScene:
         self.h_ghost = s.add_line_segments("/ghost", np.zeros((1, 2, 3)), GHOST_COLOR, thickness=0.008,
                                            visible=False)
         self._ghost: np.ndarray | None = None  # segments to send with the next update
+        self.h_push = s.add_arrows("/overlay/push", np.zeros((1, 2, 3)), PUSH_COLOR, shaft_radius=0.005,
+                                   head_radius=0.012, head_length=0.025, visible=False)
+        self._push: np.ndarray | None = None
         self.pose(self._initial())
 
     # -- environment ----------------------------------------------------------------------------
@@ -131,6 +137,23 @@ class RobotScene:
             segs += [(rect[k], rect[(k + 1) % 4]) for k in range(4)]
         return np.array(segs, dtype=float)
 
+    def push_arrows(self, pushes: Sequence[tuple[str, Sequence[float]]]) -> np.ndarray | None:
+        """(k, 2, 3) an arrow per acting push (body name, world force [N]) on the posed robot:
+        from behind the body along the force to its centre of mass; None if there is none."""
+        arrows = []
+        for body, force in pushes:
+            f = np.asarray(force, dtype=float)
+            try:
+                tip = self.data.xipos[self.robot.model.body(body).id].copy()
+            except KeyError:
+                continue
+            arrows.append((tip - PUSH_ARROW_M_PER_N * f, tip))
+        return np.array(arrows, dtype=float) if arrows else None
+
+    def set_pushes(self, pushes: Sequence[tuple[str, Sequence[float]]]) -> None:
+        """The pushes acting now (shown with the next ``show``); empty: none."""
+        self._push = self.push_arrows(pushes)
+
     def set_ghost(self, q: Sequence[float] | None, base: Sequence[float] | None = None) -> None:
         """Pose the ghost (shown with the next ``show``), or hide it (``q`` None)."""
         self._ghost = None if q is None else self.ghost_segments(q, base)
@@ -161,6 +184,9 @@ class RobotScene:
             if self._ghost is not None:
                 self.h_ghost.points = self._ghost
             self.h_ghost.visible = self._ghost is not None
+            if self._push is not None:
+                self.h_push.points = self._push
+            self.h_push.visible = self._push is not None
         # Without this, viser's sender, which skips windows while an atomic block is open, can
         # keep missing the gaps between our blocks: measured 5 poses/s delivered of 50 made
         # while a job ran; with it, 48 of 48 (python -m web.measure_fps --mode stream).

@@ -23,6 +23,7 @@ import itertools
 import json
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,11 @@ CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
 GHOST_REGULAR = "regular run of the job shown"
 
 
+def acting(pushes, t: float) -> list:
+    """The (body, force) of the pushes (start, end, body, force) acting at ``t`` [s]."""
+    return [(body, force) for start, end, body, force in pushes if start <= t < end]
+
+
 class Replay:
     """A finished job's trace as arrays, for posing frames."""
 
@@ -79,6 +85,8 @@ class Replay:
         self.base = np.stack([arr(n) for n in names], axis=1) if all(n in columns for n in names) else None
         self.zmp = np.stack([arr("zmp_x"), arr("zmp_y")], axis=1)
         env = job.get("environment") or {}
+        self.pushes = [(float(p["start_s"]), float(p["start_s"]) + float(p["duration_s"]), p["body"], p["force"])
+                       for p in env.get("pushes") or []]
         self.wind = tuple(env.get("wind") or (0.0, 0.0, 0.0))
         self.wind_mode = env.get("wind_mode") or "force"
         self.slope = float(env.get("slope") or 0.0)
@@ -86,6 +94,10 @@ class Replay:
     @property
     def duration(self) -> float:
         return float(self.t[-1]) if len(self.t) else 0.0
+
+    def pushes_at(self, t: float) -> list[tuple[str, Sequence]]:
+        """The pushes acting at time ``t`` [s]: (body, force)."""
+        return acting(self.pushes, t)
 
     def index(self, t: float) -> int:
         return int(np.clip(np.searchsorted(self.t, t), 0, len(self.t) - 1))
@@ -524,6 +536,7 @@ class View:
                 self.scene.set_ghost(g.q[j], g.base[j])
             else:
                 self.scene.set_ghost(None)
+            self.scene.set_pushes(r.pushes_at(float(r.t[i])))
             contacts, polygon = self.scene.contacts(row["flat"])
             start = r.index(r.t[i] - TRAIL_S)
             self._draw(r.zmp[start:i + 1:20], zmp=row["zmp"], com=row["com"], cop=row["cop"],
@@ -548,12 +561,22 @@ class View:
         except (AppError, TypeError, ValueError):
             return "force"
 
+    def _job_pushes(self, job_id: Any) -> list:
+        """A job's pushes as (start, end, body, force), from its record."""
+        try:
+            env = self.session.jobs.get(int(job_id)).get("environment") or {}
+        except (AppError, TypeError, ValueError):
+            return []
+        return [(float(p["start_s"]), float(p["start_s"]) + float(p["duration_s"]), p["body"], p["force"])
+                for p in env.get("pushes") or []]
+
     def show_live(self, frame: dict[str, Any]) -> None:
         """Show one frame streamed by a running job (``JobManager.frame``): pose and overlays in
         one atomic update, the ZMP trail of the current run, the live ZMP chart now and then."""
         live = self._live
         if frame.get("job") != live["job"]:
             live["wind_mode"] = self._job_wind_mode(frame.get("job"))
+            live["pushes"] = self._job_pushes(frame.get("job"))
         if frame.get("job") != live["job"] or frame.get("run") != live["run"]:
             live.update(job=frame.get("job"), run=frame.get("run"), drawn=0.0)
             live["rows"].clear()
@@ -569,6 +592,8 @@ class View:
         with self._lock:
             self.scene.set_slope(float(frame.get("slope") or 0.0))
             self.scene.pose(frame["q"], None, frame.get("base"))
+            self.scene.set_ghost(None)
+            self.scene.set_pushes(acting(live.get("pushes") or [], float(frame["t"])))
             contacts, hull = self.scene.contacts()
             polygon = [tuple(p) for p in frame.get("polygon") or []] or hull
             recent = itertools.takewhile(lambda r: r[0] >= frame["t"] - TRAIL_S, reversed(live["rows"]))
