@@ -78,3 +78,18 @@ def test_slope_tilts_the_floor_and_the_robot_stands_on_it():
     for _ in range(300):
         mujoco.mj_step(m, d)
     assert d.ncon == 8
+
+
+def test_the_limbs_are_coloured_so_a_leg_is_told_from_an_arm_and_left_from_right(robot):
+    m = robot.model
+    rgba = {name: tuple(m.geom(f"{name}_vis").rgba) for name in
+            ("left_thigh", "left_shank", "right_thigh", "left_upper_arm", "right_lower_arm", "body", "head")}
+    assert rgba["left_thigh"] == rgba["left_shank"]  # one colour a limb
+    assert len({rgba["left_thigh"], rgba["right_thigh"], rgba["left_upper_arm"], rgba["right_lower_arm"],
+                rgba["body"]}) == 5
+    for name in ("body", "head"):  # the torso and head stay light grey
+        r, g, b, _ = rgba[name]
+        assert min(r, g, b) > 0.8 and max(r, g, b) - min(r, g, b) < 0.05
+    # colours only: no visual geom collides
+    assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0
+               for g in range(m.ngeom) if m.geom(g).name.endswith("_vis"))

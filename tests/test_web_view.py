@@ -85,3 +85,15 @@ def test_a_trace_replays_one_atomic_update_per_frame(view, tmp_path, motions_dir
     trunk = view.scene.robot.frame.to_ground(view.scene.data.xipos[view.scene.robot.trunk])
     assert np.allclose(trunk, view.replay.trunk[399], atol=1e-6)
     assert view.scene.h_wind.visible
+
+
+def test_the_followed_camera_keeps_its_offset_and_the_framing_is_the_initial_view():
+    from web.view import CAMERA_LOOK_AT, CAMERA_POSITION, follow_camera, framing
+
+    pos, look = follow_camera((1.0, -1.0, 0.6), (0.2, 0.0, 0.15), (0.7, 0.1, 0.3))
+    assert np.allclose(look, (0.7, 0.1, 0.15)) and np.allclose(pos - look, (0.8, -1.0, 0.45))
+    pos, look = framing((0.0, 0.0, 0.3))  # looks at the waist's ground point, at the initial view's height
+    assert np.allclose(look, (0.0, 0.0, CAMERA_LOOK_AT[2]))
+    assert np.allclose(pos - look, np.subtract(CAMERA_POSITION, CAMERA_LOOK_AT))  # from the initial view's side
+    pos2, look2 = framing((2.0, 0.5, 0.3))
+    assert np.allclose(pos2 - pos, (2.0, 0.5, 0.0)) and np.allclose(look2 - look, (2.0, 0.5, 0.0))

@@ -46,6 +46,23 @@ from web.sweep_panel import SweepPanel
 
 CAMERA_POSITION = (0.75, -0.95, 0.55)
 CAMERA_LOOK_AT = (0.25, 0.0, 0.15)
+FOLLOW_STEP_M = 0.01
+"""The followed camera moves once the robot has gone this far [m] (fewer camera messages)."""
+
+
+def follow_camera(position, look_at, target) -> tuple[np.ndarray, np.ndarray]:
+    """The camera moved along the ground so that it looks at ``target`` (x, y; its height and
+    its offset from what it looks at are kept): (position, look_at) [m], world frame."""
+    position, look_at = np.asarray(position, dtype=float), np.asarray(look_at, dtype=float)
+    delta = np.array((target[0] - look_at[0], target[1] - look_at[1], 0.0))
+    return position + delta, look_at + delta
+
+
+def framing(target) -> tuple[np.ndarray, np.ndarray]:
+    """The default view of a robot whose waist is at ``target``: (position, look_at) [m]."""
+    t = np.array((target[0], target[1], 0.0))
+    offset = np.array(CAMERA_LOOK_AT) - np.array((CAMERA_LOOK_AT[0], CAMERA_LOOK_AT[1], 0.0))
+    return t + np.array(CAMERA_POSITION) - np.array(CAMERA_LOOK_AT) + offset, t + offset
 POLL_S = 0.25
 FRAME_S = 1.0 / 60.0
 TRAIL_S = 2.0
@@ -209,6 +226,10 @@ class View:
             self.g_cancel.on_click(self._on_cancel)
         with gui.add_folder("Results"):
             self.results = ResultsPanel(gui, self.session, self._notify)
+        with gui.add_folder("Camera"):
+            self.g_follow = gui.add_checkbox("Follow the robot", True, hint="the camera moves with the waist")
+            self.g_reset_view = gui.add_button("Reset view", hint="frame the robot as on load")
+            self.g_reset_view.on_click(lambda e: self.frame_robot())
         with gui.add_folder("Replay"):
             self.g_replay_info = gui.add_markdown("no run loaded")
             self.g_play = gui.add_checkbox("Play", False)
@@ -492,6 +513,7 @@ class View:
             self.g_replay_info.content = (f"{job['kind']} job {job['id']} ({job['motion']}), "
                                           f"{replay.duration:.2f} s")
         self.show_frame(0)
+        self.frame_robot()  # frames the robot on load
         self.show_charts(job, replay.columns)
 
     def _on_ghost_choice(self, event) -> None:
@@ -551,6 +573,29 @@ class View:
         if len(trail_xy) >= 2:
             trail = np.column_stack([trail_xy, np.full(len(trail_xy), ov.LIFT)]) @ rot.T
         self.scene.show(ov.build_overlay(rotation=rot, **overlay), trail)
+        if self.g_follow.value:
+            self._follow()
+
+    def _waist(self) -> np.ndarray:
+        return self.scene.data.xpos[self.scene.robot.base].copy()
+
+    def _follow(self) -> None:
+        """Move every tab's camera with the robot (once it has gone ``FOLLOW_STEP_M``)."""
+        target = self._waist()
+        for client in self.server.get_clients().values():
+            cam = client.camera
+            if np.hypot(*(np.asarray(cam.look_at)[:2] - target[:2])) < FOLLOW_STEP_M:
+                continue
+            position, look_at = follow_camera(cam.position, cam.look_at, target)
+            with client.atomic():
+                cam.position, cam.look_at = tuple(position), tuple(look_at)
+
+    def frame_robot(self) -> None:
+        """Point every tab's camera at the robot as on load."""
+        position, look_at = framing(self._waist())
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.position, client.camera.look_at = tuple(position), tuple(look_at)
 
     # -- live frames ----------------------------------------------------------------------------
 

@@ -102,6 +102,14 @@ def box_inertia(mass: float, size: tuple[float, float, float]) -> tuple[float, f
     return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)
 
 
+LIMB_RGBA = {
+    "left_leg": "0.30 0.50 0.85 1", "right_leg": "0.85 0.45 0.30 1",
+    "left_arm": "0.45 0.70 0.95 1", "right_arm": "0.95 0.70 0.45 1",
+}
+"""Visual colour of each limb (left blue, right orange; arms lighter than legs): a leg is told
+from an arm, and left from right, at a glance. The torso and head stay light grey."""
+
+
 class _Writer:
     """Accumulates indented MJCF lines; keeps the generator readable and the output stable."""
 
@@ -141,12 +149,13 @@ def _body_open(w: _Writer, name: str, pos, mass: float, com, size, hinges=(), rg
 def _leg(w: _Writer, side: str) -> None:
     s = 1.0 if side == "left" else -1.0
     p = f"{side}_"
+    rgba = LIMB_RGBA[f"{side}_leg"]
     _body_open(w, f"{p}hip", (0, s * L["LEG1"], -L["LEG2"]), MASS["hip"], (0, 0, -L["LEG3"] / 2),
-               (0.02, 0.02, L["LEG3"]), [Hinge(f"{p}hip_1", (0, 0, s))])
+               (0.02, 0.02, L["LEG3"]), [Hinge(f"{p}hip_1", (0, 0, s))], rgba=rgba)
     _body_open(w, f"{p}thigh", (0, 0, -L["LEG3"]), MASS["thigh"], (0, 0, -L["LEG4"] / 2),
-               (0.05, 0.045, L["LEG4"]), [Hinge(f"{p}hip_3", (s, 0, 0)), Hinge(f"{p}hip_2", (0, -1, 0))])
+               (0.05, 0.045, L["LEG4"]), [Hinge(f"{p}hip_3", (s, 0, 0)), Hinge(f"{p}hip_2", (0, -1, 0))], rgba=rgba)
     _body_open(w, f"{p}shank", (0, 0, -L["LEG4"]), MASS["shank"], (0, 0, -L["LEG5"] / 2),
-               (0.05, 0.045, L["LEG5"]), [Hinge(f"{p}knee", (0, 1, 0))])
+               (0.05, 0.045, L["LEG5"]), [Hinge(f"{p}knee", (0, 1, 0))], rgba=rgba)
     foot_com = (0, 0, -L["LEG6"] + SOLE_THICKNESS / 2)
     _body_open(w, f"{p}foot", (0, 0, -L["LEG5"]), MASS["foot"], foot_com,
                (SOLE_LENGTH, SOLE_WIDTH, SOLE_THICKNESS),
@@ -162,11 +171,12 @@ def _leg(w: _Writer, side: str) -> None:
 def _arm(w: _Writer, side: str) -> None:
     s = 1.0 if side == "left" else -1.0
     p = f"{side}_"
+    rgba = LIMB_RGBA[f"{side}_arm"]
     _body_open(w, f"{p}upper_arm", (0, s * L["ARM1"], L["BACK1"]), MASS["upper_arm"],
                (0, 0, -L["ARM2"] / 2), (0.04, 0.04, L["ARM2"]),
-               [Hinge(f"{p}shoulder_1", (0, -1, 0)), Hinge(f"{p}shoulder_2", (s, 0, 0))])
+               [Hinge(f"{p}shoulder_1", (0, -1, 0)), Hinge(f"{p}shoulder_2", (s, 0, 0))], rgba=rgba)
     _body_open(w, f"{p}lower_arm", (L["ARM3"], 0, -L["ARM2"]), MASS["lower_arm"],
-               (0, 0, -L["ARM4"] / 2), (0.04, 0.04, L["ARM4"]), [Hinge(f"{p}elbow", (0, -1, 0))])
+               (0, 0, -L["ARM4"] / 2), (0.04, 0.04, L["ARM4"]), [Hinge(f"{p}elbow", (0, -1, 0))], rgba=rgba)
     w.close("body")
     w.close("body")
 

@@ -24,16 +24,16 @@
       <body name="left_hip" pos="0 0.048 -0.024">
         <inertial pos="0 0 -0.0065" mass="0.009" diaginertia="4.2675e-07 4.2675e-07 6e-07"/>
         <joint name="left_hip_1" axis="0 0 1" pos="0 0 0" range="-1.4 1.7"/>
-        <geom name="left_hip_vis" type="box" pos="0 0 -0.0065" size="0.01 0.01 0.0065" rgba="0.85 0.85 0.88 1"/>
+        <geom name="left_hip_vis" type="box" pos="0 0 -0.0065" size="0.01 0.01 0.0065" rgba="0.30 0.50 0.85 1"/>
         <body name="left_thigh" pos="0 0 -0.013">
           <inertial pos="0 0 -0.058" mass="0.325" diaginertia="0.000419277 0.000432142 0.000122552"/>
           <joint name="left_hip_3" axis="1 0 0" pos="0 0 0" range="-0.5 1"/>
           <joint name="left_hip_2" axis="0 -1 0" pos="0 0 0" range="-0.9 1.6"/>
-          <geom name="left_thigh_vis" type="box" pos="0 0 -0.058" size="0.025 0.0225 0.058" rgba="0.85 0.85 0.88 1"/>
+          <geom name="left_thigh_vis" type="box" pos="0 0 -0.058" size="0.025 0.0225 0.058" rgba="0.30 0.50 0.85 1"/>
           <body name="left_shank" pos="0 0 -0.116">
             <inertial pos="0 0 -0.052" mass="0.4" diaginertia="0.000428033 0.000443867 0.000150833"/>
             <joint name="left_knee" axis="0 1 0" pos="0 0 0" range="-0.2 2.5"/>
-            <geom name="left_shank_vis" type="box" pos="0 0 -0.052" size="0.025 0.0225 0.052" rgba="0.85 0.85 0.88 1"/>
+            <geom name="left_shank_vis" type="box" pos="0 0 -0.052" size="0.025 0.0225 0.052" rgba="0.30 0.50 0.85 1"/>
             <body name="left_foot" pos="0 0 -0.104">
               <inertial pos="0 0 -0.038" mass="0.115" diaginertia="3.83333e-05 9.96667e-05 0.000130333"/>
               <joint name="left_ankle_1" axis="0 -1 0" pos="0 0 0" range="-0.7 0.7"/>
@@ -48,16 +48,16 @@
       <body name="right_hip" pos="0 -0.048 -0.024">
         <inertial pos="0 0 -0.0065" mass="0.009" diaginertia="4.2675e-07 4.2675e-07 6e-07"/>
         <joint name="right_hip_1" axis="0 0 -1" pos="0 0 0" range="-1.4 1.7"/>
-        <geom name="right_hip_vis" type="box" pos="0 0 -0.0065" size="0.01 0.01 0.0065" rgba="0.85 0.85 0.88 1"/>
+        <geom name="right_hip_vis" type="box" pos="0 0 -0.0065" size="0.01 0.01 0.0065" rgba="0.85 0.45 0.30 1"/>
         <body name="right_thigh" pos="0 0 -0.013">
           <inertial pos="0 0 -0.058" mass="0.325" diaginertia="0.000419277 0.000432142 0.000122552"/>
           <joint name="right_hip_3" axis="-1 0 0" pos="0 0 0" range="-0.5 1"/>
           <joint name="right_hip_2" axis="0 -1 0" pos="0 0 0" range="-0.9 1.6"/>
-          <geom name="right_thigh_vis" type="box" pos="0 0 -0.058" size="0.025 0.0225 0.058" rgba="0.85 0.85 0.88 1"/>
+          <geom name="right_thigh_vis" type="box" pos="0 0 -0.058" size="0.025 0.0225 0.058" rgba="0.85 0.45 0.30 1"/>
           <body name="right_shank" pos="0 0 -0.116">
             <inertial pos="0 0 -0.052" mass="0.4" diaginertia="0.000428033 0.000443867 0.000150833"/>
             <joint name="right_knee" axis="0 1 0" pos="0 0 0" range="-0.2 2.5"/>
-            <geom name="right_shank_vis" type="box" pos="0 0 -0.052" size="0.025 0.0225 0.052" rgba="0.85 0.85 0.88 1"/>
+            <geom name="right_shank_vis" type="box" pos="0 0 -0.052" size="0.025 0.0225 0.052" rgba="0.85 0.45 0.30 1"/>
             <body name="right_foot" pos="0 0 -0.104">
               <inertial pos="0 0 -0.038" mass="0.115" diaginertia="3.83333e-05 9.96667e-05 0.000130333"/>
               <joint name="right_ankle_1" axis="0 -1 0" pos="0 0 0" range="-0.7 0.7"/>
@@ -79,22 +79,22 @@
           <inertial pos="0 0 -0.041" mass="0.2" diaginertia="0.000138733 0.000138733 5.33333e-05"/>
           <joint name="left_shoulder_1" axis="0 -1 0" pos="0 0 0" range="-3.14 3.14"/>
           <joint name="left_shoulder_2" axis="1 0 0" pos="0 0 0" range="0 3.14"/>
-          <geom name="left_upper_arm_vis" type="box" pos="0 0 -0.041" size="0.02 0.02 0.041" rgba="0.85 0.85 0.88 1"/>
+          <geom name="left_upper_arm_vis" type="box" pos="0 0 -0.041" size="0.02 0.02 0.041" rgba="0.45 0.70 0.95 1"/>
           <body name="left_lower_arm" pos="0.012 0 -0.082">
             <inertial pos="0 0 -0.071" mass="0.25" diaginertia="0.000453417 0.000453417 6.66667e-05"/>
             <joint name="left_elbow" axis="0 -1 0" pos="0 0 0" range="0 2.8"/>
-            <geom name="left_lower_arm_vis" type="box" pos="0 0 -0.071" size="0.02 0.02 0.071" rgba="0.85 0.85 0.88 1"/>
+            <geom name="left_lower_arm_vis" type="box" pos="0 0 -0.071" size="0.02 0.02 0.071" rgba="0.45 0.70 0.95 1"/>
           </body>
         </body>
         <body name="right_upper_arm" pos="0 -0.105 0.081">
           <inertial pos="0 0 -0.041" mass="0.2" diaginertia="0.000138733 0.000138733 5.33333e-05"/>
           <joint name="right_shoulder_1" axis="0 -1 0" pos="0 0 0" range="-3.14 3.14"/>
           <joint name="right_shoulder_2" axis="-1 0 0" pos="0 0 0" range="0 3.14"/>
-          <geom name="right_upper_arm_vis" type="box" pos="0 0 -0.041" size="0.02 0.02 0.041" rgba="0.85 0.85 0.88 1"/>
+          <geom name="right_upper_arm_vis" type="box" pos="0 0 -0.041" size="0.02 0.02 0.041" rgba="0.95 0.70 0.45 1"/>
           <body name="right_lower_arm" pos="0.012 0 -0.082">
             <inertial pos="0 0 -0.071" mass="0.25" diaginertia="0.000453417 0.000453417 6.66667e-05"/>
             <joint name="right_elbow" axis="0 -1 0" pos="0 0 0" range="0 2.8"/>
-            <geom name="right_lower_arm_vis" type="box" pos="0 0 -0.071" size="0.02 0.02 0.071" rgba="0.85 0.85 0.88 1"/>
+            <geom name="right_lower_arm_vis" type="box" pos="0 0 -0.071" size="0.02 0.02 0.071" rgba="0.95 0.70 0.45 1"/>
           </body>
         </body>
         <body name="head" pos="0 0 0.129">
