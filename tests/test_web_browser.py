@@ -168,6 +168,20 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             for tab in (page, other):
                 tab.get_by_text(f"compensate job {job['id']} (walk)").wait_for(timeout=20000)
             other.close()
+            # the results panel shows the job's numbers, equal to its result.json
+            page.get_by_text(f"job {job['id']}: compensate of walk").first.wait_for(timeout=20000)
+            for label, key in (("FZMP episodes", "fzmp_episodes"), ("flagged steps", "fzmp_steps")):
+                row = page.locator("tr", has_text=label).first.inner_text().split()
+                assert row[-2:] == [str(result["regular"][key]), str(result["actual"][key])], (label, row)
+            # and its corrected motion downloads from the browser as a motion file
+            with page.expect_download(timeout=20000) as download:
+                page.get_by_text("Download", exact=True).click()
+            saved = tmp_path / "downloaded.xml"
+            download.value.save_as(saved)
+            assert download.value.suggested_filename == "corrected.xml"
+            from sim.motion import read_motion
+
+            assert read_motion(saved).sequences
             # and draws its charts: the FZMP count per iteration, from result.json
             page.get_by_text("Per iteration", exact=True).click()
             title = f"FZMP episodes per iteration (actual: {result['actual']['fzmp_episodes']})"

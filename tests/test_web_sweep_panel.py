@@ -123,7 +123,8 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
     # every file is offered; the corrected motion is chosen and downloads as a valid motion
     assert tuple(view.results.g_file.options) == tuple(files) and view.results.g_file.value == "corrected.xml"
     sent = []
-    view.results._on_download(SimpleNamespace(client=SimpleNamespace(send_file_download=lambda n, d: sent.append((n, d)))))
+    view.results._on_download(SimpleNamespace(client=SimpleNamespace(
+        send_file_download=lambda n, d, save_immediately: sent.append((n, d)))))
     from sim.motion import parse_motion
 
     assert sent and sent[0][0] == "corrected.xml"

@@ -93,4 +93,4 @@ class ResultsPanel:
             self._notify("Download", f"{name}: {exc}", event, color="red")
             return
         if event.client is not None:
-            event.client.send_file_download(name, data)
+            event.client.send_file_download(name, data, save_immediately=True)
