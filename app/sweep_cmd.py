@@ -20,8 +20,11 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
+import time
 import signal
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from sim import sweep as sw
@@ -197,7 +200,7 @@ def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
     rows = {c.index: done[keys[c.index]] for c in cells if keys[c.index] in done}
     todo = [c for c in cells if keys[c.index] not in done]
     by_key = {keys[c.index]: c for c in todo}
-    tally = sw.Tally(total=len(cells), done=len(rows))
+    tally = Tally(total=len(cells), done=len(rows))
     if rows:
         print(f"resuming: {len(rows)} of {len(cells)} cells already done in {out}", file=log)
 
@@ -230,6 +233,26 @@ def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
             store.write_csv(ordered)
             store.write_parquet(ordered)
     return [rows[i] for i in sorted(rows)], complete
+
+
+@dataclass
+class Tally:
+    """Cells done and failed so far, for a progress line."""
+
+    total: int
+    done: int = 0
+    failed: int = 0
+    started: float = field(default_factory=time.monotonic)
+
+    def line(self) -> str:
+        finished = self.done + self.failed
+        elapsed = time.monotonic() - self.started
+        left = (self.total - finished) * elapsed / finished if finished else math.nan
+        width = 30
+        filled = int(width * finished / max(1, self.total))
+        eta = f"{left:.0f} s left" if math.isfinite(left) else "time left unknown"
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {finished}/{self.total} cells, "
+                f"{self.done} done, {self.failed} failed, {eta}")
 
 
 def _interrupt(signum, frame):

@@ -35,7 +35,7 @@ from sim.robot import Robot, initial_pose
 from sim.engine.geometry import MAX_POINTS, Polygons
 from sim.engine.measures import ArrayMeter, Block
 from sim.engine.rollout import CHUNK_STEPS, Chunk, chunks
-from sim.sensors import FEET, has_balance_sensors, rne_in_step
+from sim.sensors import FEET, SensorLayout, has_balance_sensors, rne_in_step
 from sim.stance import flat_schedule
 
 
@@ -209,13 +209,18 @@ def count_episodes(flag: np.ndarray) -> int:
     return int(f[0]) + int(np.count_nonzero(f[1:] & ~f[:-1]))
 
 
+def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Times (steps,) [s] and targets (steps, 22) [rad] of every control step of ``traj``, its
+    last pose held for ``config.tail_s``."""
+    steps = int(round((traj.times[-1] + config.tail_s) / dt)) + 1
+    t = np.arange(steps) * dt
+    return t, traj.sample(t)
+
+
 def motion_targets(motion: Motion, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Sample a motion at every control step: times (steps,) [s] and targets (steps, 22) [rad]."""
     keys = motion.keyframes(initial_pose())
-    traj = Trajectory(keys.times, keys.q, method=config.interp)
-    steps = int(round((keys.times[-1] + config.tail_s) / dt)) + 1
-    t = np.arange(steps) * dt
-    return t, traj.sample(t)
+    return sample_targets(Trajectory(keys.times, keys.q, method=config.interp), config, dt)
 
 
 ENGINES = ("auto", "step", "rollout")
@@ -342,8 +347,7 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
     def forces(start: int, n: int) -> np.ndarray:
         return external_forces(model, robot.trunk, wind, pushes, start, n)
 
-    meter = ArrayMeter(model, robot.frame, config.balance, forces)
-    layout = meter.layout
+    layout = SensorLayout.of(model)
     fall = _FallCheck(data, robot, config)
     normal = robot.frame.rotation[:, 2]
     steps = len(t)
@@ -356,13 +360,14 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
     chunk = CHUNK_STEPS if (monitor is not None or progress is not None) else 4 * CHUNK_STEPS
     wanted = set(int(s) for s in snapshots)
     states: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    xfrc = None
-    if np.any(wind != 0.0) or pushes:
-        def xfrc(start, stop):  # (k, nbody, 6): the forces, no torques
-            rows = np.zeros((stop - start, model.nbody, 6))
-            rows[..., :3] = forces(start, stop - start)
-            return rows
-    parts = chunks(model, data, q_t, xfrc=xfrc, chunk=chunk, scratch=scratch, times=t, stops=wanted)
+    def xfrc(start, stop):  # (k, nbody, 6) xfrc_applied rows: the forces, no torques
+        rows = np.zeros((stop - start, model.nbody, 6))
+        rows[..., :3] = forces(start, stop - start)
+        return rows
+
+    pushed = bool(np.any(wind != 0.0) or pushes)
+    meter = ArrayMeter(model, robot.frame, config.balance, forces if pushed else None)
+    parts = chunks(model, data, q_t, xfrc=xfrc if pushed else None, chunk=chunk, scratch=scratch, times=t, stops=wanted)
     for part in _merged(parts, chunk, wanted, states):
         block = meter.measure(part.time, part.qpos, part.sensordata, flat[part.start:part.start + len(part.time)],
                               part.start)
@@ -487,7 +492,7 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
     else:
         data.xfrc_applied[robot.trunk, :3] = wind
     pushes = push_steps(model, config.environment, dt)
-    changes = sorted({i for p in pushes for i in (p.first, p.stop)})  # steps where the pushes change
+    changes = {i for p in pushes for i in (p.first, p.stop)}  # steps where the pushes change
     active: list[PushSteps] = []
     meter = BalanceMeter(model, robot.frame, config.balance)
     rot = robot.frame.rotation

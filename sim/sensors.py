@@ -112,22 +112,18 @@ class SensorLayout:
         block = self.get(sensordata, f"{FEET[foot]}_contacts")
         return block.reshape(len(sensordata), CONTACT_SLOTS, CONTACT_FIELDS)
 
-    def links_of(self, sensordata: np.ndarray, kind: str, model: mujoco.MjModel) -> np.ndarray:
-        """(n, nlinks, 3) ``link_pos`` or ``link_acc`` of every link, in body-id order."""
-        cols = [self.columns[f"{kind}:{model.body(int(b)).name}"] for b in self.links]
-        return np.stack([sensordata[:, c] for c in cols], axis=1)
 
 
-_RNE_SENSORS = (mujoco.mjtSensor.mjSENS_FORCE, mujoco.mjtSensor.mjSENS_TORQUE,
-                mujoco.mjtSensor.mjSENS_ACCELEROMETER, mujoco.mjtSensor.mjSENS_FRAMELINACC,
-                mujoco.mjtSensor.mjSENS_FRAMEANGACC)
+_RNE_SENSORS = frozenset(int(t) for t in (
+    mujoco.mjtSensor.mjSENS_FORCE, mujoco.mjtSensor.mjSENS_TORQUE, mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+    mujoco.mjtSensor.mjSENS_FRAMELINACC, mujoco.mjtSensor.mjSENS_FRAMEANGACC))
 
 
 def rne_in_step(model: mujoco.MjModel) -> bool:
     """Whether ``mj_step`` runs ``mj_rnePostConstraint`` itself (a sensor needs it): then
     ``cacc``/``cfrc_int``/``cfrc_ext`` after the step are the step's start's, and calling it
     again would mix in the end-of-step velocity."""
-    return any(int(t) in {int(s) for s in _RNE_SENSORS} for t in model.sensor_type)
+    return any(int(t) in _RNE_SENSORS for t in model.sensor_type)
 
 
 def has_balance_sensors(model: mujoco.MjModel) -> bool:

@@ -15,7 +15,7 @@ import json
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -241,26 +241,6 @@ def parse_joint_sets(text: str) -> tuple[tuple[str, ...], ...]:
     if not sets or any(not s for s in sets):
         raise ValueError(f"{text!r}: joint sets are comma lists separated by ';'")
     return sets
-
-
-@dataclass
-class Tally:
-    """Cells done and failed so far, for a progress line."""
-
-    total: int
-    done: int = 0
-    failed: int = 0
-    started: float = field(default_factory=time.monotonic)
-
-    def line(self) -> str:
-        finished = self.done + self.failed
-        elapsed = time.monotonic() - self.started
-        left = (self.total - finished) * elapsed / finished if finished else math.nan
-        width = 30
-        filled = int(width * finished / max(1, self.total))
-        eta = f"{left:.0f} s left" if math.isfinite(left) else "time left unknown"
-        return (f"[{'#' * filled}{'.' * (width - filled)}] {finished}/{self.total} cells, "
-                f"{self.done} done, {self.failed} failed, {eta}")
 
 
 def summary_grid(rows: Sequence[Mapping[str, Any]], sweep: Sweep, column: str) -> np.ndarray:

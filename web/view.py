@@ -76,6 +76,12 @@ CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
 GHOST_REGULAR = "regular run of the job shown"
 
 
+def push_spans(environment: dict) -> list[tuple[float, float, str, Sequence]]:
+    """A job record's pushes as (start, end, body, force) [s, s, -, N]."""
+    return [(float(p["start_s"]), float(p["start_s"]) + float(p["duration_s"]), p["body"], p["force"])
+            for p in environment.get("pushes") or []]
+
+
 def acting(pushes, t: float) -> list:
     """The (body, force) of the pushes (start, end, body, force) acting at ``t`` [s]."""
     return [(body, force) for start, end, body, force in pushes if start <= t < end]
@@ -102,8 +108,7 @@ class Replay:
         self.base = np.stack([arr(n) for n in names], axis=1) if all(n in columns for n in names) else None
         self.zmp = np.stack([arr("zmp_x"), arr("zmp_y")], axis=1)
         env = job.get("environment") or {}
-        self.pushes = [(float(p["start_s"]), float(p["start_s"]) + float(p["duration_s"]), p["body"], p["force"])
-                       for p in env.get("pushes") or []]
+        self.pushes = push_spans(env)
         self.wind = tuple(env.get("wind") or (0.0, 0.0, 0.0))
         self.wind_mode = env.get("wind_mode") or "force"
         self.slope = float(env.get("slope") or 0.0)
@@ -609,11 +614,9 @@ class View:
     def _job_pushes(self, job_id: Any) -> list:
         """A job's pushes as (start, end, body, force), from its record."""
         try:
-            env = self.session.jobs.get(int(job_id)).get("environment") or {}
+            return push_spans(self.session.jobs.get(int(job_id)).get("environment") or {})
         except (AppError, TypeError, ValueError):
             return []
-        return [(float(p["start_s"]), float(p["start_s"]) + float(p["duration_s"]), p["body"], p["force"])
-                for p in env.get("pushes") or []]
 
     def show_live(self, frame: dict[str, Any]) -> None:
         """Show one frame streamed by a running job (``JobManager.frame``): pose and overlays in

@@ -36,7 +36,7 @@ from sim.interpolate import Trajectory
 from sim.jacobian import JacobianSetup
 from sim.motion import Motion
 from sim.robot import Robot
-from sim.runner import Monitor, RunConfig, RunResult, Summary, run
+from sim.runner import Monitor, RunConfig, RunResult, Summary, run, sample_targets
 
 ProgressFn = Callable[..., None]
 """``progress(fraction, iteration=i, fzmp_count=n)``: called before and after every run."""
@@ -106,13 +106,6 @@ class CounterbalanceResult:
             "actual": self.actual.summary.to_dict(),
             "held_offset_rad": {name: float(v) for name, v in zip(self.joints, held)},
         }
-
-
-def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Times (steps,) [s] and targets (steps, 22) [rad] of every control step of ``traj``."""
-    steps = int(round((traj.times[-1] + config.tail_s) / dt)) + 1
-    t = np.arange(steps) * dt
-    return t, traj.sample(t)
 
 
 class _Player:

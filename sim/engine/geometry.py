@@ -427,18 +427,19 @@ class Polygons:
 
 
 @njit(cache=True, nogil=True)
-def wrenches_and_contacts(sd, col, link_pos, link_acc, mass, ext, slots, load_share, rot):
-    """Per recorded row of sensor data ``sd`` (n, nsensordata): the robot's Newton-Euler sums and
-    its foot contacts (``sim.engine.measures``; world frame).
+def wrenches_and_contacts(sd, col, link_pos, link_acc, mass, slots, load_share, rot):
+    """Per recorded row of sensor data ``sd`` (n, nsensordata): the wrench the ground supplies
+    (the robot's Newton-Euler sums less the external forces: the waist's ``cfrc_int`` plus the
+    contact wrenches), the simplified moment and the foot contacts (``sim.engine.measures``;
+    world frame).
 
     ``col``: column of base_xaxis, base_yaxis, base_zaxis, root_force, root_torque, base_pos,
     left_contacts, right_contacts; ``link_pos``/``link_acc``: each link's columns; ``mass`` (nb,);
-    ``ext`` (n, nb, 3) the external forces [N] at each link's centre of mass (wind, pushes: in
-    ``cfrc_ext``, so in the sums); ``slots`` contacts a foot; ``load_share`` as
+    ``slots`` contacts a foot; ``load_share`` as
     ``BalanceConfig.load_share``; ``rot`` (3, 3) the ground frame (columns: its axes).
 
     Returns:
-        force, moment (about the origin), simple moment (n, 3), world frame; contact points on
+        ground force, ground moment (about the origin), simple moment (n, 3), world frame; contact points on
         the ground plane (n, 2 slots, 2), valid and bearing (n, 2 slots) bool, foot forces (n, 2),
         CoP on the ground plane (n, 2; nan without load).
     """
@@ -519,16 +520,6 @@ def wrenches_and_contacts(sd, col, link_pos, link_acc, mass, ext, slots, load_sh
             sm0 += qy * az - qz * ay
             sm1 += qz * ax - qx * az
             sm2 += qx * ay - qy * ax
-        for b in range(len(mass)):
-            ex, ey, ez = ext[i, b, 0], ext[i, b, 1], ext[i, b, 2]
-            if ex != 0.0 or ey != 0.0 or ez != 0.0:
-                qx, qy, qz = r[link_pos[b]], r[link_pos[b] + 1], r[link_pos[b] + 2]
-                fx += ex
-                fy += ey
-                fz += ez
-                mx += qy * ez - qz * ey
-                my += qz * ex - qx * ez
-                mz += qx * ey - qy * ex
         force[i, 0], force[i, 1], force[i, 2] = fx, fy, fz
         moment[i, 0], moment[i, 1], moment[i, 2] = mx, my, mz
         simple[i, 0], simple[i, 1], simple[i, 2] = sm0, sm1, sm2

@@ -112,29 +112,19 @@ class ArrayMeter:
             row = int(np.flatnonzero((found > CONTACT_SLOTS).any(axis=1))[0])
             raise ValueError(f"a sole touched the floor at {int(found[row].max())} points at t = "
                              f"{time[row]:.3f} s; the contact sensors keep {CONTACT_SLOTS}")
-        # the whole robot's Newton-Euler sums (sim.zmp.MultibodyZmp.wrench_sums: the waist's
-        # cfrc_int plus every external wrench) and the contact pass (BalanceMeter._contact_pass)
-        ext = None if self.forces is None else self.forces(start, n)[:, self.layout.links]  # (n, nb, 3)
-        if ext is not None and not np.any(ext != 0.0):
-            ext = None
-        force, moment, simple, all_pts, valid, bearing, foot_force, cop = geometry.wrenches_and_contacts(
+        # the ground's wrench (sim.zmp.MultibodyZmp.wrench_sums less the external forces, as
+        # Eqs. 2.14-2.15 take them out: the waist's cfrc_int plus the contact wrenches) and the
+        # contact pass (BalanceMeter._contact_pass)
+        f_ext, m_ext, simple, all_pts, valid, bearing, foot_force, cop = geometry.wrenches_and_contacts(
             np.ascontiguousarray(sensordata), self._cols, self._link_pos, self._link_acc, self.mass,
-            np.zeros((n, len(self.mass), 3)) if ext is None else np.ascontiguousarray(ext),
             CONTACT_SLOTS, self.config.load_share, self.rot)
         trunk = get(self._trunk).copy()
         com = self._g(get("com"))
-        force, moment, simple, trunk = (self._g(v) for v in (force, moment, simple, trunk))
-        # the ZMPs (Eqs. 2.9-2.15): the ground need not supply the external forces
-        if ext is None:
-            f_ext, m_ext = force, moment
-        else:
-            pos_g = self._g(np.stack([get(f"link_pos:{self.model.body(int(b)).name}") for b in self.layout.links],
-                                     axis=1))
-            ext_g = self._g(ext)
-            f_ext = force - ext_g.sum(axis=1)
-            m_ext = moment - np.cross(pos_g, ext_g).sum(axis=1)
+        f_ext, m_ext, simple, trunk = (self._g(v) for v in (f_ext, m_ext, simple, trunk))
+        # the simplified ZMP divides by the whole normal force, the external forces' included
+        fz = f_ext[:, 2] if self.forces is None else f_ext[:, 2] + self._g(self.forces(start, n).sum(axis=1))[:, 2]
         zmp = _point(m_ext, f_ext[:, 2])
-        zmp_simple = _point(simple, force[:, 2])
+        zmp_simple = _point(simple, fz)
         # --- soles: tilts, flat polygons ---
         normal_g = self.rot[:, 2]
         sole_pos = [self._g(get(f"{f}_sole_pos")) for f in FEET]
