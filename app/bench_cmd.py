@@ -51,12 +51,16 @@ def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="measure the per-step cost, experiment wall times, view and API rates")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quick", action="store_true", help="a reduced run that only checks the keys")
+    from app.cli import add_robot_argument
+
+    add_robot_argument(p)
 
 
-def _motion(quick: bool):
+def _motion(quick: bool, robot: str | None = None):
+    from app.cli import default_motion
     from sim.motion import PlayItem, read_motion
 
-    walk = read_motion(ROOT / "motions" / "walk.xml")
+    walk = read_motion(default_motion(robot))
     if quick:
         walk = replace(walk, play=(PlayItem("FIRST_STEP"), PlayItem("LAST_STEP")))
     return walk
@@ -75,15 +79,15 @@ def _raw_seconds(robot, q: np.ndarray, settle: int) -> float:
     return time.perf_counter() - t0
 
 
-def _bare_raw_seconds(q: np.ndarray, settle: int) -> float:
+def _bare_raw_seconds(q: np.ndarray, settle: int, name: str | None = None) -> float:
     """:func:`_raw_seconds` on the model without its sensors."""
-    from sim.models.build_qrio import MODEL_PATH
     from sim.robot import Robot
+    from sim.robots import robot_spec
 
-    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    spec = mujoco.MjSpec.from_file(str(robot_spec(name).model_path))
     for sensor in list(spec.sensors):
         spec.delete(sensor)
-    robot = Robot.load()
+    robot = Robot.load(0.0, name)
     robot.model = spec.compile()
     return _raw_seconds(robot, q, settle)
 
@@ -122,9 +126,9 @@ def _experiment(args) -> float:
     from sim.counterbalance import CorrectionConfig
     from sim.experiments import preset, run_experiment
 
-    name, iterations = args
+    name, iterations, robot = args
     t0 = time.perf_counter()
-    run_experiment(preset(name).spec(CorrectionConfig(iterations=iterations)))
+    run_experiment(preset(name, robot).spec(CorrectionConfig(iterations=iterations)))
     return time.perf_counter() - t0
 
 
@@ -179,20 +183,23 @@ def _api_load(quick: bool) -> dict:
             "frames_per_s_job": many["frames_per_s_job"], "p99_ms_5": few["p99_ms"]}
 
 
-def measure(quick: bool = False) -> dict:
-    """All the figures of the module docstring."""
+def measure(quick: bool = False, robot_name: str | None = None) -> dict:
+    """All the figures of the module docstring, on ``robot_name``'s walk (QRIO if None)."""
     from sim.counterbalance import CorrectionConfig, learn
     from sim.robot import Robot
+    from sim.robots import robot_spec
     from sim.runner import RunConfig, motion_targets, run
 
-    motion = _motion(quick)
+    motion = _motion(quick, robot_name)
     config = RunConfig()
-    robot = Robot.load()
+    robot = Robot.load(0.0, robot_name)
+    desc = robot_spec(robot_name)
+    learn_joints = LEARN_JOINTS if desc.name == "qrio" else desc.role("torso") + desc.role("hip_rolls")[:1]
     dt = float(robot.model.opt.timestep)
     settle = int(round(config.settle_s / dt))
     _, q = motion_targets(motion, config, dt)
     raw = min(_raw_seconds(robot, q, settle) for _ in range(2 if quick else 3))
-    bare = min(_bare_raw_seconds(q, settle) for _ in range(2 if quick else 3))
+    bare = min(_bare_raw_seconds(q, settle, robot_name) for _ in range(2 if quick else 3))
     regular = []
     for _ in range(3):
         t0 = time.perf_counter()
@@ -202,19 +209,19 @@ def measure(quick: bool = False) -> dict:
     learning = {}
     for source in ("analytic", "rollout"):
         t0 = time.perf_counter()
-        learn(motion, config, CorrectionConfig(joints=LEARN_JOINTS, jacobian=f"table-{source}"))
+        learn(motion, config, CorrectionConfig(joints=learn_joints, jacobian=f"table-{source}"))
         learning[source] = round((time.perf_counter() - t0) / raw, 2)
     speedup, batch_rate = _batch(motion, quick)
     from sim.motion import parse_motion
 
-    stand = parse_motion(_hold_xml(1.0 if quick else 60.0), source="stand")
+    stand = parse_motion(_hold_xml(1.0 if quick else 60.0), source="stand", robot=desc.name)
     memory = {"walk": round(_peak_mb(motion), 1), "long_60s": round(_peak_mb(stand), 1)}
     iterations = 1 if quick else 5
     names = ("exp1", "exp2", "exp3", "exp4")
-    exp1 = _experiment(("exp1", iterations))
+    exp1 = _experiment(("exp1", iterations, desc.name))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:
-        list(pool.map(_experiment, [(n, iterations) for n in names]))
+        list(pool.map(_experiment, [(n, iterations, desc.name) for n in names]))
     all_wall = time.perf_counter() - t0
     return {
         "mj_step_per_s": round((len(q) + settle) / raw),
@@ -230,6 +237,7 @@ def measure(quick: bool = False) -> dict:
         "view_fps": round(_view_fps(60 if quick else 600), 1),
         "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
         "api_load": _api_load(quick),
+        "robot": desc.name,
     }
 
 
@@ -243,7 +251,7 @@ def _hold_xml(seconds: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    figures = measure(quick=args.quick)
+    figures = measure(quick=args.quick, robot_name=args.robot)
     if args.json:
         print(json.dumps(figures, indent=2))
     else:

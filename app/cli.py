@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import bench_cmd, experiment_cmd, gait_cmd, suggest_cmd, sweep_cmd
+from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, suggest_cmd, sweep_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -43,8 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="counterbalance", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="play a motion headless and print its balance summary")
-    run.add_argument("motion", nargs="?", default=str(MOTIONS_DIR / DEFAULT_MOTION),
-                     help=f"motion file (Figure 4.1 XML); default motions/{DEFAULT_MOTION}")
+    run.add_argument("motion", nargs="?", default=None,
+                     help=f"motion file (Figure 4.1 XML); default the robot's {DEFAULT_MOTION} "
+                          f"(motions/{DEFAULT_MOTION} for QRIO)")
+    add_robot_argument(run)
     run.add_argument("--wind", nargs=3, type=_finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0),
                      help="constant force on the trunk, world frame [N]; with --wind-mode aero the "
                           "air's velocity [m/s]")
@@ -66,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where edited motions, results and the run history live "
                             "(default ./workspace)")
     gait_cmd.add_parser(sub)
+    convert_cmd.add_parser(sub)
     experiment_cmd.add_parser(sub, _finite)
     bench_cmd.add_parser(sub)
     sweep_cmd.add_parser(sub)
@@ -156,20 +159,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
     from sim.motion import read_motion
+    from sim.robots import robot_spec
     from sim.runner import run
     from sim.spec import RunSpec
     from sim.trace_io import write_trace_csv
 
     if args.interp not in METHODS:
         raise UsageError(f"unknown interpolation {args.interp!r}; choose one of {', '.join(METHODS)}")
+    path = args.motion or str(default_motion(args.robot))
+    motion = read_motion(path, robot=args.robot)
     try:
-        spec = RunSpec(motion=_motion_name(args.motion),
+        spec = RunSpec(motion=_motion_name(path), robot=motion.robot,
                        environment=Environment(wind=tuple(args.wind), wind_mode=args.wind_mode, slope=args.slope,
                                                pushes=pushes_of(args.push)),
-                       settings=CorrectionConfig(interp=args.interp))
+                       settings=CorrectionConfig(interp=args.interp, joints=robot_spec(motion.robot).role("torso")))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    motion = read_motion(args.motion)
     result = run(motion, spec.run_config())
     if args.trace:
         write_trace_csv(result.trace, args.trace)
@@ -181,6 +186,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for key, value in summary.items():
             print(f"{key:<{width}}  {value}")
     return 0
+
+
+def add_robot_argument(parser) -> None:
+    """``--robot NAME``: which robot (``sim.robots``); a motion file is read for it."""
+    from sim.robots import ROBOT_NAMES
+
+    parser.add_argument("--robot", choices=ROBOT_NAMES, default=None,
+                        help="the robot (default: the motion file's, QRIO for a file that names none)")
+
+
+def default_motion(robot: str | None, name: str = DEFAULT_MOTION) -> Path:
+    """The shipped motion ``name`` of ``robot`` (QRIO if None): ``motions/[robot dir/]name``."""
+    from sim.robots import robot_spec
+
+    return MOTIONS_DIR / robot_spec(robot).walk_files / name
 
 
 def add_push_argument(parser) -> None:
@@ -224,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_serve(args)
         if args.command == "gait":
             return gait_cmd.run(args)
+        if args.command == "convert":
+            return convert_cmd.run(args)
         if args.command == "experiment":
             return experiment_cmd.run(args, UsageError)
         if args.command == "bench":

@@ -24,14 +24,16 @@ def add_parser(sub, finite) -> None:
     p.add_argument("--joints", help="comma-separated joints to correct (with --motion)")
     p.add_argument("--wind", nargs=3, type=finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0))
     p.add_argument("--slope", type=finite, default=0.0)
-    from app.cli import add_push_argument
+    from app.cli import add_push_argument, add_robot_argument
 
     add_push_argument(p)
+    add_robot_argument(p)
 
 
 def _line(d: dict) -> str:
     reg, act = d["regular"], d["actual"]
-    return (f"{d['name']}: {reg['fzmp_episodes']} -> {act['fzmp_episodes']} FZMP episodes "
+    robot = "" if d.get("robot", "qrio") == "qrio" else f" ({d['robot']})"
+    return (f"{d['name']}{robot}: {reg['fzmp_episodes']} -> {act['fzmp_episodes']} FZMP episodes "
             f"({reg['fzmp_steps']} -> {act['fzmp_steps']} steps), fell {act['fell']}, "
             f"{len(d['iterations'])} iterations, {d['wall_time_s']:.1f} s")
 
@@ -40,7 +42,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
     from app.experiment_files import run_and_save
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
-    from sim.experiments import CHAPTER5, PRESETS
+    from sim.experiments import CHAPTER5, presets
     from sim.motion import read_motion
     from sim.spec import RunSpec
 
@@ -57,23 +59,30 @@ def run(args: argparse.Namespace, usage_error) -> int:
             raise usage_error("--motion needs --joints a,b,...")
         from app.cli import _motion_name, pushes_of
 
+        motion = read_motion(args.motion, robot=args.robot)
         try:
-            spec = RunSpec(motion=_motion_name(args.motion),
+            spec = RunSpec(motion=_motion_name(args.motion), robot=motion.robot,
                            environment=Environment(wind=tuple(args.wind), slope=args.slope,
                                                    pushes=pushes_of(args.push)),
                            settings=base.with_changes(
                                {"joints": [j.strip() for j in args.joints.split(",") if j.strip()]}))
         except ValueError as exc:
             raise usage_error(str(exc)) from None
-        runs = [(spec, read_motion(args.motion))]
+        runs = [(spec, motion)]
     elif args.push:
         raise usage_error("--push goes with --motion (a preset plays its own environment)")
-    elif args.name == "all":
-        runs = [(PRESETS[n].spec(base), read_motion(PRESETS[n].motion_path)) for n in CHAPTER5]
-    elif args.name in PRESETS:
-        runs = [(PRESETS[args.name].spec(base), read_motion(PRESETS[args.name].motion_path))]
     else:
-        raise usage_error(f"unknown experiment {args.name!r}; presets are {', '.join(PRESETS)}, or 'all'")
+        table = presets(args.robot)
+        if args.name == "all":
+            names = CHAPTER5
+        elif args.name in table:
+            names = (args.name,)
+        else:
+            raise usage_error(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
+        try:
+            runs = [(table[n].spec(base), read_motion(table[n].motion_path)) for n in names]
+        except ValueError as exc:
+            raise usage_error(str(exc)) from None
     results = []
     for spec, motion in runs:
         name = spec.preset or spec.motion

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sim.joints import JOINT_INDEX  # noqa: E402
+from sim.robots import robot_spec  # noqa: E402
 
 
 def _extent(polygons, axis: int) -> tuple[np.ndarray, np.ndarray]:
@@ -29,7 +29,7 @@ def joints_figure(exp, path: Path) -> None:
     res = exp.result
     fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.2 * len(res.joints)), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], res.joints):
-        k = JOINT_INDEX[name]
+        k = robot_spec(res.regular.trace.robot).index[name]
         ax.plot(res.regular.trace.t, res.regular.trace.q_target[:, k], lw=0.8, label="regular")
         ax.plot(res.actual.trace.t, res.actual.trace.q_target[:, k], lw=0.8, label="actual (corrected)")
         ax.set_ylabel(f"{name} [rad]")
@@ -47,7 +47,7 @@ def adjustments_figure(exp, path: Path) -> None:
     base = res.regular.trace.q_target
     fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.2 * len(res.joints)), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], res.joints):
-        k = JOINT_INDEX[name]
+        k = robot_spec(res.regular.trace.robot).index[name]
         for it in res.iterations:
             if it.traj_targets is None:
                 continue

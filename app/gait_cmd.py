@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from sim.gait.plan import GaitParams
@@ -19,32 +20,46 @@ _OPTIONS = (
     ("--steps", "steps", int, "number of steps, closing step not counted"),
     ("--zmp-offset", "zmp_offset", float, "forward offset of the planned ZMP in the sole [m] (a sagittal fault)"),
     ("--com-height", "com_height", float, "CoM height [m] (default: the initial pose's)"),
+    ("--foot-y", "foot_y", float, "lateral offset of each foot from the midline [m]"),
     ("--via-dt", "via_dt", float, "spacing of the written via points [s]"),
 )
 
 
+def robot_defaults(robot: str | None = None) -> GaitParams:
+    """The gait defaults of ``robot`` (QRIO if None): ``GaitParams`` with its description's
+    overrides."""
+    from sim.robots import robot_spec
+
+    return GaitParams(**robot_spec(robot).gait)
+
+
 def add_parser(sub) -> None:
     """Register the ``gait`` subcommand on an argparse subparsers object."""
+    from app.cli import add_robot_argument
+
     defaults = GaitParams()
     p = sub.add_parser("gait", help="generate a walk (footsteps, LIPM preview control, whole-body IK) as via points")
+    add_robot_argument(p)
     for flag, field, typ, text in _OPTIONS:
         default = getattr(defaults, field)
-        p.add_argument(flag, dest=field, type=typ, default=default, help=f"{text}; default {default}")
+        p.add_argument(flag, dest=field, type=typ, default=None,
+                       help=f"{text}; default {default} (QRIO; the robot's own otherwise)")
     p.add_argument("--no-preview", dest="preview", action="store_false",
                    help="plan the CoM as if balance were static (a dynamic fault)")
     p.add_argument("--no-torso", dest="torso", action="store_false", help="keep the torso joints at zero")
-    p.add_argument("--out", required=True, help="motion file to write")
+    p.add_argument("--out", help="motion file to write (default: the robot's motions/.../walk_tuned.xml)")
 
 
 def params_from_args(args: argparse.Namespace) -> GaitParams:
-    fields = {field: getattr(args, field) for _, field, _, _ in _OPTIONS}
-    return GaitParams(**fields, preview=args.preview, torso=args.torso)
+    given = {field: getattr(args, field) for _, field, _, _ in _OPTIONS if getattr(args, field) is not None}
+    return replace(robot_defaults(getattr(args, "robot", None)), **given, preview=args.preview,
+                   torso=args.torso)
 
 
-def command_line(params: GaitParams, out: str) -> str:
+def command_line(params: GaitParams, out: str, robot: str | None = None) -> str:
     """The ``counterbalance gait`` command that reproduces ``params``, for the file's comment."""
-    defaults = GaitParams()
-    parts = ["counterbalance", "gait"]
+    defaults = robot_defaults(robot)
+    parts = ["counterbalance", "gait"] + (["--robot", robot] if robot else [])
     for flag, field, _, _ in _OPTIONS:
         value = getattr(params, field)
         if value != getattr(defaults, field):
@@ -61,13 +76,16 @@ def run(args: argparse.Namespace) -> int:
     from sim.gait.generator import make_walk, walk_bytes
     from sim.motion import parse_motion
 
+    from app.cli import default_motion
+
     params = params_from_args(args)  # ValueError names the parameter
-    out = Path(args.out)
+    out = Path(args.out) if args.out else default_motion(args.robot, "walk_tuned.xml")
     print(f"planning {params.steps} steps of {params.step_length} m every {params.step_period} s ...",
           file=sys.stderr)
-    walk = make_walk(params)
-    data = walk_bytes(walk, command_line(params, out.name))
+    walk = make_walk(params, args.robot)
+    data = walk_bytes(walk, command_line(params, out.name, args.robot))
     parse_motion(data, source=str(out))  # what we write must pass the reader's validation
+    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_bytes(data)
     tmp.replace(out)

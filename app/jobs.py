@@ -83,7 +83,8 @@ class Job:
 
     def snapshot(self) -> dict[str, Any]:
         return {"id": self.id, "kind": self.kind, "motion": self.motion, "preset": self.preset,
-                "state": self.state, "progress": dict(self.progress), "summary": self.summary,
+                "robot": self.request.get("robot") or "qrio", "state": self.state,
+                "progress": dict(self.progress), "summary": self.summary,
                 "error": self.error, "files": list(self.files),
                 "environment": self.request.get("environment"),
                 "settings": self.request.get("settings"), "created": self.created,
@@ -94,7 +95,7 @@ class Job:
 def _snapshot_of_row(row: dict[str, Any]) -> dict[str, Any]:
     request = row.get("request") or {}
     return {"id": row["id"], "kind": row["kind"], "motion": row["motion"], "preset": row["preset"],
-            "state": row["state"],
+            "robot": request.get("robot") or "qrio", "state": row["state"],
             "progress": row.get("progress") or {"fraction": 0.0, "iteration": 0, "fzmp_count": 0},
             "summary": row.get("summary"), "error": row.get("error"), "files": row.get("files") or [],
             "environment": request.get("environment"), "settings": request.get("settings"),

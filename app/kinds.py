@@ -69,7 +69,7 @@ def run_regular(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     from sim.runner import motion_targets, run
 
     config = spec.run_config()
-    robot = Robot.load(config.slope)
+    robot = Robot.load(config.slope, motion.robot)
     t, q = motion_targets(motion, config, float(robot.model.opt.timestep))
     result = run(motion, config, robot=robot, targets=(t, q), monitor=ctx.monitor, progress=ctx.run_progress)
     return Outcome(result.summary, result.trace)
@@ -170,7 +170,7 @@ def run_suggest(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
 
     max_joints = int(ctx.options.get("max_joints", 2))
     need = sg.demand(motion, spec.run_config(), spec.settings)
-    ranked = sg.rank(need, sg.candidate_sets(sg.default_candidates(), max_joints), spec.settings.max_step,
+    ranked = sg.rank(need, sg.candidate_sets(sg.default_candidates(motion.robot), max_joints, motion.robot), spec.settings.max_step,
                      spec.settings.legs)
     ranking = [{"joints": list(r.joints), "score": r.score, "residual": r.residual,
                 "conditioning": r.conditioning, "headroom": r.headroom} for r in ranked[:10]]

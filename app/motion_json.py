@@ -2,7 +2,8 @@
 
 ``motion_to_data`` gives::
 
-    {"joints": [...DEFINE order...],
+    {"robot": "qrio" | "hoap2" ...,             (the motion's robot; absent on input: QRIO)
+     "joints": [...DEFINE order...],
      "sequences": [{"id", "comment", "time_type": "explicit" | "interval",
                     "times": [s, from the SEQ start], "intervals": [s] | null,
                     "values": {joint: [rad, one per via point]}}],
@@ -27,6 +28,7 @@ from sim.motion import Motion, PlayItem, Sequence
 
 def motion_to_data(motion: Motion) -> dict[str, Any]:
     return {
+        "robot": motion.robot,
         "joints": list(motion.joints),
         "sequences": [{"id": s.id, "comment": s.comment, "time_type": s.time_type,
                        "times": list(s.times),
@@ -64,4 +66,4 @@ def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
     items = None if play is None else tuple(PlayItem(p["seq"], p.get("repeat", 1)) for p in play)
     start = data.get("start_pose")
     return Motion(tuple(data["joints"]), tuple(sequences), items, source=source,
-                  start_pose=dict(start) if start else None)
+                  start_pose=dict(start) if start else None, robot=data.get("robot") or "qrio")

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 import sim.counterbalance as cb
-from sim.joints import JOINT_INDEX
+from sim.robots import robot_spec
 from sim.motion import write_motion
 from sim.trace_io import atomic_write, write_trace_csv
 
@@ -38,7 +38,7 @@ def adjustments(res: cb.CounterbalanceResult, every: float = ADJUSTMENT_DT
         if it.traj_targets is None:
             continue
         for name in res.joints:
-            k = JOINT_INDEX[name]
+            k = robot_spec(res.regular.trace.robot).index[name]
             col = np.full(len(pick), np.nan)
             ok = pick < len(it.traj_targets)
             col[ok] = it.traj_targets[pick[ok], k] - base[pick[ok], k]

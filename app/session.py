@@ -24,7 +24,8 @@ from typing import Any, TypeVar
 from sim.checks import SpecError
 from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment
-from sim.spec import RunSpec
+from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
+from sim.spec import RunSpec, check_joints
 
 from app import kinds
 from app.errors import InvalidInput, NotFound
@@ -36,18 +37,23 @@ DEFAULT_MOTION = "stand"
 T = TypeVar("T", Environment, CorrectionConfig)
 
 
-@functools.lru_cache(maxsize=1)
-def body_names() -> tuple[str, ...]:
-    """The robot model's bodies (what a push may name), read once."""
+@functools.lru_cache(maxsize=None)
+def body_names(robot: str = DEFAULT_ROBOT) -> tuple[str, ...]:
+    """The robot model's bodies (what a push may name), read once per robot."""
     from sim.robot import Robot
 
-    model = Robot.load().model
+    model = Robot.load(0.0, robot).model
     return tuple(model.body(b).name for b in range(1, model.nbody))
 
 
-def check_pushes(environment: Environment) -> Environment:
+def default_motion_of(robot: str) -> str:
+    """The motion the session loads when the user picks ``robot``: its stand."""
+    return DEFAULT_MOTION if robot == DEFAULT_ROBOT else f"{robot}_{DEFAULT_MOTION}"
+
+
+def check_pushes(environment: Environment, robot: str = DEFAULT_ROBOT) -> Environment:
     """InvalidInput (422) naming a push whose body the robot lacks."""
-    names = body_names()
+    names = body_names(robot)
     for k, push in enumerate(environment.pushes):
         if push.body not in names:
             raise InvalidInput(f"environment.pushes[{k}].body: no body {push.body!r}; the bodies are "
@@ -79,6 +85,7 @@ class Session:
         self._lock = threading.RLock()
         state = storage.load_session_state()
         self._motion = DEFAULT_MOTION
+        self._robot = DEFAULT_ROBOT
         self._environment = Environment()
         self._settings = CorrectionConfig()
         try:  # a state file from an older version or edited by hand falls back to the defaults
@@ -93,9 +100,11 @@ class Session:
         if isinstance(motion, str):
             try:
                 if storage.exists(motion):
+                    self._robot = storage.read_motion(motion).motion.robot
                     self._motion = motion
-            except InvalidInput:
-                pass
+            except Exception:  # noqa: BLE001 - an unreadable saved motion: keep the defaults
+                self._robot = DEFAULT_ROBOT
+        self._settings = _fit_joints(self._settings, self._robot)
 
     # -- lifecycle ------------------------------------------------------------------------------
 
@@ -115,6 +124,11 @@ class Session:
         return self._motion
 
     @property
+    def robot(self) -> str:
+        """The robot of the session's motion (``sim.robots``)."""
+        return self._robot
+
+    @property
     def environment(self) -> Environment:
         return self._environment
 
@@ -127,27 +141,43 @@ class Session:
         check_name(name, field="motion")
         if not self.storage.exists(name):
             raise NotFound(f"motion {name!r} not found")
+        robot = self.storage.read_motion(name).motion.robot
         with self._lock:
-            self._motion = name
+            self._motion, self._robot = name, robot
+            self._settings = _fit_joints(self._settings, robot)
+            self._environment = _fit_pushes(self._environment, robot)
             self._save()
         return name
+
+    def set_robot(self, robot: str) -> str:
+        """Switch to ``robot``: load its stand (``default_motion_of``); the corrected joints
+        become its torso's if the current ones are not all its joints, and pushes on bodies it
+        lacks are dropped. Raises InvalidInput naming the robots."""
+        if not isinstance(robot, str) or robot not in ROBOT_NAMES:
+            raise InvalidInput(f"robot: unknown robot {robot!r}; robots are {', '.join(ROBOT_NAMES)}",
+                               field="robot")
+        if robot == self._robot:
+            return self._motion
+        return self.load_motion(default_motion_of(robot))
 
     def set_environment(self, changes: Mapping[str, Any]) -> Environment:
         """Apply a partial update (fields not given keep their values)."""
         with self._lock:
-            self._environment = check_pushes(updated(self._environment, changes, "environment"))
+            self._environment = check_pushes(updated(self._environment, changes, "environment"), self._robot)
             self._save()
             return self._environment
 
     def set_settings(self, changes: Mapping[str, Any]) -> CorrectionConfig:
         """Apply a partial update (fields not given keep their values)."""
         with self._lock:
-            self._settings = updated(self._settings, changes, "settings")
+            new = updated(self._settings, changes, "settings")
+            _check_robot_joints(new, self._robot)
+            self._settings = new
             self._save()
             return self._settings
 
     def to_dict(self) -> dict[str, Any]:
-        return {"motion": self._motion, "environment": self._environment.to_dict(),
+        return {"robot": self._robot, "motion": self._motion, "environment": self._environment.to_dict(),
                 "settings": self._settings.to_dict()}
 
     def _save(self) -> None:
@@ -174,8 +204,9 @@ class Session:
             raise InvalidInput(f"kind: unknown job kind {kind!r}; choose one of "
                                f"{', '.join(kinds.KINDS)}", field="kind")
         if spec_kind.needs_preset:
-            from sim.experiments import PRESETS
+            from sim.experiments import presets
 
+            PRESETS = presets(self._robot)
             if not isinstance(preset, str) or not preset:
                 raise InvalidInput(f"preset: {kind} jobs need a preset", field="preset")
             if preset not in PRESETS:
@@ -186,17 +217,20 @@ class Session:
                                    f"({PRESETS[preset].motion}); leave motion out", field="motion")
             chosen = PRESETS[preset]
             base = chosen.spec(self._settings)
-            spec = RunSpec(motion=base.motion, preset=preset,
-                           environment=check_pushes(updated(base.environment, environment, "environment")),
-                           settings=updated(base.settings, settings, "settings"))
+            spec = _spec(motion=base.motion, preset=preset, robot=self._robot,
+                         environment=check_pushes(updated(base.environment, environment, "environment"),
+                                                  self._robot),
+                         settings=updated(base.settings, settings, "settings"))
             return spec, chosen.motion_path.read_bytes()
         if preset is not None:
             raise InvalidInput(f"preset: only experiment jobs take a preset, not {kind} jobs",
                                field="preset")
         name = self._motion if motion is None else check_name(motion, field="motion")
         stored = self.storage.read_motion(name)
-        spec = RunSpec(motion=name, environment=check_pushes(updated(self._environment, environment, "environment")),
-                       settings=updated(self._settings, settings, "settings"))
+        robot = stored.motion.robot
+        spec = _spec(motion=name, robot=robot,
+                     environment=check_pushes(updated(self._environment, environment, "environment"), robot),
+                     settings=updated(_fit_joints(self._settings, robot), settings, "settings"))
         return spec, stored.raw
 
     def submit(self, kind: str, *, motion: str | None = None, preset: str | None = None,
@@ -221,3 +255,33 @@ class Session:
         elif options:
             raise InvalidInput(f"{kind} jobs take no sweep or suggest options", field="kind")
         return self.jobs.submit(JobRequest(kind=kind, spec=spec, motion_xml=xml, options=options or None))
+
+
+def _spec(**fields: Any) -> RunSpec:
+    """A RunSpec; its SpecError as InvalidInput naming the field."""
+    try:
+        return RunSpec(**fields)
+    except SpecError as exc:
+        section = "settings." if exc.field == "joints" else ""
+        raise InvalidInput(f"{section}{exc}", field=exc.field) from None
+
+
+def _check_robot_joints(settings: CorrectionConfig, robot: str) -> None:
+    try:
+        check_joints(settings.joints, robot)
+    except SpecError as exc:
+        raise InvalidInput(f"settings.{exc}", field="joints") from None
+
+
+def _fit_joints(settings: CorrectionConfig, robot: str) -> CorrectionConfig:
+    """``settings`` with its joints replaced by ``robot``'s torso if they are not all its joints."""
+    if all(j in robot_spec(robot).by_name for j in settings.joints):
+        return settings
+    return settings.with_changes({"joints": robot_spec(robot).role("torso")})
+
+
+def _fit_pushes(environment: Environment, robot: str) -> Environment:
+    """``environment`` without the pushes on bodies ``robot`` lacks."""
+    names = body_names(robot)
+    kept = tuple(p for p in environment.pushes if p.body in names)
+    return environment if len(kept) == len(environment.pushes) else environment.with_changes({"pushes": kept})

@@ -73,6 +73,13 @@ ACTIVE_STATES = ("queued", "running")
 # Names and atomic files
 
 
+def robot_folders() -> dict[str, str]:
+    """Robot -> the folder of ``motions/`` holding its shipped motions (robots with one)."""
+    from sim.robots import ROBOT_NAMES, robot_spec
+
+    return {r: robot_spec(r).walk_files for r in ROBOT_NAMES if robot_spec(r).walk_files}
+
+
 def check_name(name: object, *, field: str = "name", what: str = "motion name") -> str:
     """Return ``name`` if it is an allowed file stem, else raise InvalidInput naming the field."""
     if not isinstance(name, str) or not _NAME.match(name):
@@ -196,6 +203,13 @@ class Storage:
     # -- motions ----------------------------------------------------------------------------
 
     def _template_path(self, name: str) -> Path:
+        # Another robot's shipped motions live in its directory (motions/hoap2/walk.xml) and are
+        # served as "<robot>_<stem>" (hoap2_walk), so names stay flat and unique.
+        for robot, folder in robot_folders().items():
+            if name.startswith(f"{robot}_") and len(name) > len(robot) + 1:
+                path = self.templates / folder / f"{name[len(robot) + 1:]}.xml"
+                if path.is_file():
+                    return path
         return self.templates / f"{name}.xml"
 
     def _workspace_path(self, name: str) -> Path:
@@ -203,9 +217,12 @@ class Storage:
 
     def list_motions(self) -> list[MotionInfo]:
         """Every motion name, sorted, with where it lives. Files with other names are ignored."""
-        def stems(directory: Path) -> set[str]:
-            return {p.stem for p in directory.glob("*.xml") if _NAME.match(p.stem) and p.is_file()}
+        def stems(directory: Path, prefix: str = "") -> set[str]:
+            return {prefix + p.stem for p in directory.glob("*.xml")
+                    if _NAME.match(prefix + p.stem) and p.is_file()}
         shipped, edited = stems(self.templates), stems(self.motions_dir)
+        for robot, folder in robot_folders().items():
+            shipped |= stems(self.templates / folder, f"{robot}_")
         return [MotionInfo(n, n in shipped, n in edited) for n in sorted(shipped | edited)]
 
     def exists(self, name: str) -> bool:

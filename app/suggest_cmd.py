@@ -51,8 +51,8 @@ def run(args: argparse.Namespace, usage_error) -> int:
         env = Environment(wind=tuple(args.wind), slope=args.slope)
         settings = CorrectionConfig(iterations=args.iterations)
         candidates = tuple(j.strip() for j in args.candidates.split(",") if j.strip()) if args.candidates \
-            else sg.default_candidates()
-        sets = sg.candidate_sets(candidates, args.max_joints)
+            else sg.default_candidates(motion.robot)
+        sets = sg.candidate_sets(candidates, args.max_joints, motion.robot)
     except ValueError as exc:
         raise usage_error(str(exc)) from None
     if args.verify < 0:
@@ -65,12 +65,15 @@ def run(args: argparse.Namespace, usage_error) -> int:
         return 0
     print(f"{len(need.dp)} flagged steps ask for corrections; {len(sets)} joint sets scored", file=sys.stderr)
     verify = [r.joints for r in ranked[:args.verify]]
-    thesis = ("back_1", "back_2")
+    from sim.robots import robot_spec
+
+    thesis = robot_spec(motion.robot).role("torso")  # the thesis' choice: the torso's joints
     if args.verify and thesis not in verify:
         verify.append(thesis)
     measured: dict[tuple, dict] = {}
     if verify:
-        base = RunSpec(motion=_motion_name(args.motion), environment=env, settings=settings)
+        base = RunSpec(motion=_motion_name(args.motion), environment=env, robot=motion.robot,
+                       settings=settings.with_changes({"joints": thesis}))
         sweep = sw.Sweep("experiment", base, (sw.Axis("joints", tuple(verify)),), motion_xml=xml)
         cells = sweep.cells()
         by_key = {c.key("experiment", xml): c for c in cells}

@@ -125,6 +125,7 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
     gait = None
     motion_xml = ""
     name = "walk"
+    robot = "qrio"
     if gait_text is not None:
         gait = _gait(gait_text, usage_error)
         name = "gait"
@@ -138,11 +139,15 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
         from app.cli import _motion_name
 
         name = _motion_name(motion_path)
-        parse_motion(motion_xml, source=motion_path)  # a bad file fails here, not in every cell
+        robot = parse_motion(motion_xml, source=motion_path).robot  # a bad file fails here, not in every cell
     settings = dict(conf.get("settings", {}))
     try:
-        base = RunSpec(motion=name, environment=Environment(wind_mode=args.wind_mode or conf.get("wind_mode", "force")),
-                       settings=CorrectionConfig().with_changes(settings) if settings else CorrectionConfig())
+        from sim.robots import robot_spec
+
+        defaults = CorrectionConfig(joints=robot_spec(robot).role("torso"))
+        base = RunSpec(motion=name, robot=robot,
+                       environment=Environment(wind_mode=args.wind_mode or conf.get("wind_mode", "force")),
+                       settings=defaults.with_changes(settings) if settings else defaults)
         sweep = sw.Sweep(kind=args.kind or conf.get("kind", "experiment"), base=base, axes=tuple(axes),
                          motion_xml=motion_xml, gait=gait,
                          sample=args.sample if args.sample is not None else conf.get("sample"),

@@ -117,7 +117,7 @@ class FrameEmitter:
     Args:
         emit: Sends one message (``queue.put`` in the worker; ``list.append`` in tests).
         job_id: The job the messages belong to.
-        qpos_index: (22,) qpos address of each joint (``sim.robot.Robot.qpos_index``).
+        qpos_index: (n,) qpos address of each joint (``sim.robot.Robot.qpos_index``).
         wind: The environment's wind (3,) [N], sent with every frame.
         slope: The environment's ground slope [rad].
         reporter: The job's ``Reporter``: the frames carry its last iteration and the emitter
@@ -180,19 +180,19 @@ class FrameEmitter:
                 "wind": list(self._wind), "slope": self._slope}
 
 
-@functools.lru_cache(maxsize=1)
-def _qpos_index() -> tuple[int, ...]:
-    """The joints' qpos addresses (the same on every slope), loaded once per worker."""
+@functools.lru_cache(maxsize=None)
+def _qpos_index(robot: str) -> tuple[int, ...]:
+    """The joints' qpos addresses of ``robot`` (the same on every slope), loaded once per worker."""
     from sim.robot import Robot
 
-    return tuple(int(k) for k in Robot.load().qpos_index)
+    return tuple(int(k) for k in Robot.load(0.0, robot).qpos_index)
 
 
 def frame_emitter(spec: Any, report: Reporter) -> FrameEmitter:
     """The ``FrameEmitter`` of a job: its recorded environment (a preset's own, resolved when the
     job was submitted) and the robot's joint addresses."""
     env = spec.environment
-    return FrameEmitter(report.emit, report.job_id, _qpos_index(),
+    return FrameEmitter(report.emit, report.job_id, _qpos_index(getattr(spec, "robot", "qrio")),
                         wind=env.wind, slope=env.slope, reporter=report)
 
 
@@ -238,7 +238,7 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
         record = dict(task["spec"])
         options = record.pop("options", None)
         spec = RunSpec.from_dict(record)
-        motion = parse_motion(task["motion_xml"], source=spec.motion)
+        motion = parse_motion(task["motion_xml"], source=spec.motion, robot=spec.robot)
         ctx = JobContext(out_dir=out, progress=report, monitor=frame_emitter(spec, report),
                          run_progress=lambda fraction, episodes: report(fraction, 0, episodes),
                          options=options or {})

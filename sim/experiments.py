@@ -5,6 +5,10 @@ exp2  torso pitch with both hip rolls on walk.xml                     thesis: ab
 exp3  the 0.063 rad downhill slope, torso joints, walk.xml            thesis: 52 -> 33
 exp4  a 0.2 N head wind on the trunk, torso joints, walk_tuned.xml    thesis: 27 -> 4-5
 exp4-strong  the same with a head wind strong enough to matter on this model (see PRESETS)
+
+Each robot has its own presets playing the same roles (``PRESETS_BY_ROBOT``): HOAP-2 has one
+torso joint (back_1, the waist pitch) and its hip rolls are hip_2; its motions are under
+``motions/hoap2/``.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from pathlib import Path
 from sim.counterbalance import CorrectionConfig, CounterbalanceResult, counterbalance
 from sim.environment import Environment
 from sim.motion import Motion, read_motion
+from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
 from sim.spec import RunSpec
 
 MOTIONS = Path(__file__).resolve().parents[1] / "motions"
@@ -24,25 +29,26 @@ CHAPTER5 = ("exp1", "exp2", "exp3", "exp4")
 
 @dataclass(frozen=True)
 class Preset:
-    """An experiment: motion (a file of ``motions/``), corrected joints, environment, and the
-    thesis' counts."""
+    """An experiment: robot, motion (a file of the robot's ``motions/`` directory), corrected
+    joints, environment, and the thesis' counts."""
 
     name: str
     motion: str
     joints: tuple[str, ...]
     environment: Environment = Environment()
     thesis: str = ""
+    robot: str = DEFAULT_ROBOT
 
     @property
     def motion_path(self) -> Path:
-        return MOTIONS / self.motion
+        return MOTIONS / robot_spec(self.robot).walk_files / self.motion
 
     def spec(self, base: CorrectionConfig | None = None) -> RunSpec:
         """The run specification of this preset: its motion, environment and joints, and the
         rest of the settings from ``base`` (the defaults if None)."""
         settings = (base or CorrectionConfig()).with_changes({"joints": self.joints})
         return RunSpec(motion=Path(self.motion).stem, environment=self.environment,
-                       settings=settings, preset=self.name)
+                       settings=settings, preset=self.name, robot=self.robot)
 
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (
@@ -56,11 +62,44 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
 )}
 
 
-def preset(name: str) -> Preset:
-    """The preset called ``name``; ValueError naming the presets if there is none."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown experiment {name!r}; presets are {', '.join(PRESETS)}")
-    return PRESETS[name]
+def _roles(robot: str, wind: float, strong: float, thesis_wind: str) -> dict[str, Preset]:
+    """The chapter 5 presets on ``robot``, from the joints its description gives each role."""
+    spec = robot_spec(robot)
+    torso, hips = spec.role("torso"), spec.role("torso_pitch") + spec.role("hip_rolls")
+    return {p.name: p for p in (
+        Preset("exp1", "walk.xml", torso, thesis="about 15 -> 3-4", robot=robot),
+        Preset("exp2", "walk.xml", hips, thesis="about 10 -> 5", robot=robot),
+        Preset("exp3", "walk.xml", torso, Environment(slope=0.063), thesis="52 -> 33", robot=robot),
+        Preset("exp4", "walk_tuned.xml", torso, Environment(wind=(-wind, 0.0, 0.0)),
+               thesis="27 -> 4-5", robot=robot),
+        Preset("exp4-strong", "walk_tuned.xml", torso, Environment(wind=(-strong, 0.0, 0.0)),
+               thesis=thesis_wind, robot=robot),
+    )}
+
+
+PRESETS_BY_ROBOT: dict[str, dict[str, Preset]] = {
+    "qrio": PRESETS,
+    # HOAP-2: the thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first
+    # FZMP episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md).
+    "hoap2": _roles("hoap2", 0.2, 6.5, "27 -> 4-5 (at 0.2 N)"),
+}
+
+
+def presets(robot: str | None = None) -> dict[str, Preset]:
+    """The presets of ``robot`` (QRIO if None), by name."""
+    robot = robot or DEFAULT_ROBOT
+    if robot not in PRESETS_BY_ROBOT:
+        raise ValueError(f"unknown robot {robot!r}; robots are {', '.join(ROBOT_NAMES)}")
+    return PRESETS_BY_ROBOT[robot]
+
+
+def preset(name: str, robot: str | None = None) -> Preset:
+    """The preset called ``name`` of ``robot`` (QRIO if None); ValueError naming the presets if
+    there is none."""
+    table = presets(robot)
+    if name not in table:
+        raise ValueError(f"unknown experiment {name!r}; presets are {', '.join(table)}")
+    return table[name]
 
 
 @dataclass
@@ -91,9 +130,11 @@ class ExperimentResult:
 
     def to_dict(self) -> dict:
         d = self.result.to_dict()
-        thesis = PRESETS[self.spec.preset].thesis if self.spec.preset in PRESETS else ""
+        table = presets(self.spec.robot)
+        thesis = table[self.spec.preset].thesis if self.spec.preset in table else ""
         return {
             "name": self.name,
+            "robot": self.spec.robot,
             "spec": self.spec.to_dict(),
             "joints": d["joints"],
             "motion": self.spec.motion,
@@ -120,7 +161,9 @@ def run_experiment(spec: RunSpec | str, motion: Motion | None = None, *, progres
     if motion is None:
         if spec.preset is None:
             raise ValueError("a spec without a preset needs its motion")
-        motion = read_motion(preset(spec.preset).motion_path)
+        motion = read_motion(preset(spec.preset, spec.robot).motion_path)
+    if motion.robot != spec.robot:
+        raise ValueError(f"the motion is for robot {motion.robot}, the spec for {spec.robot}")
     start = time.perf_counter()
     result = counterbalance(motion, spec.run_config(), spec.settings, progress=progress, monitor=monitor)
     return ExperimentResult(spec=spec, result=result, out_dir=None, wall_time_s=time.perf_counter() - start)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim.joints import JOINT_INDEX
+from sim.robots import RobotSpec, robot_spec
 
 SOURCES = ("analytic", "rollout")
 
@@ -65,7 +65,7 @@ class JacobianSetup:
     Attributes:
         joints: Selected joint names.
         dofs: (k,) their dof addresses.
-        columns: (k,) their indices in ``JOINT_NAMES`` order (the motion's columns).
+        columns: (k,) their indices in the robot's joint-table order (the motion's columns).
     """
 
     joints: tuple[str, ...]
@@ -73,17 +73,20 @@ class JacobianSetup:
     columns: np.ndarray
 
     @classmethod
-    def create(cls, model: mujoco.MjModel, joints) -> "JacobianSetup":
+    def create(cls, model: mujoco.MjModel, joints, robot: str | RobotSpec | None = None) -> "JacobianSetup":
+        """The setup of ``joints`` of ``robot`` (QRIO if None) on ``model`` (that robot's)."""
+        spec = robot_spec(robot)
         joints = tuple(joints)
         if not joints:
             raise ValueError("select at least one joint for correction")
-        unknown = [j for j in joints if j not in JOINT_INDEX]
+        unknown = [j for j in joints if j not in spec.index]
         if unknown:
-            raise ValueError(f"unknown joint(s) {unknown}; valid names are {sorted(JOINT_INDEX)}")
+            raise ValueError(f"unknown joint(s) {unknown} for robot {spec.name}; valid names are "
+                             f"{list(spec.joint_names)}")
         if len(set(joints)) != len(joints):
             raise ValueError(f"joints listed twice in {list(joints)}")
         dofs = np.array([model.jnt_dofadr[model.joint(j).id] for j in joints])
-        return cls(joints=joints, dofs=dofs, columns=np.array([JOINT_INDEX[j] for j in joints]))
+        return cls(joints=joints, dofs=dofs, columns=np.array([spec.index[j] for j in joints]))
 
 
 def analytic_jacobian(model: mujoco.MjModel, data: mujoco.MjData, setup: JacobianSetup,

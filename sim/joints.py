@@ -1,7 +1,9 @@
 """The 22 joints of the QRIO-like robot (thesis Table 3.3): names, limits and limb groups.
 
-This table is the single source of truth for joint names and limits; the MJCF generator, the
-motion-file validator, the API and the view all read it from here.
+``JointSpec`` is every robot's joint-table row. This module holds QRIO's table, the data of its
+description (``sim.robots.qrio``); code that works for any robot reads a robot's table from
+``sim.robots.robot_spec(name)`` instead. ``JOINT_NAMES``, ``JOINT_INDEX`` and ``BY_NAME`` are
+QRIO's.
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""The robot: loading the MJCF, joint indexing, the initial pose and placing it on the ground."""
+"""The robot: loading a robot's MJCF, joint indexing, the initial pose and placing it on the ground.
+
+Which robot is a name of ``sim.robots`` (its description); ``None`` is the default, QRIO.
+"""
 
 from __future__ import annotations
 
@@ -7,23 +10,14 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim.joints import JOINT_NAMES
-from sim.models.build_qrio import MODEL_PATH
+from sim.robots import RobotSpec, robot_spec
+from sim.robots.qrio import INITIAL_POSE  # noqa: F401  (QRIO's, kept where code looked for it)
 from sim.zmp import GroundFrame
 
-# The fixed initial pose every run starts from [rad]: a slight crouch (hip_2 = a, knee = 2a,
-# ankle_1 = a keeps trunk and soles level) so the knees are not at their straight singularity,
-# arms hanging slightly away from the trunk. Joints not listed are 0.
-INITIAL_POSE: dict[str, float] = {
-    "left_hip_2": 0.25, "right_hip_2": 0.25, "left_knee": 0.5, "right_knee": 0.5,
-    "left_ankle_1": 0.25, "right_ankle_1": 0.25, "left_shoulder_2": 0.1, "right_shoulder_2": 0.1,
-    "left_elbow": 0.3, "right_elbow": 0.3,
-}
 
-
-def initial_pose() -> np.ndarray:
-    """(22,) the initial pose in ``JOINT_NAMES`` order [rad]."""
-    return np.array([INITIAL_POSE.get(n, 0.0) for n in JOINT_NAMES])
+def initial_pose(robot: str | RobotSpec | None = None) -> np.ndarray:
+    """(n,) the initial pose of ``robot`` (QRIO if None) in its joint-table order [rad]."""
+    return robot_spec(robot).pose()
 
 
 @dataclass
@@ -33,8 +27,8 @@ class Robot:
     Attributes:
         model: The MuJoCo model (its floor tilted to ``frame``).
         frame: The ground plane's frame.
-        qpos_index: (22,) qpos address of each joint in ``JOINT_NAMES`` order.
-        dof_index: (22,) qvel address of each joint in ``JOINT_NAMES`` order.
+        qpos_index: (n,) qpos address of each joint in the robot's joint-table order.
+        dof_index: (n,) qvel address of each joint in the robot's joint-table order.
         trunk: Body id of the trunk ("body" in Table 3.1), where wind acts.
         base: Body id of the waist, the free-floating base.
         sole_sites: Site ids of the left and right sole centres.
@@ -47,18 +41,24 @@ class Robot:
     trunk: int
     base: int
     sole_sites: tuple[int, int]
+    spec: RobotSpec
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
 
     @classmethod
-    def load(cls, slope: float = 0.0) -> "Robot":
-        """Load the QRIO-like model on a plane descending by ``slope`` [rad] along +x."""
+    def load(cls, slope: float = 0.0, robot: str | RobotSpec | None = None) -> "Robot":
+        """Load ``robot``'s model (QRIO if None) on a plane descending by ``slope`` [rad] along +x."""
+        desc = robot_spec(robot)
         frame = GroundFrame.from_slope(slope)
         # Tilt the floor in the spec: a world geom's pose is fixed at compile time, so writing
         # model.geom_quat afterwards would not move it.
-        spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+        spec = mujoco.MjSpec.from_file(str(desc.model_path))
         spec.geom("floor").quat = frame.quat
         model = spec.compile()
-        joints = [model.joint(n).id for n in JOINT_NAMES]
-        for k, name in enumerate(JOINT_NAMES):
+        joints = [model.joint(n).id for n in desc.joint_names]
+        for k, name in enumerate(desc.joint_names):
             if model.actuator(k).name != name:
                 raise AssertionError(f"actuator {k} is {model.actuator(k).name!r}, expected {name!r}")
         return cls(
@@ -66,13 +66,14 @@ class Robot:
             frame=frame,
             qpos_index=np.array([model.jnt_qposadr[j] for j in joints]),
             dof_index=np.array([model.jnt_dofadr[j] for j in joints]),
-            trunk=model.body("body").id,
-            base=model.body("waist").id,
+            trunk=model.body(desc.trunk).id,
+            base=model.body(desc.base).id,
             sole_sites=(model.site("left_sole_site").id, model.site("right_sole_site").id),
+            spec=desc,
         )
 
     def place(self, data: mujoco.MjData, q: np.ndarray) -> None:
-        """Put the robot in pose ``q`` (22,) [rad], soles on the (possibly tilted) ground, at rest."""
+        """Put the robot in pose ``q`` (n,) [rad], soles on the (possibly tilted) ground, at rest."""
         mujoco.mj_resetData(self.model, data)
         data.qpos[self.qpos_index] = q
         mujoco.mj_kinematics(self.model, data)

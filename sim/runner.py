@@ -92,7 +92,7 @@ class Controller(Protocol):
     """Hook that may change the commanded pose at each step (the counterbalance uses it)."""
 
     def command(self, step: int, t: float, q_target: np.ndarray) -> np.ndarray:
-        """The pose to command at step ``step`` (time ``t`` [s]) given the motion's (22,)."""
+        """The pose to command at step ``step`` (time ``t`` [s]) given the motion's (n,)."""
 
     def observe(self, step: int, t: float, record: BalanceRecord, data: mujoco.MjData) -> None:
         """Called after each step with its balance record."""
@@ -180,10 +180,11 @@ class Trace:
     base: np.ndarray | None = None  # (n, 7) waist position and quaternion, world frame
     edge: np.ndarray | None = None  # (n,) bool: on an edge (BalanceRecord.edge)
     sole_tilt: np.ndarray | None = None  # (n, 2) each sole's tilt from the ground [deg]
+    robot: str = "qrio"  # whose joints q_target / q_actual's columns are (sim.robots)
 
     def truncate(self, n: int) -> "Trace":
         """The first ``n`` steps."""
-        kw = {k: (v[:n] if v is not None else None) for k, v in self.__dict__.items()}
+        kw = {k: (v[:n] if v is not None and not isinstance(v, str) else v) for k, v in self.__dict__.items()}
         return Trace(**kw)
 
 
@@ -210,7 +211,7 @@ def count_episodes(flag: np.ndarray) -> int:
 
 
 def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Times (steps,) [s] and targets (steps, 22) [rad] of every control step of ``traj``, its
+    """Times (steps,) [s] and targets (steps, n) [rad] of every control step of ``traj``, its
     last pose held for ``config.tail_s``."""
     steps = int(round((traj.times[-1] + config.tail_s) / dt)) + 1
     t = np.arange(steps) * dt
@@ -218,8 +219,8 @@ def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.n
 
 
 def motion_targets(motion: Motion, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample a motion at every control step: times (steps,) [s] and targets (steps, 22) [rad]."""
-    keys = motion.keyframes(initial_pose())
+    """Sample a motion at every control step: times (steps,) [s] and targets (steps, n) [rad]."""
+    keys = motion.keyframes(initial_pose(motion.robot))
     return sample_targets(Trajectory(keys.times, keys.q, method=config.interp), config, dt)
 
 
@@ -255,7 +256,9 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     """
     choice(engine, ENGINES, "engine")
     config = config or RunConfig()
-    robot = robot or Robot.load(config.slope)
+    robot = robot or Robot.load(config.slope, motion.robot)
+    if motion is not None and robot.name != motion.robot:
+        raise ValueError(f"the motion is for robot {motion.robot}, the loaded robot is {robot.name}")
     if abs(robot.frame.slope - config.slope) > 1e-12:
         raise ValueError(f"robot is on slope {robot.frame.slope!r} but config asks for {config.slope!r}")
     model = robot.model
@@ -274,8 +277,11 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     old_wind, old_density = model.opt.wind.copy(), float(model.opt.density)
     try:
         if rollout_ok and engine != "step":
-            return _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots)
-        return _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero)
+            result = _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots)
+        else:
+            result = _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero)
+        result.trace.robot = robot.name
+        return result
     finally:
         model.opt.wind[:] = old_wind
         model.opt.density = old_density

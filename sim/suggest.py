@@ -28,12 +28,13 @@ import numpy as np
 from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.observer import BOTH_LOADED_N
 from sim.jacobian import JacobianSetup, analytic_jacobian
-from sim.joints import BY_NAME, JOINT_NAMES
 from sim.motion import Motion
 from sim.robot import Robot
+from sim.robots import robot_spec
 from sim.runner import RunConfig, RunResult, run
 
 HEAD = ("neck", "neck_tilt")
+"""QRIO's head joints (a robot's own are its ``role("head")``)."""
 
 
 @dataclass(frozen=True)
@@ -42,11 +43,12 @@ class Demand:
 
     Attributes:
         dp: (p, 2) ZMP corrections, capped at ``max_dp`` [m].
-        jacobians: (p, 2, 22) ZMP Jacobian of every joint, ``JOINT_NAMES`` order [m/rad].
-        q: (p, 22) joint angles at the steps [rad].
+        jacobians: (p, 2, n) ZMP Jacobian of every joint, the robot's joint-table order [m/rad].
+        q: (p, n) joint angles at the steps [rad].
         both_loaded: (p,) both feet carry load (the leg columns do not count then).
         loaded: (p,) 0 left / 1 right: the more loaded foot.
         run: The run.
+        robot: The robot's name (``sim.robots``).
     """
 
     dp: np.ndarray
@@ -55,6 +57,7 @@ class Demand:
     both_loaded: np.ndarray
     loaded: np.ndarray
     run: RunResult
+    robot: str = "qrio"
 
 
 @dataclass(frozen=True)
@@ -71,11 +74,12 @@ class Ranked:
 def demand(motion: Motion, config: RunConfig, settings: CorrectionConfig | None = None) -> Demand:
     """Play ``motion`` and collect its flagged steps' corrections and Jacobians."""
     settings = settings or CorrectionConfig()
-    robot = Robot.load(config.slope)
+    robot = Robot.load(config.slope, motion.robot)
     res = run(motion, config, robot=robot)
     tr = res.trace
     model = robot.model
-    setup = JacobianSetup.create(model, JOINT_NAMES)
+    n = robot.spec.n_joints
+    setup = JacobianSetup.create(model, robot.spec.joint_names, robot.spec)
     feet = (model.body("left_foot").id, model.body("right_foot").id)
     d = mujoco.MjData(model)
     rows = [i for i in np.flatnonzero(tr.flag).tolist() if np.hypot(*tr.correction[i]) > 0.0]
@@ -93,31 +97,35 @@ def demand(motion: Motion, config: RunConfig, settings: CorrectionConfig | None 
         q.append(tr.q_actual[i])
         both.append(min(tr.foot_force[i]) > BOTH_LOADED_N)
         loaded.append(0 if tr.foot_force[i, 0] >= tr.foot_force[i, 1] else 1)
-    return Demand(dp=np.array(dp).reshape(-1, 2), jacobians=np.array(jac).reshape(-1, 2, 22),
-                  q=np.array(q).reshape(-1, 22), both_loaded=np.array(both, dtype=bool),
-                  loaded=np.array(loaded, dtype=int), run=res)
+    return Demand(dp=np.array(dp).reshape(-1, 2), jacobians=np.array(jac).reshape(-1, 2, n),
+                  q=np.array(q).reshape(-1, n), both_loaded=np.array(both, dtype=bool),
+                  loaded=np.array(loaded, dtype=int), run=res, robot=robot.name)
 
 
-def candidate_sets(candidates: tuple[str, ...], max_joints: int) -> list[tuple[str, ...]]:
-    """Every set of 1 .. ``max_joints`` of ``candidates`` (in ``JOINT_NAMES`` order)."""
-    unknown = [j for j in candidates if j not in BY_NAME]
+def candidate_sets(candidates: tuple[str, ...], max_joints: int, robot: str | None = None
+                   ) -> list[tuple[str, ...]]:
+    """Every set of 1 .. ``max_joints`` of ``candidates`` (in ``robot``'s joint-table order)."""
+    names = robot_spec(robot).joint_names
+    unknown = [j for j in candidates if j not in names]
     if unknown:
-        raise ValueError(f"unknown joint(s) {unknown}; valid names are {', '.join(JOINT_NAMES)}")
+        raise ValueError(f"unknown joint(s) {unknown} for robot {robot_spec(robot).name}; valid names "
+                         f"are {', '.join(names)}")
     if not 1 <= max_joints <= len(candidates):
         raise ValueError(f"max_joints must be 1 .. {len(candidates)}, got {max_joints}")
-    ordered = [j for j in JOINT_NAMES if j in candidates]
+    ordered = [j for j in names if j in candidates]
     return [s for k in range(1, max_joints + 1) for s in itertools.combinations(ordered, k)]
 
 
 def score(joints: tuple[str, ...], need: Demand, max_step: float, legs: str = "swing") -> Ranked:
     """The score of one joint set (module docstring); ``legs`` as ``CorrectionConfig.legs``."""
-    cols = np.array([JOINT_NAMES.index(j) for j in joints])
+    table = robot_spec(need.robot)
+    cols = np.array([table.index[j] for j in joints])
     if not len(need.dp):
         return Ranked(joints, 0.0, 0.0, 0.0, 1.0)
     j = need.jacobians[:, :, cols].copy()  # (p, 2, k)
     # the leg columns the loop masks (sim.counterbalance.observer._dq): both legs in double
     # support, else the support leg's ("swing") or the swing leg's ("support")
-    side = np.array([{"left_leg": 0, "right_leg": 1}.get(BY_NAME[n].group, -1) for n in joints])
+    side = np.array([{"left_leg": 0, "right_leg": 1}.get(table.by_name[n].group, -1) for n in joints])
     if (side >= 0).any():
         masked = need.both_loaded[:, None] & (side >= 0)[None, :]
         if legs != "both":
@@ -127,8 +135,7 @@ def score(joints: tuple[str, ...], need: Demand, max_step: float, legs: str = "s
     pinv = np.linalg.pinv(j)  # (p, k, 2)
     dq = np.einsum("pkd,pd->pk", pinv, need.dp)
     achieved = np.einsum("pdk,pk->pd", j, dq)
-    lower = np.array([BY_NAME[n].lower for n in joints])
-    upper = np.array([BY_NAME[n].upper for n in joints])
+    lower, upper = table.lower[cols], table.upper[cols]
     q = need.q[:, cols]
     room = np.where(dq > 0, upper - q, q - lower)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -154,6 +161,8 @@ def rank(need: Demand, sets: list[tuple[str, ...]], max_step: float, legs: str =
                   key=lambda r: (-round(r.score, 9), -r.conditioning, len(r.joints)))
 
 
-def default_candidates() -> tuple[str, ...]:
-    """Every joint but the head's (its mass is too small to move the ZMP)."""
-    return tuple(j for j in JOINT_NAMES if j not in HEAD)
+def default_candidates(robot: str | None = None) -> tuple[str, ...]:
+    """Every joint of ``robot`` (QRIO if None) but the head's (its mass is too small to move the
+    ZMP)."""
+    spec = robot_spec(robot)
+    return tuple(j for j in spec.joint_names if j not in spec.role("head"))

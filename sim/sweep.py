@@ -150,15 +150,15 @@ def motion_of(cell: Cell, motion_xml: str):
     if cell.gait is None:
         from sim.motion import parse_motion
 
-        return parse_motion(motion_xml, source=cell.spec.motion)
-    return _walk(json.dumps(cell.gait, sort_keys=True))
+        return parse_motion(motion_xml, source=cell.spec.motion, robot=cell.spec.robot)
+    return _walk(json.dumps(cell.gait, sort_keys=True), cell.spec.robot)
 
 
-def _walk(gait_json: str):
+def _walk(gait_json: str, robot: str = "qrio"):
     from sim.gait.generator import make_walk
     from sim.gait.plan import GaitParams
 
-    return make_walk(GaitParams(**json.loads(gait_json))).motion
+    return make_walk(GaitParams(**json.loads(gait_json)), robot).motion
 
 
 def run_cell(kind: str, spec: dict, gait: dict | None, motion_xml: str) -> dict:

@@ -9,19 +9,21 @@ import os
 import numpy as np
 
 from sim import files
-from sim.joints import JOINT_NAMES
+from sim.robots import robot_spec
 from sim.runner import Trace
 
 
-def trace_columns() -> list[str]:
-    """Column names of :func:`write_trace_csv`, in order."""
+def trace_columns(robot: str | None = None) -> list[str]:
+    """Column names of :func:`write_trace_csv`, in order, for ``robot``'s joints (QRIO if None);
+    the joint columns name the robot's joints, so a trace says whose it is."""
+    names = robot_spec(robot).joint_names
     cols = ["t", "zmp_x", "zmp_y", "zmp_simple_x", "zmp_simple_y", "com_x", "com_y", "com_z",
             "cop_x", "cop_y", "margin", "fzmp_x", "fzmp_y", "fzmp_margin", "flag",
             "correction_x", "correction_y", "force_left", "force_right", "flat_left", "flat_right",
             "trunk_x", "trunk_y", "trunk_z", "base_x", "base_y", "base_z", "base_qw", "base_qx",
             "base_qy", "base_qz", "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax",
             "edge", "tilt_left", "tilt_right"]
-    cols += [f"target_{n}" for n in JOINT_NAMES] + [f"actual_{n}" for n in JOINT_NAMES]
+    cols += [f"target_{n}" for n in names] + [f"actual_{n}" for n in names]
     return cols
 
 
@@ -46,7 +48,7 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
 
     def rows(fh) -> None:
         w = csv.writer(fh)
-        w.writerow(trace_columns())
+        w.writerow(trace_columns(trace.robot))
         for i in range(len(trace.t)):
             row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
                    trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),

@@ -528,7 +528,7 @@ def test_the_openapi_document_describes_the_answers(client):
     r = client.put("/api/settings", json={"alpha": 2})
     assert r.status_code == 422 and isinstance(r.json()["detail"], str)
     ops = {(m, p): op for p, item in doc["paths"].items() for m, op in item.items()}
-    assert len(ops) == 26
+    assert len(ops) == 30  # 26, then /api/robots, /api/robots/{name}, and a motion's Webots file (GET, PUT)
     for (method, path), op in ops.items():
         ok = [c for c in op["responses"] if c.startswith("2")]
         assert ok and all(op["responses"][c].get("content") for c in ok), (method, path)

@@ -4,7 +4,7 @@ generated requests (``EXAMPLES`` each, a fixed derandomised seed) against a real
 no server error, a documented status code, a documented content type and headers, a body that
 fits the documented schema.
 
-It covers the operations listed in ``OPERATIONS`` (all 26 the server documents; a test checks
+It covers the operations listed in ``OPERATIONS`` (all 30 the server documents; a test checks
 the two lists agree).
 """
 
@@ -31,6 +31,7 @@ OPERATIONS = [
     "GET /api/session", "PUT /api/session", "POST /api/jobs", "GET /api/jobs", "GET /api/jobs/{job_id}",
     "POST /api/jobs/{job_id}/cancel", "GET /api/jobs/{job_id}/events", "GET /api/jobs/{job_id}/frame",
     "GET /api/jobs/{job_id}/frames", "GET /api/jobs/{job_id}/trace", "GET /api/jobs/{job_id}/files/{name}",
+    "GET /api/robots", "GET /api/robots/{name}", "GET /api/motions/{name}/webots", "PUT /api/motions/{name}/webots",
 ]
 
 

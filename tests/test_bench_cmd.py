@@ -8,7 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["mj_step_per_s", "mj_step_bare_per_s", "regular_ratio", "regular_ratio_bare", "learning_ratio",
         "batch_speedup", "batch_steps_per_s", "run_memory_mb", "exp1_wall_s", "all_experiments_wall_s",
-        "view_fps", "api_p99_ms", "api_load"]
+        "view_fps", "api_p99_ms", "api_load", "robot"]
 
 
 def test_bench_quick_prints_every_key_as_json():
@@ -18,7 +18,8 @@ def test_bench_quick_prints_every_key_as_json():
     figures = json.loads(out.stdout)
     assert list(figures) == KEYS
     assert set(figures["learning_ratio"]) == {"analytic", "rollout"}
-    flat = [v for k, v in figures.items() if k not in ("learning_ratio", "api_load", "run_memory_mb")]
+    assert figures["robot"] == "qrio"
+    flat = [v for k, v in figures.items() if k not in ("learning_ratio", "api_load", "run_memory_mb", "robot")]
     flat += list(figures["learning_ratio"].values()) + list(figures["run_memory_mb"].values())
     assert set(figures["run_memory_mb"]) == {"walk", "long_60s"}
     assert all(isinstance(v, (int, float)) and v > 0 for v in flat)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.interpolate import Trajectory
-from sim.joints import JOINT_INDEX
+from sim.robots import robot_spec
 from sim.motion import Motion
 
 PLOT_DT = 0.01
@@ -226,13 +226,12 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
                 interp: str = "simple", dt: float = CURVE_DT) -> Chart:
     """The joint's commanded curve through the whole motion [rad] with SEQ ``seq``'s via points
     marked (every time that SEQ is played), and via point ``index`` highlighted."""
-    from sim.robot import initial_pose
-
-    if joint not in JOINT_INDEX:
-        raise ValueError(f"unknown joint {joint!r}")
-    keys = motion.keyframes(initial_pose())
+    robot = robot_spec(motion.robot)
+    if joint not in robot.index:
+        raise ValueError(f"unknown joint {joint!r} for robot {robot.name}")
+    keys = motion.keyframes(robot.pose())
     traj = Trajectory(keys.times, keys.q, method=interp)
-    k = JOINT_INDEX[joint]
+    k = robot.index[joint]
     grid = np.arange(0.0, float(keys.times[-1]) + dt / 2, dt)
     chosen: list[float] = []
     row = 1  # keyframe 0 is the initial pose

@@ -38,20 +38,13 @@ class RobotScene:
     Args:
         server: The viser server.
         slope: Ground slope [rad] (downhill along +x).
+        robot: Which robot (``sim.robots``; QRIO if None).
     """
 
-    def __init__(self, server: viser.ViserServer, slope: float = 0.0) -> None:
-        from mjviser import ViserMujocoScene
-        from mjviser.conversions import get_body_name
-
+    def __init__(self, server: viser.ViserServer, slope: float = 0.0, robot: str | None = None) -> None:
         self.server = server
-        self.robot = Robot.load(slope)
-        self.data = mujoco.MjData(self.robot.model)
-        self.mj = ViserMujocoScene(server, self.robot.model, num_envs=1)
-        self.mj.camera_tracking_enabled = False
-        floor = self.robot.model.geom("floor")
-        self._floor_name = f"/fixed_bodies/{get_body_name(self.robot.model, floor.bodyid[0])}/floor"
-        self._soles = [self.robot.model.geom(n).id for n in ("left_sole", "right_sole")]
+        self.mj = None
+        self._load(Robot.load(slope, robot))
         self.updates = 0
         """Scene updates sent (one ``server.atomic()`` block each)."""
         s = server.scene
@@ -75,7 +68,6 @@ class RobotScene:
                                            thickness=0.0015)
         # the ghost: another run's robot as a light stick figure (its links' origins joined to
         # their parents', its soles' outlines), posed in step with the run shown
-        self.ghost_data = mujoco.MjData(self.robot.model)
         self.h_ghost = s.add_line_segments("/ghost", np.zeros((1, 2, 3)), GHOST_COLOR, thickness=0.008,
                                            visible=False)
         self._ghost: np.ndarray | None = None  # segments to send with the next update
@@ -83,6 +75,34 @@ class RobotScene:
                                    head_radius=0.012, head_length=0.025, visible=False)
         self._push: np.ndarray | None = None
         self.pose(self._initial())
+
+    def _load(self, robot: Robot) -> None:
+        """Show ``robot``: its model's geometry in the scene (replacing the previous robot's)."""
+        from mjviser import ViserMujocoScene
+        from mjviser.conversions import get_body_name
+
+        if self.mj is not None:
+            _remove_geometry(self.mj)
+        self.robot = robot
+        self.data = mujoco.MjData(robot.model)
+        self.ghost_data = mujoco.MjData(robot.model)
+        self.mj = ViserMujocoScene(self.server, robot.model, num_envs=1)
+        self.mj.camera_tracking_enabled = False
+        floor = robot.model.geom("floor")
+        self._floor_name = f"/fixed_bodies/{get_body_name(robot.model, floor.bodyid[0])}/floor"
+        self._soles = [robot.model.geom(n).id for n in ("left_sole", "right_sole")]
+
+    @property
+    def robot_name(self) -> str:
+        return self.robot.name
+
+    def set_robot(self, name: str) -> None:
+        """Show robot ``name`` (on the current slope) in its initial pose; a no-op if shown."""
+        if name == self.robot.name:
+            return
+        self._load(Robot.load(self.robot.frame.slope, name))
+        self.pose(self._initial())
+        self.show(None)
 
     # -- environment ----------------------------------------------------------------------------
 
@@ -94,7 +114,7 @@ class RobotScene:
         """Tilt the ground (and the frame overlays are drawn in)."""
         if abs(float(slope) - self.robot.frame.slope) < 1e-12:
             return
-        robot = Robot.load(slope)
+        robot = Robot.load(slope, self.robot.name)
         self.robot = robot
         self.data = mujoco.MjData(robot.model)
         self.server.scene.add_grid(self._floor_name, infinite_grid=True, fade_distance=50.0,
@@ -104,12 +124,11 @@ class RobotScene:
     # -- posing ---------------------------------------------------------------------------------
 
     def _initial(self) -> np.ndarray:
-        from sim.robot import initial_pose
-        return initial_pose()
+        return self.robot.spec.pose()
 
     def pose(self, q: Sequence[float], trunk: Sequence[float] | None = None,
              base: Sequence[float] | None = None) -> None:
-        """Pose the model's data (not yet shown): joints ``q`` (22,), and the waist at ``base``
+        """Pose the model's data (not yet shown): joints ``q`` (n,), and the waist at ``base``
         (7,: world position and quaternion) when the trace has it, else the trunk CoM at
         ``trunk`` (ground frame) with the waist upright."""
         if base is not None and all(np.isfinite(base)):
@@ -124,7 +143,7 @@ class RobotScene:
             mujoco.mj_kinematics(self.robot.model, self.data)
 
     def ghost_segments(self, q: Sequence[float], base: Sequence[float]) -> np.ndarray:
-        """(k, 2, 3) the ghost's stick figure for joints ``q`` (22,) and waist ``base`` (7,),
+        """(k, 2, 3) the ghost's stick figure for joints ``q`` (n,) and waist ``base`` (7,),
         world frame [m]: each link's origin joined to its parent's, each sole's outline."""
         model, d = self.robot.model, self.ghost_data
         d.qpos[:7] = base
@@ -227,3 +246,17 @@ class RobotScene:
             self.h_trail.visible = True
         else:
             self.h_trail.visible = False
+
+
+def _remove_geometry(mj) -> None:
+    """Take a ``ViserMujocoScene``'s robot geometry out of the scene. mjviser has no public
+    call for it; this is the removal half of its ``rebuild_visual_handles``."""
+    with mj._update_lock:
+        for group in mj._mesh_groups:
+            group.handle.remove()
+        mj._mesh_groups.clear()
+        for handles in (mj._fixed_geom_handles, mj._fixed_site_handles, mj.site_handles_by_group):
+            for handle in handles.values():
+                handle.remove()
+            handles.clear()
+        mj._clear_hull_handles()

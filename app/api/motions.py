@@ -1,18 +1,21 @@
 """/api/motions: list, read (JSON with an ETag), write whole, edit, add or remove a via point,
-copy, XML."""
+copy, XML, Webots .motion."""
 
 from __future__ import annotations
 
 import logging
 from typing import Annotated, Any
 
-from fastapi import Header, Path, Request, Response
+from fastapi import Header, Path, Query, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
 from app.api.deps import SessionDep, router
+from sim.robots import ROBOT_NAMES
+
 from app.api.schemas import Deleted, MotionData, errors
+from app.errors import InvalidInput
 from app.motion_json import motion_from_data, motion_to_data
 from app.storage import NAME_PATTERN, NAME_REGEX, StoredMotion, check_name
 
@@ -54,6 +57,8 @@ class MotionBody(BaseModel):
     """A whole motion, as ``GET /api/motions/{name}`` gives it (extra fields are ignored)."""
 
     model_config = ConfigDict(extra="ignore", strict=True)
+    robot: str | None = Field(None, description="the robot the motion is for (default qrio)",
+                              json_schema_extra={"enum": list(ROBOT_NAMES)})
     joints: list[str]
     sequences: list[SequenceBody]
     play: list[PlayItemBody] | None = None
@@ -192,3 +197,44 @@ async def put_xml(name: Name, request: Request, session: SessionDep, response: R
                                               if_match=if_match, if_none_match=if_none_match)
     return _answer(response, stored, created)
 
+
+
+@api.get("/{name}/webots", summary="Download the motion as a Webots .motion file",
+         response_class=Response,
+         responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}},
+                          "description": "the motion in Webots' format (its robot's motor names)"},
+                    **errors(404, 422)})
+def get_webots(name: Name, session: SessionDep) -> Response:
+    from sim.motion.webots import webots_motion_bytes
+
+    stored = session.storage.read_motion(name)
+    return Response(webots_motion_bytes(stored.motion), media_type="text/plain",
+                    headers={"Content-Disposition": f'attachment; filename="{stored.name}.motion"'})
+
+
+@api.put("/{name}/webots", summary="Upload a Webots .motion file (raw body; stored as Figure 4.1 XML)",
+         response_model=MotionData,
+         responses={201: {"model": MotionData, "description": "created"}, **errors(400, 412, 413, 422)},
+         openapi_extra={"requestBody": {"required": True,
+                                        "content": {"text/plain": {"schema": {"type": "string"}}}}})
+async def put_webots(name: Name, request: Request, session: SessionDep, response: Response,
+                     robot: Annotated[str | None, Query(description="the robot (default: the one whose "
+                                                        "motor names the header uses)",
+                                                        json_schema_extra={"enum": list(ROBOT_NAMES)})] = None,
+                     if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
+    from sim.motion.webots import parse_webots_motion
+
+    check_name(name)
+    if robot is not None and robot not in ROBOT_NAMES:
+        raise InvalidInput(f"robot: unknown robot {robot!r}; robots are {', '.join(ROBOT_NAMES)}",
+                           field="robot")
+    try:
+        raw = await request.body()
+    except ClientDisconnect:
+        LOG.warning("PUT /api/motions/%s/webots: the client disconnected before the body arrived; "
+                    "nothing written", name)
+        return Response(status_code=400)
+    motion = await run_in_threadpool(parse_webots_motion, raw, robot=robot, source=f"{name}.motion")
+    stored, created = await run_in_threadpool(session.storage.save_motion, name, motion,
+                                              if_match=if_match, if_none_match=if_none_match)
+    return _answer(response, stored, created)

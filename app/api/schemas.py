@@ -103,9 +103,27 @@ class Environment(BaseModel):
 
 
 class SessionState(BaseModel):
+    robot: str = Field(description="the robot of the session's motion (see /api/robots)")
     motion: str
     environment: Environment
     settings: Settings  # type: ignore[valid-type]
+
+
+class JointState(BaseModel):
+    name: str
+    group: str = Field(description="limb group")
+    motion: str = Field(description="what the joint does, e.g. 'Left hip pitch'")
+    lower: float = Field(description="lower limit [rad]")
+    upper: float = Field(description="upper limit [rad]")
+    webots_motor: str = Field(description="the joint's motor in Webots' .motion files")
+
+
+class RobotState(BaseModel):
+    name: str
+    title: str
+    joints: list[JointState] = Field(description="the joint table, in the order of every joint array")
+    initial_pose: dict[str, float] = Field(description="joint -> angle [rad] of the pose runs start from")
+    presets: list[str] = Field(description="its experiment presets")
 
 
 class WorkerState(BaseModel):
@@ -149,6 +167,7 @@ class MotionData(BaseModel):
     template: bool
     edited: bool
     etag: str
+    robot: str = Field(description="the robot the motion is for (GLOBAL_DEF's robot attribute)")
     joints: list[str]
     sequences: list[SequenceData]
     play: list[PlayItemData] | None
@@ -187,6 +206,7 @@ class Job(BaseModel):
     kind: str
     motion: str
     preset: str | None
+    robot: str = Field(description="the robot the job ran on")
     state: Literal[ACTIVE_STATES + TERMINAL_STATES]  # type: ignore[valid-type]
     progress: Progress
     summary: RunSummary | None  # type: ignore[valid-type]

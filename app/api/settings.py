@@ -12,10 +12,13 @@ from pydantic import BaseModel, Field
 
 from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 
+from sim.robots import ROBOT_NAMES, robot_spec
+
 from app.storage import NAME_REGEX
 from app.api.deps import SessionDep, given_fields, router
 from app.api.schemas import STRICT as _STRICT
-from app.api.schemas import Environment, SessionState, Settings, SettingsBody, errors
+from app.api.schemas import Environment, RobotState, SessionState, Settings, SettingsBody, errors
+from app.errors import InvalidInput, NotFound
 
 api = router(prefix="/api", tags=["session"])
 
@@ -51,9 +54,38 @@ class EnvironmentBody(BaseModel):
 
 
 class SessionBody(BaseModel):
+    """What to load: a motion (the session's robot becomes the motion's), or a robot (its stand
+    motion is loaded; the corrected joints become its torso's if they are not its joints)."""
+
     model_config = _STRICT
-    motion: str = Field(description="the motion the session works on",
-                        json_schema_extra={"pattern": NAME_REGEX})
+    motion: str | None = Field(None, description="the motion the session works on",
+                               json_schema_extra={"pattern": NAME_REGEX})
+    robot: str | None = Field(None, description="switch to this robot (see /api/robots)",
+                              json_schema_extra={"enum": list(ROBOT_NAMES)})
+
+
+def robot_state(name: str) -> dict[str, Any]:
+    from sim.experiments import presets
+
+    spec = robot_spec(name)
+    return {"name": spec.name, "title": spec.title,
+            "joints": [{"name": j.name, "group": j.group, "motion": j.motion, "lower": j.lower,
+                        "upper": j.upper, "webots_motor": spec.webots_motors.get(j.name, j.name)}
+                       for j in spec.joints],
+            "initial_pose": dict(spec.initial_pose), "presets": list(presets(name))}
+
+
+@api.get("/robots", response_model=list[RobotState], summary="The robots and their joint tables")
+def get_robots() -> list[dict[str, Any]]:
+    return [robot_state(r) for r in ROBOT_NAMES]
+
+
+@api.get("/robots/{name}", response_model=RobotState, responses=errors(404, 422),
+         summary="One robot's joint table")
+def get_robot(name: str) -> dict[str, Any]:
+    if name not in ROBOT_NAMES:
+        raise NotFound(f"robot {name!r} not found; robots are {', '.join(ROBOT_NAMES)}")
+    return robot_state(name)
 
 
 @api.get("/settings", response_model=Settings, summary="Correction settings")
@@ -84,7 +116,17 @@ def get_session_state(session: SessionDep) -> dict[str, Any]:
 
 
 @api.put("/session", response_model=SessionState, responses=errors(404, 413, 422),
-         summary="Load a motion into the session")
+         summary="Load a motion (or a robot) into the session")
 def put_session_state(body: SessionBody, session: SessionDep) -> dict[str, Any]:
-    session.load_motion(body.motion)
+    if body.motion is None and body.robot is None:
+        raise InvalidInput("give a motion or a robot to load", field="motion")
+    if body.motion is not None:
+        if body.robot is not None and session.storage.exists(body.motion):
+            robot = session.storage.read_motion(body.motion).motion.robot
+            if robot != body.robot:
+                raise InvalidInput(f"robot: motion {body.motion!r} is for robot {robot}, not "
+                                   f"{body.robot}", field="robot")
+        session.load_motion(body.motion)
+    else:
+        session.set_robot(body.robot)
     return session.to_dict()

@@ -13,7 +13,7 @@ from typing import Any
 
 from sim.checks import SpecError, choice, flag, integer, non_negative, number, with_changes
 from sim.interpolate import METHODS
-from sim.joints import BY_NAME, JOINT_NAMES
+from sim.robots import all_joint_names, robot_spec
 
 JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout",
                   "regression-analytic", "regression-rollout")
@@ -41,8 +41,9 @@ class CorrectionConfig:
     """Settings of the ZMP Jacobian Counterbalance (thesis section 4.4) and of the motion's
     interpolation. ``describe()`` gives each field's one-line meaning (the API's schema)."""
 
-    joints: tuple[str, ...] = _opt(("back_1", "back_2"), "joints used for correction (Table 3.3 names)",
-                                   minItems=1, uniqueItems=True, items={"enum": list(JOINT_NAMES)})
+    joints: tuple[str, ...] = _opt(("back_1", "back_2"), "joints used for correction (names of the "
+                                   "robot's joint table; QRIO's are Table 3.3's)",
+                                   minItems=1, uniqueItems=True, items={"enum": sorted(all_joint_names())})
     alpha: float = _opt(0.5, "fraction of each correction taken, in (0, 1] (section 4.4.2)",
                         exclusiveMinimum=0, maximum=1)
     zeta: float = _opt(0.002, "below this |dp| [m] the full correction is taken", **_upto(1.0))
@@ -87,10 +88,12 @@ class CorrectionConfig:
         joints = tuple(joints)
         if not joints:
             raise SpecError("joints: choose at least one joint for correction", field="joints")
+        known = all_joint_names()
         for name in joints:
-            if not isinstance(name, str) or name not in BY_NAME:
-                raise SpecError(f"joints: unknown joint {name!r} (valid names are those of Table 3.3: "
-                                f"{', '.join(JOINT_NAMES[:4])}, ...)", field="joints")
+            if not isinstance(name, str) or name not in known:
+                names = robot_spec().joint_names
+                raise SpecError(f"joints: unknown joint {name!r} (valid names are those of the robots' "
+                                f"joint tables: {', '.join(names[:4])}, ...)", field="joints")
         if len(set(joints)) != len(joints):
             raise SpecError("joints: a joint is listed twice", field="joints")
         object.__setattr__(self, "joints", joints)

@@ -111,16 +111,17 @@ class CounterbalanceResult:
 class _Player:
     """Plays trajectories on one loaded robot with an ``Observer`` watching each run."""
 
-    def __init__(self, config: RunConfig | None, settings: CorrectionConfig | None, monitor: Monitor | None) -> None:
+    def __init__(self, config: RunConfig | None, settings: CorrectionConfig | None, monitor: Monitor | None,
+                 robot: str | None = None) -> None:
         self.settings = settings = settings or CorrectionConfig()
         self.config = config = config or RunConfig(interp=settings.interp)
         if config.interp != settings.interp:
             raise ValueError(f"the run's interpolation {config.interp!r} is not the settings' "
                              f"{settings.interp!r}")
         self.monitor = monitor
-        self.robot = Robot.load(config.slope)
+        self.robot = Robot.load(config.slope, robot)
         self.dt = float(self.robot.model.opt.timestep)
-        self.setup = JacobianSetup.create(self.robot.model, settings.joints)
+        self.setup = JacobianSetup.create(self.robot.model, settings.joints, self.robot.spec)
 
     def play(self, trajectory: Trajectory, *, learn: bool, live: bool = False, alpha: float | None = None,
              table: JacobianTable | None = None) -> tuple[RunResult, Observer]:
@@ -157,7 +158,7 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
 
     ``monitor`` (``sim.runner.Monitor``) watches every run the loop makes, in order; ``progress``
     is told the iteration before each run starts, so whatever labels the runs is right."""
-    player = _Player(config, settings, monitor)
+    player = _Player(config, settings, monitor, motion.robot)
     settings, dt, setup = player.settings, player.dt, player.setup
     progress = progress or (lambda *a, **k: None)
     k = len(setup.joints)
@@ -197,10 +198,10 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
             corr = single_support_legs(corr, comp_run.trace.flat, comp.leg_columns, dt)
         if mode == "only":
             corr = none
-        new_traj = merge(cur.trajectory, corr, settings.width, settings.max_total)
+        new_traj = merge(cur.trajectory, corr, settings.width, settings.max_total, motion.robot)
         held = (comp.corrections(settings.lean_alpha, table)[1] if mode != "off" else np.zeros(k))
         if mode != "off":
-            new_traj = lean(new_traj, setup.joints, held)
+            new_traj = lean(new_traj, setup.joints, held, motion.robot)
         new_motion, new_traj = as_played(new_traj, spans, motion)
         update, obs = play(new_traj, iteration=index, episodes=cur.summary.fzmp_episodes)
         # Kept if it does not fall, or, when the motion it corrects fell, if it falls later.
@@ -270,7 +271,7 @@ class LearnResult:
 def learn(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None, *,
           progress: ProgressFn | None = None, monitor: Monitor | None = None) -> LearnResult:
     """The learning run: play ``motion`` and store (q_a, J) every ``sample_dt`` (section 4.4.1)."""
-    player = _Player(config, settings, monitor)
+    player = _Player(config, settings, monitor, motion.robot)
     traj, _ = motion_trajectory(motion, player.settings.interp)
     result, obs = player.play(traj, learn=True)
     if progress is not None:

@@ -11,7 +11,6 @@ from mujoco import rollout as mj_rollout
 
 from sim.counterbalance.config import CorrectionConfig
 from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
-from sim.joints import BY_NAME
 from sim.engine.rollout import STATE
 from sim.robot import Robot
 from sim.sensors import CONTACT_SLOTS, SensorLayout, has_balance_sensors
@@ -37,7 +36,7 @@ class JacobianTable:
     """(q_a, J) pairs of a learning run; read by the nearest q_a (squared joint distance) or, with
     ``regression``, by locally weighted linear regression over the entries near q (thesis 7.2)."""
 
-    keys: np.ndarray  # (n, 22) [rad]
+    keys: np.ndarray  # (entries, joints) [rad]
     jacobians: np.ndarray  # (n, 2, k) [m/rad]
     regression: bool = False
 
@@ -232,7 +231,7 @@ class FlaggedSteps:
     """
 
     times: np.ndarray  # (p,) [s] of the step after each flagged one (where a correction acts)
-    q: np.ndarray  # (p, 22) joint angles [rad]
+    q: np.ndarray  # (p, joints) joint angles [rad]
     dp: np.ndarray  # (p, 2) ZMP correction, capped at max_dp [m]
     norm: np.ndarray  # (p,) |dp| before the cap [m]
     loaded: np.ndarray  # (p,) 0 left / 1 right: the more loaded foot
@@ -268,9 +267,9 @@ class Observer:
         self._live_dq: list[np.ndarray] = []
         self.pending: np.ndarray | None = None
         self.leg_columns = np.array([k for k, name in enumerate(setup.joints)
-                                     if BY_NAME[name].group.endswith("_leg")], dtype=int)
+                                     if robot.spec.by_name[name].group.endswith("_leg")], dtype=int)
         self.side_columns = tuple(np.array([k for k, name in enumerate(setup.joints)
-                                            if BY_NAME[name].group == f"{side}_leg"], dtype=int)
+                                            if robot.spec.by_name[name].group == f"{side}_leg"], dtype=int)
                                   for side in ("left", "right"))
 
     def command(self, step, t, q_target):
@@ -363,10 +362,10 @@ class Observer:
             self.observe(i, float(tr.t[i]), record, d)
 
     def flagged(self) -> FlaggedSteps:
-        k = len(self.setup.joints)
+        k, n = len(self.setup.joints), self.robot.qpos_index.size
         rows = self._rows
         return FlaggedSteps(
-            times=np.array([r[0] for r in rows]), q=np.array([r[1] for r in rows]).reshape(-1, 22),
+            times=np.array([r[0] for r in rows]), q=np.array([r[1] for r in rows]).reshape(-1, n),
             dp=np.array([r[2] for r in rows]).reshape(-1, 2), norm=np.array([r[3] for r in rows]),
             loaded=np.array([r[4] for r in rows], dtype=int),
             both_loaded=np.array([r[5] for r in rows], dtype=bool),
@@ -374,7 +373,8 @@ class Observer:
 
     def new_table(self) -> JacobianTable:
         k = len(self.setup.joints)
-        return JacobianTable(regression=self.cfg.regression, keys=np.array(self.keys).reshape(-1, 22),
+        n = self.robot.qpos_index.size
+        return JacobianTable(regression=self.cfg.regression, keys=np.array(self.keys).reshape(-1, n),
                              jacobians=np.array(self.jacs).reshape(-1, 2, k))
 
     def raw_corrections(self, alpha: float, table: JacobianTable | None) -> np.ndarray:

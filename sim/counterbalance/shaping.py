@@ -10,23 +10,20 @@ import numpy as np
 from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.observer import Corrections
 from sim.interpolate import Trajectory
-from sim.joints import BY_NAME, JOINT_NAMES
 from sim.motion import Motion, PlayItem, Sequence, motion_to_bytes, parse_motion
-from sim.robot import initial_pose
-
-_LOWER = np.array([BY_NAME[n].lower for n in JOINT_NAMES])
-_UPPER = np.array([BY_NAME[n].upper for n in JOINT_NAMES])
+from sim.robots import RobotSpec, robot_spec
 
 
 def motion_trajectory(motion: Motion, interp: str = "simple") -> tuple[Trajectory, tuple]:
-    """The whole-body trajectory of a motion from the initial pose, and its played spans."""
-    keys = motion.keyframes(initial_pose())
+    """The whole-body trajectory of a motion from its robot's initial pose, and its played spans."""
+    keys = motion.keyframes(robot_spec(motion.robot).pose())
     return Trajectory(keys.times, keys.q, method=interp), keys.spans
 
 
-def limits(q: np.ndarray) -> np.ndarray:
-    """``q`` (..., 22) [rad] clipped to Table 3.3's limits."""
-    return np.clip(q, _LOWER, _UPPER)
+def limits(q: np.ndarray, robot: str | RobotSpec | None = None) -> np.ndarray:
+    """``q`` (..., n) [rad] clipped to the robot's joint limits (QRIO's Table 3.3 if None)."""
+    spec = robot_spec(robot)
+    return np.clip(q, spec.lower, spec.upper)
 
 
 def shape(corr: Corrections, settings: CorrectionConfig, dt: float) -> Corrections:
@@ -52,7 +49,8 @@ def single_support_legs(corr: Corrections, flat: np.ndarray, leg_columns: np.nda
     return Corrections(corr.joints, corr.times, offsets)
 
 
-def merge(traj: Trajectory, corr: Corrections, width: float = 0.0, cap: float = math.inf) -> Trajectory:
+def merge(traj: Trajectory, corr: Corrections, width: float = 0.0, cap: float = math.inf,
+          robot: str | RobotSpec | None = None) -> Trajectory:
     """MG -> MG': Figure B.3's adjustment with the correction via points, within joint limits.
 
     With ``width`` > 0 [s] each correction is also spread over the motion's own via points
@@ -62,7 +60,8 @@ def merge(traj: Trajectory, corr: Corrections, width: float = 0.0, cap: float = 
     """
     if len(corr.times) == 0:
         return traj
-    cols = [JOINT_NAMES.index(j) for j in corr.joints]
+    spec = robot_spec(robot)
+    cols = [spec.index[j] for j in corr.joints]
     keep = corr.times < traj.times[-1]
     tc, off = corr.times[keep], corr.offsets[keep]
     if len(tc) == 0:
@@ -75,27 +74,32 @@ def merge(traj: Trajectory, corr: Corrections, width: float = 0.0, cap: float = 
         d = np.abs(traj.times[:, None] - tc[None, :])  # (m, p)
         w = np.where(d < width, 0.5 * (1 + np.cos(np.pi * d / width)), 0.0)
         values[:, cols] += np.clip(w @ off, -cap, cap)
-        base = Trajectory(traj.times, limits(values), method=traj.method)
+        base = Trajectory(traj.times, limits(values, spec), method=traj.method)
         dc = np.abs(tc[:, None] - tc[None, :])
         share = np.where(dc < width, 0.5 * (1 + np.cos(np.pi * dc / width)), 0.0)
         off = np.clip(share @ off, -cap, cap) - base.sample(tc)[:, cols] + traj.sample(tc)[:, cols]
     dq = np.zeros((len(tc), traj.values.shape[1]))
     dq[:, cols] = off
     adjusted = base.adjust(tc, dq)
-    return Trajectory(adjusted.times, limits(adjusted.values), method=traj.method)
+    return Trajectory(adjusted.times, limits(adjusted.values, spec), method=traj.method)
 
 
-def lean(traj: Trajectory, joints: tuple[str, ...], offset: np.ndarray) -> Trajectory:
+def lean(traj: Trajectory, joints: tuple[str, ...], offset: np.ndarray,
+         robot: str | RobotSpec | None = None) -> Trajectory:
     """``traj`` with a constant ``offset`` (k,) [rad] on ``joints`` at every via point, t = 0
     included, within joint limits: a held posture change (``CorrectionConfig.lean``)."""
+    spec = robot_spec(robot)
     values = traj.values.copy()
-    values[:, [JOINT_NAMES.index(j) for j in joints]] += offset
-    return Trajectory(traj.times, limits(values), method=traj.method)
+    values[:, [spec.index[j] for j in joints]] += offset
+    return Trajectory(traj.times, limits(values, spec), method=traj.method)
 
 
 def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
-    """A Figure 4.1 motion of ``traj``: one SEQ per played SEQ instance, all 22 joints, and a
-    START_POSE for the joints whose t = 0 value is not the initial pose (a held lean)."""
+    """A Figure 4.1 motion of ``traj`` for ``template``'s robot: one SEQ per played SEQ instance,
+    all its joints, and a START_POSE for the joints whose t = 0 value is not the initial pose
+    (a held lean)."""
+    spec = robot_spec(template.robot)
+    names = spec.joint_names
     times, values = traj.times, traj.values
     seqs, play_ids = [], []
     count: dict[str, int] = {}
@@ -104,13 +108,13 @@ def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
         sid = span.seq if count[span.seq] == 1 else f"{span.seq}_{count[span.seq]}"
         sel = (times > span.t_start + 1e-9) & (times <= span.t_end + 1e-9)
         rel = tuple(float(round(t - span.t_start, 9)) for t in times[sel])
-        vals = {name: tuple(float(v) for v in values[sel, k]) for k, name in enumerate(JOINT_NAMES)}
+        vals = {name: tuple(float(v) for v in values[sel, k]) for k, name in enumerate(names)}
         seqs.append(Sequence.explicit(sid, rel, vals, comment=template.sequence(span.seq).comment))
         play_ids.append(sid)
-    q0 = initial_pose()
-    start = {name: float(values[0, k]) for k, name in enumerate(JOINT_NAMES) if values[0, k] != q0[k]}
-    return Motion(joints=JOINT_NAMES, sequences=tuple(seqs), play=tuple(PlayItem(s) for s in play_ids),
-                  start_pose=start or None)
+    q0 = spec.pose()
+    start = {name: float(values[0, k]) for k, name in enumerate(names) if values[0, k] != q0[k]}
+    return Motion(joints=names, sequences=tuple(seqs), play=tuple(PlayItem(s) for s in play_ids),
+                  start_pose=start or None, robot=spec.name)
 
 
 def as_played(traj: Trajectory, spans, template: Motion) -> tuple[Motion, Trajectory]:

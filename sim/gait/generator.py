@@ -22,11 +22,10 @@ import mujoco
 import numpy as np
 
 from sim.gait.ik import solve_plan
-from sim.gait.plan import GaitParams, GaitPlan, plan_walk, static_com
+from sim.gait.plan import GaitParams, GaitPlan, _smooth, plan_walk, static_com
 from sim.gait.preview import preview_gains, track
-from sim.joints import JOINT_NAMES
 from sim.motion import Motion, PlayItem, Sequence, motion_to_bytes
-from sim.robot import Robot, initial_pose
+from sim.robot import Robot
 
 DECIMALS = 5
 
@@ -39,7 +38,7 @@ class Walk:
         motion: The motion in Figure 4.1 form.
         plan: The footstep plan it came from.
         com: (n, 3) planned CoM [m].
-        q: (n, 22) IK joint angles at the plan's samples [rad].
+        q: (n, joints) IK joint angles at the plan's samples [rad].
         ik_error: Worst IK task error [m].
     """
 
@@ -59,10 +58,10 @@ def _rest_geometry(robot: Robot, q0: np.ndarray) -> tuple[float, float, float]:
     return float(sole[0]), float(com[0]), float(com[2])
 
 
-def make_walk(params: GaitParams) -> Walk:
-    """Generate the walk of ``params`` (deterministic)."""
-    robot = Robot.load()
-    q0 = initial_pose()
+def make_walk(params: GaitParams, robot: str | None = None) -> Walk:
+    """Generate the walk of ``params`` for ``robot`` (QRIO if None; deterministic)."""
+    robot = Robot.load(0.0, robot)
+    q0 = robot.spec.pose()
     sole_x, com_x0, com_z0 = _rest_geometry(robot, q0)
     plan = plan_walk(params)
     shift = np.array([sole_x, 0.0, 0.0])
@@ -76,10 +75,26 @@ def make_walk(params: GaitParams) -> Walk:
         com_xy = np.stack((cx, cy), axis=1)
     else:
         com_xy = static_com(zref, params.dt)
-    com = np.column_stack((com_xy, np.full(len(com_xy), z_c)))
+    com = np.column_stack((com_xy, _com_height(plan, com_z0, z_c)))
     ik = solve_plan(robot, q0, left, right, com, torso=params.torso)
-    motion = _to_motion(plan, ik.q, params)
+    motion = _to_motion(plan, ik.q, params, robot.spec.joint_names, robot.name)
     return Walk(motion=motion, plan=plan, com=com, q=ik.q, ik_error=ik.max_error)
+
+
+def _com_height(plan: GaitPlan, z_rest: float, z_c: float) -> np.ndarray:
+    """(n,) CoM height [m]: from the initial pose's ``z_rest`` to the walk's ``z_c`` over the
+    standing time before the first step (minimum jerk), then constant.
+
+    A ``com_height`` below the initial pose's (a deeper crouch, so that the legs reach the
+    footprints of a long step) is thus reached gradually, not in the first via point; the vertical
+    acceleration it needs (under 6 z / prep_s^2, 0.1 m/s^2 for 16 mm in 1 s) is negligible next to
+    g, so the cart-table model at constant ``z_c`` still holds. Without ``com_height`` the height is
+    ``z_rest`` throughout, exactly as before.
+    """
+    z = np.full(len(plan.t), z_c)
+    if z_c != z_rest:
+        z += (z_rest - z_c) * (1.0 - _smooth(plan.t / plan.params.prep_s))
+    return z
 
 
 def _samples(q: np.ndarray, dt: float, t_start: float, t_end: float, via_dt: float):
@@ -90,12 +105,13 @@ def _samples(q: np.ndarray, dt: float, t_start: float, t_end: float, via_dt: flo
     return times, np.round(np.array(rows), DECIMALS)
 
 
-def _sequence(seq_id: str, comment: str, times, rows) -> Sequence:
-    values = {name: tuple(float(v) for v in rows[:, k]) for k, name in enumerate(JOINT_NAMES)}
+def _sequence(seq_id: str, comment: str, names: tuple[str, ...], times, rows) -> Sequence:
+    values = {name: tuple(float(v) for v in rows[:, k]) for k, name in enumerate(names)}
     return Sequence.explicit(seq_id, times, values, comment=comment)
 
 
-def _to_motion(plan: GaitPlan, q: np.ndarray, params: GaitParams) -> Motion:
+def _to_motion(plan: GaitPlan, q: np.ndarray, params: GaitParams, names: tuple[str, ...],
+               robot: str) -> Motion:
     steps = plan.steps
     dt, via = params.dt, params.via_dt
     first = steps[0]
@@ -106,21 +122,21 @@ def _to_motion(plan: GaitPlan, q: np.ndarray, params: GaitParams) -> Motion:
     if left_step.swing != "left" or right_step.swing != "right":
         raise AssertionError("steady-step selection picked the wrong swing sides")
     seqs = [
-        _sequence("FIRST_STEP", "Start from standing: shift onto the left foot; right leg forward",
+        _sequence("FIRST_STEP", "Start from standing: shift onto the left foot; right leg forward", names,
                   *_samples(q, dt, 0.0, first.t_end, via)),
-        _sequence("WALK_LEFT", "Steady step: left leg swings forward",
+        _sequence("WALK_LEFT", "Steady step: left leg swings forward", names,
                   *_samples(q, dt, left_step.t_start, left_step.t_end, via)),
-        _sequence("WALK_RIGHT", "Steady step: right leg swings forward",
+        _sequence("WALK_RIGHT", "Steady step: right leg swings forward", names,
                   *_samples(q, dt, right_step.t_start, right_step.t_end, via)),
     ]
     last_start = steps[params.steps - 1].t_end
-    seqs.append(_sequence("LAST_STEP", "Closing step beside the leading foot, then stand",
+    seqs.append(_sequence("LAST_STEP", "Closing step beside the leading foot, then stand", names,
                           *_samples(q, dt, last_start, plan.t[-1], via)))
     play = [PlayItem("FIRST_STEP")]
     for k in range(2, params.steps + 1):
         play.append(PlayItem("WALK_LEFT" if steps[k - 1].swing == "left" else "WALK_RIGHT"))
     play.append(PlayItem("LAST_STEP"))
-    return Motion(joints=JOINT_NAMES, sequences=tuple(seqs), play=tuple(play))
+    return Motion(joints=names, sequences=tuple(seqs), play=tuple(play), robot=robot)
 
 
 def walk_bytes(walk: Walk, command: str) -> bytes:

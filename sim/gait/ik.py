@@ -1,7 +1,7 @@
 """Whole-body inverse kinematics of a gait plan with mink (feet poses, CoM, upright trunk).
 
 Each plan sample is solved by a few warm-started differential IK iterations of mink's QP, with
-the joint limits of Table 3.3 as constraints, until the feet and CoM errors are below
+the robot's joint limits as constraints, until the feet and CoM errors are below
 ``tolerance``. The free base is part of the configuration, so the solution is the joint angles
 of the whole robot that put the soles on their footprints and the CoM on the planned path.
 """
@@ -14,27 +14,26 @@ import mink
 import mujoco
 import numpy as np
 
-from sim.joints import JOINT_INDEX, JOINT_NAMES
 from sim.robot import Robot
 
-ARM_AND_HEAD = ("left_shoulder_1", "left_shoulder_2", "left_elbow", "right_shoulder_1",
-                "right_shoulder_2", "right_elbow", "neck", "neck_tilt")
+ARM_AND_HEAD_GROUPS = ("left_arm", "right_arm", "head")
+"""Limb groups the IK keeps near their rest posture (they do not place the feet)."""
 
 
 @dataclass(frozen=True)
 class IkResult:
-    """Joint angles (n, 22) [rad] in ``JOINT_NAMES`` order, and the worst task error [m]."""
+    """Joint angles (n, joints) [rad] in the robot's joint-table order, and the worst task error [m]."""
 
     q: np.ndarray
     max_error: float
 
 
 class WholeBodyIk:
-    """Feet + CoM + upright-trunk IK for the QRIO-like robot.
+    """Feet + CoM + upright-trunk IK for a robot of ``sim.robots``.
 
     Args:
         robot: The robot (its model is used on flat ground).
-        q_rest: (22,) posture the IK regularises towards [rad].
+        q_rest: (n,) posture the IK regularises towards [rad].
         torso: Whether the torso joints may move to place the CoM.
     """
 
@@ -51,16 +50,19 @@ class WholeBodyIk:
             for side in ("left", "right")
         }
         self.com = mink.ComTask(cost=np.array([1.0, 1.0, 1.0]))
-        self.pelvis = mink.FrameTask("waist", "body", position_cost=0.0, orientation_cost=0.5)
-        self.trunk = mink.FrameTask("body", "body", position_cost=0.0, orientation_cost=0.05 if torso else 2.0)
+        desc = robot.spec
+        self.pelvis = mink.FrameTask(desc.base, "body", position_cost=0.0, orientation_cost=0.5)
+        self.trunk = mink.FrameTask(desc.trunk, "body", position_cost=0.0,
+                                    orientation_cost=0.05 if torso else 2.0)
         cost = np.full(model.nv, 1e-3)
         cost[:6] = 0.0
         dof = robot.dof_index
-        for name in ARM_AND_HEAD:
-            cost[dof[JOINT_INDEX[name]]] = 0.5
+        for k, joint in enumerate(desc.joints):
+            if joint.group in ARM_AND_HEAD_GROUPS:
+                cost[dof[k]] = 0.5
         if not torso:
-            for name in ("back_1", "back_2"):
-                cost[dof[JOINT_INDEX[name]]] = 10.0
+            for name in desc.role("torso"):
+                cost[dof[desc.index[name]]] = 10.0
         self.posture = mink.PostureTask(model, cost=cost)
         self.posture.set_target(self.config.q.copy())
         self.pelvis.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
@@ -97,18 +99,16 @@ class WholeBodyIk:
         return err
 
     def joints(self) -> np.ndarray:
-        """(22,) joint angles of the current configuration, ``JOINT_NAMES`` order [rad]."""
+        """(n,) joint angles of the current configuration, joint-table order [rad]."""
         q = self.config.q[self.robot.qpos_index].copy()
-        lo = np.array([self.model.jnt_range[self.model.joint(n).id][0] for n in JOINT_NAMES])
-        hi = np.array([self.model.jnt_range[self.model.joint(n).id][1] for n in JOINT_NAMES])
-        return np.clip(q, lo, hi)
+        return np.clip(q, self.robot.spec.lower, self.robot.spec.upper)
 
 
 def solve_plan(robot: Robot, q_rest: np.ndarray, left: np.ndarray, right: np.ndarray, com: np.ndarray,
                *, torso: bool = True) -> IkResult:
     """Joint angles for every sample of (n, 3) feet and CoM targets [m]."""
     ik = WholeBodyIk(robot, q_rest, torso=torso)
-    out = np.empty((len(com), 22))
+    out = np.empty((len(com), len(robot.qpos_index)))
     worst = 0.0
     for k in range(len(com)):
         worst = max(worst, ik.solve(left[k], right[k], com[k]))

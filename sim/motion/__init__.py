@@ -19,7 +19,13 @@ File format (XML, UTF-8)::
 Semantics (the reference for users of this module):
 
 * Units: times in seconds [s], joint values in radians [rad].
-* DEFINE lists the joints the file uses: Table 3.3 names (``sim.joints.JOINT_NAMES``), each with
+* GLOBAL_DEF may name its robot: ``<GLOBAL_DEF robot="hoap2">`` (optional; a plain Figure 4.1
+  reader ignores it; absent means ``"qrio"``; ``sim.robots.ROBOT_NAMES``). Joint names and limits
+  below are that robot's (QRIO's are Table 3.3's); ``Motion.robot`` keeps it, and a file is
+  written with the attribute only for another robot than QRIO. ``parse_motion(..., robot=R)``
+  reads a file that names none as R's (so a QRIO file given to HOAP-2 is refused naming the
+  first joint HOAP-2 lacks).
+* DEFINE lists the joints the file uses: the robot's joint names (QRIO: ``sim.joints.JOINT_NAMES``), each with
   a unique non-negative integer ``number``. ``Motion.joints`` keeps them in ``number`` order.
 * A JOINT ``id`` names a DEFINEd joint, either by name or by its DEFINE number. Files are always
   written with names, and with numbers 0..n-1.
@@ -58,7 +64,9 @@ Modules (everything public is re-exported here; import from ``sim.motion``):
   ``Keyframes``, ``Motion``;
 * ``sim.motion.validation``: ``validate`` and the checks that the parser shares;
 * ``sim.motion.xml_io``: ``parse_motion``, ``read_motion`` (hardened lxml parsing),
-  ``motion_to_bytes``, ``write_motion``.
+  ``motion_to_bytes``, ``write_motion``;
+* ``sim.motion.webots``: Webots' ``.motion`` format, ``parse_webots_motion``,
+  ``read_webots_motion``, ``webots_motion_bytes``, ``write_webots_motion``.
 """
 
 from sim.motion.errors import MotionError
@@ -70,6 +78,12 @@ from sim.motion.xml_io import (
     parse_motion,
     read_motion,
     write_motion,
+)
+from sim.motion.webots import (
+    parse_webots_motion,
+    read_webots_motion,
+    webots_motion_bytes,
+    write_webots_motion,
 )
 
 __all__ = [
@@ -90,4 +104,8 @@ __all__ = [
     "read_motion",
     "validate",
     "write_motion",
+    "parse_webots_motion",
+    "read_webots_motion",
+    "webots_motion_bytes",
+    "write_webots_motion",
 ]

@@ -12,7 +12,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from sim.errors import MotionError
-from sim.joints import JOINT_NAMES
 
 __all__ = ["MotionError"]
 
@@ -56,11 +55,14 @@ def _at_line(line: int | None) -> Iterator[None]:
         raise MotionError(f"{exc} (line {line})") from None
 
 
-def _unknown_joint(name: object) -> str:
-    """Problem text for a name that is not in Table 3.3, with a spelling hint."""
-    close = difflib.get_close_matches(str(name), JOINT_NAMES, n=1)
+def _unknown_joint(name: object, robot: str | None = None) -> str:
+    """Problem text for a name that is not in the robot's joint table, with a spelling hint."""
+    from sim.robots import robot_spec  # here: sim.robots imports sim.joints, not this package
+
+    spec = robot_spec(robot)
+    close = difflib.get_close_matches(str(name), spec.joint_names, n=1)
     hint = f"did you mean {close[0]!r}? " if close else ""
     return (
-        f"unknown joint {_quote(name)} ({hint}valid names are those of Table 3.3: "
-        f"{', '.join(JOINT_NAMES[:4])}, ...)"
+        f"unknown joint {_quote(name)} for robot {spec.name} ({hint}valid names are those of "
+        f"{spec.limits_source}: {', '.join(spec.joint_names[:4])}, ...)"
     )

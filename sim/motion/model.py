@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from sim.joints import BY_NAME, JOINT_INDEX, JOINT_NAMES
+from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.motion.errors import _error, _quote, _unknown_joint
 
 
@@ -171,12 +171,12 @@ class Span:
 
 @dataclass(frozen=True, eq=False)
 class Keyframes:
-    """The played motion flattened to absolute via points for all 22 joints.
+    """The played motion flattened to absolute via points for all the robot's joints.
 
     Attributes:
         times: Absolute via-point times [s], shape (m,), strictly increasing. ``times[0] == 0``
             is the start pose.
-        q: Joint values [rad], shape (m, 22), columns in ``JOINT_NAMES`` order. Row 0 is the
+        q: Joint values [rad], shape (m, n), columns in the robot's joint-table order. Row 0 is the
             start pose: the initial pose, with the joints of the motion's START_POSE (if any)
             set to its values. A joint not named in a SEQ repeats its held value.
         spans: One Span per played SEQ (repeats unrolled), in play order.
@@ -191,8 +191,8 @@ class Keyframes:
     def __post_init__(self) -> None:
         times = np.array(self.times, dtype=float)
         q = np.array(self.q, dtype=float)
-        if times.ndim != 1 or q.shape != (times.shape[0], len(JOINT_NAMES)):
-            raise ValueError("Keyframes needs times (m,) and q (m, 22); "
+        if times.ndim != 1 or q.ndim != 2 or q.shape[0] != times.shape[0]:
+            raise ValueError("Keyframes needs times (m,) and q (m, n joints); "
                              f"got {times.shape} and {q.shape}")
         times.setflags(write=False)
         q.setflags(write=False)
@@ -207,7 +207,7 @@ class Motion:
     Validated on creation.
 
     Attributes:
-        joints: DEFINEd joint names (Table 3.3), in DEFINE number order.
+        joints: DEFINEd joint names (of the robot's joint table), in DEFINE number order.
         sequences: The SEQs in document order.
         play: PLAY items in order, or ``None`` if the file has no PLAY (each SEQ plays once).
         source: Where the motion came from, used in error messages (not part of equality).
@@ -215,6 +215,9 @@ class Motion:
             (and during the settle before the motion) for the joints it names; the others keep
             the initial pose. Stored as a read-only ``JointPose``, or ``None`` if the motion has
             no START_POSE (an empty mapping is stored as ``None``).
+        robot: Keyword only. The robot the motion is for (``sim.robots``; GLOBAL_DEF's
+            optional ``robot`` attribute; absent means ``"qrio"``). Joints and limits are
+            checked against its joint table.
     """
 
     joints: tuple[str, ...]
@@ -222,8 +225,13 @@ class Motion:
     play: tuple[PlayItem, ...] | None = None
     source: str = field(default="<motion>", compare=False, repr=False)
     start_pose: Mapping[str, float] | None = field(default=None, kw_only=True)
+    robot: str = field(default=DEFAULT_ROBOT, kw_only=True)
 
     def __post_init__(self) -> None:
+        try:
+            robot_spec(self.robot)
+        except ValueError as exc:
+            raise _error(self.source, str(exc), part="GLOBAL_DEF") from None
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "sequences", tuple(self.sequences))
         if self.play is not None:
@@ -273,26 +281,27 @@ class Motion:
         """Flatten the played motion to absolute via points (the interpolator's input).
 
         Args:
-            initial: Initial pose [rad], shape (22,), in ``JOINT_NAMES`` order, finite. It is not
+            initial: Initial pose [rad], shape (n,), in the robot's joint-table order, finite. It is not
                 checked against the limits, because a simulated pose may sit slightly outside them.
                 The joints of the START_POSE (if any) are set to its values in row 0.
 
         Returns:
             Keyframes of m = 1 + (played via points) rows.
         """
-        q0 = _initial_pose(initial, self.source)
+        index = robot_spec(self.robot).index
+        q0 = _initial_pose(initial, self.source, len(index))
         timeline = list(self._timeline())
         m = 1 + sum(seq.n_points for seq, *_ in timeline)
         times = np.zeros(m)
-        q = np.empty((m, len(JOINT_NAMES)))
+        q = np.empty((m, len(index)))
         q[0] = q0
         if self.start_pose:
-            q[0, [JOINT_INDEX[name] for name in self.start_pose]] = list(self.start_pose.values())
+            q[0, [index[name] for name in self.start_pose]] = list(self.start_pose.values())
         spans: list[Span] = []
         row = 1
         for seq, r, t0, t_end in timeline:
             k = seq.n_points
-            cols = [JOINT_INDEX[name] for name in seq.values]
+            cols = [index[name] for name in seq.values]
             q[row : row + k] = q[row - 1]  # unnamed joints hold the previous value
             q[row : row + k, cols] = np.array(list(seq.values.values())).T
             times[row : row + k] = t0 + np.asarray(seq.times)
@@ -315,7 +324,7 @@ class Motion:
         else:
             seqs.append(seq)
         return Motion(self.joints, tuple(seqs), self.play, source=self.source,
-                      start_pose=self.start_pose)
+                      start_pose=self.start_pose, robot=self.robot)
 
     def with_point(
         self,
@@ -346,7 +355,8 @@ class Motion:
         if value is None and time is None:
             raise _error(self.source, "with_point needs a value or a time to change", seq=seq)
         if joint is not None and joint not in old.values:
-            problem = "is not named in this SEQ" if joint in BY_NAME else _unknown_joint(joint)
+            known = joint in robot_spec(self.robot).by_name
+            problem = "is not named in this SEQ" if known else _unknown_joint(joint, self.robot)
             raise _error(self.source, problem, seq=seq, joint=joint)
         if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < old.n_points:
             raise _error(self.source, f"via point {index!r} does not exist (the SEQ has "
@@ -444,14 +454,14 @@ def _joint_pose(pose: object, source: str) -> JointPose | None:
     return JointPose(values) if values else None
 
 
-def _initial_pose(initial: Any, source: str) -> np.ndarray:
-    """The initial pose as a float array of shape (22,), checked for shape and finiteness."""
+def _initial_pose(initial: Any, source: str, n: int) -> np.ndarray:
+    """The initial pose as a float array of shape (n,), checked for shape and finiteness."""
     try:
         q0 = np.array(initial, dtype=float)
     except (TypeError, ValueError):
-        raise _error(source, "initial pose must be 22 numbers [rad] in JOINT_NAMES order") from None
-    if q0.shape != (len(JOINT_NAMES),):
-        raise _error(source, f"initial pose must have shape ({len(JOINT_NAMES)},) in JOINT_NAMES "
+        raise _error(source, f"initial pose must be {n} numbers [rad] in JOINT_NAMES order") from None
+    if q0.shape != (n,):
+        raise _error(source, f"initial pose must have shape ({n},) in JOINT_NAMES "
                      f"order, got {q0.shape}")
     if not np.all(np.isfinite(q0)):
         raise _error(source, "initial pose has non-finite values")

@@ -6,7 +6,7 @@ import math
 import re
 from collections.abc import Mapping
 
-from sim.joints import BY_NAME
+from sim.robots import RobotSpec, robot_spec
 from sim.motion.errors import _error, _quote, _unknown_joint
 from sim.motion.model import Motion, PlayItem, Sequence, _interval_times, _known_ids
 
@@ -32,16 +32,17 @@ def validate(motion: Motion, *, source: str = "<motion>") -> None:
     """
     if not isinstance(motion, Motion):
         raise TypeError(f"validate needs a Motion, got {type(motion).__name__}")
-    _check_define(motion.joints, source)
+    robot = robot_spec(motion.robot)
+    _check_define(motion.joints, robot, source)
     define = frozenset(motion.joints)
-    _check_start_pose(motion.start_pose, define, source)
+    _check_start_pose(motion.start_pose, define, robot, source)
     ids: set[str] = set()
     for seq in motion.sequences:
         if not isinstance(seq, Sequence):
             raise _error(source, f"sequences must hold Sequence objects, got {type(seq).__name__}")
         _check_seq_header(seq.id, seq.comment, ids, source)
         ids.add(seq.id)
-        _check_sequence_body(seq, define, source)
+        _check_sequence_body(seq, define, robot, source)
     by_id = {s.id: s for s in motion.sequences}
     if motion.play is not None:
         for item in motion.play:
@@ -49,40 +50,42 @@ def validate(motion: Motion, *, source: str = "<motion>") -> None:
     _check_played_points(motion.play_order(), by_id, source)
 
 
-def _check_define(joints: tuple[str, ...], source: str) -> None:
-    """DEFINE joints: Table 3.3 names, each listed once."""
+def _check_define(joints: tuple[str, ...], robot: RobotSpec, source: str) -> None:
+    """DEFINE joints: names of the robot's joint table, each listed once."""
     seen: set[str] = set()
     for name in joints:
-        if not isinstance(name, str) or name not in BY_NAME:
-            raise _error(source, _unknown_joint(name), part="DEFINE")
+        if not isinstance(name, str) or name not in robot.by_name:
+            raise _error(source, _unknown_joint(name, robot.name), part="DEFINE")
         if name in seen:
             raise _error(source, f"duplicate JOINT_DEF for joint {name!r}", part="DEFINE")
         seen.add(name)
 
 
 def _check_start_pose(
-    pose: Mapping[str, float] | None, define: frozenset[str], source: str,
+    pose: Mapping[str, float] | None, define: frozenset[str], robot: RobotSpec,
+    source: str,
 ) -> None:
     """START_POSE (if any): each joint DEFINEd, with a finite value within its limits."""
     if pose is None:
         return
     for name, value in pose.items():
-        _check_start_joint(name, value, define, source)
+        _check_start_joint(name, value, define, robot, source)
 
 
-def _check_start_joint(name: object, value: float, define: frozenset[str], source: str) -> None:
-    """One START_POSE JOINT: DEFINEd, its value finite and within Table 3.3 limits (inclusive)."""
-    if not isinstance(name, str) or name not in BY_NAME:
-        raise _error(source, _unknown_joint(name), part="START_POSE")
+def _check_start_joint(name: object, value: float, define: frozenset[str],
+                       robot: RobotSpec, source: str) -> None:
+    """One START_POSE JOINT: DEFINEd, its value finite and within the robot's limits (inclusive)."""
+    if not isinstance(name, str) or name not in robot.by_name:
+        raise _error(source, _unknown_joint(name, robot.name), part="START_POSE")
     if name not in define:
         raise _error(source, "is not in DEFINE (add a JOINT_DEF for it)", part="START_POSE",
                      joint=name)
-    spec = BY_NAME[name]
+    spec = robot.by_name[name]
     if not math.isfinite(value):
         raise _error(source, f"non-finite value {value!r}", part="START_POSE", joint=name)
     if not spec.lower <= value <= spec.upper:
         raise _error(source, f"value {value!r} is outside the limits [{spec.lower}, "
-                     f"{spec.upper}] rad (Table 3.3)", part="START_POSE", joint=name)
+                     f"{spec.upper}] rad ({robot.limits_source})", part="START_POSE", joint=name)
 
 
 def _check_seq_header(seq_id: object, comment: object, ids: set[str], source: str) -> None:
@@ -97,13 +100,14 @@ def _check_seq_header(seq_id: object, comment: object, ids: set[str], source: st
         raise _error(source, "comment must be a string of XML-compatible characters", seq=seq_id)
 
 
-def _check_sequence_body(seq: Sequence, define: frozenset[str], source: str) -> None:
+def _check_sequence_body(seq: Sequence, define: frozenset[str], robot: RobotSpec,
+                         source: str) -> None:
     """Via points of one SEQ: times, then every joint's values."""
     if not seq.values:
         raise _error(source, "has no via points (no JOINT elements)", seq=seq.id)
     _check_times(seq, source)
     for name, values in seq.values.items():
-        _check_joint_values(seq.id, name, values, seq.n_points, define, source)
+        _check_joint_values(seq.id, name, values, seq.n_points, define, robot, source)
 
 
 def _check_times(seq: Sequence, source: str) -> None:
@@ -149,23 +153,24 @@ def _check_intervals(seq: Sequence, source: str) -> None:
 
 def _check_joint_values(
     seq_id: str, name: str, values: tuple[float, ...], k: int, define: frozenset[str],
-    source: str,
+    robot: RobotSpec, source: str,
 ) -> None:
-    """One JOINT of a SEQ: DEFINEd, k values, finite, within Table 3.3 limits (inclusive)."""
-    if not isinstance(name, str) or name not in BY_NAME:
-        raise _error(source, _unknown_joint(name), seq=seq_id)
+    """One JOINT of a SEQ: DEFINEd, k values, finite, within the robot's limits (inclusive)."""
+    if not isinstance(name, str) or name not in robot.by_name:
+        raise _error(source, _unknown_joint(name, robot.name), seq=seq_id)
     if name not in define:
         raise _error(source, "is not in DEFINE (add a JOINT_DEF for it)", seq=seq_id, joint=name)
     if len(values) != k:
         raise _error(source, f"has {len(values)} values but TIME_DEF gives {k} via points",
                      seq=seq_id, joint=name)
-    spec = BY_NAME[name]
+    spec = robot.by_name[name]
     for i, v in enumerate(values):
         if not math.isfinite(v):
             raise _error(source, f"non-finite value {v!r} at via point {i}", seq=seq_id, joint=name)
         if not spec.lower <= v <= spec.upper:
             raise _error(source, f"value {v!r} at via point {i} is outside the limits "
-                         f"[{spec.lower}, {spec.upper}] rad (Table 3.3)", seq=seq_id, joint=name)
+                         f"[{spec.lower}, {spec.upper}] rad ({robot.limits_source})",
+                         seq=seq_id, joint=name)
 
 
 def _check_play_item(item: object, by_id: Mapping[str, Sequence], source: str) -> None:

@@ -15,7 +15,7 @@ from typing import Any
 from lxml import etree
 
 from sim.files import atomic_write
-from sim.joints import BY_NAME
+from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, RobotSpec, robot_spec
 from sim.motion.errors import _at_line, _error, _quote, _unknown_joint
 from sim.motion.model import Motion, PlayItem, Sequence, _interval_times
 from sim.motion.validation import (
@@ -91,23 +91,26 @@ def _parse_xml(raw: bytes, source: str) -> etree._Element:
     return root
 
 
-def parse_motion(data: bytes | str, *, source: str = "<string>") -> Motion:
-    """Parse and validate a motion document (Figure 4.1 format, plus the optional START_POSE
-    and PLAY).
+def parse_motion(data: bytes | str, *, source: str = "<string>", robot: str | None = None) -> Motion:
+    """Parse and validate a motion document (Figure 4.1 format, plus the optional START_POSE,
+    PLAY and GLOBAL_DEF ``robot`` attribute).
 
     Args:
         data: The XML document, as bytes, or as str (then encoded as UTF-8).
         source: Name used in error messages (e.g. the file name).
+        robot: Read the motion for this robot: a file that names none is validated against
+            its joint table (so a QRIO file given to HOAP-2 is refused naming the joint); a
+            file naming another robot is refused. None: the file's robot (absent: QRIO).
 
     Raises:
         MotionError: malformed, refused or invalid input (see the ``sim.motion`` package
             docstring).
     """
     root = _parse_xml(_to_bytes(data, source), source)
-    return _motion_from_root(root, source)
+    return _motion_from_root(root, source, robot)
 
 
-def read_motion(path: str | os.PathLike[str]) -> Motion:
+def read_motion(path: str | os.PathLike[str], *, robot: str | None = None) -> Motion:
     """Read and validate a motion file. Its path is the ``source`` in error messages.
 
     The size is checked with ``os.stat`` before reading. Read errors are raised as MotionError.
@@ -123,7 +126,7 @@ def read_motion(path: str | os.PathLike[str]) -> Motion:
     except OSError as exc:
         raise _error(source, f"cannot read file: {exc.strerror or exc}") from None
     _check_size(len(raw), source, "file")
-    return parse_motion(raw, source=source)
+    return parse_motion(raw, source=source, robot=robot)
 
 
 def _children(
@@ -208,12 +211,21 @@ def _parse_floats(
     return tuple(out)
 
 
-def _motion_from_root(root: etree._Element, source: str) -> Motion:
-    """Build a Motion from a parsed <GLOBAL_DEF> tree."""
+def _motion_from_root(root: etree._Element, source: str, wanted: str | None = None) -> Motion:
+    """Build a Motion from a parsed <GLOBAL_DEF> tree (for robot ``wanted``, see parse_motion)."""
     if root.tag != "GLOBAL_DEF":
         raise _error(source, f"root element is <{_quote(root.tag, 40)[1:-1]}>; expected "
                      "<GLOBAL_DEF>", line=root.sourceline)
-    _attrs(root, (), (), source)
+    named = _attrs(root, (), ("robot",), source).get("robot")
+    robot_name = (named.strip() if named is not None else wanted) or DEFAULT_ROBOT
+    for name in (robot_name, wanted):
+        if name is not None and name not in ROBOT_NAMES:
+            raise _error(source, f"unknown robot {_quote(name, 32)} (robots are "
+                         f"{', '.join(ROBOT_NAMES)})", part="GLOBAL_DEF", line=root.sourceline)
+    if wanted is not None and robot_name != wanted:
+        raise _error(source, f"the motion is for robot {robot_name}, not {wanted}",
+                     part="GLOBAL_DEF", line=root.sourceline)
+    robot = robot_spec(robot_name)
     parts: dict[str, etree._Element] = {}
     for child in _children(root, ("DEFINE", "START_POSE", "MOTION_DEF", "PLAY"), source):
         if child.tag in parts:
@@ -222,16 +234,16 @@ def _motion_from_root(root: etree._Element, source: str) -> Motion:
     for tag in ("DEFINE", "MOTION_DEF"):
         if tag not in parts:
             raise _error(source, f"missing <{tag}> element in <GLOBAL_DEF>", line=root.sourceline)
-    numbers = _read_define(parts["DEFINE"], source)
+    numbers = _read_define(parts["DEFINE"], robot, source)
     joints = tuple(numbers[n] for n in sorted(numbers))
-    start_pose = (_read_start_pose(parts["START_POSE"], numbers, source)
+    start_pose = (_read_start_pose(parts["START_POSE"], numbers, robot, source)
                   if "START_POSE" in parts else None)
-    sequences = _read_sequences(parts["MOTION_DEF"], numbers, source)
+    sequences = _read_sequences(parts["MOTION_DEF"], numbers, robot, source)
     play = _read_play(parts["PLAY"], sequences, source) if "PLAY" in parts else None
-    return Motion(joints, sequences, play, source=source, start_pose=start_pose)
+    return Motion(joints, sequences, play, source=source, start_pose=start_pose, robot=robot.name)
 
 
-def _read_define(el: etree._Element, source: str) -> dict[int, str]:
+def _read_define(el: etree._Element, robot: RobotSpec, source: str) -> dict[int, str]:
     """DEFINE -> {number: joint name}. Unknown names and duplicate numbers or names are errors."""
     _attrs(el, (), (), source, part="DEFINE")
     numbers: dict[int, str] = {}
@@ -242,8 +254,8 @@ def _read_define(el: etree._Element, source: str) -> dict[int, str]:
             raise _error(source, f"JOINT_DEF number {_quote(attrs['number'])} is not a "
                          "non-negative integer", part="DEFINE", line=jd.sourceline)
         name = _leaf_text(jd, source, part="DEFINE").strip()
-        if name not in BY_NAME:
-            raise _error(source, _unknown_joint(name), part="DEFINE", line=jd.sourceline)
+        if name not in robot.by_name:
+            raise _error(source, _unknown_joint(name, robot.name), part="DEFINE", line=jd.sourceline)
         if number in numbers:
             raise _error(source, f"duplicate JOINT_DEF number {number} (used by "
                          f"{numbers[number]!r} and {name!r})", part="DEFINE", line=jd.sourceline)
@@ -255,7 +267,7 @@ def _read_define(el: etree._Element, source: str) -> dict[int, str]:
 
 
 def _read_start_pose(
-    el: etree._Element, numbers: dict[int, str], source: str,
+    el: etree._Element, numbers: dict[int, str], robot: RobotSpec, source: str,
 ) -> dict[str, float]:
     """START_POSE -> {joint name: value [rad]}, in file order, each JOINT checked with its line.
 
@@ -268,7 +280,7 @@ def _read_start_pose(
     for joint_el in _children(el, ("JOINT",), source, part="START_POSE"):
         line = joint_el.sourceline
         attrs = _attrs(joint_el, ("id",), (), source, part="START_POSE")
-        name = _resolve_joint_id(attrs["id"].strip(), numbers, None, source, line,
+        name = _resolve_joint_id(attrs["id"].strip(), numbers, robot, None, source, line,
                                  part="START_POSE")
         if name in pose:
             raise _error(source, f"duplicate JOINT in START_POSE (first at line {lines[name]})",
@@ -279,7 +291,7 @@ def _read_start_pose(
             raise _error(source, f"has {len(values)} values; a START_POSE JOINT holds exactly "
                          "one", part="START_POSE", joint=name, line=line)
         with _at_line(line):
-            _check_start_joint(name, values[0], define, source)
+            _check_start_joint(name, values[0], define, robot, source)
         pose[name], lines[name] = values[0], line
     if not pose:
         raise _error(source, "has no JOINT elements (leave START_POSE out for no start pose)",
@@ -288,20 +300,21 @@ def _read_start_pose(
 
 
 def _read_sequences(
-    el: etree._Element, numbers: dict[int, str], source: str,
+    el: etree._Element, numbers: dict[int, str], robot: RobotSpec, source: str,
 ) -> tuple[Sequence, ...]:
     """All SEQs of MOTION_DEF, in document order."""
     _attrs(el, (), (), source)
     ids: set[str] = set()
     seqs: list[Sequence] = []
     for seq_el in _children(el, ("SEQ",), source):
-        seq = _read_seq(seq_el, numbers, ids, source)
+        seq = _read_seq(seq_el, numbers, robot, ids, source)
         ids.add(seq.id)
         seqs.append(seq)
     return tuple(seqs)
 
 
-def _read_seq(el: etree._Element, numbers: dict[int, str], ids: set[str], source: str) -> Sequence:
+def _read_seq(el: etree._Element, numbers: dict[int, str], robot: RobotSpec, ids: set[str],
+              source: str) -> Sequence:
     """One SEQ: its JOINTs and TIME_DEF, checked with line numbers."""
     attrs = _attrs(el, ("id",), ("comment",), source)
     seq_id, comment = attrs["id"], attrs.get("comment", "")
@@ -316,7 +329,7 @@ def _read_seq(el: etree._Element, numbers: dict[int, str], ids: set[str], source
                 raise _error(source, "more than one <TIME_DEF>", seq=seq_id, line=child.sourceline)
             time_el = child
             continue
-        name, values = _read_joint(child, numbers, seq_id, source)
+        name, values = _read_joint(child, numbers, robot, seq_id, source)
         if name in joints:
             raise _error(source, f"duplicate JOINT in SEQ (first at line {lines[name]})",
                          seq=seq_id, joint=name, line=child.sourceline)
@@ -333,7 +346,7 @@ def _read_seq(el: etree._Element, numbers: dict[int, str], ids: set[str], source
     define = frozenset(numbers.values())
     for name, values in seq.values.items():
         with _at_line(lines[name]):
-            _check_joint_values(seq_id, name, values, seq.n_points, define, source)
+            _check_joint_values(seq_id, name, values, seq.n_points, define, robot, source)
     return seq
 
 
@@ -349,17 +362,18 @@ def _build_sequence(
 
 
 def _read_joint(
-    el: etree._Element, numbers: dict[int, str], seq_id: str, source: str,
+    el: etree._Element, numbers: dict[int, str], robot: RobotSpec, seq_id: str, source: str,
 ) -> tuple[str, tuple[float, ...]]:
     """One JOINT -> (joint name, values [rad]). The id may be a DEFINE name or number."""
     attrs = _attrs(el, ("id",), (), source, seq=seq_id)
-    name = _resolve_joint_id(attrs["id"].strip(), numbers, seq_id, source, el.sourceline)
+    name = _resolve_joint_id(attrs["id"].strip(), numbers, robot, seq_id, source, el.sourceline)
     text = _leaf_text(el, source, seq=seq_id, joint=name)
     return name, _parse_floats(text, "value", source, el.sourceline, seq=seq_id, joint=name)
 
 
 def _resolve_joint_id(
-    joint_id: str, numbers: dict[int, str], seq_id: str | None, source: str, line: int | None,
+    joint_id: str, numbers: dict[int, str], robot: RobotSpec, seq_id: str | None, source: str,
+    line: int | None,
     *, part: str | None = None,
 ) -> str:
     """Map a JOINT id (a DEFINEd name or DEFINE number) to a joint name."""
@@ -371,10 +385,10 @@ def _resolve_joint_id(
             return numbers[number]
         raise _error(source, "is not a DEFINE number", part=part, seq=seq_id,
                      joint=joint_id, line=line)
-    if joint_id in BY_NAME:
+    if joint_id in robot.by_name:
         raise _error(source, "is not in DEFINE (add a JOINT_DEF for it)", part=part, seq=seq_id,
                      joint=joint_id, line=line)
-    raise _error(source, f"JOINT id: {_unknown_joint(joint_id)}", part=part, seq=seq_id,
+    raise _error(source, f"JOINT id: {_unknown_joint(joint_id, robot.name)}", part=part, seq=seq_id,
                  line=line)
 
 
@@ -428,7 +442,8 @@ def motion_to_bytes(motion: Motion) -> bytes:
     (explicit times or the interval values). START_POSE (after DEFINE) and PLAY are written only
     if the motion has them.
     """
-    root = etree.Element("GLOBAL_DEF")
+    # The robot is written only when it is not the default, so QRIO files stay plain Figure 4.1.
+    root = etree.Element("GLOBAL_DEF", {} if motion.robot == DEFAULT_ROBOT else {"robot": motion.robot})
     define = etree.SubElement(root, "DEFINE")
     for number, name in enumerate(motion.joints):
         etree.SubElement(define, "JOINT_DEF", {"number": str(number)}).text = f" {name} "

@@ -1,0 +1,144 @@
+"""The robots as data: one description per robot, looked up by name.
+
+A :class:`RobotSpec` holds everything that differs from one humanoid to another: its joint table
+(names, limb groups, limits, order), its model file and the generator that writes it, the initial
+pose, the bodies the runner needs by name, the joints that play the experiments' roles, gait
+defaults and the map to Webots' motor names. Code in ``sim/`` takes a robot's name (a motion
+carries it, ``Motion.robot``) and reads the rest from here; ``"qrio"`` is the default.
+
+Each description lives in its own module (``sim.robots.qrio``, ``sim.robots.hoap2``), imported on
+first use.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+from sim.joints import JointSpec
+
+DEFAULT_ROBOT = "qrio"
+_MODULES = {"qrio": "sim.robots.qrio", "hoap2": "sim.robots.hoap2"}
+ROBOT_NAMES: tuple[str, ...] = tuple(_MODULES)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One humanoid.
+
+    Attributes:
+        name: Short name used in files, specs and the API (``"qrio"``, ``"hoap2"``).
+        title: Human-readable name for the view and reports.
+        joints: The joint table, in the order of every (n,) joint array of this robot.
+        groups: Limb groups in display order (each ``JointSpec.group`` is one of them).
+        limits_source: Where the limits come from, for error messages (``"Table 3.3"``).
+        model_path: The MJCF file (written by ``build_mjcf``).
+        build_mjcf: The generator: returns the MJCF text ``model_path`` must hold.
+        initial_pose: Joint -> angle [rad] of the pose every run starts from (others 0).
+        timestep: Physics step of the model [s].
+        trunk: Body where wind acts (the upper body).
+        base: The free-floating base body (the fall test watches it).
+        roles: Experiment roles -> joints: ``"torso"`` (exp1), ``"torso_pitch"`` and
+            ``"hip_rolls"`` (exp2), ``"head"`` (never suggested for correction).
+        gait: Overrides of ``sim.gait.plan.GaitParams`` defaults for this robot.
+        webots_motors: Joint -> Webots motor name (the ``.motion`` format's columns).
+        walk_files: Directory under ``motions/`` of this robot's shipped motions ("" = top level).
+    """
+
+    name: str
+    title: str
+    joints: tuple[JointSpec, ...]
+    groups: tuple[str, ...]
+    limits_source: str
+    model_path: Path
+    build_mjcf: Callable[[], str]
+    initial_pose: Mapping[str, float]
+    timestep: float = 0.001
+    trunk: str = "body"
+    base: str = "waist"
+    roles: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    gait: Mapping[str, object] = field(default_factory=dict)
+    webots_motors: Mapping[str, str] = field(default_factory=dict)
+    walk_files: str = ""
+
+    def __post_init__(self) -> None:
+        names = [j.name for j in self.joints]
+        if len(set(names)) != len(names):
+            raise ValueError(f"robot {self.name}: duplicate joint names")
+        for mapping in ("initial_pose", "webots_motors"):
+            unknown = set(getattr(self, mapping)) - set(names)
+            if unknown:
+                raise ValueError(f"robot {self.name}: {mapping} names unknown joints {sorted(unknown)}")
+        for role, joints in self.roles.items():
+            if set(joints) - set(names):
+                raise ValueError(f"robot {self.name}: role {role} names unknown joints")
+        object.__setattr__(self, "initial_pose", MappingProxyType(dict(self.initial_pose)))
+        object.__setattr__(self, "roles", MappingProxyType(dict(self.roles)))
+        object.__setattr__(self, "gait", MappingProxyType(dict(self.gait)))
+        object.__setattr__(self, "webots_motors", MappingProxyType(dict(self.webots_motors)))
+
+    @cached_property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    @cached_property
+    def index(self) -> Mapping[str, int]:
+        """Joint name -> column in this robot's (n,) joint arrays."""
+        return MappingProxyType({n: i for i, n in enumerate(self.joint_names)})
+
+    @cached_property
+    def by_name(self) -> Mapping[str, JointSpec]:
+        return MappingProxyType({j.name: j for j in self.joints})
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    @cached_property
+    def lower(self) -> np.ndarray:
+        """(n,) lower limits [rad], joint-table order (read-only)."""
+        a = np.array([j.lower for j in self.joints])
+        a.setflags(write=False)
+        return a
+
+    @cached_property
+    def upper(self) -> np.ndarray:
+        """(n,) upper limits [rad], joint-table order (read-only)."""
+        a = np.array([j.upper for j in self.joints])
+        a.setflags(write=False)
+        return a
+
+    def pose(self) -> np.ndarray:
+        """(n,) the initial pose in joint-table order [rad]."""
+        return np.array([self.initial_pose.get(n, 0.0) for n in self.joint_names])
+
+    def role(self, name: str) -> tuple[str, ...]:
+        """The joints playing experiment role ``name``."""
+        if name not in self.roles:
+            raise ValueError(f"robot {self.name} has no joints for the role {name!r}")
+        return self.roles[name]
+
+
+def robot_spec(name: str | RobotSpec | None = None) -> RobotSpec:
+    """The description of robot ``name`` (the default robot if None).
+
+    Raises:
+        ValueError: naming the known robots, for an unknown name.
+    """
+    if isinstance(name, RobotSpec):
+        return name
+    name = DEFAULT_ROBOT if name is None else name
+    if not isinstance(name, str) or name not in _MODULES:
+        raise ValueError(f"unknown robot {name!r}; robots are {', '.join(ROBOT_NAMES)}")
+    return importlib.import_module(_MODULES[name]).ROBOT
+
+
+def all_joint_names() -> frozenset[str]:
+    """Every joint name of every robot (what a robot-independent check may accept)."""
+    return frozenset(n for r in ROBOT_NAMES for n in robot_spec(r).joint_names)

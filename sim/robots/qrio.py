@@ -1,0 +1,32 @@
+"""The thesis' QRIO-like humanoid (chapter 3): 22 joints of Table 3.3, 6.373 kg, 0.58 m."""
+
+from __future__ import annotations
+
+from sim.joints import GROUPS, JOINTS
+from sim.models import build_qrio
+from sim.robots import RobotSpec
+
+# The fixed initial pose every run starts from [rad]: a slight crouch (hip_2 = a, knee = 2a,
+# ankle_1 = a keeps trunk and soles level) so the knees are not at their straight singularity,
+# arms hanging slightly away from the trunk. Joints not listed are 0.
+INITIAL_POSE: dict[str, float] = {
+    "left_hip_2": 0.25, "right_hip_2": 0.25, "left_knee": 0.5, "right_knee": 0.5,
+    "left_ankle_1": 0.25, "right_ankle_1": 0.25, "left_shoulder_2": 0.1, "right_shoulder_2": 0.1,
+    "left_elbow": 0.3, "right_elbow": 0.3,
+}
+
+ROBOT = RobotSpec(
+    name="qrio",
+    title="QRIO-like (thesis chapter 3)",
+    joints=JOINTS,
+    groups=GROUPS,
+    limits_source="Table 3.3",
+    model_path=build_qrio.MODEL_PATH,
+    build_mjcf=build_qrio.build_mjcf,
+    initial_pose=INITIAL_POSE,
+    timestep=build_qrio.TIMESTEP,
+    roles={"torso": ("back_1", "back_2"), "torso_pitch": ("back_1",),
+           "hip_rolls": ("left_hip_3", "right_hip_3"), "head": ("neck", "neck_tilt")},
+    # No Webots model of this robot exists: its .motion columns are the joint names themselves.
+    webots_motors={j.name: j.name for j in JOINTS},
+)
