@@ -11,15 +11,16 @@ Messages (plain dicts, worker -> server, on the ``events`` queue):
   after every chunk of a run (``sim.engine.rollout.CHUNK_STEPS``, 0.25 s of simulated time) and
   around each run of a pipeline, sent when the FZMP count changed or ``PROGRESS_MIN_INTERVAL_S``
   has passed since the last one;
-* ``{"type": "frame", "job": id, "seq": n, "run": k, "iteration": i, "step": s, "t": t, "q": [22],
-  "base": [7], "zmp": [x, y], "com": [x, y, z], "cop": [x, y], "fzmp": [x, y], "flag": b,
+* ``{"type": "frame", "job": id, "seq": n, "run": k, "iteration": i, "step": s, "t": t, "q": [n],
+  "base": [7], "zmp": [x, y], "com": [x, y, z], "cop": [x, y], "zmp_simple": [x, y],
+  "fzmp": [x, y], "flag": b,
   "polygon": [[x, y], ...], "flat_polygon": [[x, y], ...], "wind": [fx, fy, fz], "slope": s}``:
   the live state of the running simulation (``FrameEmitter``), at most ``FRAME_HZ`` a second of
   wall time plus the first step of every run; interleaved with the progress messages. ``seq``
   counts the job's frames from 0, ``run`` its runs from 0 (a counterbalance job makes several),
   ``iteration`` is the last one reported as progress; ``q`` holds the joint angles [rad] in
-  ``sim.joints.JOINT_NAMES`` order, ``base`` the waist's world position and quaternion (w, x, y,
-  z); the balance values are ground-frame (``sim.balance.BalanceRecord``), non-finite ones None;
+  the job's robot's joint-table order (``sim.robots``), ``base`` the waist's world position and
+  quaternion (w, x, y, z); the balance values are ground-frame (``sim.balance.BalanceRecord``), non-finite ones None;
 * a final ``{"type": "done" | "failed" | "cancelled", "job": id, ...}`` (done carries
   ``summary`` and ``files``; failed carries ``error``).
 
@@ -173,7 +174,7 @@ class FrameEmitter:
                 "step": int(step), "t": _finite((t,))[0],
                 "q": _finite(qpos[self._qpos_index]), "base": _finite(qpos[:7]),
                 "zmp": _finite(record.zmp), "com": _finite(record.com), "cop": _finite(record.cop),
-                "fzmp": _finite(record.fzmp), "flag": bool(record.flag), "edge": bool(record.edge),
+                "zmp_simple": _finite(record.zmp_simple), "fzmp": _finite(record.fzmp), "flag": bool(record.flag), "edge": bool(record.edge),
                 "sole_tilt": _finite(record.sole_tilt),
                 "polygon": [_finite(p) for p in record.polygon],
                 "flat_polygon": [_finite(p) for p in record.flat_polygon],

@@ -5,6 +5,9 @@ exp2  torso pitch with both hip rolls on walk.xml                     thesis: ab
 exp3  the 0.063 rad downhill slope, torso joints, walk.xml            thesis: 52 -> 33
 exp4  a 0.2 N head wind on the trunk, torso joints, walk_tuned.xml    thesis: 27 -> 4-5
 exp4-strong  the same with a head wind strong enough to matter on this model (see PRESETS)
+push-recovery  beyond the thesis: walk_tuned.xml with a scheduled push on the trunk that the
+             regular run falls to (the weakest push that fells it at that time and duration,
+             found by a scan: docs/results.md), torso joints
 
 Each robot has its own presets playing the same roles (``PRESETS_BY_ROBOT``): HOAP-2 has one
 torso joint (back_1, the waist pitch) and its hip rolls are hip_2; its motions are under
@@ -18,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sim.counterbalance import CorrectionConfig, CounterbalanceResult, counterbalance
-from sim.environment import Environment
+from sim.environment import Environment, Push
 from sim.motion import Motion, read_motion
 from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
 from sim.spec import RunSpec
@@ -59,10 +62,14 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
            thesis="27 -> 4-5"),
     Preset("exp4-strong", "walk_tuned.xml", ("back_1", "back_2"), Environment(wind=(-2.2, 0.0, 0.0)),
            thesis="27 -> 4-5 (at 0.2 N)"),
+    # a 5.94 N forward push for 0.2 s in the second step's single support
+    Preset("push-recovery", "walk_tuned.xml", ("back_1", "back_2"),
+           Environment(pushes=(Push(start_s=3.3, body="body", force=(5.94, 0.0, 0.0), duration_s=0.2),)),
+           thesis="(beyond the thesis)"),
 )}
 
 
-def _roles(robot: str, wind: float, strong: float, thesis_wind: str) -> dict[str, Preset]:
+def _roles(robot: str, wind: float, strong: float, thesis_wind: str, push: Push) -> dict[str, Preset]:
     """The chapter 5 presets on ``robot``, from the joints its description gives each role."""
     spec = robot_spec(robot)
     torso, hips = spec.role("torso"), spec.role("torso_pitch") + spec.role("hip_rolls")
@@ -74,6 +81,8 @@ def _roles(robot: str, wind: float, strong: float, thesis_wind: str) -> dict[str
                thesis="27 -> 4-5", robot=robot),
         Preset("exp4-strong", "walk_tuned.xml", torso, Environment(wind=(-strong, 0.0, 0.0)),
                thesis=thesis_wind, robot=robot),
+        Preset("push-recovery", "walk_tuned.xml", torso, Environment(pushes=(push,)),
+               thesis="(beyond the thesis)", robot=robot),
     )}
 
 
@@ -81,7 +90,10 @@ PRESETS_BY_ROBOT: dict[str, dict[str, Preset]] = {
     "qrio": PRESETS,
     # HOAP-2: the thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first
     # FZMP episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md).
-    "hoap2": _roles("hoap2", 0.2, 6.5, "27 -> 4-5 (at 0.2 N)"),
+    # Its push: 11.63 N backwards for 0.2 s in the second step (1.2 x the weakest that fells it
+    # then; its waist leans forward only, so a backward push is the one it can answer).
+    "hoap2": _roles("hoap2", 0.2, 6.5, "27 -> 4-5 (at 0.2 N)",
+                    Push(start_s=3.28, body="body", force=(-11.63, 0.0, 0.0), duration_s=0.2)),
 }
 
 

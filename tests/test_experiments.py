@@ -36,3 +36,14 @@ def test_the_saved_corrected_motion_reproduces_the_actual_run(name, tmp_path):
         start = exp.result.corrected.start_pose
         for joint, offset in zip(exp.result.joints, held):
             assert start[joint] == pytest.approx(offset, abs=1e-12)
+
+
+def test_the_push_recovery_preset_learns_a_walk_that_takes_the_push_it_fell_to():
+    spec = preset("push-recovery").spec()
+    (push,) = spec.environment.pushes
+    assert (push.body, push.start_s, push.duration_s) == ("body", 3.3, 0.2)
+    d = run_experiment(spec).to_dict()
+    assert d["regular"]["fell"] and not d["actual"]["fell"]
+    assert 1 <= len(d["iterations"]) <= 5
+    assert d["actual"]["fzmp_episodes"] <= 0.1 * d["regular"]["fzmp_episodes"]
+    assert d["actual"]["steps_taken"] >= 10  # it still walks the whole way

@@ -69,6 +69,11 @@ def test_hoap2_stands_5_s_without_a_fault(runs):
     s = result.summary
     assert motion.duration() == pytest.approx(5.0)
     assert not s.fell and s.fzmp_episodes == 0 and s.edge_time_s == 0.0
+    # standing still, the ZMP is the CoM's ground projection (measured: 0.12 mm at worst, at the
+    # start of the recording, where the settled contacts still rock by a hair; 1e-6 mm median)
+    tr = result.trace
+    gap = np.linalg.norm(tr.zmp - tr.com[:, :2], axis=1)
+    assert gap.max() < 0.002
 
 
 def test_on_the_flat_footed_sway_the_zmp_is_the_centre_of_pressure(runs):

@@ -122,7 +122,7 @@ def test_a_task_whose_spec_is_invalid_fails_naming_the_field(tmp_path):
 # -- live frames -------------------------------------------------------------------------------
 
 FRAME_KEYS = ["type", "job", "seq", "run", "iteration", "step", "t", "q", "base", "zmp", "com", "cop",
-              "fzmp", "flag", "edge", "sole_tilt", "polygon", "flat_polygon", "wind", "slope"]
+              "zmp_simple", "fzmp", "flag", "edge", "sole_tilt", "polygon", "flat_polygon", "wind", "slope"]
 
 
 def test_a_regular_job_sends_frames_of_the_live_state(tmp_path):
@@ -163,6 +163,7 @@ class _Rec:
     zmp: tuple = (0.0, 0.0)
     com: tuple = (0.0, 0.0, 0.3)
     cop: tuple = (float("nan"), float("nan"))  # no contact
+    zmp_simple: tuple = (0.0, 0.0)
     fzmp: tuple = (0.0, 0.0)
     flag: bool = False
     polygon: tuple = ()

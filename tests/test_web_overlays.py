@@ -95,3 +95,27 @@ def test_a_trace_row_gives_the_overlay_fields():
     cols.update(cop_y=[None], flag=[1], flat_left=[1], flat_right=[0])
     row = ov.trace_row(cols, 0)
     assert row["flag"] is True and row["flat"] == (True, False) and np.isnan(row["cop"][1])
+
+
+def test_the_three_zmps_get_a_pin_each_standing_out_of_the_foot():
+    o = ov.build_overlay(zmp=(0.10, 0.02), com=(0.1, 0.0, 0.3), cop=(0.11, 0.02), fzmp=None, flag=False,
+                         polygon=[], zmp_simple=(0.13, 0.025))
+    assert o.pins.shape == (3, 2, 3)
+    assert [tuple(c[0]) for c in o.pin_colors] == [ov.PURPLE, ov.GREEN, ov.AMBER]
+    for pin, xy in zip(o.pins, ((0.10, 0.02), (0.11, 0.02), (0.13, 0.025))):
+        assert np.allclose(pin[0], (*xy, ov.LIFT)) and np.allclose(pin[1] - pin[0], (0, 0, ov.PIN_M))
+    assert ov.PIN_M > 0.0405 + 0.015  # above HOAP-2's ankle axis, the taller of the two feet
+    assert np.allclose(o.zmp_simple, (0.13, 0.025, ov.LIFT))
+    flagged = ov.build_overlay(zmp=(0.1, 0.0), com=(0.1, 0.0, 0.3), cop=None, fzmp=(0.1, 0.0), flag=True,
+                               polygon=[])
+    assert flagged.pins.shape == (1, 2, 3) and tuple(flagged.pin_colors[0, 0]) == ov.RED
+    assert flagged.zmp_simple is None
+
+
+def test_on_a_slope_the_pins_stand_on_the_plane_along_its_normal():
+    slope = 0.063
+    rot = GroundFrame.from_slope(slope).rotation
+    o = ov.build_overlay(zmp=(0.1, 0.0), com=(0.1, 0.0, 0.3), cop=None, fzmp=None, flag=False, polygon=[],
+                         rotation=rot)
+    direction = (o.pins[0, 1] - o.pins[0, 0]) / ov.PIN_M
+    assert np.allclose(direction, rot[:, 2])

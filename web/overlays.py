@@ -7,6 +7,10 @@ plane so that it is drawn over the floor. Colours are 0..255 RGB tuples.
 
 * ZMP crosshair: purple, red while the step is flagged fictitious; CoM crosshair: black, centred
   on the CoM's ground projection, with a vertical line from the CoM down to it.
+* The three ZMPs of thesis section 2.2 side by side: the full ZMP (purple), the CoP of the
+  contact forces (green) and the simplified ZMP of Eqs. 2.9-2.10 (amber), each a marker on the
+  ground and a pin ``PIN_M`` tall above it: a sole covers its ground point, the pin stands out
+  of the foot, so the three can be told apart at the default zoom.
 * Support polygon: a closed cyan loop (first point repeated at the end).
 * Wind arrow: yellow, from the trunk, along the force, ``WIND_M_PER_N`` metres per newton.
 """
@@ -15,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,11 +30,14 @@ CYAN = (0, 200, 230)
 YELLOW = (255, 210, 0)
 ORANGE = (255, 140, 0)
 GREEN = (0, 170, 60)
+AMBER = (230, 126, 34)
 
 LIFT = 0.002
 """Height of ground overlays above the plane [m]."""
-CROSS_HALF = 0.03
-"""Half the length of a crosshair's arms [m]."""
+CROSS_HALF = 0.04
+"""Half the length of a crosshair's arms [m]: beyond a 0.10 x 0.06 m sole, so it shows past it."""
+PIN_M = 0.07
+"""Height of the pins above the ZMP, the CoP and the simplified ZMP [m] (above an ankle)."""
 WIND_M_PER_N = 0.25
 """Length of the wind arrow per newton of force [m/N]."""
 WIND_M_PER_MS = 0.025
@@ -148,6 +155,10 @@ class Overlay:
     fzmp_color: tuple[int, int, int]
     flag: bool
     wind: np.ndarray | None            # (2, 3) arrow or None
+    zmp_simple: np.ndarray | None = None  # (3,) the simplified ZMP, or None
+    pins: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))  # (k, 2, 3): ZMP, CoP,
+    # simplified ZMP (those known)
+    pin_colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3), np.uint8))  # RGB
 
     @property
     def zmp(self) -> np.ndarray:
@@ -161,10 +172,12 @@ def build_overlay(*, zmp: Sequence[float], com: Sequence[float], cop: Sequence[f
                   wind: Sequence[float] = (0.0, 0.0, 0.0),
                   wind_mode: str = "force",
                   trunk: Sequence[float] | None = None,
+                  zmp_simple: Sequence[float] | None = None,
                   rotation: np.ndarray | None = None) -> Overlay:
     """The overlays of one step; inputs in the ground frame, ``wind`` in the world frame ([N] in
     "force" mode, [m/s] in "aero" mode, drawn at ``WIND_M_PER_N`` or ``WIND_M_PER_MS``),
-    ``trunk`` (ground frame) where the wind arrow starts (the CoM if None)."""
+    ``trunk`` (ground frame) where the wind arrow starts (the CoM if None), ``zmp_simple`` the
+    simplified ZMP (none drawn if None)."""
     flag = bool(flag)
     com3 = np.array([float(c) for c in com[:3]])
     com_g = _ground3(com3[:2])
@@ -173,6 +186,12 @@ def build_overlay(*, zmp: Sequence[float], com: Sequence[float], cop: Sequence[f
     drop = _world(np.array([[com3, com_g]]), rotation)
     contact_pts = [np.array([float(c[0]), float(c[1]), LIFT]) for c in contacts if finite_xy(c)]
     origin = _world(np.asarray(trunk if trunk is not None else com3, dtype=float)[:3], rotation)
+    pins, colors = [], []
+    for xy, color in ((zmp, zmp_color(flag)), (cop, GREEN), (zmp_simple, AMBER)):
+        if finite_xy(xy):
+            base = _ground3(xy)
+            pins.append(_world(np.array([base, base + (0.0, 0.0, PIN_M)]), rotation))
+            colors.append((color, color))
     return Overlay(
         zmp_cross=cross_zmp, zmp_color=zmp_color(flag),
         zmp_text=f"ZMP ({float(zmp[0]):+.3f}, {float(zmp[1]):+.3f}) m",
@@ -185,6 +204,8 @@ def build_overlay(*, zmp: Sequence[float], com: Sequence[float], cop: Sequence[f
         fzmp=_world(_ground3(fzmp), rotation) if finite_xy(fzmp) else None,
         fzmp_color=RED if flag else ORANGE, flag=flag,
         wind=wind_arrow(origin, wind, m_per_n=WIND_M_PER_N if wind_mode == "force" else WIND_M_PER_MS),
+        zmp_simple=_world(_ground3(zmp_simple), rotation) if finite_xy(zmp_simple) else None,
+        pins=np.array(pins).reshape(-1, 2, 3), pin_colors=np.array(colors, np.uint8).reshape(-1, 2, 3),
     )
 
 
@@ -195,7 +216,7 @@ def overlay_from_record(record, *, wind: Sequence[float] = (0.0, 0.0, 0.0),
     (the hull of the contact points), whose corners are also drawn as the contact points."""
     return build_overlay(zmp=record.zmp, com=record.com, cop=record.cop, fzmp=record.fzmp,
                          flag=record.flag, polygon=record.polygon, contacts=record.polygon,
-                         wind=wind, trunk=trunk, rotation=rotation)
+                         wind=wind, trunk=trunk, zmp_simple=record.zmp_simple, rotation=rotation)
 
 
 def trace_row(columns: dict[str, list], i: int) -> dict[str, object]:
@@ -205,7 +226,8 @@ def trace_row(columns: dict[str, list], i: int) -> dict[str, object]:
         v = columns[name][i]
         return float("nan") if v is None else float(v)
 
-    return {"t": get("t"), "zmp": (get("zmp_x"), get("zmp_y")),
+    simple = (get("zmp_simple_x"), get("zmp_simple_y")) if "zmp_simple_x" in columns else None
+    return {"t": get("t"), "zmp": (get("zmp_x"), get("zmp_y")), "zmp_simple": simple,
             "com": (get("com_x"), get("com_y"), get("com_z")),
             "cop": (get("cop_x"), get("cop_y")), "fzmp": (get("fzmp_x"), get("fzmp_y")),
             "flag": bool(columns["flag"][i]),

@@ -57,6 +57,9 @@ class RobotScene:
         self.h_com_ground = s.add_icosphere("/overlay/com_ground", radius=0.006, color=ov.BLACK)
         self.h_cop = s.add_icosphere("/overlay/cop", radius=0.006, color=ov.GREEN)
         self.h_fzmp = s.add_icosphere("/overlay/fzmp", radius=0.009, color=ov.ORANGE)
+        self.h_zmp_simple = s.add_icosphere("/overlay/zmp_simple", radius=0.006, color=ov.AMBER, visible=False)
+        self.h_pins = s.add_line_segments("/overlay/pins", np.zeros((1, 2, 3)), ov.PURPLE, thickness=0.003,
+                                          visible=False)
         self.h_polygon = s.add_line_segments("/overlay/polygon", np.zeros((1, 2, 3)), ov.CYAN,
                                              thickness=0.003)
         self.h_contacts = s.add_point_cloud("/overlay/contacts", np.zeros((1, 3)),
@@ -229,6 +232,13 @@ class RobotScene:
             self.h_fzmp.position = o.fzmp
             self.h_fzmp.color = o.fzmp_color
         self.h_fzmp.visible = o.fzmp is not None
+        if o.zmp_simple is not None:
+            self.h_zmp_simple.position = o.zmp_simple
+        self.h_zmp_simple.visible = o.zmp_simple is not None
+        if len(o.pins):
+            self.h_pins.points = o.pins
+            self.h_pins.colors = o.pin_colors
+        self.h_pins.visible = len(o.pins) > 0
         segs = ov.loop_segments(o.polygon)
         self.h_polygon.visible = len(segs) > 0
         if len(segs):

@@ -168,6 +168,16 @@ def delete_motion(name: Name, session: SessionDep, if_match: IfMatch = None) -> 
     return {"name": name, "deleted": True, "template": template_left}
 
 
+async def _body(request: Request, route: str) -> bytes | None:
+    """An upload's raw body; None when the client left mid-upload (nothing is written then, and
+    there is nobody to answer)."""
+    try:
+        return await request.body()
+    except ClientDisconnect:
+        LOG.warning("%s: the client disconnected before the body arrived; nothing written", route)
+        return None
+
+
 @api.get("/{name}/xml", summary="Download the motion file (Figure 4.1 XML)",
          response_class=Response,
          responses={200: {"content": {"application/xml": {"schema": {"type": "string"}}},
@@ -187,11 +197,8 @@ def get_xml(name: Name, session: SessionDep) -> Response:
 async def put_xml(name: Name, request: Request, session: SessionDep, response: Response,
                   if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
     check_name(name)
-    try:
-        raw = await request.body()
-    except ClientDisconnect:  # the client left mid-upload: nothing was written, nobody to answer
-        LOG.warning("PUT /api/motions/%s/xml: the client disconnected before the body arrived; "
-                    "nothing written", name)
+    raw = await _body(request, f"PUT /api/motions/{name}/xml")
+    if raw is None:
         return Response(status_code=400)
     stored, created = await run_in_threadpool(session.storage.save_motion_xml, name, raw,
                                               if_match=if_match, if_none_match=if_none_match)
@@ -228,11 +235,8 @@ async def put_webots(name: Name, request: Request, session: SessionDep, response
     if robot is not None and robot not in ROBOT_NAMES:
         raise InvalidInput(f"robot: unknown robot {robot!r}; robots are {', '.join(ROBOT_NAMES)}",
                            field="robot")
-    try:
-        raw = await request.body()
-    except ClientDisconnect:
-        LOG.warning("PUT /api/motions/%s/webots: the client disconnected before the body arrived; "
-                    "nothing written", name)
+    raw = await _body(request, f"PUT /api/motions/{name}/webots")
+    if raw is None:
         return Response(status_code=400)
     motion = await run_in_threadpool(parse_webots_motion, raw, robot=robot, source=f"{name}.motion")
     stored, created = await run_in_threadpool(session.storage.save_motion, name, motion,

@@ -62,14 +62,13 @@ import difflib
 import math
 import os
 import re
-import stat
 from collections.abc import Mapping
 
 from sim.files import atomic_write
 from sim.motion.errors import _error, _quote
 from sim.motion.model import Motion, Sequence
 from sim.motion.validation import MAX_DURATION_S
-from sim.motion.xml_io import MAX_FILE_BYTES
+from sim.motion.xml_io import _check_size, _read_bounded
 from sim.robots import ROBOT_NAMES, RobotSpec, robot_spec
 
 __all__ = [
@@ -116,12 +115,6 @@ _EXPECTED_HEADER = f"'{WEBOTS_HEADER},{WEBOTS_VERSION},<motor names...>'"
 def _fields(line: str) -> list[str]:
     """The line's fields as Webots' ``strtok(buffer, ",\\n\\r")`` gives them (empty ones skipped)."""
     return [f for f in _FIELD_SPLIT.split(line) if f]
-
-
-def _check_size(size: int, source: str, what: str) -> None:
-    if size > MAX_FILE_BYTES:
-        raise _error(source, f"{what} is {size} bytes, over the {MAX_FILE_BYTES}-byte limit "
-                     "(MAX_FILE_BYTES)")
 
 
 def _to_bytes(data: bytes | str, source: str) -> bytes:
@@ -375,16 +368,7 @@ def read_webots_motion(path: str | os.PathLike[str], *, robot: str | None = None
     The size is checked with ``os.stat`` before reading. Read errors are raised as MotionError.
     """
     source = os.fspath(path)
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise _error(source, "not a regular file")
-        _check_size(info.st_size, source, "file")
-        with open(path, "rb") as handle:
-            raw = handle.read(MAX_FILE_BYTES + 1)  # bounded even if the file grew meanwhile
-    except OSError as exc:
-        raise _error(source, f"cannot read file: {exc.strerror or exc}") from None
-    _check_size(len(raw), source, "file")
+    raw = _read_bounded(path, source)
     return parse_webots_motion(raw, robot=robot, source=source)
 
 

@@ -116,6 +116,12 @@ def read_motion(path: str | os.PathLike[str], *, robot: str | None = None) -> Mo
     The size is checked with ``os.stat`` before reading. Read errors are raised as MotionError.
     """
     source = os.fspath(path)
+    return parse_motion(_read_bounded(path, source), source=source, robot=robot)
+
+
+def _read_bounded(path: str | os.PathLike[str], source: str) -> bytes:
+    """A regular file's bytes, at most MAX_FILE_BYTES (checked with ``os.stat`` first, and on
+    what was read); failures as MotionError naming ``source``. The motion readers share it."""
     try:
         info = os.stat(path)
         if not stat.S_ISREG(info.st_mode):
@@ -126,7 +132,7 @@ def read_motion(path: str | os.PathLike[str], *, robot: str | None = None) -> Mo
     except OSError as exc:
         raise _error(source, f"cannot read file: {exc.strerror or exc}") from None
     _check_size(len(raw), source, "file")
-    return parse_motion(raw, source=source, robot=robot)
+    return raw
 
 
 def _children(
