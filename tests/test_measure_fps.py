@@ -36,3 +36,11 @@ def test_the_no_browser_stream_checks_the_receive_only_clients_packages():
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "'websockets'" in lines[0] and "'.[bench]'" in lines[0], out.stderr
+
+
+def test_tabs_must_be_at_least_one_and_one_without_a_browser():
+    for argv in (("--tabs", "0"), ("--mode", "stream", "--no-browser", "--tabs", "3")):
+        out = subprocess.run([sys.executable, "-m", "web.measure_fps", *argv], cwd=ROOT, capture_output=True,
+                             text=True, timeout=60, stdin=subprocess.DEVNULL)
+        assert out.returncode == 2 and "--tabs must be at least 1" in out.stderr, (argv, out.stderr)
+        assert f"got {argv[-1]}" in out.stderr

@@ -93,6 +93,23 @@ def _tick(page, label: str) -> None:
     assert page.evaluate(_TICK_JS, label), f"no checkbox row {label!r}"
 
 
+_SEEN_JS = """prefix => { window.__seen = null;
+  const look = () => { const p = [...document.querySelectorAll('p')].find(e => e.textContent.startsWith(prefix));
+                       if (p && !window.__seen) window.__seen = p.textContent; };
+  window.__observer = new MutationObserver(look);  // kept: an observer nobody holds may be collected
+  window.__observer.observe(document.body, {subtree: true, childList: true, characterData: true});
+  window.__poll = setInterval(look, 50); look(); }"""
+
+
+def _watch_for(page, prefix: str) -> None:
+    """From now on, remember the first paragraph ``page`` shows that starts with ``prefix``
+    (``window.__seen``): a line shown briefly is caught in every tab, whichever is read first."""
+    page.evaluate(_SEEN_JS, prefix)
+
+
+_TWO_FRAMES_JS = "() => new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))"
+
+
 def _type(locator, text: str) -> None:
     locator.click()
     locator.press("Control+a")
@@ -111,6 +128,10 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             page.goto(url)
             page.get_by_text("Apply via point").wait_for(timeout=30000)
             page.wait_for_timeout(1000)
+            # a short run first: the page draws the overlays once (software WebGL stalls a page
+            # for seconds on their first frame, long enough to miss the live frames checked below)
+            warm = http.post("/api/jobs", json={"kind": "regular", "motion": "walk"}).json()
+            page.get_by_text(f"regular job {warm['id']} (walk)").wait_for(timeout=60000)
 
             # a via point: FIRST_STEP back_1[0] of walk, through the slider's number box
             before = http.get("/api/motions/walk").json()
@@ -147,12 +168,18 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             other = browser.new_page(viewport={"width": 1000, "height": 700})  # a second tab
             other.goto(url)
             other.get_by_text("Apply via point").wait_for(timeout=30000)
-            page.get_by_text("Compensation iterations").click()
-            job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10,
-                        "the job to appear")
-            # while it runs, the view shows the frames it streams, in every open tab
+            other.evaluate(_TWO_FRAMES_JS)  # its first frames drawn before the job (as above)
+            other.wait_for_timeout(2000)
             for tab in (page, other):
-                tab.get_by_text(f"live: job {job['id']}").first.wait_for(timeout=60000)
+                _watch_for(tab, "live: job")
+            page.get_by_text("Compensation iterations").click()
+            job = _wait(lambda: next((j for j in http.get("/api/jobs").json() if j["kind"] == "compensate"), None),
+                        10, "the job to appear")
+            # while it runs, the view shows the frames it streams, in every open tab
+            seen = _wait(lambda: [t.evaluate("window.__seen") for t in (page, other)]
+                         if all(t.evaluate("window.__seen") for t in (page, other)) else None,
+                         60, "live frames in both tabs")
+            assert all(line.startswith(f"live: job {job['id']}, run ") for line in seen), seen
             live = http.get(f"/api/jobs/{job['id']}/frame")
             done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
                          in ("done", "failed", "cancelled") and j, 240, "the job to end", every=1)
@@ -202,6 +229,123 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
                 out.mkdir(parents=True, exist_ok=True)
                 shutil.copy(shot, out / "view.png")
                 shutil.copy(tmp_path / "view_iterations.png", out / "view_iterations.png")
+            except OSError:
+                pass
+        finally:
+            browser.close()
+
+
+_VISIBLE_JS = """label => [...document.querySelectorAll('p, label, span, div')].some(
+  e => e.textContent.trim() === label && e.offsetParent !== null && !e.closest('[role=option]'))"""
+
+
+def test_the_robot_selector_switches_the_scene_joints_and_jobs_to_hoap2(served, tmp_path):
+    http, url = served
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.goto(url)
+            page.get_by_text("Apply via point").wait_for(timeout=30000)
+            page.wait_for_timeout(1000)
+            _control(page, "Robot").click()
+            page.get_by_role("option", name="hoap2", exact=True).click()
+            _wait(lambda: http.get("/api/session").json()["robot"] == "hoap2", 15, "the session on hoap2")
+            state = http.get("/api/session").json()
+            assert state["motion"] == "hoap2_stand" and state["settings"]["joints"] == ["back_1"]
+            # the joint lists follow: HOAP-2's gripper joint shows, QRIO's torso roll does not
+            page.get_by_text("left arm", exact=True).click()
+            _wait(lambda: page.evaluate(_VISIBLE_JS, "left_hand_1"), 10, "left_hand_1 in the joint list")
+            assert not page.evaluate(_VISIBLE_JS, "back_2")
+            # the editor's bounds are HOAP-2's: its knee stops at 2.26893 rad (QRIO's at 2.5)
+            assert http.get("/api/motions/hoap2_stand").json()["robot"] == "hoap2"
+            # a regular run from the GUI plays HOAP-2 and streams its 25 joints
+            page.get_by_text("Regular run", exact=True).click()
+            job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10, "the job to appear")
+            done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
+                         in ("done", "failed", "cancelled") and j, 120, "the job to end", every=1)
+            assert done["state"] == "done" and done["robot"] == "hoap2", done
+            assert len(http.get(f"/api/jobs/{job['id']}/frame").json()["q"]) == 25
+            page.get_by_text(f"regular job {job['id']} (hoap2_stand)").wait_for(timeout=20000)
+            page.wait_for_timeout(2500)
+            shot = tmp_path / "view_hoap2.png"
+            page.screenshot(path=str(shot))
+            assert shot.stat().st_size > 10_000
+            try:
+                shutil.copy(shot, ROOT / "docs" / "screenshots" / "view_hoap2.png")
+            except OSError:
+                pass
+        finally:
+            browser.close()
+
+
+def _disabled(page, label: str) -> bool:
+    """Whether the GUI button labelled ``label`` is disabled."""
+    return page.get_by_role("button", name=label, exact=True).is_disabled()
+
+
+def _slider_disabled(page, label: str) -> bool:
+    """Whether the slider labelled ``label`` is disabled (its thumb says so)."""
+    return _control(page, label).locator("[role=slider]").get_attribute("aria-disabled") == "true"
+
+
+def _number_box(page, label: str):
+    """The number box of the slider labelled ``label``."""
+    return _control(page, label).locator("xpath=..").locator("input:not([type='hidden'])").first
+
+
+def test_one_tab_holds_control_the_others_watch_and_take_it_over(served, tmp_path):
+    http, url = served
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            a = browser.new_page(viewport={"width": 1280, "height": 900})
+            a.goto(url)
+            a.get_by_text("You have control (tab 1)").wait_for(timeout=30000)
+            b = browser.new_page(viewport={"width": 1280, "height": 900})
+            b.goto(url)
+            b.get_by_text("Watching — tab 1 has control").wait_for(timeout=30000)
+            b.wait_for_timeout(500)
+            # the watcher's controls that change something are disabled, the holder's are not
+            assert _disabled(b, "Regular run") and _slider_disabled(b, "Value [rad]")
+            assert _control(b, "Alpha").is_disabled() and not _disabled(b, "Take control")
+            assert _disabled(b, "Apply via point") and _control(b, "Sequence").is_disabled()
+            assert not _disabled(b, "Download")  # a download changes nothing
+            assert not _disabled(a, "Regular run") and not _slider_disabled(a, "Value [rad]")
+            assert not _disabled(a, "Apply via point") and _disabled(a, "Take control")
+            # viser leaves a slider's number box enabled: what the watcher types there is undone
+            shown = _number_box(b, "Value [rad]").input_value()
+            _type(_number_box(b, "Value [rad]"), str(round(float(shown) + 0.1, 2)))
+            _wait(lambda: _number_box(b, "Value [rad]").input_value() == shown, 5, "the watcher's value undone")
+            # an edit through the API shows in both tabs within a second
+            start = time.monotonic()
+            assert http.put("/api/settings", json={"alpha": 0.3}).status_code == 200
+            _wait(lambda: all(_control(t, "Alpha").input_value() == "0.3" for t in (a, b)), 1.0,
+                  "alpha 0.3 in both tabs", every=0.05)
+            took = time.monotonic() - start
+            assert took < 1.0, took
+            shot = tmp_path / "view_watcher.png"
+            b.screenshot(path=str(shot))
+            assert shot.stat().st_size > 10_000
+            # the watcher takes control at once: its controls enabled, the other tab's disabled
+            b.get_by_role("button", name="Take control", exact=True).click()
+            a.get_by_text("Watching — tab 2 has control").wait_for(timeout=5000)
+            b.get_by_text("You have control (tab 2)").wait_for(timeout=5000)
+            _wait(lambda: _disabled(a, "Regular run") and not _disabled(b, "Regular run"), 5,
+                  "Regular run enabled in tab 2 only")
+            assert _slider_disabled(a, "Value [rad]") and not _slider_disabled(b, "Value [rad]")
+            assert not _disabled(a, "Take control") and _disabled(b, "Take control")
+            _type(_control(b, "Alpha"), "0.4")  # now tab 2 edits
+            _wait(lambda: http.get("/api/settings").json()["alpha"] == 0.4, 10, "alpha 0.4 from tab 2")
+            _wait(lambda: _control(a, "Alpha").input_value() == "0.4", 2, "alpha 0.4 in tab 1")
+            # the holder closes: control passes back to the tab left
+            b.close()
+            a.get_by_text("You have control (tab 1)").wait_for(timeout=10000)
+            _wait(lambda: not _disabled(a, "Regular run"), 5, "Regular run enabled in tab 1 again")
+            try:
+                out = ROOT / "docs" / "screenshots"
+                out.mkdir(parents=True, exist_ok=True)
+                shutil.copy(shot, out / "view_watcher.png")
             except OSError:
                 pass
         finally:

@@ -21,6 +21,7 @@ def view(tmp_path):
     session.storage.acquire()
     session.load_motion("sway")
     v = View(session, port=0)
+    v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser
     v._sync_from_session(force=True)
     yield v
     v.close()
@@ -32,7 +33,7 @@ def _seq(view, seq_id):
 
 
 def test_add_remove_and_undo_go_through_storage(view):
-    ed = view.editor
+    ed = view.controls.editor
     ed.g_seq.value = "SHIFT_LEFT"
     ed.show()
     original = view.session.storage.read_motion("sway").raw
@@ -52,7 +53,7 @@ def test_add_remove_and_undo_go_through_storage(view):
 
 
 def test_undo_after_someone_else_edited_is_refused_and_loses_nothing(view):
-    ed = view.editor
+    ed = view.controls.editor
     ed.g_seq.value = "SHIFT_LEFT"
     ed.show()
     ed.g_new_time.value = 1.7
@@ -67,7 +68,7 @@ def test_undo_after_someone_else_edited_is_refused_and_loses_nothing(view):
 
 
 def test_an_invalid_new_point_is_refused_and_nothing_changes(view):
-    ed = view.editor
+    ed = view.controls.editor
     ed.g_seq.value = "SHIFT_LEFT"
     ed.show()
     raw = view.session.storage.read_motion("sway").raw
@@ -78,7 +79,7 @@ def test_an_invalid_new_point_is_refused_and_nothing_changes(view):
 
 
 def test_the_curve_follows_the_dragged_value_before_it_is_applied(view):
-    ed = view.editor
+    ed = view.controls.editor
     ed.g_seq.value, ed.g_index.value = "SHIFT_LEFT", 0
     ed.show()
     ed.g_joint.value = "left_hip_3"
@@ -95,7 +96,7 @@ def test_the_curve_follows_the_dragged_value_before_it_is_applied(view):
 
 
 def test_save_as_copies_the_motion_and_makes_it_the_sessions(view):
-    ed = view.editor
+    ed = view.controls.editor
     ed.g_save_name.value = "sway_mine"
     ed._on_save_as(USER)
     assert view.session.motion == "sway_mine"

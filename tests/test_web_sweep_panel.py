@@ -24,6 +24,7 @@ def live_view(tmp_path):
     session.storage.acquire()
     session.jobs.start()
     v = View(session, port=0)
+    v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser
     yield v
     v.close()
     session.jobs.close()
@@ -42,24 +43,24 @@ def _wait(view, kind, timeout=240):
 
 
 def test_a_sweep_fills_its_map_and_a_cell_click_queues_that_cells_run(live_view):
-    view, panel = live_view, live_view.sweeps
+    view, panel, tab = live_view, live_view.sweeps, live_view.controls.sweep
     view.session.load_motion("sway")
-    panel.axes[0][0].value, panel.axes[0][1].value = "wind_x", "-2,0"
-    panel.axes[1][0].value, panel.axes[1][1].value = "slope", "0,0.02"
-    panel.g_kind.value = "regular"
-    panel._on_start(USER)
+    tab.axes[0][0].value, tab.axes[0][1].value = "wind_x", "-2,0"
+    tab.axes[1][0].value, tab.axes[1][1].value = "slope", "0,0.02"
+    tab.g_kind.value = "regular"
+    tab._on_start(USER)
     job = _wait(view, "sweep")
     assert job["state"] == "done", job.get("error")
     view._follow_jobs()
-    panel.follow(job)
+    view.show_sweep(job)
     assert panel.g_map.image.shape[0] > 100  # the map, not the blank placeholder
-    assert [g.label for g in panel.g_rows] == ["wind_x -2", "wind_x 0"]
-    labels = [list(g.options) for g in panel.g_rows]
+    assert [g.label for g in tab.g_rows] == ["wind_x -2", "wind_x 0"]
+    labels = [list(g.options) for g in tab.g_rows]
     rows = json.loads(view.session.storage.job_file(job["id"], "result.json", job["files"]).read_text())["rows"]
     assert {"journal.jsonl", "results.csv", "results.parquet", "map.png", "sweep.json"} <= set(job["files"])
     assert labels == [[f"{j + 1}: {rows[i * 2 + j]['regular_fzmp_episodes']}" for j in range(2)] for i in range(2)]
     # a click on (wind -2, slope 0.02) queues a regular run of that cell's specification
-    panel._on_cell(SimpleNamespace(client=object(), target=SimpleNamespace(value=labels[0][1])), 0)
+    tab._on_cell(SimpleNamespace(client=object(), target=SimpleNamespace(value=labels[0][1])), 0)
     run = _wait(view, "regular")
     cell = RunSpec.from_dict(json.loads(rows[1]["spec"]))
     assert run["environment"]["wind"] == list(cell.environment.wind) == [-2.0, 0.0, 0.0]
@@ -69,7 +70,7 @@ def test_a_sweep_fills_its_map_and_a_cell_click_queues_that_cells_run(live_view)
 
 
 def test_bad_sweep_inputs_are_refused_in_the_tab(live_view):
-    panel = live_view.sweeps
+    panel = live_view.controls.sweep
     panel.axes[1][0].value = panel.axes[0][0].value
     with pytest.raises(ValueError, match="chosen twice"):
         panel.sweep_body()
@@ -94,7 +95,8 @@ def test_suggest_joints_ticks_the_best_set(live_view):
     result = json.loads(view.session.storage.job_file(job["id"], "result.json", job["files"]).read_text())
     assert tuple(view.session.settings.joints) == tuple(result["ranking"][0]["joints"]) == ("back_1", "back_2")
     view._sync_from_session(force=True)
-    assert view.g_joints["back_1"].value and view.g_joints["back_2"].value and not view.g_joints["neck"].value
+    boxes = view.controls.g_joints
+    assert boxes["back_1"].value and boxes["back_2"].value and not boxes["neck"].value
     assert np.isfinite(result["ranking"][0]["score"])
 
 
@@ -111,7 +113,9 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
     files = job["files"]
     result = json.loads(view.session.storage.job_file(job["id"], "result.json", files).read_text())
     deadline = time.monotonic() + 10
-    while (view.results.job is None or view.results.job["id"] != job["id"]) and time.monotonic() < deadline:
+    downloads = view.controls.downloads
+    while (view.results.job is None or view.results.job["id"] != job["id"]
+           or tuple(downloads.g_file.options) == ("-",)) and time.monotonic() < deadline:
         time.sleep(0.1)
     text = view.results.g_table.content
     assert text == table(view.results.job, result)
@@ -121,9 +125,9 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
     assert f"| fell | {'yes' if reg['fell'] else 'no'} | {'yes' if act['fell'] else 'no'} |" in text
     assert "iterations: " in text and "wall time" in text
     # every file is offered; the corrected motion is chosen and downloads as a valid motion
-    assert tuple(view.results.g_file.options) == tuple(files) and view.results.g_file.value == "corrected.xml"
+    assert tuple(downloads.g_file.options) == tuple(files) and downloads.g_file.value == "corrected.xml"
     sent = []
-    view.results._on_download(SimpleNamespace(client=SimpleNamespace(
+    downloads._on_download(SimpleNamespace(client=SimpleNamespace(
         send_file_download=lambda n, d, save_immediately: sent.append((n, d)))))
     from sim.motion import parse_motion
 
@@ -155,8 +159,7 @@ def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
     assert np.abs(seen[1] - seen[0]).max() > 0.05  # it walked on between the two frames
     # the waist's segment starts where the regular run's waist was
     assert np.allclose(seen[1][0][0], regular.base[regular.index(4.0), :3], atol=1e-9)
-    view.g_ghost_on.value = False
-    view._redraw()
+    view.set_replay(ghost_on=False)
     assert not view.scene.h_ghost.visible
 
 

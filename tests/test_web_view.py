@@ -1,5 +1,6 @@
 """The view bound to a session, without a browser: edits go to the session, session changes
-come back to the GUI, a trace replays (one scene update per frame)."""
+come back to the GUI (every tab's), a trace replays (one scene update per frame), one tab holds
+control and the others watch."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from sim.motion import read_motion
 from sim.runner import RunConfig, run
 from sim.trace_io import write_trace_csv
 from app.traces import read_trace
+from web.controls import Tabs
 from web.view import Replay, View
 
 USER = SimpleNamespace(client=object())  # an event from a browser (not our own assignment)
@@ -24,6 +26,7 @@ def view(tmp_path):
     session = Session(Storage(tmp_path / "ws"))  # jobs never started: no worker process
     session.storage.acquire()
     v = View(session, port=0)
+    v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser: it holds control
     yield v
     v.close()
     session.storage.release()
@@ -33,7 +36,8 @@ def test_gui_edits_go_through_the_session(view):
     s = view.session
     s.load_motion("sway")
     view._sync_from_session(force=True)
-    ed = view.editor
+    c = view.controls
+    ed = c.editor
     seq = ed.g_seq.value
     joint = ed.g_joint.value
     ed.g_value.value = ed.g_value.value + 0.05
@@ -42,29 +46,31 @@ def test_gui_edits_go_through_the_session(view):
     motion = s.storage.read_motion("sway").motion
     got = next(q for q in motion.sequences if q.id == seq).values[joint][0]
     assert got == pytest.approx(expected)
-    view.g_joints["neck"].value = True  # our own assignment: ignored
+    c.g_joints["neck"].value = True  # our own assignment: ignored
     assert "neck" not in s.settings.joints
-    view._on_joint_box(USER)
+    c._on_joint_box(USER)
     assert "neck" in s.settings.joints
-    view.g_wind.value = (-1.0, 0.0, 0.0)
-    view._on_environment(USER)
+    c.g_wind.value = (-1.0, 0.0, 0.0)
+    c._on_environment(USER)
     assert s.environment.wind == (-1.0, 0.0, 0.0)
 
 
 def test_an_invalid_edit_is_refused_and_the_gui_shows_the_session_again(view):
-    for box in view.g_joints.values():
+    c = view.controls
+    for box in c.g_joints.values():
         box.value = False
-    view._on_joint_box(USER)  # no joint at all: refused by the session
+    c._on_joint_box(USER)  # no joint at all: refused by the session
     assert view.session.settings.joints == ("back_1", "back_2")
-    assert view.g_joints["back_1"].value and view.g_joints["back_2"].value
+    assert c.g_joints["back_1"].value and c.g_joints["back_2"].value
 
 
 def test_api_side_changes_show_in_the_gui(view):
     view.session.set_settings({"joints": ["left_hip_3"], "alpha": 0.25})
     view.session.set_environment({"wind": [0.0, 2.0, 0.0], "slope": 0.05})
     view._sync_from_session()
-    assert view.g_joints["left_hip_3"].value and not view.g_joints["back_1"].value
-    assert view.g_alpha.value == 0.25 and tuple(view.g_wind.value) == (0.0, 2.0, 0.0)
+    c = view.controls
+    assert c.g_joints["left_hip_3"].value and not c.g_joints["back_1"].value
+    assert c.g_alpha.value == 0.25 and tuple(c.g_wind.value) == (0.0, 2.0, 0.0)
     assert view.scene.robot.frame.slope == pytest.approx(0.05)
 
 
@@ -97,3 +103,46 @@ def test_the_followed_camera_keeps_its_offset_and_the_framing_is_the_initial_vie
     assert np.allclose(pos - look, np.subtract(CAMERA_POSITION, CAMERA_LOOK_AT))  # from the initial view's side
     pos2, look2 = framing((2.0, 0.5, 0.3))
     assert np.allclose(pos2 - pos, (2.0, 0.5, 0.0)) and np.allclose(look2 - look, (2.0, 0.5, 0.0))
+
+
+def test_control_passes_to_the_longest_open_tab_when_the_holder_closes():
+    tabs = Tabs()
+    for key in "abc":
+        tabs.open(key, key.upper())
+    assert tabs.holder == "A" and len(tabs) == 3
+    tabs.take("C")
+    assert tabs.holder == "C"
+    tabs.close("c")  # the holder closes: the longest-open tab left holds control
+    assert tabs.holder == "A"
+    tabs.close("a")
+    assert tabs.holder == "B" and list(tabs) == ["B"] and tabs.opened == 3
+    tabs.take("Z")  # not open: nothing changes
+    assert tabs.holder == "B"
+    tabs.close("b")
+    assert tabs.holder is None
+
+
+def test_a_watching_tab_is_disabled_refused_and_kept_in_sync_until_it_takes_control(view):
+    first = view.controls
+    second = view.open_tab(view.server.gui, "second")  # opened later: it watches
+    assert view.controls is first and first.in_control and not second.in_control
+    assert second.g_who.content == "Watching — tab 1 has control"
+    assert first.g_who.content.startswith("**You have control**")
+    assert second.g_alpha.disabled and second.g_regular.disabled and second.editor.g_value.disabled
+    assert second.g_joints["back_1"].disabled and second.sweep.g_start.disabled and second.g_play.disabled
+    assert not second.g_take.disabled and not second.downloads.g_download.disabled  # downloads stay
+    assert not first.g_alpha.disabled and first.g_take.disabled
+    second.g_alpha.value = 0.9
+    second._on_settings(USER)  # an edit from the watcher: refused, its field shows the session again
+    assert view.session.settings.alpha == 0.5 and second.g_alpha.value == 0.5
+    view.session.set_settings({"alpha": 0.3})  # through the API: shows in every tab
+    view._sync_from_session()
+    assert first.g_alpha.value == second.g_alpha.value == 0.3
+    view.take_control(second, USER)
+    assert view.controls is second and not second.g_alpha.disabled and first.g_alpha.disabled
+    assert first.g_who.content == "Watching — tab 2 has control"
+    second.g_alpha.value = 0.4
+    second._on_settings(USER)
+    assert view.session.settings.alpha == 0.4 and first.g_alpha.value == 0.4
+    view.close_tab("second")
+    assert view.controls is first and not first.g_alpha.disabled

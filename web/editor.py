@@ -19,7 +19,7 @@ import numpy as np
 
 from app.errors import AppError, Conflict
 from sim.errors import MotionError
-from sim.joints import BY_NAME
+from sim.robots import robot_spec
 from web import plots
 
 UNDO_DEPTH = 50
@@ -37,13 +37,13 @@ class _Edit:
 
 
 class ViaPointEditor:
-    """The "Via point" folder of the view's GUI.
+    """The "Via point" folder of one tab's controls (each tab has its own, and its own undo).
 
     Args:
-        gui: The viser GUI API (the folder is created by the caller).
+        gui: The tab's viser GUI API (the folder is created by the caller).
         session: The app's ``Session``.
         guard: ``guard(event, fn)`` runs a user's edit, turns an error into a notification and
-            re-reads the session (``View._guard``).
+            re-reads the session; it refuses an edit from a tab without control (``View._guard``).
         notify: ``notify(title, body, event)`` tells the user what happened.
         lock: The view's lock (edits and the poller's refresh do not interleave).
     """
@@ -54,6 +54,7 @@ class ViaPointEditor:
         self._notify = notify
         self._lock = lock
         self._undo: list[_Edit] = []
+        self._enabled = True
         self.g_seq = gui.add_dropdown("Sequence", ["-"])
         self.g_joint = gui.add_dropdown("Joint", ["-"])
         self.g_index = gui.add_number("Via point", 0, min=0, step=1)
@@ -78,6 +79,18 @@ class ViaPointEditor:
         self.g_remove.on_click(self._on_remove)
         self.g_undo.on_click(self._on_undo)
         self.g_save.on_click(self._on_save_as)
+
+    def set_enabled(self, enabled: bool) -> None:
+        """Enable the panel's fields and buttons, or disable them (a tab that watches); Undo only
+        while there is an edit to undo."""
+        self._enabled = enabled
+        for handle in (self.g_seq, self.g_joint, self.g_index, self.g_value, self.g_time, self.g_apply,
+                       self.g_new_time, self.g_add, self.g_remove, self.g_save_name, self.g_save):
+            handle.disabled = not enabled
+        self._show_undo()
+
+    def _show_undo(self) -> None:
+        self.g_undo.disabled = not (self._enabled and self._undo)
 
     # -- reading the session's motion ------------------------------------------------------------
 
@@ -118,7 +131,7 @@ class ViaPointEditor:
         self.g_index.max = len(values) - 1
         index = min(max(int(self.g_index.value), 0), len(values) - 1)
         self.g_index.value = index
-        spec = BY_NAME[self.g_joint.value]
+        spec = robot_spec(motion.robot).by_name[self.g_joint.value]  # the motion's robot's bounds
         self.g_value.min, self.g_value.max = spec.lower, spec.upper
         self.g_value.value = float(np.clip(values[index], spec.lower, spec.upper))
         self.g_time.value = float(seq.times[index])
@@ -149,7 +162,7 @@ class ViaPointEditor:
                 stored = self.session.storage.update_motion(name, change)
                 self._undo.append(_Edit(name, before, stored.etag, what))
                 del self._undo[:-UNDO_DEPTH]
-                self.g_undo.disabled = False
+                self._show_undo()
             self._notify("Via point", what, event)
 
         self._guard(event, go)
@@ -163,8 +176,13 @@ class ViaPointEditor:
                 self.show()
 
     def _on_value(self, event) -> None:
-        """Redraw the curve with the dragged value (not saved until Apply)."""
+        """Redraw the curve with the dragged value (not saved until Apply). In a tab that watches,
+        the value shown again (viser's slider keeps its number box enabled)."""
         if event.client is None:
+            return
+        if not self._enabled:
+            with self._lock:
+                self.show()
             return
         motion = self._motion()
         seq, joint, index = self._selection()
@@ -197,7 +215,7 @@ class ViaPointEditor:
                 # refused (412) if the file changed since this edit: nothing is lost
                 self.session.storage.save_motion_xml(last.motion, last.before, if_match=last.etag_after)
                 self._undo.pop()
-                self.g_undo.disabled = not self._undo
+                self._show_undo()
             self._notify("Undone", last.what, event)
 
         self._guard(event, go)

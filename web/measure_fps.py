@@ -1,7 +1,7 @@
 """Measure the frames per second a connected browser receives while the view replays a finished
 run, or while it streams a running job's frames.
 
-    python -m web.measure_fps [--mode replay|stream] [--seconds 5] [--motion walk]
+    python -m web.measure_fps [--mode replay|stream] [--seconds 5] [--motion walk] [--tabs 1]
 
 Starts ``counterbalance serve`` on free ports with a fresh workspace and opens the view in
 headless Chromium (see ../shared/browser-testing.md). Needs the bench extra
@@ -10,9 +10,14 @@ headless Chromium (see ../shared/browser-testing.md). Needs the bench extra
 * ``replay``: runs a regular job of the motion through the API, ticks Play and counts, for
   ``--seconds``, the websocket messages the page receives and the distinct robot poses it shows
   (the replay's "Replay time [s]" box changes once per frame sent).
-* ``stream``: starts a 5-iteration pipeline job of the motion (default walk for this mode: long
-  enough to measure) and counts, while it runs, the websocket messages and the distinct live
-  frames the page shows (the live line "live: job ..., t = ... s" changes once per frame).
+* ``stream``: after a regular run of the motion (each page draws the overlays once), starts a
+  5-iteration pipeline job of it with live corrections (default walk for this mode: long enough
+  to measure) and counts, from its first frames and while it runs, the websocket
+  messages and the distinct live frames the page shows (the live line "live: job ..., t = ...
+  s" changes once per frame).
+
+``--tabs N`` opens the view in N pages of the one Chromium (N tabs watching the same session: the
+first holds control, the others watch) and reports what each receives and shows.
 """
 
 from __future__ import annotations
@@ -31,10 +36,16 @@ import httpx
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        "--no-first-run"]
+        "--no-first-run",
+        # every tab counts, not only the one in front: no throttling of pages in the background
+        "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
+        "--disable-backgrounding-occluded-windows"]
 
 
 BENCH_INSTALL = "pip install -e '.[bench]'"
+STREAM_SETTINGS = {"iterations": 5, "live": True}
+"""The streaming job's settings: live corrections run the compensation runs step by step, so the
+job streams for its whole length (open-loop runs on mujoco.rollout end within a second or two)."""
 
 
 def missing_package(modules) -> str | None:
@@ -120,7 +131,7 @@ def _stream_without_browser(http, ws_url: str, args) -> str:
     listener = Listener(ws_url)
     time.sleep(1.0)
     job = http.post("/api/jobs", json={"kind": "pipeline", "motion": args.motion,
-                                       "settings": {"iterations": 5}}).json()
+                                       "settings": STREAM_SETTINGS}).json()
     while http.get(f"/api/jobs/{job['id']}/frame").status_code != 200:
         time.sleep(0.05)
     start, l0, seq0 = time.monotonic(), len(listener.counts), _seq(http, job["id"])
@@ -135,6 +146,59 @@ def _stream_without_browser(http, ws_url: str, args) -> str:
             f"{state} at the end)")
 
 
+_TICK_PLAY_JS = """() => {
+  const all = [...document.querySelectorAll('p, label, span, div')];
+  const t = all.find(e => e.textContent.trim() === 'Play' && e.offsetParent);
+  for (let e = t; e; e = e.parentElement) {
+    const b = e.querySelector('input[type=checkbox]'); if (b) { b.click(); return; } }
+}"""
+
+_COUNT_JS = """mode => { window.__poses = 0;
+  if (window.__skip) return; let last = null;
+  const read = mode === 'replay'
+    ? (() => { const label = [...document.querySelectorAll('label')]
+                 .find(l => l.textContent.trim() === 'Replay time [s]');  // the slider's number box
+               const box = document.getElementById(label.htmlFor).parentElement
+                 .querySelector("input:not([type='hidden'])");
+               return () => box.value; })()
+    : () => { const p = [...document.querySelectorAll('p')]
+                .find(e => e.textContent.startsWith('live: job'));
+              return p ? p.textContent : null; };
+  const tick = () => { const v = read();
+                       if (v !== null && v !== last) { last = v; window.__poses++; }
+                       requestAnimationFrame(tick); };
+  requestAnimationFrame(tick); }"""
+
+
+class BrowserTab:
+    """One Chromium page on the view, and what it receives: the websocket messages, the robot
+    poses they carry, and (``start``) how often its frame text changes (the frames it shows)."""
+
+    def __init__(self, browser, url: str, size) -> None:
+        self.page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+        self.frames: list[float] = []
+        self.poses_in: list[int] = []
+        self.page.on("websocket", lambda ws_: ws_.on("framereceived", self._received))
+        self.page.goto(url)
+        self.page.get_by_text("Apply via point").wait_for(timeout=30000)
+
+    def _received(self, payload) -> None:
+        self.frames.append(time.monotonic())
+        self.poses_in.append(scene_frames(payload))
+
+    def start(self, mode: str, count: bool = True) -> None:
+        """Count from now on; ``count=False``: no page-side counter of the frames shown."""
+        if not count:
+            self.page.evaluate("window.__skip = true")
+        self.page.evaluate(_COUNT_JS, mode)
+        self._n0, self._p0 = len(self.frames), len(self.poses_in)
+
+    def rates(self, elapsed: float) -> tuple[float, float, float]:
+        """Since ``start``: websocket messages/s, robot poses/s in them, frame text changes/s."""
+        return ((len(self.frames) - self._n0) / elapsed, sum(self.poses_in[self._p0:]) / elapsed,
+                self.page.evaluate("window.__poses") / elapsed)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
@@ -147,11 +211,15 @@ def main() -> int:
                              "the browser runs on another machine)")
     parser.add_argument("--size", type=int, nargs=2, default=(1280, 800), metavar=("W", "H"),
                         help="browser viewport [px] (software WebGL: smaller renders faster)")
+    parser.add_argument("--tabs", type=int, default=1,
+                        help="pages open on the view (the first holds control, the others watch)")
     args = parser.parse_args()
     if args.motion is None:
         args.motion = "walk"
     if args.no_browser and args.mode != "stream":
         parser.error("--no-browser needs --mode stream (a replay is started from the page)")
+    if args.tabs < 1 or (args.no_browser and args.tabs != 1):
+        parser.error(f"--tabs must be at least 1, and 1 with --no-browser; got {args.tabs}")
     # the bench extra: the receive-only client always, the browser unless --no-browser
     needed = ("msgspec", "zstandard", "websockets") + (() if args.no_browser else ("playwright",))
     missing = missing_package(needed)
@@ -180,58 +248,40 @@ def main() -> int:
 
             with sync_playwright() as p:
                 browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
-                page = browser.new_page(viewport={"width": args.size[0], "height": args.size[1]})
-                frames, poses_in = [], []
-
-                def received(payload) -> None:
-                    frames.append(time.monotonic())
-                    poses_in.append(scene_frames(payload))
-
-                page.on("websocket", lambda ws_: ws_.on("framereceived", received))
-                page.goto(f"http://127.0.0.1:{view}/")
-                page.get_by_text("Apply via point").wait_for(timeout=30000)
+                url = f"http://127.0.0.1:{view}/"
+                tabs = [BrowserTab(browser, url, args.size) for _ in range(args.tabs)]
+                page = tabs[0].page  # the tab holding control
                 listener = Listener(f"ws://127.0.0.1:{view}/")
                 if args.mode == "replay":
                     job = http.post("/api/jobs", json={"kind": "regular", "motion": args.motion}).json()
                     page.get_by_text(f"regular job {job['id']} ({args.motion})").wait_for(timeout=120000)
                     page.wait_for_timeout(1000)
-                    page.evaluate("""() => {
-                      const all = [...document.querySelectorAll('p, label, span, div')];
-                      const t = all.find(e => e.textContent.trim() === 'Play' && e.offsetParent);
-                      for (let e = t; e; e = e.parentElement) {
-                        const b = e.querySelector('input[type=checkbox]'); if (b) { b.click(); return; } }
-                    }""")
+                    page.evaluate(_TICK_PLAY_JS)
                     page.wait_for_timeout(1000)
                 else:
+                    # a short run first: each page draws the overlays once (software WebGL stalls
+                    # a page for seconds on their first frame)
+                    warm = http.post("/api/jobs", json={"kind": "regular", "motion": args.motion}).json()
+                    for tab in tabs:
+                        tab.page.get_by_text(f"regular job {warm['id']} ({args.motion})").wait_for(timeout=120000)
+                    page.wait_for_timeout(1000)
                     job = http.post("/api/jobs", json={"kind": "pipeline", "motion": args.motion,
-                                                       "settings": {"iterations": 5}}).json()
-                    page.get_by_text(f"live: job {job['id']}").first.wait_for(timeout=120000)
-                if args.no_pose_counter:
-                    page.evaluate("window.__skip = true")
-                page.evaluate("""mode => { window.__poses = 0;
-                  if (window.__skip) return; let last = null;
-                  const read = mode === 'replay'
-                    ? (() => { const box = [...document.querySelectorAll('input')]
-                                 .filter(i => i.offsetParent).pop();  // Replay time [s] (last input)
-                               return () => box.value; })()
-                    : () => { const p = [...document.querySelectorAll('p')]
-                                .find(e => e.textContent.startsWith('live: job'));
-                              return p ? p.textContent : null; };
-                  const tick = () => { const v = read();
-                                       if (v !== null && v !== last) { last = v; window.__poses++; }
-                                       requestAnimationFrame(tick); };
-                  requestAnimationFrame(tick); }""", args.mode)
-                start, n0, p0 = time.monotonic(), len(frames), len(poses_in)
-                l0 = len(listener.counts)
+                                                       "settings": STREAM_SETTINGS}).json()
+                    # from its first frames (the pages may show them later: software WebGL)
+                    while _seq(http, job["id"]) < 2:
+                        time.sleep(0.05)
+                for tab in tabs:
+                    tab.start(args.mode, count=not args.no_pose_counter)
+                start, l0 = time.monotonic(), len(listener.counts)
                 seq0 = _seq(http, job["id"])
-                page.wait_for_timeout(int(args.seconds * 1000))
+                while time.monotonic() - start < args.seconds and (
+                        args.mode == "replay" or http.get(f"/api/jobs/{job['id']}").json()["state"] == "running"):
+                    page.wait_for_timeout(100)  # a stream is counted while its job runs
                 elapsed = time.monotonic() - start
                 made = (_seq(http, job["id"]) - seq0) / elapsed
-                ws_rate = (len(frames) - n0) / elapsed
-                in_rate = sum(poses_in[p0:]) / elapsed
                 ws_client = sum(listener.counts[l0:]) / elapsed
                 listener.close()
-                poses = page.evaluate("window.__poses") / elapsed
+                got = [tab.rates(elapsed) for tab in tabs]
                 sent = page.evaluate("""() => [...document.querySelectorAll('p')]
                     .map(e => e.textContent).find(t => t.startsWith('sending')) || '?'""")
                 browser.close()
@@ -239,9 +289,12 @@ def main() -> int:
                 state = http.get(f"/api/jobs/{job['id']}").json()["state"]
                 sent += f" (the worker streamed {made:.1f} frames/s; job {state} at the end)"
             print(f"{args.mode}: server: {sent}; a receive-only websocket client got {ws_client:.1f} "
-                  f"robot poses/s; the browser got {ws_rate:.1f} websocket messages/s carrying "
-                  f"{in_rate:.1f} robot poses/s and updated its frame text {poses:.1f} times/s (over {elapsed:.1f} s, motion {args.motion}, "
-                  f"viewport {args.size[0]}x{args.size[1]})")
+                  f"robot poses/s (over {elapsed:.1f} s, motion {args.motion}, {args.tabs} tab(s) of "
+                  f"{args.size[0]}x{args.size[1]})")
+            for k, (ws_rate, in_rate, poses) in enumerate(got):
+                role = "holds control" if k == 0 else "watches"
+                print(f"  tab {k + 1} ({role}): {ws_rate:.1f} websocket messages/s carrying {in_rate:.1f} "
+                      f"robot poses/s; its frame text changed {poses:.1f} times/s")
         finally:
             proc.terminate()
             proc.wait(20)

@@ -1,6 +1,7 @@
 """The view's results at a glance: for the job shown, its regular run against its actual run
 (FZMP episodes, flagged steps, edge time and events, the smallest margin, a fall), the episodes of
-each iteration and the wall time; and every file of the job, downloadable from the browser."""
+each iteration and the wall time (``ResultsPanel``, shared by every tab); and every file of the
+job, downloadable from the browser (``Downloads``, one per tab)."""
 
 from __future__ import annotations
 
@@ -48,36 +49,33 @@ def _cell(summary: dict, key: str) -> str:
 
 
 class ResultsPanel:
-    """The results folder's handles.
+    """The results folder's shared part: the numbers of the job shown, the same in every tab.
 
     Args:
-        gui: The viser GUI (called inside the folder's context).
+        gui: The viser GUI shared by every tab (called inside the folder's context).
         session: The app session (the job's files are read through its storage).
-        notify: The view's notifier.
     """
 
-    def __init__(self, gui, session, notify) -> None:
-        self.session, self._notify = session, notify
+    def __init__(self, gui, session) -> None:
+        self.session = session
         self.job: dict[str, Any] | None = None
         self.g_table = gui.add_markdown("no job finished yet")
-        self.g_file = gui.add_dropdown("File", ("-",), initial_value="-")
-        self.g_download = gui.add_button("Download", hint="the chosen file of the job shown, to this browser")
-        self.g_download.on_click(self._on_download)
 
     def show(self, job: dict[str, Any]) -> None:
         """Show a finished job."""
-        files = [f for f in job.get("files") or [] if f]
         result = None
-        if "result.json" in files:
+        if "result.json" in self.files(job):
             try:
-                result = json.loads(self.session.storage.job_file(job["id"], "result.json", files).read_text())
+                result = json.loads(self.session.storage.job_file(job["id"], "result.json",
+                                                                  job["files"]).read_text())
             except (OSError, ValueError):
                 result = None
         self.job = job
         self.g_table.content = table(job, result)
-        self.g_file.options = tuple(files) or ("-",)
-        preferred = "corrected.xml" if "corrected.xml" in files else (files[0] if files else "-")
-        self.g_file.value = preferred
+
+    @staticmethod
+    def files(job: dict[str, Any] | None) -> list[str]:
+        return [f for f in (job or {}).get("files") or [] if f]
 
     def file_bytes(self, name: str) -> bytes:
         """The content of one of the shown job's files."""
@@ -85,10 +83,38 @@ class ResultsPanel:
             raise ValueError("no job shown")
         return self.session.storage.job_file(self.job["id"], name, self.job.get("files") or []).read_bytes()
 
+
+class Downloads:
+    """One tab's choice of a file of the job shown and its Download button (enabled in every
+    tab: a download changes nothing).
+
+    Args:
+        gui: The tab's GUI (called inside the results folder's context).
+        panel: The shared ``ResultsPanel``.
+        notify: The view's notifier.
+    """
+
+    def __init__(self, gui, panel: ResultsPanel, notify) -> None:
+        self.panel, self._notify = panel, notify
+        self._shown: Any = None  # the id of the job whose files are offered
+        self.g_file = gui.add_dropdown("File", ("-",), initial_value="-")
+        self.g_download = gui.add_button("Download", hint="the chosen file of the job shown, to this browser")
+        self.g_download.on_click(self._on_download)
+
+    def show(self) -> None:
+        """Offer the files of the panel's job (the corrected motion chosen), once per job."""
+        job = self.panel.job
+        if job is None or job["id"] == self._shown:
+            return
+        self._shown = job["id"]
+        files = self.panel.files(job)
+        self.g_file.options = tuple(files) or ("-",)
+        self.g_file.value = "corrected.xml" if "corrected.xml" in files else (files[0] if files else "-")
+
     def _on_download(self, event) -> None:
         name = self.g_file.value
         try:
-            data = self.file_bytes(name)
+            data = self.panel.file_bytes(name)
         except Exception as exc:  # noqa: BLE001 - shown to the user
             self._notify("Download", f"{name}: {exc}", event, color="red")
             return

@@ -8,6 +8,14 @@ changes made through the API back into the GUI, follows the jobs (progress bar, 
 when one ends) and, when a job ends, loads its trace for replay and its files into the charts
 (``web.plots``).
 
+Tabs: any number of browser tabs watch the same session. What the view shows (status, progress,
+charts, the replay's line, the results, the sweep's map) and the 3D scene are shared by every
+tab; the controls are each tab's own (``web.controls``). The first tab to connect holds control;
+another takes it with its "Take control" button; when the holder closes, the longest-open tab
+left holds it. The other tabs watch: their controls that change something are disabled, and an
+edit from them is refused. The poller shows every change of the session (from the API, the tab
+in control, a job) in every tab's controls, within ``POLL_S``.
+
 Frames: while a job runs, the frame thread shows the newest frame the worker streamed
 (``JobManager.frame``: pose and balance record of the running simulation, at most 60 a second);
 otherwise it replays the loaded trace (play/pause, speed, time scrubber). Either way each frame
@@ -23,23 +31,20 @@ import itertools
 import json
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from typing import Any
 
 import numpy as np
 import viser
 
 from app import kinds
-from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
-from sim.environment import WIND_MODES, Environment
 from app.errors import AppError, Conflict
 from app.storage import TERMINAL_STATES
 from sim.errors import MotionError
-from sim.interpolate import METHODS
-from sim.joints import GROUPS, JOINTS
+from sim.robots import robot_spec
 from web import overlays as ov
 from web import plots
-from web.editor import ViaPointEditor
+from web.controls import SLOTS, TabControls, Tabs
 from web.results_panel import ResultsPanel
 from web.scene import RobotScene
 from web.sweep_panel import SweepPanel
@@ -91,7 +96,8 @@ class Replay:
     """A finished job's trace as arrays, for posing frames."""
 
     def __init__(self, job: dict[str, Any], columns: dict[str, list]) -> None:
-        from sim.joints import JOINT_NAMES
+        self.robot = job.get("robot") or "qrio"
+        names = robot_spec(self.robot).joint_names
 
         def arr(name: str) -> np.ndarray:
             values = columns[name]
@@ -102,7 +108,7 @@ class Replay:
         self.job = job
         self.columns = columns
         self.t = arr("t")
-        self.q = np.stack([arr(f"actual_{n}") for n in JOINT_NAMES], axis=1)
+        self.q = np.stack([arr(f"actual_{n}") for n in names], axis=1)
         self.trunk = np.stack([arr("trunk_x"), arr("trunk_y"), arr("trunk_z")], axis=1)
         names = ("base_x", "base_y", "base_z", "base_qw", "base_qx", "base_qy", "base_qz")
         self.base = np.stack([arr(n) for n in names], axis=1) if all(n in columns for n in names) else None
@@ -126,32 +132,47 @@ class Replay:
 
 
 class View:
-    """The viser view of ``session`` on ``host:port`` (port 0: the OS picks one)."""
+    """The viser view of ``session`` on ``host:port`` (port 0: the OS picks one).
+
+    The GUI has two parts. What the view shows (status, progress, the replay's line, the results'
+    numbers, the charts, the sweep's map) is one GUI on ``server.gui``, the same in every tab,
+    like the 3D scene. Around it, each tab that connects gets its own controls
+    (``web.controls.TabControls`` on its ``client.gui``); one tab holds control at a time
+    (``tabs.holder``, shown in every tab), the others watch with their controls disabled.
+    """
 
     def __init__(self, session, host: str = "127.0.0.1", port: int = 8080) -> None:
         self.session = session
         self.server = viser.ViserServer(host=host, port=port, label="counterbalance", verbose=False)
         self.server.gui.configure_theme(control_width="large")
-        self.scene = RobotScene(self.server, slope=session.environment.slope)
+        self.scene = RobotScene(self.server, slope=session.environment.slope, robot=session.robot)
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._watched: dict[int, str] = {}
         self._last_state: dict[str, Any] | None = None
         self._last_etag: str | None = None
+        self._motions: tuple[str, ...] = ()
         self.replay: Replay | None = None
         self.ghost: Replay | None = None  # another run drawn in step with the replay
         self._ghost_regular: Replay | None = None
-        self._replay_t = 0.0
+        # the replay's state, shown by every tab's replay controls (TabControls.show_replay)
+        self.replay_t = 0.0
+        self.playing, self.speed, self.ghost_on = False, 1.0, True
+        self.ghost_options: tuple[str, ...] = (GHOST_REGULAR,)
+        self.ghost_choice = GHOST_REGULAR
         self.frame_rate = 0.0
         """Scene updates sent per second over the last second (live frames or replay)."""
         self.live_frames = 0
         """Live frames of running jobs shown so far."""
         self._live: dict[str, Any] = {"job": None, "seq": None, "run": None,
                                       "rows": collections.deque(maxlen=20000), "drawn": 0.0}
-        self._build_gui()
+        self.tabs = Tabs()
+        self.slots = self._build_shared()
         self._sync_from_session(force=True)
         self.server.initial_camera.position = CAMERA_POSITION
         self.server.initial_camera.look_at = CAMERA_LOOK_AT
+        self.server.on_client_connect(lambda client: self.open_tab(client.gui, client.client_id))
+        self.server.on_client_disconnect(lambda client: self.close_tab(client.client_id))
         self._threads = [threading.Thread(target=self._poll_loop, name="view-poll", daemon=True),
                          threading.Thread(target=self._frame_loop, name="view-frames", daemon=True)]
         for th in self._threads:
@@ -167,86 +188,23 @@ class View:
             th.join(timeout=2.0)
         self.server.stop()
 
-    # -- GUI ------------------------------------------------------------------------------------
+    # -- the shared GUI -------------------------------------------------------------------------
 
-    def _build_gui(self) -> None:
+    def _build_shared(self) -> dict[str, Any]:
+        """The GUI every tab shares: what the view shows, around the empty containers each tab
+        fills with its own controls (returned by name, ``controls.SLOTS``)."""
         gui = self.server.gui
         self.status = gui.add_markdown("**counterbalance** — idle")
         self.progress = gui.add_progress_bar(0.0, animated=False)
-        with gui.add_folder("Motion"):
-            names = [m.name for m in self.session.storage.list_motions()] or [self.session.motion]
-            self.g_motion = gui.add_dropdown("Motion", names, initial_value=self.session.motion)
-            self.g_motion.on_update(self._on_motion)
-        with gui.add_folder("Via point"):
-            self.editor = ViaPointEditor(gui, self.session, self._guard, self._notify, self._lock)
-        with gui.add_folder("Correction joints"):
-            self.g_suggest = gui.add_button("Suggest joints", hint="rank joint sets on the motion and "
-                                            "environment (counterbalance suggest) and tick the best")
-            self.g_suggest.on_click(lambda e: self._submit(e, "suggest"))
-            self.g_joints: dict[str, Any] = {}
-            for group in GROUPS:
-                with gui.add_folder(group.replace("_", " "), expand_by_default=group == "torso"):
-                    for spec in JOINTS:
-                        if spec.group == group:
-                            box = gui.add_checkbox(spec.name, False, hint=spec.motion)
-                            box.on_update(self._on_joint_box)
-                            self.g_joints[spec.name] = box
-        with gui.add_folder("Environment"):
-            self.g_wind = gui.add_vector3(_wind_label("force"), (0.0, 0.0, 0.0), step=0.1)
-            self.g_wind_mode = gui.add_dropdown("Wind mode", WIND_MODES, initial_value="force",
-                                                hint="force: the vector is a constant force on the "
-                                                     "trunk [N]; aero: MuJoCo's fluid model, the "
-                                                     "vector is the air's velocity [m/s]")
-            self.g_slope = gui.add_number("Slope [rad]", 0.0, min=-0.3, max=0.3, step=0.001)
-            for handle in (self.g_wind, self.g_wind_mode, self.g_slope):
-                handle.on_update(self._on_environment)
-        with gui.add_folder("Counterbalance"):
-            self.g_alpha = gui.add_number("Alpha", 0.5, min=0.01, max=1.0, step=0.01)
-            self.g_zeta = gui.add_number("Zeta [m]", CorrectionConfig().zeta, min=0.0, max=0.1, step=0.001,
-                                         hint="below this |dp| the full correction is applied")
-            self.g_iterations = gui.add_number("Iterations", 5, min=1, max=50, step=1)
-            self.g_interp = gui.add_dropdown("Interpolation", METHODS, initial_value="simple")
-            self.g_jacobian = gui.add_dropdown("Jacobian mode", JACOBIAN_MODES,
-                                               initial_value="table-analytic")
-            for handle in (self.g_alpha, self.g_zeta, self.g_iterations, self.g_interp,
-                           self.g_jacobian):
-                handle.on_update(self._on_settings)
-        with gui.add_folder("Run"):
-            self.g_regular = gui.add_button("Regular run")
-            self.g_learn = gui.add_button("Learning run")
-            self.g_compensate = gui.add_button("Compensation iterations")
-            self.g_actual = gui.add_button("Actual run", hint="plays the corrected motion MG' of "
-                                                              "the last correcting job")
-            self.g_pipeline = gui.add_button("Full pipeline")
-            self.g_regular.on_click(lambda e: self._submit(e, "regular"))
-            self.g_learn.on_click(lambda e: self._submit(e, "learn"))
-            self.g_compensate.on_click(lambda e: self._submit(e, "compensate"))
-            self.g_actual.on_click(self._on_actual)
-            self.g_pipeline.on_click(lambda e: self._submit(e, "pipeline"))
-            presets = kinds.presets() or ("exp1",)
-            self.g_preset = gui.add_dropdown("Experiment", presets, initial_value=presets[0])
-            self.g_experiment = gui.add_button("Run experiment")
-            self.g_experiment.on_click(self._on_experiment)
-            self.g_cancel = gui.add_button("Cancel job", color="red")
-            self.g_cancel.on_click(self._on_cancel)
-        with gui.add_folder("Results"):
-            self.results = ResultsPanel(gui, self.session, self._notify)
-        with gui.add_folder("Camera"):
-            self.g_follow = gui.add_checkbox("Follow the robot", True, hint="the camera moves with the waist")
-            self.g_reset_view = gui.add_button("Reset view", hint="frame the robot as on load")
-            self.g_reset_view.on_click(lambda e: self.frame_robot())
-        with gui.add_folder("Replay"):
+        slots = {"control": gui.add_folder(None)}
+        for name in ("Motion", "Via point", "Correction joints", "Environment", "Counterbalance", "Run"):
+            slots[name] = gui.add_folder(name)
+        with gui.add_folder("Results") as slots["Results"]:
+            self.results = ResultsPanel(gui, self.session)
+        slots["Camera"] = gui.add_folder("Camera")
+        with gui.add_folder("Replay") as slots["Replay"]:
             self.g_replay_info = gui.add_markdown("no run loaded")
-            self.g_play = gui.add_checkbox("Play", False)
             self.g_rate = gui.add_markdown("")
-            self.g_speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
-            self.g_scrub = gui.add_slider("Replay time [s]", min=0.0, max=1.0, step=0.001, initial_value=0.0)
-            self.g_scrub.on_update(self._on_scrub)
-            self.g_ghost_on = gui.add_checkbox("Ghost", True, hint="draw another run as a stick figure, in step")
-            self.g_ghost = gui.add_dropdown("Ghost run", (GHOST_REGULAR,), initial_value=GHOST_REGULAR,
-                                            hint="the regular run of the job shown, or an earlier job")
-            self.g_ghost_on.on_update(lambda e: self._redraw())
-            self.g_ghost.on_update(self._on_ghost_choice)
         with gui.add_folder("Plots"):
             tabs = gui.add_tab_group()
             empty = ((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}))
@@ -264,9 +222,12 @@ class View:
                 self.g_adjust_plot = gui.add_uplot(*empty, title="adjustments (run a pipeline)",
                                                    aspect=1.3, **opts)
                 self.g_iter_plot = gui.add_uplot(*empty, title="FZMP per iteration", aspect=1.5, **opts)
-            sweep_tab = tabs.add_tab("Sweep")
-            with sweep_tab:
-                self.sweeps = SweepPanel(gui, sweep_tab, self.session, self._submit, self._notify)
+            with tabs.add_tab("Sweep"):
+                slots["Sweep"] = gui.add_folder(None)
+                self.sweeps = SweepPanel(gui, self.session)
+                slots["Sweep cells"] = gui.add_folder(None)
+        assert tuple(slots) == SLOTS
+        return slots
 
     def _notify(self, title: str, body: str, event=None, color: str | None = None) -> None:
         clients = [event.client] if event is not None and event.client is not None else \
@@ -277,10 +238,81 @@ class View:
             except Exception:  # a client that just left
                 pass
 
-    def _guard(self, event, fn) -> None:
-        """Run an edit from a client; an invalid one is refused with a notification and the GUI
-        shows the session's state again."""
+    # -- tabs and control -----------------------------------------------------------------------
+
+    def open_tab(self, gui, key: Hashable) -> TabControls:
+        """Give a new tab its controls on ``gui`` (its ``client.gui``) and show it the view's
+        state; the first tab open holds control. ``key`` names the tab (its client id)."""
+        with self._lock:  # one thread at a time in the shared containers
+            tab = TabControls(self, gui, self.slots, number=self.tabs.opened + 1)
+            self.tabs.open(key, tab)
+            self._show_tab(tab)
+        return tab
+
+    def close_tab(self, key: Hashable) -> None:
+        """A tab has gone; if it held control, the longest-open tab left holds it."""
+        with self._lock:
+            holder = self.tabs.holder
+            self.tabs.close(key)
+            if self.tabs.holder is not holder:
+                self._show_control()
+
+    def take_control(self, tab: TabControls, event=None) -> None:
+        """``tab`` holds control from now on (from its "Take control" button)."""
+        if event is not None and event.client is None:
+            return
+        with self._lock:
+            self.tabs.take(tab)
+            self._show_control()
+        self._notify("Control", f"tab {tab.number} has control")
+
+    @property
+    def controls(self) -> TabControls | None:
+        """The controls of the tab holding control (None: no tab is open)."""
+        return self.tabs.holder
+
+    def allowed(self, tab: TabControls | None, event) -> bool:
+        """Whether an edit from ``tab`` may go ahead (it holds control). If not, the user is told
+        and the tab shows the view's state again (its change undone there)."""
+        holder = self.tabs.holder
+        if tab is None or tab is holder:
+            return True
+        who = f"tab {holder.number} has control" if holder is not None else "no tab has control"
+        self._notify("Watching", f"{who}: press Take control to change things", event, color="yellow")
+        with self._lock:
+            self._show_tab(tab)
+        return False
+
+    def _each_tab(self, show: Callable[[TabControls], Any]) -> None:
+        """``show(tab)`` for every open tab."""
+        with self._lock:
+            for tab in self.tabs:
+                try:
+                    show(tab)
+                except RuntimeError:  # viser refuses writes to a closed tab's handles
+                    pass
+
+    def _show_control(self) -> None:
+        self._each_tab(lambda tab: tab.show_control(self.tabs.holder))
+
+    def _show_tab(self, tab: TabControls) -> None:
+        """Everything the view shows in a tab's controls."""
+        if self._last_state is not None:
+            tab.show_session(self._last_state, self._motions)
+        tab.editor.load()
+        tab.show_replay()
+        tab.downloads.show()
+        tab.sweep.show_cells(self.sweeps.layout)
+        tab.show_control(self.tabs.holder)
+
+    # -- edits ----------------------------------------------------------------------------------
+
+    def _guard(self, event, fn, *, tab: TabControls | None = None) -> None:
+        """Run an edit from a client (from ``tab``: refused unless it holds control); an invalid
+        one is refused with a notification; then every tab shows the session's state."""
         if event.client is None:  # our own assignment, not a user's edit
+            return
+        if not self.allowed(tab, event):
             return
         try:
             fn()
@@ -288,41 +320,18 @@ class View:
             self._notify("Refused", str(exc), event, color="red")
         self._sync_from_session(force=True)
 
-    # -- edits ----------------------------------------------------------------------------------
-
-    def _on_motion(self, event) -> None:
-        self._guard(event, lambda: self.session.load_motion(self.g_motion.value))
-
-    def _on_joint_box(self, event) -> None:
-        joints = [n for n, box in self.g_joints.items() if box.value]
-        self._guard(event, lambda: self.session.set_settings({"joints": joints}))
-
-    def _on_environment(self, event) -> None:
-        changes = {"wind": [float(w) for w in self.g_wind.value], "wind_mode": self.g_wind_mode.value,
-                   "slope": float(self.g_slope.value)}
-        self._guard(event, lambda: self.session.set_environment(changes))
-
-    def _on_settings(self, event) -> None:
-        changes = {"alpha": float(self.g_alpha.value), "zeta": float(self.g_zeta.value),
-                   "iterations": int(self.g_iterations.value), "interp": self.g_interp.value,
-                   "jacobian": self.g_jacobian.value}
-        self._guard(event, lambda: self.session.set_settings(changes))
-
-    def _submit(self, event, kind: str, **options) -> None:
+    def _submit(self, event, kind: str, *, tab: TabControls | None = None, **options) -> None:
         def go() -> None:
             job = self.session.submit(kind, **options)
             with self._lock:
                 self._watched[job["id"]] = job["state"]
             self._notify("Job queued", f"{kind} job {job['id']}", event)
 
-        self._guard(event, go)
+        self._guard(event, go, tab=tab)
 
-    def _on_experiment(self, event) -> None:
-        self._submit(event, "experiment", preset=self.g_preset.value)
-
-    def _on_actual(self, event) -> None:
+    def play_corrected(self, event, *, tab: TabControls | None = None) -> None:
         """Save the corrected motion of the newest correcting job as ``<motion>_corrected`` and
-        play it."""
+        play it (the Actual run button)."""
         def go() -> None:
             for job in self.session.jobs.list(limit=200):
                 files = job.get("files") or []
@@ -339,9 +348,9 @@ class View:
                 self._watched[job["id"]] = job["state"]
             self._notify("Job queued", f"actual run of {name} (job {job['id']})", event)
 
-        self._guard(event, go)
+        self._guard(event, go, tab=tab)
 
-    def _on_cancel(self, event) -> None:
+    def cancel_running(self, event, *, tab: TabControls | None = None) -> None:
         def go() -> None:
             running = self.session.jobs.status().get("running")
             if running is None:
@@ -349,11 +358,13 @@ class View:
             self.session.jobs.cancel(running)
             self._notify("Cancelling", f"job {running}", event)
 
-        self._guard(event, go)
+        self._guard(event, go, tab=tab)
 
     # -- session -> GUI -------------------------------------------------------------------------
 
     def _sync_from_session(self, force: bool = False) -> None:
+        """Show the session's state in every tab's controls when it changed (or ``force``), and
+        the motion's via points when its file changed."""
         with self._lock:
             state = self.session.to_dict()
             try:
@@ -363,28 +374,15 @@ class View:
             changed = force or state != self._last_state
             if changed:
                 self._last_state = state
-                names = [m.name for m in self.session.storage.list_motions()]
-                if tuple(names) != tuple(self.g_motion.options):
-                    self.g_motion.options = names
-                self.g_motion.value = state["motion"]
-                chosen = set(state["settings"]["joints"])
-                for name, box in self.g_joints.items():
-                    box.value = name in chosen
-                env, cfg = state["environment"], state["settings"]
-                self.g_wind.value = tuple(float(w) for w in env["wind"])
-                self.g_wind_mode.value = env["wind_mode"]
-                self.g_wind.label = _wind_label(env["wind_mode"])
-                self.g_slope.value = float(env["slope"])
-                self.g_alpha.value = float(cfg["alpha"])
-                self.g_zeta.value = float(cfg["zeta"])
-                self.g_iterations.value = int(cfg["iterations"])
-                self.g_interp.value = cfg["interp"]
-                self.g_jacobian.value = cfg["jacobian"]
+                self._motions = tuple(m.name for m in self.session.storage.list_motions())
+                if self.replay is None or self.replay.robot == state["robot"]:
+                    self.scene.set_robot(state["robot"])
                 if self.replay is None:
-                    self.scene.set_slope(float(env["slope"]))
+                    self.scene.set_slope(float(state["environment"]["slope"]))
+                self._each_tab(lambda tab: tab.show_session(state, self._motions))
             if changed or etag != self._last_etag:  # a setting (interp) changes the curve too
                 self._last_etag = etag
-                self.editor.load()
+                self._each_tab(lambda tab: tab.editor.load())
 
     # -- jobs -----------------------------------------------------------------------------------
 
@@ -406,7 +404,7 @@ class View:
         for job_id in sorted(watched):
             job = self.session.jobs.get(job_id)
             if job["kind"] == "sweep":
-                self.sweeps.follow(job)
+                self.show_sweep(job)
             if job["state"] in TERMINAL_STATES:
                 with self._lock:
                     self._watched.pop(job_id, None)
@@ -418,6 +416,11 @@ class View:
             self.progress.value = 100.0 * float(p.get("fraction", 0.0))
             self.status.content = (f"**{shown['kind']} job {shown['id']}**: {shown['state']}, "
                                    f"iteration {p.get('iteration', 0)}, FZMP {p.get('fzmp_count', 0)}")
+
+    def show_sweep(self, job: dict[str, Any]) -> None:
+        """Show a sweep job (running or ended): its map, and its cell buttons in every tab."""
+        self.sweeps.follow(job)
+        self._each_tab(lambda tab: tab.sweep.show_cells(self.sweeps.layout))
 
     def _job_ended(self, job: dict[str, Any]) -> None:
         self.progress.value = 100.0 if job["state"] == "done" else 0.0
@@ -433,6 +436,7 @@ class View:
                      color="green" if job["state"] == "done" else "red")
         if job["state"] == "done":
             self.results.show(job)
+            self._each_tab(lambda tab: tab.downloads.show())
         if job["state"] == "done" and job["kind"] == "suggest":
             self._apply_suggestion(job)
         if job["state"] == "done" and "trace.csv" in (job.get("files") or []) and job["kind"] != "suggest":
@@ -508,45 +512,64 @@ class View:
             self.ghost = ghost
             self._ghost_regular = ghost
             earlier = [f"job {j['id']} ({j['kind']}, {j['motion']})" for j in self.session.jobs.list(limit=50)
-                       if j["state"] == "done" and j["id"] != job["id"] and "trace.csv" in (j.get("files") or [])]
-            self.g_ghost.options = (GHOST_REGULAR, *earlier)
-            self.g_ghost.value = GHOST_REGULAR
+                       if j["state"] == "done" and j["id"] != job["id"] and "trace.csv" in (j.get("files") or [])
+                       and j.get("robot", "qrio") == replay.robot]
+            self.ghost_options, self.ghost_choice = (GHOST_REGULAR, *earlier), GHOST_REGULAR
+            self.scene.set_robot(replay.robot)
             self.scene.set_slope(replay.slope)
-            self._replay_t = 0.0
-            self.g_scrub.max = max(replay.duration, 0.001)
-            self.g_scrub.value = 0.0
+            self.replay_t = 0.0
+            self._each_tab(lambda tab: tab.show_replay())
             self.g_replay_info.content = (f"{job['kind']} job {job['id']} ({job['motion']}), "
                                           f"{replay.duration:.2f} s")
         self.show_frame(0)
         self.frame_robot()  # frames the robot on load
         self.show_charts(job, replay.columns)
 
-    def _on_ghost_choice(self, event) -> None:
-        """Another run as the ghost: the job's regular run, or an earlier job's trace."""
+    def set_replay(self, *, playing: bool | None = None, speed: float | None = None,
+                   ghost_on: bool | None = None) -> None:
+        """Play or pause the replay, set its speed, draw the ghost or not; every tab shows it."""
+        with self._lock:
+            self.playing = self.playing if playing is None else bool(playing)
+            self.speed = self.speed if speed is None else float(speed)
+            self.ghost_on = self.ghost_on if ghost_on is None else bool(ghost_on)
+            self._each_tab(lambda tab: tab.show_replay())
+        if ghost_on is not None:
+            self._redraw()
+
+    def seek(self, t: float) -> None:
+        """Show the replay's frame at time ``t`` [s]; every tab's scrubber shows the time."""
+        if self.replay is None:
+            return
+        self.replay_t = float(t)
+        self.show_frame(self.replay.index(self.replay_t))
+        self._each_tab(lambda tab: tab.show_time(self.replay_t))
+
+    def choose_ghost(self, choice: str, event=None) -> None:
+        """Another run as the ghost: the job's regular run (``GHOST_REGULAR``), or an earlier job's
+        trace ("job <id> (...)"). A choice that cannot be drawn is refused with a notification."""
         from app.traces import read_arrays
 
-        choice = self.g_ghost.value
         try:
             if choice == GHOST_REGULAR:
                 ghost = self._ghost_regular
             else:
                 job = self.session.jobs.get(int(choice.split()[1]))
                 ghost = Replay(job, read_arrays(self.session.storage.job_file(job["id"], "trace.csv", job["files"])))
+            if ghost is not None and self.replay is not None and ghost.robot != self.replay.robot:
+                raise ValueError(f"it ran on {ghost.robot}, the replay on {self.replay.robot}: "
+                                 "a ghost must be the same robot")
         except (AppError, OSError, ValueError, IndexError) as exc:
             self._notify("Ghost", f"{choice}: {exc}", event, color="red")
+            self._each_tab(lambda tab: tab.show_replay())  # the choice shown again
             return
         with self._lock:
-            self.ghost = ghost
+            self.ghost, self.ghost_choice = ghost, choice
+            self._each_tab(lambda tab: tab.show_replay())
         self._redraw()
 
     def _redraw(self) -> None:
         if self.replay is not None:
-            self.show_frame(self.replay.index(self._replay_t))
-
-    def _on_scrub(self, event) -> None:
-        if event.client is not None and self.replay is not None:
-            self._replay_t = float(self.g_scrub.value)
-            self.show_frame(self.replay.index(self._replay_t))
+            self.show_frame(self.replay.index(self.replay_t))
 
     def show_frame(self, i: int) -> None:
         """Pose the robot at step ``i`` of the loaded replay and draw its overlays (one atomic
@@ -558,7 +581,7 @@ class View:
         with self._lock:
             self.scene.pose(r.q[i], row["trunk"], None if r.base is None else r.base[i])
             g = self.ghost
-            if g is not None and self.g_ghost_on.value and g.base is not None:
+            if g is not None and self.ghost_on and g.base is not None:
                 j = g.index(r.t[i])  # in step: the ghost's row at this frame's time
                 self.scene.set_ghost(g.q[j], g.base[j])
             else:
@@ -578,16 +601,18 @@ class View:
         if len(trail_xy) >= 2:
             trail = np.column_stack([trail_xy, np.full(len(trail_xy), ov.LIFT)]) @ rot.T
         self.scene.show(ov.build_overlay(rotation=rot, **overlay), trail)
-        if self.g_follow.value:
-            self._follow()
+        self._follow()
 
     def _waist(self) -> np.ndarray:
         return self.scene.data.xpos[self.scene.robot.base].copy()
 
     def _follow(self) -> None:
-        """Move every tab's camera with the robot (once it has gone ``FOLLOW_STEP_M``)."""
+        """Move the camera of every tab that follows the robot (once it has gone ``FOLLOW_STEP_M``)."""
         target = self._waist()
         for client in self.server.get_clients().values():
+            tab = self.tabs.get(client.client_id)
+            if tab is None or not tab.g_follow.value:
+                continue
             cam = client.camera
             if np.hypot(*(np.asarray(cam.look_at)[:2] - target[:2])) < FOLLOW_STEP_M:
                 continue
@@ -595,12 +620,12 @@ class View:
             with client.atomic():
                 cam.position, cam.look_at = tuple(position), tuple(look_at)
 
-    def frame_robot(self) -> None:
-        """Point every tab's camera at the robot as on load."""
+    def frame_robot(self, client=None) -> None:
+        """Point the camera of ``client`` (None: every tab) at the robot as on load."""
         position, look_at = framing(self._waist())
-        for client in self.server.get_clients().values():
-            with client.atomic():
-                client.camera.position, client.camera.look_at = tuple(position), tuple(look_at)
+        for c in [client] if client is not None else self.server.get_clients().values():
+            with c.atomic():
+                c.camera.position, c.camera.look_at = tuple(position), tuple(look_at)
 
     # -- live frames ----------------------------------------------------------------------------
 
@@ -617,6 +642,12 @@ class View:
             return push_spans(self.session.jobs.get(int(job_id)).get("environment") or {})
         except (AppError, TypeError, ValueError):
             return []
+
+    def _job_robot(self, job_id: Any) -> str:
+        try:
+            return self.session.jobs.get(int(job_id)).get("robot") or "qrio"
+        except (AppError, TypeError, ValueError):
+            return self.scene.robot_name
 
     def show_live(self, frame: dict[str, Any]) -> None:
         """Show one frame streamed by a running job (``JobManager.frame``): pose and overlays in
@@ -638,6 +669,10 @@ class View:
         live["rows"].append((float(frame["t"]), *zmp, *com[:2], *fzmp, bool(frame.get("flag")), *ext,
                              bool(frame.get("edge"))))
         with self._lock:
+            if frame.get("job") != live.get("robot_job"):
+                live["robot_job"] = frame.get("job")
+                live["robot"] = self._job_robot(frame.get("job"))
+            self.scene.set_robot(live["robot"])
             self.scene.set_slope(float(frame.get("slope") or 0.0))
             self.scene.pose(frame["q"], None, frame.get("base"))
             self.scene.set_ghost(None)
@@ -694,21 +729,16 @@ class View:
                 frame = self._newest_frame(running)
                 if frame is not None:
                     self.show_live(frame)
-                elif (r := self.replay) is not None and self.g_play.value and running is None:
-                    self._replay_t += dt * float(self.g_speed.value)
-                    if self._replay_t > r.duration:
-                        self._replay_t = 0.0
-                    self.show_frame(r.index(self._replay_t))
-                    self.g_scrub.value = round(self._replay_t, 3)
+                elif (r := self.replay) is not None and self.playing and running is None:
+                    self.replay_t += dt * self.speed
+                    if self.replay_t > r.duration:
+                        self.replay_t = 0.0
+                    self.show_frame(r.index(self.replay_t))
+                    self._each_tab(lambda tab: tab.show_time(self.replay_t))
             except Exception as exc:  # keep streaming; show what went wrong
                 self.status.content = f"**view error (frames):** {type(exc).__name__}: {exc}"
             spent = time.monotonic() - now
             self._stop.wait(max(0.0, FRAME_S - spent))
-
-
-def _wind_label(mode: str) -> str:
-    """The wind vector's label: a force [N] or the air's velocity [m/s]."""
-    return f"Wind [{Environment(wind_mode=mode).wind_unit}]"
 
 
 def start_view(session, host: str = "127.0.0.1", port: int = 8080,
