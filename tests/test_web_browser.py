@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import httpx
+import numpy as np
 import pytest
 
 pytest.importorskip("playwright")
@@ -346,6 +347,83 @@ def test_one_tab_holds_control_the_others_watch_and_take_it_over(served, tmp_pat
                 out = ROOT / "docs" / "screenshots"
                 out.mkdir(parents=True, exist_ok=True)
                 shutil.copy(shot, out / "view_watcher.png")
+            except OSError:
+                pass
+        finally:
+            browser.close()
+
+
+def _ghost_mask(on_png: bytes, off_png: bytes, box) -> np.ndarray:
+    """(h, w) bool: the pixels of the 3D view (``box``: x0, y0, x1, y1) that change when the ghost
+    is drawn, i.e. the ghost."""
+    import io
+
+    import matplotlib.image as mpimg
+
+    on, off = (mpimg.imread(io.BytesIO(b), format="png")[..., :3] for b in (on_png, off_png))
+    x0, y0, x1, y1 = box
+    return np.abs(on[y0:y1, x0:x1] - off[y0:y1, x0:x1]).sum(axis=2) > 0.15
+
+
+def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_ghost_walks_in_step(
+        served, tmp_path):
+    http, url = served
+    push = {"start_s": 3.3, "body": "body", "force": [2.0, 0.0, 0.0], "duration_s": 0.1}  # walk.xml takes it
+    assert http.put("/api/settings", json={"iterations": 1}).status_code == 200
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.goto(url)
+            page.get_by_text("Apply via point").wait_for(timeout=30000)
+            page.wait_for_timeout(1000)
+            # the push, in the Environment folder's push editor
+            page.get_by_text("Pushes", exact=True).click()
+            page.wait_for_timeout(500)
+            _type(_control(page, "Start [s]"), "3.3")
+            _type(_control(page, "Force [N]"), "2")  # the label names the x box
+            _type(_control(page, "Duration [s]"), "0.1")
+            page.get_by_text("Add push", exact=True).click()
+            _wait(lambda: http.get("/api/environment").json()["pushes"] == [push], 10, "the push in the API")
+            _control(page, "Push").click()  # the push list offers it
+            page.get_by_role("option", name="1: body (+2, +0, +0) N, 3.3-3.4 s").wait_for(timeout=10000)
+            page.keyboard.press("Escape")
+            # a job plays it, and its record carries it
+            page.get_by_text("Compensation iterations", exact=True).click()
+            job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10, "the job to appear")
+            done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
+                         in ("done", "failed", "cancelled") and j, 240, "the job to end", every=1)
+            assert done["state"] == "done" and done["environment"]["pushes"] == [push], done
+            assert done["summary"]["duration_s"] > 9.0, done["summary"]  # it walks on past the push
+            page.get_by_text(f"compensate job {job['id']} (walk)").first.wait_for(timeout=30000)
+            # the timeline marks the push
+            page.get_by_text("push 1", exact=True).wait_for(timeout=10000)
+            _tick(page, "Follow the robot")  # a still camera: the ghost's move shows on screen
+            page.wait_for_timeout(500)
+            masks, shots = {}, {}
+            for t in (3.35, 9.0):
+                _type(_number_box(page, "Replay time [s]"), f"{t}")
+                note = page.get_by_text("push on body (+2, +0, +0) N")
+                if t < 9:  # the push acts at its time ...
+                    note.first.wait_for(timeout=10000)
+                else:  # ... and not after it
+                    _wait(lambda: note.count() == 0, 10, "the push to stop acting")
+                page.wait_for_timeout(2500)
+                shots[t] = page.screenshot()
+                _tick(page, "Ghost")  # off
+                page.wait_for_timeout(2500)
+                off = page.screenshot()
+                _tick(page, "Ghost")  # on again
+                masks[t] = _ghost_mask(shots[t], off, (0, 0, 870, 900))
+            for t, mask in masks.items():
+                assert mask.sum() > 200, (t, int(mask.sum()))  # the ghost is drawn
+            centre = {t: np.argwhere(m)[:, 1].mean() for t, m in masks.items()}
+            # it walks: between 3.35 s and 9 s the regular run moved about 0.25 m forward
+            assert abs(centre[9.0] - centre[3.35]) > 20, centre
+            shot = tmp_path / "view_push_ghost.png"
+            shot.write_bytes(shots[3.35])
+            try:
+                shutil.copy(shot, ROOT / "docs" / "screenshots" / "view_push_ghost.png")
             except OSError:
                 pass
         finally:

@@ -22,6 +22,7 @@ from sim.environment import WIND_MODES, Environment
 from sim.interpolate import METHODS
 from sim.robots import ROBOT_NAMES, robot_spec
 from web.editor import ViaPointEditor
+from web.push_panel import PushControls, timeline_marks
 from web.results_panel import Downloads
 from web.sweep_panel import SweepControls
 
@@ -153,6 +154,9 @@ class TabControls:
         self.g_slope = gui.add_number("Slope [rad]", 0.0, min=-0.3, max=0.3, step=0.001)
         for handle in (self.g_wind, self.g_wind_mode, self.g_slope):
             self._changes(handle).on_update(self._on_environment)
+        from app.session import body_names
+
+        self.pushes = PushControls(gui, self.session, self._guard, body_names, self._changes)
 
     def _build_settings(self, gui) -> None:
         self.g_alpha = gui.add_number("Alpha", 0.5, min=0.01, max=1.0, step=0.01)
@@ -265,6 +269,7 @@ class TabControls:
         self.g_wind_mode.value = env["wind_mode"]
         self.g_wind.label = wind_label(env["wind_mode"])
         self.g_slope.value = float(env["slope"])
+        self.pushes.show(env, state["robot"])
         self.g_alpha.value = float(cfg["alpha"])
         self.g_zeta.value = float(cfg["zeta"])
         self.g_iterations.value = int(cfg["iterations"])
@@ -278,6 +283,12 @@ class TabControls:
         self.g_speed.value = view.speed
         duration = view.replay.duration if view.replay is not None else 1.0
         self.g_scrub.max = max(duration, 0.001)
+        # the replayed job's pushes as marks on its timeline
+        env = (view.replay.job.get("environment") or {}) if view.replay is not None else {}
+        marks = _slider_marks(timeline_marks(env.get("pushes") or []))
+        if self.g_scrub._marks != marks:
+            # viser sets a slider's marks only when it is made; its synced prop is ``_marks``
+            self.g_scrub._marks = marks
         self.show_time(view.replay_t)
         self.g_ghost_on.value = view.ghost_on
         if tuple(self.g_ghost.options) != tuple(view.ghost_options):
@@ -287,6 +298,13 @@ class TabControls:
     def show_time(self, t: float) -> None:
         """The replay's time [s] on the scrubber."""
         self.g_scrub.value = round(float(t), 3)
+
+
+def _slider_marks(marks):
+    """viser's form of a slider's marks (``add_slider(marks=...)`` builds the same)."""
+    from viser._gui_api import _build_slider_marks
+
+    return _build_slider_marks(marks)
 
 
 def wind_label(mode: str) -> str:

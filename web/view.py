@@ -153,6 +153,8 @@ class View:
         self._last_etag: str | None = None
         self._motions: tuple[str, ...] = ()
         self.replay: Replay | None = None
+        self._replay_title = ""  # the replay line: which job, and the pushes acting (_replay_note)
+        self._replay_note: str | None = None
         self.ghost: Replay | None = None  # another run drawn in step with the replay
         self._ghost_regular: Replay | None = None
         # the replay's state, shown by every tab's replay controls (TabControls.show_replay)
@@ -519,8 +521,9 @@ class View:
             self.scene.set_slope(replay.slope)
             self.replay_t = 0.0
             self._each_tab(lambda tab: tab.show_replay())
-            self.g_replay_info.content = (f"{job['kind']} job {job['id']} ({job['motion']}), "
-                                          f"{replay.duration:.2f} s")
+            self._replay_title = f"{job['kind']} job {job['id']} ({job['motion']}), {replay.duration:.2f} s"
+            self._replay_note = None
+            self.g_replay_info.content = self._replay_title
         self.show_frame(0)
         self.frame_robot()  # frames the robot on load
         self.show_charts(job, replay.columns)
@@ -586,12 +589,18 @@ class View:
                 self.scene.set_ghost(g.q[j], g.base[j])
             else:
                 self.scene.set_ghost(None)
-            self.scene.set_pushes(r.pushes_at(float(r.t[i])))
+            acting_now = r.pushes_at(float(r.t[i]))
+            self.scene.set_pushes(acting_now)
+            note = ", ".join(f"push on {body} ({', '.join(f'{f:+g}' for f in force)}) N"
+                             for body, force in acting_now)
+            if note != self._replay_note:  # sent only when it changes, not with every frame
+                self._replay_note = note
+                self.g_replay_info.content = self._replay_title + (f" — **{note}**" if note else "")
             contacts, polygon = self.scene.contacts(row["flat"])
             start = r.index(r.t[i] - TRAIL_S)
             self._draw(r.zmp[start:i + 1:20], zmp=row["zmp"], com=row["com"], cop=row["cop"],
                        fzmp=row["fzmp"], flag=row["flag"], polygon=polygon, contacts=contacts,
-                       wind=r.wind, wind_mode=r.wind_mode, trunk=row["trunk"])
+                       wind=r.wind, wind_mode=r.wind_mode, trunk=row["trunk"], zmp_simple=row["zmp_simple"])
 
     def _draw(self, trail_xy, **overlay) -> None:
         """Send the posed robot, the overlays (``overlays.build_overlay``'s ground-frame inputs)
@@ -649,6 +658,17 @@ class View:
         except (AppError, TypeError, ValueError):
             return self.scene.robot_name
 
+    def _live_ghost(self, frame: dict[str, Any]) -> tuple:
+        """The ghost of a live frame: in a job's later runs (a pipeline's compensation and actual
+        runs), its first run (the regular one) as it was at the same time, from the frames it
+        streamed; none in the first run, or with the ghost off."""
+        first = self._live.get("first_run") or []
+        if not self.ghost_on or not frame.get("run") or len(first) < 2:
+            return (None,)
+        times = np.fromiter((f[0] for f in first), float, len(first))
+        k = int(np.clip(np.searchsorted(times, float(frame["t"])), 0, len(first) - 1))
+        return first[k][1], first[k][2]
+
     def show_live(self, frame: dict[str, Any]) -> None:
         """Show one frame streamed by a running job (``JobManager.frame``): pose and overlays in
         one atomic update, the ZMP trail of the current run, the live ZMP chart now and then."""
@@ -656,9 +676,13 @@ class View:
         if frame.get("job") != live["job"]:
             live["wind_mode"] = self._job_wind_mode(frame.get("job"))
             live["pushes"] = self._job_pushes(frame.get("job"))
+        if frame.get("job") != live["job"]:
+            live["first_run"] = []  # (t, q, base) of the job's first run: the ghost of its later runs
         if frame.get("job") != live["job"] or frame.get("run") != live["run"]:
             live.update(job=frame.get("job"), run=frame.get("run"), drawn=0.0)
             live["rows"].clear()
+        if frame.get("run") == 0 and frame.get("base") and None not in frame["base"]:
+            live["first_run"].append((float(frame["t"]), frame["q"], frame["base"]))
         nan2 = (np.nan, np.nan)
         zmp = tuple(np.nan if v is None else v for v in (frame.get("zmp") or nan2))
         com = tuple(np.nan if v is None else v for v in (frame.get("com") or (np.nan,) * 3))
@@ -675,16 +699,17 @@ class View:
             self.scene.set_robot(live["robot"])
             self.scene.set_slope(float(frame.get("slope") or 0.0))
             self.scene.pose(frame["q"], None, frame.get("base"))
-            self.scene.set_ghost(None)
+            self.scene.set_ghost(*self._live_ghost(frame))
             self.scene.set_pushes(acting(live.get("pushes") or [], float(frame["t"])))
             contacts, hull = self.scene.contacts()
             polygon = [tuple(p) for p in frame.get("polygon") or []] or hull
             recent = itertools.takewhile(lambda r: r[0] >= frame["t"] - TRAIL_S, reversed(live["rows"]))
             trail_xy = np.array([r[1:3] for r in recent][::-1], dtype=float).reshape(-1, 2)
+            simple = tuple(np.nan if v is None else v for v in (frame.get("zmp_simple") or nan2))
             self._draw(trail_xy, zmp=zmp, com=com, cop=frame.get("cop"), fzmp=fzmp,
                        flag=bool(frame.get("flag")), polygon=polygon, contacts=contacts,
                        wind=tuple(frame.get("wind") or (0, 0, 0)),
-                       wind_mode=live.get("wind_mode", "force"), trunk=None)
+                       wind_mode=live.get("wind_mode", "force"), trunk=None, zmp_simple=simple)
             self.live_frames += 1
             tilt = [v for v in (frame.get("sole_tilt") or []) if v is not None]
             self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
