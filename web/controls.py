@@ -21,7 +21,10 @@ from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
 from sim.environment import WIND_MODES, Environment
 from sim.interpolate import METHODS
 from sim.robots import ROBOT_NAMES, robot_spec
+from app.errors import AppError
+from sim.errors import MotionError
 from web.editor import ViaPointEditor
+from web.motion_files import FORMATS, motion_download, store_upload
 from web.push_panel import PushControls, timeline_marks
 from web.results_panel import Downloads
 from web.sweep_panel import SweepControls
@@ -127,6 +130,13 @@ class TabControls:
         self.g_motion = self._changes(gui.add_dropdown("Motion", [self.session.motion],
                                                        initial_value=self.session.motion))
         self.g_motion.on_update(self._on_motion)
+        self.g_format = gui.add_dropdown("File format", tuple(FORMATS), initial_value=next(iter(FORMATS)))
+        self.g_download = gui.add_button("Download motion", hint="the session's motion, as a file")
+        self.g_download.on_click(self._on_download)
+        self.g_upload = self._changes(gui.add_upload_button(
+            "Upload motion", hint="a Figure 4.1 .xml or a Webots .motion file: stored under its name "
+                                  "and loaded", mime_type="*/*"))
+        self.g_upload.on_upload(self._on_upload)
 
     def _build_joints(self, gui) -> None:
         self.g_suggest = self._changes(gui.add_button(
@@ -215,6 +225,21 @@ class TabControls:
 
     def _on_motion(self, event) -> None:
         self._guard(event, lambda: self.session.load_motion(self.g_motion.value))
+
+    def _on_download(self, event) -> None:
+        if event.client is None:
+            return
+        try:
+            name, data = motion_download(self.session.storage, self.session.motion, self.g_format.value)
+        except (AppError, MotionError) as exc:
+            self.view._notify("Download", str(exc), event, color="red")
+            return
+        event.client.send_file_download(name, data, save_immediately=True)
+
+    def _on_upload(self, event) -> None:
+        upload = self.g_upload.value
+        self._guard(event, lambda: self.session.load_motion(
+            store_upload(self.session.storage, upload.name, upload.content)))
 
     def _on_robot(self, event) -> None:
         self._guard(event, lambda: self.session.set_robot(self.g_robot.value))
