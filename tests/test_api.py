@@ -545,7 +545,7 @@ def test_the_openapi_document_describes_the_answers(client):
     job_body = doc["components"]["schemas"]["JobBody"]["properties"]
     assert job_body["kind"]["enum"] == ["regular", "learn", "compensate", "actual", "pipeline", "experiment",
                                         "sweep", "suggest"]
-    assert job_body["preset"]["enum"] == ["exp1", "exp2", "exp3", "exp4", "exp4-strong"]
+    assert job_body["preset"]["enum"] == ["exp1", "exp2", "exp3", "exp4", "exp4-strong", "push-recovery"]
 
 
 def test_a_sweep_job_runs_its_grid_and_keeps_the_sweeps_files(client):
