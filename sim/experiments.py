@@ -54,21 +54,6 @@ class Preset:
                        settings=settings, preset=self.name, robot=self.robot)
 
 
-PRESETS: dict[str, Preset] = {p.name: p for p in (
-    Preset("exp1", "walk.xml", ("back_1", "back_2"), thesis="about 15 -> 3-4"),
-    Preset("exp2", "walk.xml", ("back_1", "left_hip_3", "right_hip_3"), thesis="about 10 -> 5"),
-    Preset("exp3", "walk.xml", ("back_1", "back_2"), Environment(slope=0.063), thesis="52 -> 33"),
-    Preset("exp4", "walk_tuned.xml", ("back_1", "back_2"), Environment(wind=(-0.2, 0.0, 0.0)),
-           thesis="27 -> 4-5"),
-    Preset("exp4-strong", "walk_tuned.xml", ("back_1", "back_2"), Environment(wind=(-2.2, 0.0, 0.0)),
-           thesis="27 -> 4-5 (at 0.2 N)"),
-    # a 5.94 N forward push for 0.2 s in the second step's single support
-    Preset("push-recovery", "walk_tuned.xml", ("back_1", "back_2"),
-           Environment(pushes=(Push(start_s=3.3, body="body", force=(5.94, 0.0, 0.0), duration_s=0.2),)),
-           thesis="(beyond the thesis)"),
-)}
-
-
 def _roles(robot: str, wind: float, strong: float, thesis_wind: str, push: Push) -> dict[str, Preset]:
     """The chapter 5 presets on ``robot``, from the joints its description gives each role."""
     spec = robot_spec(robot)
@@ -87,7 +72,11 @@ def _roles(robot: str, wind: float, strong: float, thesis_wind: str, push: Push)
 
 
 PRESETS_BY_ROBOT: dict[str, dict[str, Preset]] = {
-    "qrio": PRESETS,
+    # QRIO: the thesis' 0.2 N, and 2.2 N, a head wind that gives walk_tuned.xml at least as many
+    # episodes as walk.xml has; a 5.94 N forward push for 0.2 s in the second step's single
+    # support (the weakest that fells walk_tuned.xml then).
+    "qrio": _roles("qrio", 0.2, 2.2, "27 -> 4-5 (at 0.2 N)",
+                   Push(start_s=3.3, body="body", force=(5.94, 0.0, 0.0), duration_s=0.2)),
     # HOAP-2: the thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first
     # FZMP episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md).
     # Its push: 11.63 N backwards for 0.2 s in the second step (1.2 x the weakest that fells it
@@ -95,6 +84,10 @@ PRESETS_BY_ROBOT: dict[str, dict[str, Preset]] = {
     "hoap2": _roles("hoap2", 0.2, 6.5, "27 -> 4-5 (at 0.2 N)",
                     Push(start_s=3.28, body="body", force=(-11.63, 0.0, 0.0), duration_s=0.2)),
 }
+
+
+PRESETS: dict[str, Preset] = PRESETS_BY_ROBOT["qrio"]
+"""QRIO's presets (the thesis' robot)."""
 
 
 def presets(robot: str | None = None) -> dict[str, Preset]:

@@ -1,4 +1,4 @@
-"""Shared fixtures: the real robot model and the shipped motions."""
+"""Shared fixtures: the real robot model, the shipped motions, and the view with one tab."""
 
 from pathlib import Path
 
@@ -18,3 +18,20 @@ def robot() -> Robot:
 @pytest.fixture(scope="session")
 def motions_dir() -> Path:
     return MOTIONS
+
+
+@pytest.fixture
+def view(tmp_path):
+    """The browser view on a fresh workspace's session (jobs never started: no worker process),
+    with one tab's controls made without a browser; that tab holds control."""
+    from app.session import Session
+    from app.storage import Storage
+    from web.view import View
+
+    session = Session(Storage(tmp_path / "ws"))
+    session.storage.acquire()
+    v = View(session, port=0)
+    v.open_tab(v.server.gui, "no browser")
+    yield v
+    v.close()
+    session.storage.release()

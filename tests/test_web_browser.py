@@ -111,6 +111,21 @@ def _watch_for(page, prefix: str) -> None:
 _TWO_FRAMES_JS = "() => new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))"
 
 
+def _open_view(browser, url: str):
+    """A new 1280x900 page on the view, once its GUI is up (and a moment to draw)."""
+    page = browser.new_page(viewport={"width": 1280, "height": 900})
+    page.goto(url)
+    page.get_by_text("Apply via point").wait_for(timeout=30000)
+    page.wait_for_timeout(1000)
+    return page
+
+
+def _job_end(http, job_id: int, timeout: float) -> dict:
+    """Job ``job_id``'s snapshot once it has ended (done, failed or cancelled)."""
+    return _wait(lambda: (j := http.get(f"/api/jobs/{job_id}").json())["state"]
+                 in ("done", "failed", "cancelled") and j, timeout, "the job to end", every=1)
+
+
 def _type(locator, text: str) -> None:
     locator.click()
     locator.press("Control+a")
@@ -125,10 +140,7 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
-            page.goto(url)
-            page.get_by_text("Apply via point").wait_for(timeout=30000)
-            page.wait_for_timeout(1000)
+            page = _open_view(browser, url)
             # a short run first: the page draws the overlays once (software WebGL stalls a page
             # for seconds on their first frame, long enough to miss the live frames checked below)
             warm = http.post("/api/jobs", json={"kind": "regular", "motion": "walk"}).json()
@@ -182,8 +194,7 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
                          60, "live frames in both tabs")
             assert all(line.startswith(f"live: job {job['id']}, run ") for line in seen), seen
             live = http.get(f"/api/jobs/{job['id']}/frame")
-            done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
-                         in ("done", "failed", "cancelled") and j, 240, "the job to end", every=1)
+            done = _job_end(http, job["id"], 240)
             assert done["state"] == "done", done
             assert done["kind"] == "compensate"
             assert done["settings"]["joints"][-1] == "left_hip_3"
@@ -245,10 +256,7 @@ def test_the_robot_selector_switches_the_scene_joints_and_jobs_to_hoap2(served, 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
-            page.goto(url)
-            page.get_by_text("Apply via point").wait_for(timeout=30000)
-            page.wait_for_timeout(1000)
+            page = _open_view(browser, url)
             _control(page, "Robot").click()
             page.get_by_role("option", name="hoap2", exact=True).click()
             _wait(lambda: http.get("/api/session").json()["robot"] == "hoap2", 15, "the session on hoap2")
@@ -263,8 +271,7 @@ def test_the_robot_selector_switches_the_scene_joints_and_jobs_to_hoap2(served, 
             # a regular run from the GUI plays HOAP-2 and streams its 25 joints
             page.get_by_text("Regular run", exact=True).click()
             job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10, "the job to appear")
-            done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
-                         in ("done", "failed", "cancelled") and j, 120, "the job to end", every=1)
+            done = _job_end(http, job["id"], 120)
             assert done["state"] == "done" and done["robot"] == "hoap2", done
             assert len(http.get(f"/api/jobs/{job['id']}/frame").json()["q"]) == 25
             page.get_by_text(f"regular job {job['id']} (hoap2_stand)").wait_for(timeout=20000)
@@ -373,10 +380,7 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
-            page.goto(url)
-            page.get_by_text("Apply via point").wait_for(timeout=30000)
-            page.wait_for_timeout(1000)
+            page = _open_view(browser, url)
             # the push, in the Environment folder's push editor
             page.get_by_text("Pushes", exact=True).click()
             page.wait_for_timeout(500)
@@ -391,8 +395,7 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
             # a job plays it, and its record carries it
             page.get_by_text("Compensation iterations", exact=True).click()
             job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10, "the job to appear")
-            done = _wait(lambda: (j := http.get(f"/api/jobs/{job['id']}").json())["state"]
-                         in ("done", "failed", "cancelled") and j, 240, "the job to end", every=1)
+            done = _job_end(http, job["id"], 240)
             assert done["state"] == "done" and done["environment"]["pushes"] == [push], done
             assert done["summary"]["duration_s"] > 9.0, done["summary"]  # it walks on past the push
             page.get_by_text(f"compensate job {job['id']} (walk)").first.wait_for(timeout=30000)

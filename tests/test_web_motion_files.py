@@ -8,25 +8,11 @@ from types import SimpleNamespace
 import pytest
 
 from app.errors import InvalidInput
-from app.session import Session
-from app.storage import Storage
 from sim.errors import MotionError
 from sim.motion import parse_motion, parse_webots_motion
 from sim.robots import robot_spec
 from tests.test_web_view import USER
 from web.motion_files import motion_download, store_upload, upload_name
-from web.view import View
-
-
-@pytest.fixture
-def view(tmp_path):
-    session = Session(Storage(tmp_path / "ws"))
-    session.storage.acquire()
-    v = View(session, port=0)
-    v.open_tab(v.server.gui, "no browser")
-    yield v
-    v.close()
-    session.storage.release()
 
 
 def test_the_sessions_motion_downloads_in_both_formats_with_the_same_poses(view):

@@ -3,24 +3,9 @@ session's environment (checked there), the list and the replay's timeline show t
 
 from __future__ import annotations
 
-import pytest
 
-from app.session import Session
-from app.storage import Storage
 from tests.test_web_view import USER
 from web.push_panel import NEW, push_label, timeline_marks
-from web.view import View
-
-
-@pytest.fixture
-def view(tmp_path):
-    session = Session(Storage(tmp_path / "ws"))
-    session.storage.acquire()
-    v = View(session, port=0)
-    v.open_tab(v.server.gui, "no browser")
-    yield v
-    v.close()
-    session.storage.release()
 
 
 def test_a_push_added_changed_and_removed_in_the_view_is_the_sessions(view):

@@ -9,27 +9,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from app.storage import Storage
-from app.session import Session
 from sim.motion import read_motion
 from sim.runner import RunConfig, run
 from sim.trace_io import write_trace_csv
 from app.traces import read_trace
 from web.controls import Tabs
-from web.view import Replay, View
+from web.view import Replay
 
 USER = SimpleNamespace(client=object())  # an event from a browser (not our own assignment)
-
-
-@pytest.fixture
-def view(tmp_path):
-    session = Session(Storage(tmp_path / "ws"))  # jobs never started: no worker process
-    session.storage.acquire()
-    v = View(session, port=0)
-    v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser: it holds control
-    yield v
-    v.close()
-    session.storage.release()
 
 
 def test_gui_edits_go_through_the_session(view):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -26,11 +25,6 @@ from sim.robots import robot_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 MOTIONS = ROOT / "motions"
-
-# sim/robots/hoap2.py is being written alongside this module: its tests run as soon as the
-# module exists (and fail, not skip, if it exists but does not load).
-HAS_HOAP2 = importlib.util.find_spec("sim.robots.hoap2") is not None
-needs_hoap2 = pytest.mark.skipif(not HAS_HOAP2, reason="sim/robots/hoap2.py does not exist yet")
 
 QRIO = robot_spec("qrio")
 Q0 = QRIO.pose()
@@ -222,7 +216,6 @@ HOAP2_FILE = """\
 """
 
 
-@needs_hoap2
 def test_hoap2_file_is_detected_and_mapped(tmp_path):
     spec = robot_spec("hoap2")
     m = read_webots_motion(_write(tmp_path, HOAP2_FILE))
@@ -242,11 +235,12 @@ def test_hoap2_file_is_detected_and_mapped(tmp_path):
     _assert_same_poses(m, parse_webots_motion(data))
 
 
-@needs_hoap2
 def test_hoap2_motion_round_trips(tmp_path):
     spec = robot_spec("hoap2")
-    shipped = sorted((MOTIONS / spec.walk_files).glob("*.xml")) if spec.walk_files else []
-    motions = [m for m in map(read_motion, shipped) if m.robot == "hoap2"]
+    shipped = sorted((MOTIONS / spec.walk_files).glob("*.xml"))
+    assert [p.name for p in shipped] == ["stand.xml", "sway.xml", "walk.xml", "walk_tuned.xml"]
+    motions = [read_motion(p) for p in shipped]
+    assert {m.robot for m in motions} == {"hoap2"}
     joints = ("left_hip_3", "left_knee", "left_ankle_1", "right_hip_3", "right_knee",
               "right_ankle_1", "neck")
     k = 25
@@ -345,7 +339,6 @@ def test_value_outside_the_limits_names_the_joint_and_line(tmp_path):
     assert "outside the limits [-0.2, 2.5]" in msg and msg.endswith("(line 3)")
 
 
-@needs_hoap2
 def test_hoap2_value_outside_the_limits_names_joint_motor_and_line():
     with pytest.raises(MotionError) as err:
         parse_webots_motion("#WEBOTS_MOTION,V1.0,lleg_joint_4\n0,p,0.1\n40,q,3.0\n", source="h.motion")
@@ -402,8 +395,6 @@ def test_convert_run_errors_leave_the_output(tmp_path, monkeypatch, make, argv, 
     elif make == "bad":
         Path("in.motion").write_text(H + "0,p,0,0\n4O,q,0,0\n")
     elif make == "hoap2-xml":
-        if not HAS_HOAP2:
-            pytest.skip("sim/robots/hoap2.py does not exist yet")
         write_motion(Motion(("neck",), (Sequence.explicit("A", (0.5,), {"neck": (0.1,)}),),
                             robot="hoap2"), "in.xml")
     out = Path(argv[1])
@@ -414,20 +405,11 @@ def test_convert_run_errors_leave_the_output(tmp_path, monkeypatch, make, argv, 
     assert out.read_bytes() == b"existing"
 
 
-def _registered() -> bool:
-    return "convert_cmd" in (ROOT / "app" / "cli.py").read_text()
-
-
-needs_cli = pytest.mark.skipif(not _registered(),
-                               reason="app/cli.py does not register 'convert' yet (the lead adds it)")
-
-
 def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "app", "convert", *args], check=False, cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
 
 
-@needs_cli
 def test_cli_convert_end_to_end(tmp_path):
     out = tmp_path / "walk.motion"
     done = _cli(str(MOTIONS / "walk.xml"), str(out))
@@ -441,7 +423,6 @@ def test_cli_convert_end_to_end(tmp_path):
     _assert_same_poses(back, read_motion(xml))
 
 
-@needs_cli
 def test_cli_convert_bad_input_exits_2_and_keeps_the_output(tmp_path):
     bad = _write(tmp_path, H + "00:00:000,p,0,0\n00:00:040,q,0.1,x\n")
     out = tmp_path / "out.xml"

@@ -26,6 +26,7 @@ over the last second.
 
 from __future__ import annotations
 
+import bisect
 import collections
 import itertools
 import json
@@ -665,8 +666,7 @@ class View:
         first = self._live.get("first_run") or []
         if not self.ghost_on or not frame.get("run") or len(first) < 2:
             return (None,)
-        times = np.fromiter((f[0] for f in first), float, len(first))
-        k = int(np.clip(np.searchsorted(times, float(frame["t"])), 0, len(first) - 1))
+        k = min(bisect.bisect_left(first, float(frame["t"]), key=lambda f: f[0]), len(first) - 1)
         return first[k][1], first[k][2]
 
     def show_live(self, frame: dict[str, Any]) -> None:
@@ -682,7 +682,7 @@ class View:
             live.update(job=frame.get("job"), run=frame.get("run"), drawn=0.0)
             live["rows"].clear()
         if frame.get("run") == 0 and frame.get("base") and None not in frame["base"]:
-            live["first_run"].append((float(frame["t"]), frame["q"], frame["base"]))
+            live["first_run"].append((float(frame["t"]), frame["q"], frame["base"]))  # t increasing
         nan2 = (np.nan, np.nan)
         zmp = tuple(np.nan if v is None else v for v in (frame.get("zmp") or nan2))
         com = tuple(np.nan if v is None else v for v in (frame.get("com") or (np.nan,) * 3))

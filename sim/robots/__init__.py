@@ -12,6 +12,7 @@ first use.
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -139,6 +140,7 @@ def robot_spec(name: str | RobotSpec | None = None) -> RobotSpec:
     return importlib.import_module(_MODULES[name]).ROBOT
 
 
+@functools.cache
 def all_joint_names() -> frozenset[str]:
     """Every joint name of every robot (what a robot-independent check may accept)."""
     return frozenset(n for r in ROBOT_NAMES for n in robot_spec(r).joint_names)
