@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, suggest_cmd, sweep_cmd
+from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, robustness_cmd, suggest_cmd, sweep_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -72,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_cmd.add_parser(sub, _finite)
     bench_cmd.add_parser(sub)
     sweep_cmd.add_parser(sub)
+    robustness_cmd.add_parser(sub)
     suggest_cmd.add_parser(sub, _finite)
     return parser
 
@@ -254,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
             return sweep_cmd.run(args, UsageError)
         if args.command == "suggest":
             return suggest_cmd.run(args, UsageError)
+        if args.command == "robustness":
+            return robustness_cmd.run(args, UsageError)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

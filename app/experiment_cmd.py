@@ -33,9 +33,16 @@ def add_parser(sub, finite) -> None:
 def _line(d: dict) -> str:
     reg, act = d["regular"], d["actual"]
     robot = "" if d.get("robot", "qrio") == "qrio" else f" ({d['robot']})"
-    return (f"{d['name']}{robot}: {reg['fzmp_episodes']} -> {act['fzmp_episodes']} FZMP episodes "
+    line = (f"{d['name']}{robot}: {reg['fzmp_episodes']} -> {act['fzmp_episodes']} FZMP episodes "
             f"({reg['fzmp_steps']} -> {act['fzmp_steps']} steps), fell {act['fell']}, "
             f"{len(d['iterations'])} iterations, {d['wall_time_s']:.1f} s")
+    held = {k: v for k, v in (d.get("held_offset_rad") or {}).items() if v}
+    if held:
+        line += "; held lean " + ", ".join(f"{k} {v:+.3f} rad" for k, v in held.items())
+    for joint, c in (d.get("held_clipped") or {}).items():
+        line += (f"; {joint}'s lean cut at its limit {c['limit_rad']:+.4f} rad "
+                 f"(asked {c['requested_rad']:+.3f})")
+    return line
 
 
 def run(args: argparse.Namespace, usage_error) -> int:

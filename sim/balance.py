@@ -75,12 +75,17 @@ class BalanceConfig:
             this time [s]: the FZMP of a foot rolling on an edge at angular velocity w, lifting
             its sole, moves out as if it accelerated by w / roll_stop_s, so a roll onto the toes is
             flagged while it lasts, not only while it speeds up.
+        line_tol: The bearing contacts are an edge (the robot can rotate about them) when all lie
+            within this distance [m] of one line. Exactly on a line (0) missed HOAP-2 standing on
+            both heels' rear edges, its four bearing contacts within 0.64 mm of one line: 0.32 s
+            of exp4-strong's regular run counted as an area.
     """
 
     tolerance: float = 0.002
     load_share: float = 0.01
     foot_load: float = 0.02
     roll_stop_s: float = 0.1
+    line_tol: float = 0.001
 
 
 @dataclass(frozen=True)
@@ -100,8 +105,8 @@ class BalanceRecord:
         flag: Whether this step is a fictitious-ZMP step.
         correction: Shortest vector from the FZMP to ``flat_polygon`` (0 when inside).
         foot_force: Normal force on the left and right foot.
-        edge: Whether the robot is on an edge: every bearing contact (``load_share``) lies on one
-            line (or there is one), so the whole robot can rotate about it.
+        edge: Whether the robot is on an edge: every bearing contact (``load_share``) lies within
+            ``line_tol`` of one line (or there is one), so the whole robot can rotate about it.
         sole_tilt: Tilt of the left and right sole from the ground plane [deg].
     """
 
@@ -291,7 +296,7 @@ class BalanceMeter:
         mats = self._soles_xmat.tolist()  # both soles' orientations, read once a step
         flat_polygon = self._flat_polygon(flat_feet, mats)
         # what holds the robot: the hull of the bearing contacts (an area, an edge, a corner)
-        edge = bool(bearing) and not support.spans_area(bearing)
+        edge = bool(bearing) and support.on_line(bearing, self.config.line_tol)
         self._edge_run = self._edge_run + 1 if edge else 0
         # the robot rotates about an edge once it has stood on it for EDGE_STEPS steps: at a heel
         # strike the bearing contacts are on a line for 1-4 ms while the impact rocks the foot

@@ -151,6 +151,7 @@ class ExperimentResult:
             "iterations": d["iterations"],
             "actual": d["actual"],
             "held_offset_rad": d["held_offset_rad"],
+            "held_clipped": d["held_clipped"],
             "corrected_motion": str(self.out_dir / "corrected.xml") if self.out_dir else None,
             "wall_time_s": round(self.wall_time_s, 3),
         }

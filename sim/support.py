@@ -35,6 +35,8 @@ __all__ = [
     "rectangle",
     "signed_distance",
     "spans_area",
+    "on_line",
+    "width",
 ]
 
 Point = tuple[float, float]
@@ -262,6 +264,45 @@ def spans_area(pts: list[Point]) -> bool:
                         return True
                 break
     return len(convex_hull_of(pts)) > 2
+
+
+def width(hull: Sequence[Point]) -> float:
+    """Minimum width [m] of a convex ``hull`` (CCW, as :func:`convex_hull` gives it): the
+    narrowest strip holding it, over the directions of its edges (rotating calipers; the
+    narrowest strip of a convex polygon is flush with one of its edges). 0 for a point or a
+    segment."""
+    m = len(hull)
+    if m < 3:
+        return 0.0
+    best = math.inf
+    ax, ay = hull[-1]
+    for bx, by in hull:
+        ex, ey = bx - ax, by - ay
+        length = math.hypot(ex, ey)
+        if length > EPS:
+            far = 0.0
+            for px, py in hull:
+                h = (ex * (py - ay) - ey * (px - ax)) / length  # >= 0 left of a CCW edge
+                if h > far:
+                    far = h
+            if far < best:
+                best = far
+        ax, ay = bx, by
+    return best if best < math.inf else 0.0
+
+
+def on_line(pts: list[Point], tol: float = 0.0) -> bool:
+    """Whether every point lies within ``tol`` [m] of one line (the hull's minimum width is at
+    most 2 ``tol``); ``tol`` = 0: ``not spans_area(pts)``, the exact test.
+
+    Why a tolerance: a robot standing on both heels' rear edges has its load-bearing contacts
+    within a fraction of a millimetre of one line (HOAP-2, exp4-strong: 0.64 mm at most), which
+    the exact test calls an area, though the robot can rotate about that line."""
+    if not spans_area(pts):
+        return True
+    if tol <= 0.0:
+        return False
+    return width(convex_hull_of(pts)) <= 2.0 * tol
 
 
 # --------------------------------------------------------------------------------------------

@@ -178,3 +178,111 @@ def test_the_regression_table_recovers_a_jacobian_that_varies_with_the_pose_wher
     assert CorrectionConfig(jacobian="regression-analytic").table and CorrectionConfig(jacobian="regression-analytic").regression
     with pytest.raises(ValueError, match="empty"):
         JacobianTable(keys=np.zeros((0, 22)), jacobians=np.zeros((0, 2, 3)), regression=True).lookup(q)
+
+
+def _summary(**kw):
+    from sim.runner import Summary
+
+    base = dict(fzmp_episodes=10, fzmp_steps=100, fzmp_time_s=0.1, min_margin_m=-0.01, fell=False,
+                distance_m=0.5, duration_s=13.5, steps=13500, edge_events=5, edge_time_s=0.2,
+                max_sole_tilt_deg=1.0)
+    base.update(kw)
+    return Summary(**base)
+
+
+def test_a_later_fall_with_more_episodes_is_not_better():
+    from sim.counterbalance import better
+
+    regular = _summary(fell=True, steps=6634, fzmp_episodes=57, edge_events=21)
+    later_more = _summary(fell=True, steps=10606, fzmp_episodes=88, edge_events=30)
+    earlier_fewer = _summary(fell=True, steps=2519, fzmp_episodes=24, edge_events=5)
+    later_fewer = _summary(fell=True, steps=9000, fzmp_episodes=40, edge_events=10)
+    assert not better(later_more, regular) and not better(regular, later_more)
+    assert not better(earlier_fewer, regular) and not better(regular, earlier_fewer)
+    assert better(later_fewer, regular) and not better(regular, later_fewer)
+    assert better(_summary(fzmp_episodes=90), later_fewer)  # standing beats falling, whatever the count
+    # the same fall time with fewer events, or fewer events with the same fall time
+    assert better(_summary(fell=True, steps=6634, fzmp_episodes=50, edge_events=21), regular)
+
+
+@pytest.fixture(scope="module")
+def side_wind():
+    """walk_tuned.xml in a 1.2 N side wind falls at 6.6 s (issue 25's first command)."""
+    from sim.environment import Environment
+
+    motion = read_motion(ROOT / "motions" / "walk_tuned.xml")
+    return motion, RunConfig(environment=Environment(wind=(0.0, -1.2, 0.0)))
+
+
+def test_a_falling_walk_is_rescued_by_the_lean_that_works_not_the_largest(side_wind):
+    """The whole mean correction as a lean (0.69 rad of back_2, cut to its 0.5 rad limit) throws
+    the robot over; the loop plays smaller leans beside it and keeps the one that walks."""
+    motion, config = side_wind
+    res = counterbalance(motion, config, CorrectionConfig(joints=("back_1", "back_2")))
+    regular, actual = res.regular.summary, res.actual.summary
+    assert regular.fell and not actual.fell
+    assert actual.fzmp_episodes <= 0.1 * regular.fzmp_episodes
+    assert actual.edge_time_s <= 0.2 * regular.edge_time_s
+    assert actual.distance_m > 0.45  # the whole walk
+    first = res.iterations[0]
+    assert len(first.tried) == 3 and first.accepted
+    sizes = [size for size, _ in first.tried]
+    assert sizes[0] == pytest.approx(2 * sizes[1]) == pytest.approx(4 * sizes[2])
+    assert first.tried[0][1].fell  # the whole mean falls ...
+    assert not first.summary.fell and first.lean is not None
+    held = dict(zip(res.joints, res.held))
+    assert 0.05 < abs(held["back_2"]) < 0.4  # ... the lean kept is a fraction of it
+    start = res.corrected.start_pose
+    assert start["back_2"] == pytest.approx(held["back_2"], abs=1e-12)  # what the file holds
+
+
+def test_a_lean_cut_by_a_joint_limit_is_reported_as_cut(side_wind):
+    """One lean tried, the whole mean: back_2 is asked for about -0.69 rad and held at its -0.5 rad
+    limit; the iteration says both, and the retry after its fall tries a smaller lean."""
+    motion, config = side_wind
+    res = counterbalance(motion, config, CorrectionConfig(joints=("back_1", "back_2"), lean_tries=1,
+                                                          iterations=2))
+    first, second = res.iterations[:2]
+    k = res.joints.index("back_2")
+    assert first.requested[k] < -0.6 and first.lean[k] == pytest.approx(-0.5)
+    assert not first.accepted  # it falls later, with more episodes: not better
+    d = res.to_dict()["iterations"][0]
+    assert d["lean_requested_rad"]["back_2"] < -0.6 and d["lean_rad"]["back_2"] == pytest.approx(-0.5)
+    # the retry differs: half the alpha, half the lean
+    assert second.alpha == first.alpha / 2
+    assert second.requested[k] == pytest.approx(first.requested[k] / 2, rel=1e-9)
+
+
+def test_the_result_names_the_limit_that_cut_a_held_lean():
+    from sim.counterbalance.loop import CounterbalanceResult
+
+    res = CounterbalanceResult(joints=("back_1",), regular=None, iterations=[], actual=None, trajectory=None,
+                               corrected=None, corrections=None, settings=CorrectionConfig(),
+                               held=np.array([-0.017453]), held_requested=np.array([-0.575]),
+                               limits=((-0.017453, 1.5708),))
+    assert res.clipped() == {"back_1": {"requested_rad": -0.575, "held_rad": -0.017453, "limit_rad": -0.017453}}
+
+
+def test_an_iteration_never_replays_a_motion_already_played():
+    """HOAP-2's waist leans back 1 degree at most: every lean the downhill walk asks for is cut to
+    it, so every size tried is the same motion. The loop plays it once and stops."""
+    from sim.experiments import preset
+
+    p = preset("exp3", "hoap2")
+    res = counterbalance(read_motion(p.motion_path), p.spec().run_config(), p.spec().settings)
+    assert res.regular.summary.fell
+    assert len(res.iterations) == 1 and res.iterations[0].tried == ()
+    assert res.iterations[0].lean[0] == pytest.approx(-0.017453, abs=1e-6)
+
+
+def test_the_experiment_line_names_the_held_lean_and_a_limit_that_cut_it():
+    from app.experiment_cmd import _line
+
+    run = {"fzmp_episodes": 31, "fzmp_steps": 700, "fell": True}
+    d = {"name": "exp3", "robot": "hoap2", "regular": run, "actual": run, "iterations": [{}], "wall_time_s": 1.0,
+         "held_offset_rad": {"back_1": -0.017453},
+         "held_clipped": {"back_1": {"requested_rad": -0.575, "held_rad": -0.017453, "limit_rad": -0.017453}}}
+    line = _line(d)
+    assert line.startswith("exp3 (hoap2): 31 -> 31 FZMP episodes")
+    assert "held lean back_1 -0.017 rad" in line
+    assert "back_1's lean cut at its limit -0.0175 rad (asked -0.575)" in line

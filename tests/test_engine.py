@@ -193,3 +193,21 @@ def robot_initial():
     from sim.robot import initial_pose
 
     return initial_pose()
+
+
+def test_the_compiled_line_test_is_sim_supports_own():
+    """Both engines call bearing contacts within ``line_tol`` of one line an edge, alike."""
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        k = int(rng.integers(1, 9))
+        pts = rng.normal(scale=0.04, size=(k, 2))
+        if trial % 2 == 0:  # nearly on a line: a heel line, up to ~1.5 mm off it
+            pts[:, 1] = 0.2 * pts[:, 0] + rng.uniform(-1.5e-3, 1.5e-3, size=k)
+        px, py = pts[:, 0].copy(), pts[:, 1].copy()
+        ref = [tuple(p) for p in pts.tolist()]
+        hx, hy = np.zeros(8), np.zeros(8)
+        m = geometry.hull(px, py, k, hx, hy)
+        # C's hypot and CPython's may differ in the last digit
+        assert math.isclose(geometry.width(hx, hy, m), support.width(support.convex_hull_of(ref)), rel_tol=1e-14)
+        for tol in (0.0, 0.0005, 0.001):
+            assert geometry.on_line(px, py, k, tol) == support.on_line(ref, tol)

@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
+from sim import support
 from sim.support import (
     EPS,
     SupportPolygon,
@@ -406,3 +407,22 @@ def test_margin_and_correction_properties(points, point):
         lines = [abs(cross(hull[i - 1], hull[i], point)) / math.dist(hull[i - 1], hull[i])
                  for i in range(len(hull))]
         assert min(lines) == pytest.approx(d, abs=1e-12)
+
+
+def test_width_is_the_narrowest_strip_and_on_line_takes_a_tolerance():
+    rect = support.convex_hull([(0, 0), (0.1, 0), (0.1, 0.06), (0, 0.06)])
+    assert support.width(rect) == pytest.approx(0.06)
+    tilted = support.convex_hull([(math.cos(a) * 0.05, math.sin(a) * 0.05) for a in (0.3, 1.9, 3.5, 5.0)])
+    # the narrowest strip is flush with one edge: its width is the smallest edge-to-vertex height
+    heights = []
+    for i in range(len(tilted)):
+        (ax, ay), (bx, by) = tilted[i - 1], tilted[i]
+        heights.append(max(abs((bx - ax) * (py - ay) - (by - ay) * (px - ax)) / math.hypot(bx - ax, by - ay)
+                           for px, py in tilted))
+    assert support.width(tilted) == pytest.approx(min(heights))
+    assert support.width(((0, 0), (1, 0))) == 0.0 and support.width(((0, 0),)) == 0.0
+    # two heels' rear edges, 0.6 mm apart in x: an area to the exact test, a line within 1 mm
+    heels = [(0.0, 0.01), (0.0, 0.07), (0.0006, -0.01), (0.0006, -0.07)]
+    assert support.spans_area(heels) and not support.on_line(heels, 0.0)
+    assert support.on_line(heels, 0.001) and not support.on_line(heels, 0.0002)
+    assert support.on_line([(0, 0), (1, 1), (2, 2)], 0.0)  # exactly collinear: a line at any tolerance

@@ -179,3 +179,17 @@ def test_a_push_shows_as_an_arrow_on_its_body_while_it_acts(live_view):
             tail, tip = np.array(view.scene.h_push.points)[0]
             trunk = view.scene.data.xipos[view.scene.robot.trunk]
             assert np.allclose(tip, trunk) and np.allclose(tip - tail, [0.04, 0.0, 0.0])  # 0.02 m/N
+
+
+def test_the_results_panel_names_a_held_lean_and_the_limit_that_cut_it():
+    from web.results_panel import table
+
+    summary = {"fzmp_episodes": 31, "fzmp_steps": 700, "edge_time_s": 1.2, "edge_events": 12,
+               "min_margin_m": -3.6, "fell": True}
+    result = {"regular": summary, "actual": dict(summary, fell=False, fzmp_episodes=3), "iterations": [],
+              "held_offset_rad": {"back_1": -0.017453},
+              "held_clipped": {"back_1": {"requested_rad": -0.575, "held_rad": -0.017453, "limit_rad": -0.017453}}}
+    text = table({"id": "j1", "kind": "experiment", "motion": "hoap2_walk"}, result)
+    assert "held lean [rad]: back_1 -0.017 (asked -0.575, cut at its limit -0.0175)" in text
+    assert "held lean" not in table({"id": "j1", "kind": "experiment", "motion": "walk"},
+                                    dict(result, held_offset_rad={"back_1": 0.0}, held_clipped={}))

@@ -24,6 +24,7 @@ def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
         lines += ["", "iterations: " + (", ".join(f"{it.get('iteration', k + 1)}: {it.get('fzmp_episodes')}"
                                                   + (" (fell)" if it.get("fell") else "")
                                                   for k, it in enumerate(its)) or "none needed")]
+        lines += _lean_lines(result)
     elif job.get("summary"):
         lines = [head, "", "| | run |", "|---|---|"]
         lines += [f"| {label} | {_cell(job['summary'], key)} |" for label, key in ROWS]
@@ -35,6 +36,22 @@ def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
     if wall is not None:
         lines.append(f"\nwall time {float(wall):.1f} s")
     return "\n".join(lines)
+
+
+def _lean_lines(result: dict[str, Any]) -> list[str]:
+    """The lean the corrected motion holds from t = 0, and which joint limit cut it."""
+    held = {k: float(v) for k, v in (result.get("held_offset_rad") or {}).items() if abs(float(v)) > 0.0}
+    clipped = result.get("held_clipped") or {}
+    if not held and not clipped:
+        return []
+    parts = []
+    for joint in dict.fromkeys(list(held) + list(clipped)):
+        text = f"{joint} {held.get(joint, 0.0):+.3f}"
+        if joint in clipped:
+            c = clipped[joint]
+            text += f" (asked {float(c['requested_rad']):+.3f}, cut at its limit {float(c['limit_rad']):+.4f})"
+        parts.append(text)
+    return ["", "held lean [rad]: " + ", ".join(parts)]
 
 
 def _cell(summary: dict, key: str) -> str:

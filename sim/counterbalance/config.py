@@ -22,6 +22,7 @@ LEGS = ("both", "swing", "stance")
 LEG_DOUBLE = ("drop", "keep")
 LEANS = ("off", "add", "only", "split", "auto")
 MAX_ITERATIONS = 50
+MAX_LEAN_TRIES = 8
 
 
 def _opt(default: Any, doc: str, **schema: Any) -> Any:
@@ -77,8 +78,12 @@ class CorrectionConfig:
                              "offset held from t = 0, besides via points); only (just the offset); "
                              "split (offset plus what each correction has beyond it); auto (only "
                              "while the corrected motion falls, else off)", enum=list(LEANS))
-    lean_alpha: float = _opt(1.0, "fraction of the mean correction an iteration holds as a lean "
-                                  "(alpha scales the via-point corrections)", exclusiveMinimum=0, maximum=1)
+    lean_alpha: float = _opt(1.0, "fraction of the mean correction the largest lean an iteration tries "
+                                  "holds (each lean tried is scaled by alpha / the settings' alpha, so a "
+                                  "retry after a fall tries smaller ones)", exclusiveMinimum=0, maximum=1)
+    lean_tries: int = _opt(3, f"leans an iteration that holds one plays side by side: lean_alpha of "
+                              f"the mean correction, then half of that, ...; the best run is kept, "
+                              f"1..{MAX_LEAN_TRIES}", minimum=1, maximum=MAX_LEAN_TRIES)
     live: bool = _opt(False, "command each correction during the compensation run, as the thesis did")
 
     def __post_init__(self) -> None:
@@ -103,6 +108,7 @@ class CorrectionConfig:
                 raise SpecError(f"{name}: must be in (0, 1], got {value!r}", field=name)
             object.__setattr__(self, name, value)
         integer(self.iterations, "iterations", 1, MAX_ITERATIONS)
+        integer(self.lean_tries, "lean_tries", 1, MAX_LEAN_TRIES)
         choice(self.jacobian, JACOBIAN_MODES, "jacobian")
         choice(self.interp, METHODS, "interp")
         choice(self.inverse, INVERSES, "inverse")

@@ -22,7 +22,9 @@ iterations, actual run.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -36,6 +38,7 @@ from sim.interpolate import Trajectory
 from sim.jacobian import JacobianSetup
 from sim.motion import Motion
 from sim.robot import Robot
+from sim.robots import robot_spec
 from sim.runner import Monitor, RunConfig, RunResult, Summary, run, sample_targets
 
 ProgressFn = Callable[..., None]
@@ -53,6 +56,9 @@ class Iteration:
     summary: Summary  # the update run of the adjusted motion MG'
     accepted: bool
     traj_targets: np.ndarray | None = None  # (steps, 22) MG' sampled at every step [rad]
+    lean: np.ndarray | None = None  # (k,) the lean its motion holds at t = 0, limits applied [rad]
+    requested: np.ndarray | None = None  # (k,) the lean asked for before the joint limits [rad]
+    tried: tuple[tuple[float, Summary], ...] = ()  # (lean size [rad], run) of each lean played
 
 
 @dataclass(frozen=True)
@@ -64,7 +70,8 @@ class Candidate:
     run: RunResult
     observer: Observer
     corrections: Corrections  # every accepted correction that made it, in the order applied
-    held: np.ndarray  # (k,) the summed lean it holds [rad]
+    held: np.ndarray  # (k,) the summed lean it holds at t = 0, joint limits applied [rad]
+    requested: np.ndarray  # (k,) the summed lean asked for [rad]
 
     @property
     def summary(self) -> Summary:
@@ -84,8 +91,13 @@ class CounterbalanceResult:
     corrections: Corrections  # all accepted corrections, in time order
     settings: CorrectionConfig = field(repr=False)
     held: np.ndarray | None = None
-    """(k,) constant posture offset [rad] of each corrected joint that ``lean`` added from t = 0
-    (it is in ``corrected``'s START_POSE and via points); None = zeros."""
+    """(k,) constant posture offset [rad] of each corrected joint that ``lean`` added from t = 0,
+    as ``corrected`` holds it (its START_POSE less the motion's own t = 0 pose): the joint limits
+    applied; None = zeros."""
+    held_requested: np.ndarray | None = None
+    """(k,) the lean the iterations asked for [rad], before the joint limits."""
+    limits: tuple[tuple[float, float], ...] = ()
+    """(lower, upper) range [rad] of each corrected joint."""
 
     @property
     def summary(self) -> Summary:
@@ -95,16 +107,40 @@ class CounterbalanceResult:
     def trace(self):
         return self.actual.trace
 
+    def clipped(self) -> dict[str, dict[str, float]]:
+        """The corrected joints whose lean the joint limits cut: joint -> the lean asked for,
+        the lean held and the limit that cut it [rad]."""
+        k = len(self.joints)
+        held = self.held if self.held is not None else np.zeros(k)
+        asked = self.held_requested if self.held_requested is not None else held
+        out = {}
+        for j, name in enumerate(self.joints):
+            if abs(asked[j] - held[j]) > 1e-9 and self.limits:
+                lo, hi = self.limits[j]
+                out[name] = {"requested_rad": float(asked[j]), "held_rad": float(held[j]),
+                             "limit_rad": float(hi if asked[j] > held[j] else lo)}
+        return out
+
     def to_dict(self) -> dict:
         held = self.held if self.held is not None else np.zeros(len(self.joints))
+
+        def lean_of(v):
+            return None if v is None else {name: float(x) for name, x in zip(self.joints, v)}
+
         return {
             "joints": list(self.joints),
             "regular": self.regular.summary.to_dict(),
             "iterations": [dict(it.summary.to_dict(), iteration=it.index, alpha=it.alpha,
                                 accepted=it.accepted, corrections=int(len(it.corrections.times)),
-                                compensation=it.compensation.to_dict()) for it in self.iterations],
+                                compensation=it.compensation.to_dict(), lean_rad=lean_of(it.lean),
+                                lean_requested_rad=lean_of(it.requested),
+                                leans_tried=[{"lean_rad": size, "fell": r.fell, "duration_s": r.duration_s,
+                                              "fzmp_episodes": r.fzmp_episodes, "edge_events": r.edge_events}
+                                             for size, r in it.tried])
+                           for it in self.iterations],
             "actual": self.actual.summary.to_dict(),
             "held_offset_rad": {name: float(v) for name, v in zip(self.joints, held)},
+            "held_clipped": self.clipped(),
         }
 
 
@@ -150,6 +186,16 @@ class _Player:
         obs.replay(result, obs.source.batch(result.states, xfrc, threads=default_threads()))
         return result, obs
 
+    def play_all(self, trajectories: list[Trajectory], *, learn: bool) -> list[tuple[RunResult, Observer]]:
+        """:meth:`play` of each trajectory (open loop), side by side on the cores when nothing
+        watches the runs: the results are those of playing them one by one (deterministic
+        physics; the runs only read the shared model)."""
+        threads = min(default_threads(), len(trajectories))
+        if self.monitor is not None or threads < 2:  # a monitor sees the runs in order
+            return [self.play(t, learn=learn) for t in trajectories]
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            return list(pool.map(lambda t: self.play(t, learn=learn), trajectories))
+
 
 def counterbalance(motion: Motion, config: RunConfig | None = None, settings: CorrectionConfig | None = None,
                    *, progress: ProgressFn | None = None, monitor: Monitor | None = None
@@ -163,27 +209,36 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
     progress = progress or (lambda *a, **k: None)
     k = len(setup.joints)
     traj, spans = motion_trajectory(motion, settings.interp)
-    runs_total = 1 + (2 if settings.live else 1) * settings.iterations
-    runs_done = 0
+    runs = {"done": 0, "planned": 1 + (2 if settings.live else 1) * settings.iterations}
+
+    def tell(iteration: int, episodes: int) -> None:
+        progress(min(1.0, runs["done"] / runs["planned"]), iteration=iteration, fzmp_count=episodes)
 
     def play(trajectory, *, iteration, episodes, live=False, alpha=None, table=None):
-        nonlocal runs_done
-        progress(runs_done / runs_total, iteration=iteration, fzmp_count=episodes)
+        tell(iteration, episodes)
         result, obs = player.play(trajectory, learn=settings.table and not live, live=live, alpha=alpha,
                                   table=table)
-        runs_done += 1
-        progress(min(1.0, runs_done / runs_total), iteration=iteration,
-                 fzmp_count=result.summary.fzmp_episodes)
+        runs["done"] += 1
+        tell(iteration, result.summary.fzmp_episodes)
         return result, obs
+
+    def play_all(trajectories, *, iteration, episodes):
+        runs["planned"] += len(trajectories) - 1
+        tell(iteration, episodes)
+        played = player.play_all(trajectories, learn=settings.table)
+        runs["done"] += len(trajectories)
+        tell(iteration, min(r.summary.fzmp_episodes for r, _ in played))
+        return played
 
     regular, watch = play(traj, iteration=0, episodes=0)
     # a falling regular run's tilt is the fall's: it bounds nothing
     tilt_limit = math.inf if regular.summary.fell else regular.summary.max_sole_tilt_deg + TILT_SLACK_DEG
     table: JacobianTable | None = watch.new_table() if settings.table else None
     none = Corrections.none(setup.joints)
-    cur = best = Candidate(traj, motion, regular, watch, none, np.zeros(k))
+    cur = best = Candidate(traj, motion, regular, watch, none, np.zeros(k), np.zeros(k))
     alpha = settings.alpha
     iterations: list[Iteration] = []
+    seen: set[bytes] = set()  # the motions played so far, by digest
     for index in range(1, settings.iterations + 1):
         if cur.summary.fzmp_episodes == 0 and not cur.summary.fell:
             break
@@ -192,24 +247,61 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
             comp_run, comp = play(cur.trajectory, iteration=index, episodes=cur.summary.fzmp_episodes,
                                   live=True, alpha=alpha, table=table)
         mode = settings.lean if settings.lean != "auto" else ("only" if cur.summary.fell else "off")
-        corr, mean = comp.corrections(alpha, table, minus_mean=mode == "split")
+        corr, _ = comp.corrections(alpha, table, minus_mean=mode == "split")
         corr = shape(corr, settings, dt)
         if settings.leg_double == "drop":
             corr = single_support_legs(corr, comp_run.trace.flat, comp.leg_columns, dt)
         if mode == "only":
             corr = none
-        new_traj = merge(cur.trajectory, corr, settings.width, settings.max_total, motion.robot)
-        held = (comp.corrections(settings.lean_alpha, table)[1] if mode != "off" else np.zeros(k))
+        merged = merge(cur.trajectory, corr, settings.width, settings.max_total, motion.robot)
+        leans = [np.zeros(k)]
         if mode != "off":
-            new_traj = lean(new_traj, setup.joints, held, motion.robot)
-        new_motion, new_traj = as_played(new_traj, spans, motion)
-        update, obs = play(new_traj, iteration=index, episodes=cur.summary.fzmp_episodes)
-        # Kept if it does not fall, or, when the motion it corrects fell, if it falls later.
-        ok = not update.summary.fell or (cur.summary.fell and update.summary.steps > cur.summary.steps)
+            # A falling motion is corrected by a held lean, whose size decides everything: too
+            # little falls as before, too much throws the robot over (walk_tuned.xml in a 1.2 N
+            # side wind: the whole mean, 0.69 rad of back_2, fell at 2.5 s; half of it walks). So
+            # the iteration plays a few sizes side by side and keeps the best; scaled by alpha,
+            # which halves after a rejected iteration, so a retry tries smaller leans.
+            mean = comp.corrections(settings.lean_alpha, table)[1]
+            scale = alpha / settings.alpha
+            leans = [mean * scale * 0.5 ** j for j in range(settings.lean_tries)]
+        tried = []
+        for offset in leans:
+            leaned = lean(merged, setup.joints, offset, motion.robot) if mode != "off" else merged
+            # what the file holds, the joint limits applied (HOAP-2's back_1 stops at 1 degree)
+            held = (_start_values(leaned, setup.joints, motion.robot)
+                    - _start_values(merged, setup.joints, motion.robot))
+            new_motion, new_traj = as_played(leaned, spans, motion)
+            key = hashlib.sha256(new_traj.times.tobytes() + new_traj.values.tobytes()).digest()
+            if key not in seen:  # leans cut to the same limit are the same motion: play it once
+                seen.add(key)
+                tried.append((offset, held, new_traj, new_motion))
+        if not tried:
+            break  # nothing new to play: every motion this iteration would make was played already
+        if len(tried) == 1:
+            played = [play(tried[0][2], iteration=index, episodes=cur.summary.fzmp_episodes)]
+        else:
+            played = play_all([t[2] for t in tried], iteration=index, episodes=cur.summary.fzmp_episodes)
+        # the best of the leans tried: by the judge, then the smaller lean
+        pick = 0
+        for j in range(1, len(played)):
+            a, b = played[j][0].summary, played[pick][0].summary
+            if better(a, b, tilt_limit=tilt_limit) or (not better(b, a, tilt_limit=tilt_limit)
+                                                       and _size(tried[j][1]) < _size(tried[pick][1])):
+                pick = j
+        offset, held, new_traj, new_motion = tried[pick]
+        update, obs = played[pick]
+        # Kept if it does not fall; a motion that corrects a falling one is also kept while it
+        # still falls if the judge ranks it above that one (falls no earlier and with no more
+        # imbalance events: falling later with more episodes is not a gain).
+        ok = not update.summary.fell or (cur.summary.fell and better(update.summary, cur.summary,
+                                                                        tilt_limit=tilt_limit))
         iterations.append(Iteration(index, alpha, corr, comp_run.summary, update.summary, ok,
-                                    update.trace.q_target))
+                                    update.trace.q_target, lean=cur.held + held, requested=cur.requested + offset,
+                                    tried=tuple((float(_size(o)), r.summary) for o, (r, _) in
+                                                zip([t[0] for t in tried], played)) if len(tried) > 1 else ()))
         if ok:
-            cur = Candidate(new_traj, new_motion, update, obs, cur.corrections + corr, cur.held + held)
+            cur = Candidate(new_traj, new_motion, update, obs, cur.corrections + corr, cur.held + held,
+                            cur.requested + offset)
             if settings.table:
                 table = obs.new_table()
             if better(cur.summary, best.summary, tilt_limit=tilt_limit):
@@ -217,9 +309,24 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
         else:
             alpha = alpha / 2  # back to the last motion that did not fall, gentler
     progress(1.0, iteration=len(iterations), fzmp_count=best.summary.fzmp_episodes)
+    spec = robot_spec(motion.robot)
     return CounterbalanceResult(joints=setup.joints, regular=regular, iterations=iterations, actual=best.run,
                                 trajectory=best.trajectory, corrected=best.motion,
-                                corrections=best.corrections.sorted(), settings=settings, held=best.held)
+                                corrections=best.corrections.sorted(), settings=settings, held=best.held,
+                                held_requested=best.requested,
+                                limits=tuple((spec.lower[spec.index[j]], spec.upper[spec.index[j]])
+                                             for j in setup.joints))
+
+
+def _start_values(traj: Trajectory, joints: tuple[str, ...], robot: str) -> np.ndarray:
+    """(k,) the trajectory's t = 0 values of ``joints`` [rad]."""
+    spec = robot_spec(robot)
+    return traj.values[0, [spec.index[j] for j in joints]]
+
+
+def _size(offset: np.ndarray) -> float:
+    """The size of a lean (k,) [rad]: its largest joint offset."""
+    return float(np.max(np.abs(offset))) if len(offset) else 0.0
 
 
 TILT_SLACK_DEG = 0.05
@@ -231,7 +338,11 @@ def better(a: Summary, b: Summary, *, tilt_limit: float = float("inf")) -> bool:
     """Whether run ``a`` is better balanced than ``b``, judged on the flag, the edge time and the
     sole tilt together:
 
-    1. no fall (or, both fallen, a later fall);
+    1. no fall; of two runs that fall, ``a`` is better only if it falls no earlier and has no
+       more imbalance events (FZMP episodes plus edge events), one of the two strictly: a later
+       fall with more episodes is not a gain (walk_tuned.xml in a 1.2 N side wind: falls at 10.6
+       and 11.6 s with 88 and 96 episodes were kept over the regular run's 6.6 s and 57, and the
+       loop ended on the worst of them);
     2. no loaded sole tilted beyond ``tilt_limit`` [deg] (the regular run's largest tilt and a
        slack): a correction that props the robot on a tilted sole is no better;
     3. fewer imbalance events: FZMP episodes plus edge events, so trading a flagged tip for a prop
@@ -240,13 +351,19 @@ def better(a: Summary, b: Summary, *, tilt_limit: float = float("inf")) -> bool:
     """
     if a.fell != b.fell:
         return not a.fell
-    if a.fell and a.steps != b.steps:
-        return a.steps > b.steps
+    if a.fell:
+        ea, eb = _events(a), _events(b)
+        return a.steps >= b.steps and ea <= eb and (a.steps > b.steps or ea < eb)
     over_a, over_b = a.max_sole_tilt_deg > tilt_limit, b.max_sole_tilt_deg > tilt_limit
     if over_a != over_b:
         return not over_a
-    key = lambda s: (s.fzmp_episodes + s.edge_events, s.edge_time_s, s.fzmp_steps)  # noqa: E731
+    key = lambda s: (_events(s), s.edge_time_s, s.fzmp_steps)  # noqa: E731
     return key(a) < key(b)
+
+
+def _events(s: Summary) -> int:
+    """Imbalance events of a run: FZMP episodes plus edge events."""
+    return s.fzmp_episodes + s.edge_events
 
 
 @dataclass

@@ -210,6 +210,46 @@ def spans_area(px, py, k):
 
 
 @njit(cache=True, nogil=True)
+def width(hx, hy, m):
+    """``sim.support.width`` of the hull hx/hy[:m]."""
+    if m < 3:
+        return 0.0
+    best = math.inf
+    ax = hx[m - 1]
+    ay = hy[m - 1]
+    for i in range(m):
+        bx = hx[i]
+        by = hy[i]
+        ex = bx - ax
+        ey = by - ay
+        length = math.hypot(ex, ey)
+        if length > EPS:
+            far = 0.0
+            for j in range(m):
+                h = (ex * (hy[j] - ay) - ey * (hx[j] - ax)) / length
+                if h > far:
+                    far = h
+            if far < best:
+                best = far
+        ax = bx
+        ay = by
+    return best if best < math.inf else 0.0
+
+
+@njit(cache=True, nogil=True)
+def on_line(px, py, k, tol):
+    """``sim.support.on_line`` of the k points px/py[:k]."""
+    if not spans_area(px, py, k):
+        return True
+    if tol <= 0.0:
+        return False
+    hx = np.empty(k)
+    hy = np.empty(k)
+    m = hull(px, py, k, hx, hy)
+    return width(hx, hy, m) <= 2.0 * tol
+
+
+@njit(cache=True, nogil=True)
 def margin(px, py, hx, hy, m):
     """``sim.support.margin`` of point (px, py) to the hull hx/hy[:m]: (d, qx, qy, found)."""
     if m == 0:
@@ -265,7 +305,7 @@ def margin(px, py, hx, hy, m):
 
 
 @njit(cache=True, nogil=True)
-def contact_polygons(pts, valid, bearing, zmp, poly, count):
+def contact_polygons(pts, valid, bearing, zmp, poly, count, line_tol):
     """Per step: the hull of the valid contacts (into poly/count), the ZMP's margin to it, and
     whether the bearing contacts lie on a line (the edge).
 
@@ -273,6 +313,8 @@ def contact_polygons(pts, valid, bearing, zmp, poly, count):
         pts: (n, 8, 2) contact points; valid, bearing: (n, 8) bool.
         zmp: (n, 2), nan where there is none.
         poly: (n, 8, 2) out; count: (n,) out.
+        line_tol: The bearing contacts are an edge when all lie within this of one line [m]
+            (``BalanceConfig.line_tol``).
 
     Returns:
         (margin (n,), edge (n,) bool).
@@ -308,7 +350,7 @@ def contact_polygons(pts, valid, bearing, zmp, poly, count):
             out_margin[i] = margin(zmp[i, 0], zmp[i, 1], hx, hy, m)[0]
         else:
             out_margin[i] = -math.inf
-        edge[i] = kb > 0 and not spans_area(bx, by, kb)
+        edge[i] = kb > 0 and on_line(bx, by, kb, line_tol)
     return out_margin, edge
 
 

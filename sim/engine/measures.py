@@ -135,7 +135,8 @@ class ArrayMeter:
         # --- the contact hull, the ZMP's margin to it, the edge (compiled: sim.engine.geometry) ---
         poly = np.zeros((n, geometry.MAX_POINTS, 2))
         count = np.zeros(n, dtype=np.int64)
-        margin, edge = geometry.contact_polygons(all_pts, valid, bearing, zmp, poly, count)
+        margin, edge = geometry.contact_polygons(all_pts, valid, bearing, zmp, poly, count,
+                                                     self.config.line_tol)
         polygons = geometry.Polygons(poly, count)
         # steps on an edge so far, each step (carried over from the last block)
         idx = np.arange(n)
