@@ -290,6 +290,7 @@ def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: s
         lines.append(f"| {r['case']} | {_fig(r, 'regular')} | {_fig(b, 'actual') if b else 'n/a'} | "
                      f"{b_out or '-'} | {_fig(r, 'actual')} | **{r.get('outcome') or r.get('error')}** |")
     with_base = [r for r in rows if base_row(r)[0] is not None]
+    both = sum(1 for r in with_base if r.get("regular_fell") and r.get("actual_fell") is False)
     counts = tally_outcomes(rows)
     head = [
         "# The robustness suite",
@@ -312,7 +313,8 @@ def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: s
         "today's yardstick; n/a where it cannot run the case.",
         "",
         f"Falling regular walks: {len(falling)} of {len(rows)}; rescued now: **{rescued_now}**; rescued by "
-        f"f962740: **{rescued_base}** (of the {sum(1 for r in with_base if r.get('regular_fell'))} it can run). "
+        f"f962740: **{rescued_base}** of the {sum(1 for r in with_base if r.get('regular_fell'))} it can run "
+        f"(now: {both} of those). "
         "Outcomes now: " + ", ".join(f"{k} {n}" for k, n in counts.items() if n) + ".",
         "",
         "| case | regular | f962740 actual | f962740 | actual now | now |",
