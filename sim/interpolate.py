@@ -19,6 +19,16 @@ Methods (``METHODS``), all evaluated for the whole body at once:
                   only through the anchors (via points 0, 3, 6, ... and the last one).
 * ``polynomial``  One global interpolating polynomial per joint; oscillates between via
                   points (thesis Figure 4.2) and is provided only for comparison.
+* ``linear``      Straight lines between via points, as Webots plays a ``.motion`` file
+                  (``cyberbotics/webots`` ``src/controller/c/motion.c``,
+                  ``motion_compute_joint_pos``), with its rule for a via point that does not
+                  command a joint (``commanded`` False, the file's ``*``): on a segment with
+                  such an end the joint is not commanded, so its target stays the last one
+                  commanded (the end of the last fully commanded segment before, or the first
+                  via point's value); after the last via point it is that point's value if
+                  commanded, else the same held target. The first via point's value holds
+                  before it. The other methods ignore ``commanded`` and pass through the values
+                  given (for a ``*`` the held value: Figure 4.1's hold).
 
 Outside [times[0], times[-1]] every method holds the end values (velocity and acceleration 0).
 """
@@ -29,15 +39,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import (
-    Akima1DInterpolator,
-    BarycentricInterpolator,
-    BPoly,
-    CubicHermiteSpline,
-    PchipInterpolator,
-)
 
-METHODS: tuple[str, ...] = ("simple", "akima", "monotone", "cardinal", "bezier", "polynomial")
+# scipy.interpolate is imported where a spline is built (it takes ~0.4 s to import, and the
+# command line's help and the linear and simple methods need none of it).
+
+METHODS: tuple[str, ...] = ("simple", "akima", "monotone", "cardinal", "bezier", "polynomial", "linear")
 
 #: Two times closer than this [s] are "the same time" when merging corrections (Figure B.3).
 TIME_TOL: float = 1e-9
@@ -126,7 +132,7 @@ def _cardinal_tangents(t: np.ndarray, q: np.ndarray, tension: float) -> np.ndarr
     return (1.0 - tension) * m
 
 
-def _bezier(t: np.ndarray, q: np.ndarray) -> BPoly:
+def _bezier(t: np.ndarray, q: np.ndarray):
     """Piecewise cubic Bezier with the via points as control polygon.
 
     Anchors are via points 0, 3, 6, ... and always the last one; the (up to two) points in
@@ -135,6 +141,8 @@ def _bezier(t: np.ndarray, q: np.ndarray) -> BPoly:
     for all pieces; elevation keeps the curve and its convex-hull property. Each piece is
     parametrised over its anchors' times.
     """
+    from scipy.interpolate import BPoly
+
     m = len(t)
     starts = list(range(0, m - 1, 3))
     ctrl = np.empty((4, len(starts), q.shape[1]))
@@ -161,26 +169,47 @@ class Trajectory:
             (transpose of the thesis' Eq. B.11 layout).
         method: One of ``METHODS``.
         tension: Cardinal-spline tension c in [0, 1] (only used by ``cardinal``).
+        commanded: (m, n) bool, False where a via point does not command a joint (a ``.motion``
+            file's ``*``; ``linear`` plays it as Webots does, the other methods ignore it);
+            None: every via point commands every joint.
 
     Raises:
         ValueError: On malformed input; the message echoes what was received.
     """
 
     def __init__(
-        self, times: ArrayLike, values: ArrayLike, method: str = "simple", *, tension: float = 0.0
+        self, times: ArrayLike, values: ArrayLike, method: str = "simple", *, tension: float = 0.0,
+        commanded: ArrayLike | None = None,
     ) -> None:
         t, q, method, c = _validate_via_points(times, values, method, tension)
         self._t, self._q, self._method, self._tension = t, q, method, c
+        self._mask: np.ndarray | None = None
+        if commanded is not None:
+            mask = np.array(commanded, dtype=bool)
+            if mask.shape != q.shape:
+                raise ValueError(f"commanded must have the values' shape {q.shape}, got {mask.shape}")
+            self._mask = None if mask.all() else mask
         self._coef: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._abcd: np.ndarray = np.empty((0, 4, 0))
         self._pp: Any = None  # scipy piecewise polynomial (PPoly/BPoly) or barycentric
         self._d1: Any = None
         self._d2: Any = None
+        self._linear: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        if method == "linear":
+            self._linear = _linear_tables(t, q, self._mask)
+            return
         if method == "simple":
             self._coef = _simple_coefficients(t, q)
             # stacked (m-1, 4, n) so evaluation gathers all four coefficients in one take()
             self._abcd = np.stack(self._coef, axis=1)
             return
+        from scipy.interpolate import (
+            Akima1DInterpolator,
+            BarycentricInterpolator,
+            CubicHermiteSpline,
+            PchipInterpolator,
+        )
+
         if method == "akima":
             self._pp = Akima1DInterpolator(t, q, axis=0)
         elif method == "monotone":
@@ -212,6 +241,15 @@ class Trajectory:
     def method(self) -> str:
         """Interpolation method name (one of ``METHODS``)."""
         return self._method
+
+    @property
+    def commanded(self) -> np.ndarray | None:
+        """(m, n) bool, False where a via point does not command a joint; None if all do (a copy)."""
+        return None if self._mask is None else self._mask.copy()
+
+    def with_values(self, values: ArrayLike) -> "Trajectory":
+        """The same times, method, tension and ``commanded`` with new values (m, n) [rad]."""
+        return Trajectory(self._t, values, self._method, tension=self._tension, commanded=self._mask)
 
     @property
     def tension(self) -> float:
@@ -268,7 +306,9 @@ class Trajectory:
         x = x.reshape(-1)
         t0, t1 = self._t[0], self._t[-1]
         xc = np.clip(x, t0, t1)  # hold end values outside [t0, t1]
-        if self._coef is not None:
+        if self._linear is not None:
+            out = self._eval_linear(x, der)
+        elif self._coef is not None:
             out = self._eval_simple(xc, der)
         elif der == 0:
             out = self._pp(xc)
@@ -280,6 +320,24 @@ class Trajectory:
         if der:
             out[(x < t0) | (x > t1)] = 0.0
         return out.reshape(shape + (self.n_joints,))
+
+    def _eval_linear(self, x: np.ndarray, der: int) -> np.ndarray:
+        """Webots' rule (the module docstring) at times ``x`` (k,) [s]; (k, n)."""
+        ok, hold, end, slope = self._linear
+        t, q = self._t, self._q
+        m = len(t)
+        # segment s = (s, s + 1) with t_s < x <= t_{s+1}: the first motion.c finds for x
+        s = np.clip(np.searchsorted(t, x, side="left") - 1, 0, m - 2)
+        before, after = x <= t[0], x >= t[-1]
+        if der:
+            out = np.where(ok[s], slope[s], 0.0) if der == 1 else np.zeros((len(x), q.shape[1]))
+            out[before | after] = 0.0
+            return out
+        line = q[s] + (x - t[s])[:, None] * slope[s]
+        out = np.where(ok[s], line, hold[s])
+        out[before] = q[0]
+        out[after] = end
+        return out
 
     def _eval_simple(self, x: np.ndarray, der: int) -> np.ndarray:
         """Figure B.2 vectorised: segment by searchsorted, then Eq. (B.10) by Horner.
@@ -346,7 +404,7 @@ class Trajectory:
                 f"tc must be strictly increasing (steps > {TIME_TOL} s), got {tcs.tolist()}"
             )
         if tcs.shape[0] == 0:
-            return Trajectory(self._t, self._q, self._method, tension=self._tension)
+            return self.with_values(self._q)
 
         t = self._t
         # Nearest original time for every correction time.
@@ -363,13 +421,40 @@ class Trajectory:
         new_t = np.concatenate([t[keep], tc_used])
         new_q = np.concatenate([self._q[keep], self.sample(tc_used) + d])
         order = np.argsort(new_t, kind="stable")
-        return Trajectory(new_t[order], new_q[order], self._method, tension=self._tension)
+        mask = None
+        if self._mask is not None:
+            # a new via point commands a joint where the segment it falls in does (a '*'
+            # stretch stays uncommanded), a replaced one keeps the old point's
+            seg = np.clip(np.searchsorted(t, tc_used, side="left") - 1, 0, len(t) - 2)
+            inside = self._mask[seg] & self._mask[seg + 1]
+            inside[match] = self._mask[near[match]]
+            mask = np.concatenate([self._mask[keep], inside])[order]
+        return Trajectory(new_t[order], new_q[order], self._method, tension=self._tension,
+                          commanded=mask)
 
     def __repr__(self) -> str:
         return (
             f"Trajectory(method={self._method!r}, via_points={len(self._t)}, "
             f"joints={self.n_joints}, t=[{self._t[0]:g}, {self._t[-1]:g}] s)"
         )
+
+
+def _linear_tables(t: np.ndarray, q: np.ndarray, mask: np.ndarray | None):
+    """Webots' rule in tables: per segment (m-1, n) whether both ends command the joint, the
+    target held on a segment that does not (the end of the last commanded segment before it,
+    else the first value), and the slope; the target after the last via point (n,)."""
+    m, n = q.shape
+    slope = np.diff(q, axis=0) / np.diff(t)[:, None]
+    if mask is None:
+        ok = np.ones((m - 1, n), dtype=bool)
+        return ok, np.empty((m - 1, n)), q[-1].copy(), slope
+    ok = mask[:-1] & mask[1:]
+    # row of the last commanded segment's end up to each segment: cumulative max of (s + 1)
+    last_end = np.maximum.accumulate(np.where(ok, np.arange(1, m)[:, None], 0), axis=0)
+    before = np.vstack((np.zeros((1, n), dtype=int), last_end[:-1]))  # strictly before segment s
+    hold = np.take_along_axis(q, before, axis=0)
+    end = np.where(mask[-1], q[-1], q[last_end[-1], np.arange(n)])
+    return ok, hold, end, slope
 
 
 def interpolate_joint(

@@ -221,7 +221,7 @@ def sample_targets(traj: Trajectory, config: RunConfig, dt: float) -> tuple[np.n
 def motion_targets(motion: Motion, config: RunConfig, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Sample a motion at every control step: times (steps,) [s] and targets (steps, n) [rad]."""
     keys = motion.keyframes(initial_pose(motion.robot))
-    return sample_targets(Trajectory(keys.times, keys.q, method=config.interp), config, dt)
+    return sample_targets(keys.trajectory(config.interp), config, dt)
 
 
 ENGINES = ("auto", "step", "rollout")

@@ -304,3 +304,46 @@ def test_interpolate_joint_matches_trajectory_column(via, method):
     got = interpolate_joint(times, values[:, 1], method, ts)
     assert got.shape == (101,)
     np.testing.assert_allclose(got, Trajectory(times, values, method).sample(ts)[:, 1], atol=1e-12)
+
+
+# ---------------------------------------------------------------- linear: Webots' rule
+def test_linear_without_stars_is_numpy_interp(via):
+    times, values = via
+    ts = np.linspace(times[0] - 0.5, times[-1] + 0.5, 999)
+    got = Trajectory(times, values, "linear").sample(ts)
+    want = np.stack([np.interp(ts, times, values[:, j]) for j in range(values.shape[1])], axis=1)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_linear_star_segments_hold_the_last_commanded_target():
+    """motion.c's motion_compute_joint_pos: a segment with a '*' end commands nothing, so the
+    target stays where the last commanded segment left it; a number between two '*' is never
+    commanded; the last pose commands if it is a number."""
+    t = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    q = np.array([[1.0, 1.0], [9.0, 2.0], [2.0, 3.0], [9.0, 4.0], [3.0, 8.0], [6.0, 0.0]])
+    c = np.array([[True, True], [False, True], [True, True], [False, True], [True, False],
+                  [True, False]])
+    traj = Trajectory(t, q, "linear", commanded=c)
+    x = np.array([0.0, 0.5, 1.0, 2.0, 2.5, 3.5, 4.0, 4.5, 5.0, 6.0])
+    got = traj.sample(x)
+    # column 0: 1 * 2 * 3 6 -> held at 1 until 4 s (the 2 is never commanded), then 3 -> 6
+    np.testing.assert_allclose(got[:, 0], [1, 1, 1, 1, 1, 1, 1, 4.5, 6, 6], atol=1e-12)
+    # column 1: 1 2 3 4 * * -> linear to 4 at 3 s, then held there
+    np.testing.assert_allclose(got[:, 1], [1, 1.5, 2, 3, 3.5, 4, 4, 4, 4, 4], atol=1e-12)
+    v = traj.velocity(x)
+    assert v[7, 0] == pytest.approx(3.0) and v[2, 0] == 0.0 and v[5, 1] == 0.0
+    # the other methods pass through the values given (the held values of a '*')
+    assert np.allclose(Trajectory(t, q, "simple", commanded=c).sample(np.array(t)), q)
+
+
+def test_linear_first_star_holds_the_first_value_and_adjust_keeps_the_mask():
+    t = [0.0, 1.0, 2.0]
+    q = np.array([[0.5], [0.9], [0.2]])
+    c = np.array([[False], [True], [True]])
+    traj = Trajectory(t, q, "linear", commanded=c)
+    assert traj.sample(np.array([0.0, 0.99, 1.0, 1.5]))[:, 0].tolist() == [0.5, 0.5, 0.5, 0.55]
+    # a correction point in the '*' stretch stays uncommanded; in a commanded one it commands
+    adjusted = traj.adjust([0.5, 1.5], np.array([[0.1], [0.1]]))
+    assert adjusted.commanded[:, 0].tolist() == [False, False, True, True, True]
+    np.testing.assert_allclose(adjusted.sample(np.array([0.7, 1.5])), [[0.5], [0.65]], atol=1e-12)
+    assert traj.with_values(q + 1).commanded.tolist() == c.tolist()

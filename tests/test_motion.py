@@ -720,10 +720,54 @@ def test_start_pose_element_rules(tmp_path: Path) -> None:
     ({"elbow_9": 0.1}, r"^<motion>: START_POSE: unknown joint 'elbow_9'"),
     ({3: 0.1}, r"^<motion>: START_POSE: unknown joint '3'"),
     ({"neck": "abc"}, r"^<motion>: START_POSE: JOINT 'neck': value 'abc' is not a number$"),
-    ({"neck": None}, r"^<motion>: START_POSE: JOINT 'neck': value 'None' is not a number$"),
+    ({"neck": "x"}, r"^<motion>: START_POSE: JOINT 'neck': value 'x' is not a number$"),
     ([("neck", 0.1)], r"^<motion>: START_POSE: start_pose must map joint names to values"),
 ])
 def test_motion_constructor_validates_the_start_pose(pose: object, words: str) -> None:
     with pytest.raises(MotionError, match=words):
         Motion(("neck",), (Sequence.explicit("A", [0.5], {"neck": [0.0]}),),
                start_pose=pose)  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------------------------
+# '*' (Webots' "not commanded") and the recorded interpolation
+
+
+def test_star_values_and_interp_round_trip_through_xml() -> None:
+    text = (_doc(_seq(joints='<JOINT id="left_knee"> 0.1 * 0.3 </JOINT>\n<JOINT id="neck"> * 0.2 * </JOINT>',
+                      time_def='<TIME_DEF type="explicit"> 0.5 1.0 1.5 </TIME_DEF>'))
+            .replace("<GLOBAL_DEF>", '<GLOBAL_DEF interp="linear">')
+            .replace("</DEFINE>", '</DEFINE>\n<START_POSE><JOINT id="back_1"> * </JOINT></START_POSE>'))
+    m = parse_motion(text)
+    assert m.interp == "linear" and m.start_pose == {"back_1": None}
+    assert m.sequences[0].values["left_knee"] == (0.1, None, 0.3)
+    assert m.sequences[0].values["neck"] == (None, 0.2, None)
+    back = parse_motion(motion_to_bytes(m))
+    assert back == m and back.interp == "linear"
+    kf = m.keyframes(np.zeros(N))
+    k = JOINT_INDEX["left_knee"]
+    assert kf.q[:, k].tolist() == [0.0, 0.1, 0.1, 0.3] and kf.commanded[:, k].tolist() == [True, True, False, True]
+    assert not kf.commanded[0, JOINT_INDEX["back_1"]]
+
+
+def test_star_is_the_only_token_besides_numbers_and_interp_must_be_known() -> None:
+    with pytest.raises(MotionError, match="non-numeric value '\\*\\*'"):
+        parse_motion(_doc(_seq(joints='<JOINT id="left_knee"> ** 0.2 </JOINT>')))
+    with pytest.raises(MotionError, match="unknown interp 'cubic'.*linear"):
+        parse_motion(_doc(_seq()).replace("<GLOBAL_DEF>", '<GLOBAL_DEF interp="cubic">'))
+    with pytest.raises(MotionError, match="non-numeric time"):
+        parse_motion(_doc(_seq(time_def='<TIME_DEF type="explicit"> * 1.0 </TIME_DEF>')))
+
+
+def test_editing_sets_and_keeps_stars() -> None:
+    m = Motion(("left_knee", "neck"), (Sequence.explicit("S", (0.5, 1.0), {"left_knee": (0.1, 0.2),
+                                                                          "neck": (0.0, None)}),),
+               interp="linear")
+    starred = m.with_point("S", "left_knee", 0, uncommanded=True)
+    assert starred.sequences[0].values["left_knee"] == (None, 0.2) and starred.interp == "linear"
+    assert starred.with_point("S", "left_knee", 0, value=0.3).sequences[0].values["left_knee"] == (0.3, 0.2)
+    added = m.with_point_added("S", 0.75)
+    assert added.sequences[0].values["left_knee"] == (0.1, pytest.approx(0.15), 0.2)
+    assert added.sequences[0].values["neck"] == (0.0, None, None)  # beside a '*': a '*'
+    with pytest.raises(MotionError, match="a number or '\\*', not both"):
+        m.with_point("S", "neck", 0, value=0.1, uncommanded=True)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import bisect
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +15,7 @@ import pytest
 from sim.errors import MotionError
 from sim.motion import Motion, PlayItem, Sequence, read_motion, write_motion
 from sim.motion.webots import (
+    EXPORT_TOLERANCE,
     MAX_LINE_BYTES,
     WEBOTS_SEQ_ID,
     parse_webots_motion,
@@ -47,53 +50,139 @@ def _keyframes(motion: Motion):
     return motion.keyframes(robot_spec(motion.robot).pose())
 
 
-def _assert_same_poses(a: Motion, b: Motion) -> None:
-    """Same keyframes: values bit for bit; times on the same milliseconds (the file writes ms,
-    and reading gives the nearest float to each, where a multi-SEQ motion's sums may be an ulp
-    away)."""
-    ka, kb = _keyframes(a), _keyframes(b)
-    assert ka.q.shape == kb.q.shape
-    assert np.array_equal(ka.q, kb.q)
-    assert np.array_equal(np.rint(ka.times * 1000), np.rint(kb.times * 1000))
-    assert np.max(np.abs(ka.times - kb.times)) < 1e-12
+# --------------------------------------------------------------------------------------------
+# Webots' own rules, written here from motion.c (motion_check_file / motion_load /
+# motion_compute_joint_pos / motion_play_step), independent of sim.motion.webots: what Webots
+# would command at every 1 ms step of a file.
+
+
+def _str_to_time(token: str) -> int:
+    parts = [int(p) for p in token.split(":")]
+    parts = [0] * (3 - len(parts)) + parts
+    return parts[0] * 60000 + parts[1] * 1000 + parts[2]
+
+
+def _webots_load(text: str) -> tuple[list[str], list[int], list[list[float | None]]]:
+    lines = text.split("\n")
+    header = [f for f in re.split("[,\r]", lines[0]) if f]
+    assert header[:2] == ["#WEBOTS_MOTION", "V1.0"]
+    times, pos = [], []
+    for line in lines[1:]:
+        fields = [f for f in re.split("[,\r]", line) if f]
+        if not fields:
+            break
+        times.append(_str_to_time(fields[0]))
+        pos.append([None if f == "*" else float(f) for f in fields[2:]])
+    return header[2:], times, pos
+
+
+def _webots_play(text: str, initial: dict[str, float], steps: int) -> dict[str, np.ndarray]:
+    """Motor -> (steps,) the target Webots holds in each 1 ms step of playing ``text`` from
+    elapsed 0 (``initial``: the targets before the motion, the world's motor positions)."""
+    names, times, pos = _webots_load(text)
+    last = len(times) - 1
+
+    def compute(elapsed: int, j: int) -> float | None:
+        if elapsed <= times[0]:
+            return pos[0][j]
+        if elapsed >= times[last]:
+            return pos[last][j]
+        # motion.c scans for the first (a, b) with times[a] <= elapsed <= times[b]: b is the
+        # first time >= elapsed
+        b = bisect.bisect_left(times, elapsed)
+        a = b - 1
+        if pos[a][j] is None or pos[b][j] is None:
+            return None
+        return pos[a][j] + (elapsed - times[a]) * (pos[b][j] - pos[a][j]) / (times[b] - times[a])
+
+    targets = dict(initial)
+    out = {m: np.empty(steps) for m in targets}
+    elapsed, playing = 0, True
+    for step in range(steps):
+        if playing:  # motion_play_step: actuate at the elapsed time, then advance it
+            for j, name in enumerate(names):
+                p = compute(elapsed, j)
+                if p is not None:
+                    targets[name] = p
+            if elapsed >= times[last]:
+                playing = False
+            else:
+                elapsed += 1
+        for m in out:
+            out[m][step] = targets[m]
+    return out
+
+
+def _ours(motion: Motion, interp: str) -> tuple[np.ndarray, np.ndarray]:
+    from sim.runner import RunConfig, motion_targets
+
+    return motion_targets(motion, RunConfig(interp=interp), 0.001)
+
+
+def _played_alike(motion: Motion, data: bytes, interp: str) -> float:
+    """Largest difference [rad] between what Webots commands playing ``data`` and what we
+    command playing ``motion`` with ``interp``, every motor and step (the world starts the robot
+    in our initial pose)."""
+    spec = robot_spec(motion.robot)
+    t, q_t = _ours(motion, interp)
+    q0 = spec.pose()
+    initial = {spec.webots_motors[j]: float(q0[k]) for k, j in enumerate(spec.joint_names)}
+    webots = _webots_play(data.decode(), initial, len(t))
+    assert set(webots) == {spec.webots_motors[j] for j in spec.joint_names}
+    return max(float(np.max(np.abs(webots[spec.webots_motors[j]] - q_t[:, k])))
+               for k, j in enumerate(spec.joint_names))
 
 
 # --------------------------------------------------------------------------------------------
-# Import
+# Import: the poses as Webots plays them (linear, '*' not commanded)
 
 
-def test_hand_written_file_gives_start_pose_and_via_points(tmp_path):
+def test_hand_written_file_gives_start_pose_via_points_and_keeps_stars(tmp_path):
     path = _write(tmp_path, HAND_WRITTEN)
     m = read_webots_motion(path)
     assert m.robot == "qrio"  # detected: the header's motors are QRIO's (identity map)
+    assert m.interp == "linear"  # it plays as Webots plays it
     assert m.joints == ("left_knee", "right_knee", "neck")
-    # pose at 00:00:000 -> START_POSE, for the commanded motors only
-    assert dict(m.start_pose) == {"left_knee": 0.7, "neck": 0.2}
+    # pose at 00:00:000 -> START_POSE of every header joint, '*' kept (None)
+    assert dict(m.start_pose) == {"left_knee": 0.7, "right_knee": None, "neck": 0.2}
     (seq,) = m.sequences
     assert seq.id == WEBOTS_SEQ_ID and seq.time_type == "explicit"
     assert seq.times == (0.04, 1.04)
     assert "in.motion" in seq.comment and "Webots" in seq.comment
-    rk0 = float(Q0[QRIO.index["right_knee"]])
-    # '*' holds the previous value: previous pose, else start pose, else the initial pose
-    assert dict(seq.values) == {
-        "left_knee": (0.9, 0.9),
-        "right_knee": (0.8, 0.8),
-        "neck": (0.2, -0.3),
-    }
+    assert dict(seq.values) == {"left_knee": (0.9, None), "right_knee": (0.8, None), "neck": (None, -0.3)}
     kf = _keyframes(m)
     assert kf.times.tolist() == [0.0, 0.04, 1.04]
-    assert kf.q[0, QRIO.index["right_knee"]] == rk0  # '*' at t = 0: the initial pose
+    rk, nk, lk = (QRIO.index[j] for j in ("right_knee", "neck", "left_knee"))
+    # a '*' holds the value before it (the initial pose at t = 0) and is marked not commanded
+    assert kf.q[:, rk].tolist() == [float(Q0[rk]), 0.8, 0.8]
+    assert kf.commanded[:, rk].tolist() == [False, True, False]
+    assert kf.commanded[:, nk].tolist() == [True, False, True]
     # joints the header does not name are not in the motion; they keep the initial pose
     assert "left_hip_2" not in m.joints
     assert np.all(kf.q[:, QRIO.index["left_hip_2"]] == Q0[QRIO.index["left_hip_2"]])
+    # played linear with Webots' rule: the right knee is commanded only 0.04 s..? never between
+    # two poses both numeric... (0 -> 40 ms: '*' at 0, not commanded: the initial pose held)
+    t, q_t = _ours(m, "linear")
+    at = {ms: q_t[ms] for ms in (0, 20, 40, 540, 1040, 1500)}
+    assert at[20][rk] == Q0[rk] and at[40][rk] == Q0[rk]  # segment 0-40 ms has a '*' end
+    assert at[540][rk] == Q0[rk]  # 40-1040 ms has a '*' end: still not commanded
+    assert at[1500][rk] == Q0[rk]  # after the last pose, a '*' there commands nothing
+    assert at[20][lk] == pytest.approx(0.8) and at[540][lk] == 0.9  # linear, then held
+    assert at[540][nk] == 0.2 and at[1040][nk] == -0.3  # the neck jumps at its next number
 
 
-def test_first_pose_after_zero_is_a_via_point_and_star_takes_the_initial_pose():
-    m = parse_webots_motion("#WEBOTS_MOTION,V1.0,left_knee,neck\n00:00:213,Pose1,*,0.5\n")
-    assert m.start_pose is None
+def test_first_pose_after_zero_is_held_from_the_start_as_webots_holds_it():
+    m = parse_webots_motion("#WEBOTS_MOTION,V1.0,left_knee,neck\n00:00:213,Pose1,*,0.5\n"
+                            "00:00:266,Pose2,0.7,0.4\n")
+    assert dict(m.start_pose) == {"left_knee": None, "neck": 0.5}
     (seq,) = m.sequences
-    assert seq.times == (0.213,)
-    assert dict(seq.values) == {"left_knee": (float(Q0[QRIO.index["left_knee"]]),), "neck": (0.5,)}
+    assert seq.times == (0.213, 0.266)
+    assert dict(seq.values) == {"left_knee": (None, 0.7), "neck": (0.5, 0.4)}
+    t, q_t = _ours(m, "linear")
+    neck = QRIO.index["neck"]
+    assert q_t[0, neck] == 0.5 and q_t[213, neck] == 0.5 and q_t[266, neck] == 0.4
+    # and it exports back without a 00:00:000 pose: the same file
+    assert webots_motion_bytes(m).decode().splitlines()[1].startswith("00:00:213,Pose1,*,0.5,")
 
 
 def test_what_the_webots_reader_accepts():
@@ -112,57 +201,150 @@ def test_what_the_webots_reader_accepts():
     assert m.sequences[0].values["left_knee"] == (0.61, 0.62, 0.63)
 
 
+def test_a_motor_named_twice_plays_the_column_webots_uses():
+    """Webots sets the target from every column in header order: the last one that commands
+    the motor wins; '*' commands nothing."""
+    text = ("#WEBOTS_MOTION,V1.0,neck,left_knee,neck\n"
+            "00:00:000,a,0.1,0.5,0.3\n"
+            "00:00:040,b,0.2,0.6,0.4\n"
+            "00:00:080,c,*,0.7,0.5\n")
+    m = parse_webots_motion(text, source="dup.motion")
+    assert m.joints == ("neck", "left_knee")
+    assert m.start_pose["neck"] == 0.3 and m.sequences[0].values["neck"] == (0.4, 0.5)
+    assert "neck x2" in m.sequences[0].comment
+    assert _played_alike(m, webots_motion_bytes(m), "linear") < 1e-12
+    # a column of '*' leaves every step to the other one
+    text2 = ("#WEBOTS_MOTION,V1.0,neck,neck\n00:00:000,a,0.1,*\n00:00:040,b,0.2,*\n00:00:080,c,0.3,*\n")
+    m2 = parse_webots_motion(text2)
+    assert m2.start_pose["neck"] == 0.1 and m2.sequences[0].values["neck"] == (0.2, 0.3)
+    # the second column takes over at the last pose only: Webots plays the first column's
+    # line to 0.3, then jumps to 0.6; no one column plays that
+    # a mix one column cannot play is refused, naming the motor
+    text3 = ("#WEBOTS_MOTION,V1.0,neck,neck\n00:00:000,a,0.1,*\n00:00:040,b,0.2,*\n00:00:080,c,0.3,0.6\n")
+    with pytest.raises(MotionError, match="motor 'neck' is named 2 times.*line 4"):
+        parse_webots_motion(text3)
+
+
+def test_bytes_that_are_not_utf8_are_read_as_webots_reads_them():
+    """Webots compares bytes: a pose name may be anything; a motor name that is not UTF-8 is an
+    unknown motor."""
+    m = parse_webots_motion(b"#WEBOTS_MOTION,V1.0,neck\n0,Pose\xe9,0.1\n40,\xff\xfe,0.2\n")
+    assert m.sequences[0].values["neck"] == (0.2,)
+    with pytest.raises(MotionError, match="unknown Webots motor .*neck"):
+        parse_webots_motion(b"#WEBOTS_MOTION,V1.0,neck\xe9\n0,p,0.1\n40,q,0.2\n", robot="qrio")
+
+
+# --------------------------------------------------------------------------------------------
+# Export: every motor, and what Webots then commands is what we command
+
+
+def test_exported_sway_names_every_motor_and_webots_commands_what_we_command():
+    """HOAP-2's sway defines 8 of 25 joints: the other 17 are written at the value we hold them
+    at, and Webots' straight lines between the exported poses (via points and samples of the
+    simple cubic) are within EXPORT_TOLERANCE of our targets at every millisecond."""
+    spec = robot_spec("hoap2")
+    sway = read_motion(MOTIONS / "hoap2" / "sway.xml")
+    assert len(sway.joints) == 8
+    data = webots_motion_bytes(sway)
+    header = data.decode().splitlines()[0].split(",")[2:]
+    assert len(header) == 25 and set(header) == set(spec.webots_motors.values())
+    assert header[:8] == [spec.webots_motors[j] for j in sway.joints]
+    knee = header.index("lleg_joint_4")
+    first = data.decode().splitlines()[1].split(",")
+    assert float(first[2 + knee]) == pytest.approx(spec.pose()[spec.index["left_knee"]])  # 40 deg, not 0
+    worst = _played_alike(sway, data, "simple")
+    assert worst <= EXPORT_TOLERANCE + 1e-6, worst
+    # the via points alone (what a linear export writes) are 19 mrad from the simple cubic
+    assert _played_alike(sway, webots_motion_bytes(sway, interp="linear"), "simple") > 0.015
+
+
 @pytest.mark.parametrize("name", ["walk.xml", "walk_tuned.xml", "sway.xml", "stand.xml"])
-def test_shipped_qrio_motion_round_trips(tmp_path, name):
+def test_shipped_qrio_motions_export_as_we_play_them(tmp_path, name):
     motion = read_motion(MOTIONS / name)
     out = tmp_path / "walk.motion"
     write_webots_motion(motion, out)
-    text = out.read_text()
-    header = text.splitlines()[0].split(",")
+    header = out.read_text().splitlines()[0].split(",")
     assert header[:2] == ["#WEBOTS_MOTION", "V1.0"]
-    assert header[2:] == [QRIO.webots_motors[j] for j in motion.joints]
-    assert text.splitlines()[1].startswith("00:00:000,Pose1,")
+    assert len(header[2:]) == 22  # every motor
+    assert header[2:2 + len(motion.joints)] == [QRIO.webots_motors[j] for j in motion.joints]
+    assert _played_alike(motion, out.read_bytes(), "simple") <= EXPORT_TOLERANCE + 1e-6
     back = read_webots_motion(out)
-    assert back.robot == motion.robot and back.joints == motion.joints
-    assert len(text.splitlines()) == 1 + len(_keyframes(motion).times)
-    _assert_same_poses(motion, back)
+    assert back.robot == motion.robot and back.interp == "linear"
+    assert back.joints[:len(motion.joints)] == motion.joints and len(back.joints) == 22
+    # the file read back plays (linear) what it says, and exports to the same bytes
+    assert _played_alike(back, out.read_bytes(), "linear") < 1e-12
+    assert webots_motion_bytes(back) == out.read_bytes()
 
 
-def test_motion_file_round_trip_keeps_every_pose(tmp_path):
-    """.motion -> Motion -> .motion: same times and values (the '*'s filled with what they
-    held); a canonical file comes back byte for byte."""
-    first = read_webots_motion(_write(tmp_path, HAND_WRITTEN))
-    data = webots_motion_bytes(first)
-    assert data.decode().splitlines() == [
-        "#WEBOTS_MOTION,V1.0,left_knee,right_knee,neck",
-        f"00:00:000,Pose1,0.7,{float(Q0[QRIO.index['right_knee']])!r},0.2",
-        "00:00:040,Pose2,0.9,0.8,0.2",
-        "00:01:040,Pose3,0.9,0.8,-0.3",
-    ]
-    again = parse_webots_motion(data, source="again.motion")
-    _assert_same_poses(first, again)
-    assert webots_motion_bytes(again) == data
+def _same_file_poses(a: str, b: str) -> None:
+    """Same times, pose count and, column by column, the same values and '*'."""
+    na, ta, pa = _webots_load(a)
+    nb, tb, pb = _webots_load(b)
+    assert ta == tb
+    for j, name in enumerate(na):
+        k = nb.index(name)
+        assert [row[j] for row in pa] == [row[k] for row in pb], name
+
+
+# HOAP-2 files built from the structure of Webots' own (projects/robots/softbank/nao/motions:
+# WipeForehead's first pose at 00:00:213 and uneven spacing, Forwards' 40 ms rows from
+# 00:00:000) with '*' where a motor is left alone, and one motor named twice.
+REAL_LIKE = [
+    "#WEBOTS_MOTION,V1.0,rarm_joint_1,rarm_joint_2,rarm_joint_4,head_joint_1,head_joint_2\n"
+    "00:00:213,Pose1,1.2,-0.3,-0.8,-0.062,*\n"
+    "00:00:266,Pose2,1.1,-0.35,-0.9,-0.148,*\n"
+    "00:00:320,Pose3,0.9,*,-1.1,-0.235,0.1\n"
+    "00:00:453,Pose4,0.6,*,-1.5,-0.45,0.2\n"
+    "00:00:986,Pose5,*,-0.6,-1.6,-0.215,0.3\n"
+    "00:01:693,Pose6,1.4,-0.2,-0.5,-0.037,*\n",
+    "#WEBOTS_MOTION,V1.0,lleg_joint_3,lleg_joint_4,lleg_joint_5,rleg_joint_3,rleg_joint_4,rleg_joint_5,body_joint_1\n"
+    + "".join(f"00:{ms // 1000:02d}:{ms % 1000:03d},Pose{k + 1},{-0.35 - 0.01 * (k % 3)!r},"
+              f"{0.7 + 0.02 * (k % 3)!r},{-0.35 - 0.01 * (k % 3)!r},-0.35,0.7,-0.35,"
+              f"{'*' if k % 4 else repr(0.01 * k)}\n"
+              for k, ms in enumerate(range(0, 1000, 40))),
+    "#WEBOTS_MOTION,V1.0,head_joint_1,head_joint_1,larm_joint_1\n"
+    "00:00:000,Pose1,0.1,0.2,*\n00:00:500,Pose2,0.3,0.4,1.2\n00:01:000,Pose3,0.5,0.6,1.4\n",
+]
+
+
+@pytest.mark.parametrize("text", REAL_LIKE, ids=["late-start", "walk-rows", "duplicate"])
+def test_round_trip_through_figure_4_1_keeps_poses_values_and_stars(tmp_path, text):
+    """.motion -> Figure 4.1 XML -> .motion: the same poses, values and '*' in the file's own
+    columns (a duplicate as the one column Webots uses), the robot's other motors added at the
+    value we hold them at; and Webots plays the result as we play the motion."""
+    first = read_webots_motion(_write(tmp_path, text))
+    xml = tmp_path / "m.xml"
+    write_motion(first, xml)
+    assert b'interp="linear"' in xml.read_bytes() and b" * " in xml.read_bytes()
+    middle = read_motion(xml)
+    assert middle == first and middle.interp == "linear"
+    out = webots_motion_bytes(middle).decode()
+    names, _, _ = _webots_load(out)
+    assert len(names) == 25
+    if "head_joint_1,head_joint_1" not in text:
+        _same_file_poses(text, out)
+    assert _played_alike(middle, out.encode(), "linear") < 1e-12
+    assert webots_motion_bytes(read_webots_motion(_write(tmp_path, out, "again.motion"))).decode() == out
 
 
 def test_values_are_written_repr_exact(tmp_path):
     values = (0.1 + 0.2, -1e-17, 2.5, -0.0, 1 / 3)
     m = Motion(("left_knee",), (Sequence.explicit("S", (0.001, 0.002, 0.5, 60.0, 119.999),
-                                                  {"left_knee": values}),))
+                                                  {"left_knee": values}),), interp="linear")
     back = parse_webots_motion(webots_motion_bytes(m))
     assert back.sequences[0].values["left_knee"] == values
     assert np.signbit(back.sequences[0].values["left_knee"][3])
     assert "01:59:999" in webots_motion_bytes(m).decode()
-    _assert_same_poses(m, back)
 
 
 def test_repeats_are_unrolled():
     m = Motion(("neck",), (Sequence.explicit("NOD", (0.1, 0.2), {"neck": (0.3, -0.3)}),),
-               (PlayItem("NOD", 3),), start_pose={"neck": 0.0})
+               (PlayItem("NOD", 3),), start_pose={"neck": 0.0}, interp="linear")
     lines = webots_motion_bytes(m).decode().splitlines()
     assert [line.split(",")[0] for line in lines[1:]] == [
         "00:00:000", "00:00:100", "00:00:200", "00:00:300", "00:00:400", "00:00:500", "00:00:600"]
     assert [float(line.split(",")[2]) for line in lines[1:]] == [0.0] + [0.3, -0.3] * 3
-    _assert_same_poses(m, parse_webots_motion("\n".join(lines)))
+    assert _played_alike(m, "\n".join(lines).encode(), "linear") < 1e-12
 
 
 def test_time_that_is_not_a_whole_millisecond_is_refused():
@@ -188,7 +370,7 @@ def test_failed_export_leaves_the_existing_file(tmp_path):
     assert out.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["keep.motion"]  # no temp file left
     write_webots_motion(Motion(("neck",), (Sequence.explicit("A", (0.5,), {"neck": (0.1,)}),)), out)
-    assert read_webots_motion(out).sequences[0].times == (0.5,)
+    assert read_webots_motion(out).sequences[0].times[-1] == 0.5
 
 
 # --------------------------------------------------------------------------------------------
@@ -222,45 +404,32 @@ def test_hoap2_file_is_detected_and_mapped(tmp_path):
     assert m.robot == "hoap2"
     assert m.joints == ("left_hip_3", "left_knee", "left_ankle_1", "right_shoulder_1", "back_1")
     assert dict(m.start_pose) == {"left_hip_3": -0.35, "left_knee": 0.7, "left_ankle_1": -0.35,
-                                  "back_1": 0.0}
-    assert m.sequences[0].values["left_hip_3"] == (-0.4, -0.4)
-    assert m.sequences[0].values["back_1"] == (0.0, 0.1)
+                                  "right_shoulder_1": None, "back_1": 0.0}
+    assert m.sequences[0].values["left_hip_3"] == (-0.4, None)
+    assert m.sequences[0].values["back_1"] == (None, 0.1)
     init = float(spec.pose()[spec.index["right_shoulder_1"]])
     assert _keyframes(m).q[0, spec.index["right_shoulder_1"]] == init
     # QRIO does not know these motors
     with pytest.raises(MotionError, match="lleg_joint_3.*robot qrio"):
         parse_webots_motion(HOAP2_FILE, robot="qrio")
     data = webots_motion_bytes(m)
-    assert data.decode().splitlines()[0] == HOAP2_FILE.splitlines()[0]
-    _assert_same_poses(m, parse_webots_motion(data))
+    assert data.decode().splitlines()[0].startswith(HOAP2_FILE.splitlines()[0] + ",")
+    _same_file_poses(HOAP2_FILE, data.decode())
+    assert _played_alike(m, data, "linear") < 1e-12
 
 
-def test_hoap2_motion_round_trips(tmp_path):
+def test_hoap2_shipped_motions_export_as_we_play_them(tmp_path):
     spec = robot_spec("hoap2")
     shipped = sorted((MOTIONS / spec.walk_files).glob("*.xml"))
     assert [p.name for p in shipped] == ["stand.xml", "sway.xml", "walk.xml", "walk_tuned.xml"]
-    motions = [read_motion(p) for p in shipped]
-    assert {m.robot for m in motions} == {"hoap2"}
-    joints = ("left_hip_3", "left_knee", "left_ankle_1", "right_hip_3", "right_knee",
-              "right_ankle_1", "neck")
-    k = 25
-    t = np.arange(1, k + 1) * 0.02
-    wave = 0.1 * np.sin(np.linspace(0, np.pi, k))
-    values = {j: tuple(float(spec.pose()[spec.index[j]]) + (-wave if "ankle" in j else wave))
-              for j in joints}
-    motions.append(Motion(joints, (Sequence.explicit("BOB", t.tolist(), values),
-                                   Sequence.interval("BACK", (0.04,), {"neck": (0.2, 0.0)})),
-                          (PlayItem("BOB", 2), PlayItem("BACK", 1)), robot="hoap2",
-                          start_pose={"neck": 0.1}))
-    for motion in motions:
+    for path in shipped:
+        motion = read_motion(path)
+        assert motion.robot == "hoap2" and motion.interp is None
         out = tmp_path / "h.motion"
         write_webots_motion(motion, out)
         header = out.read_text().splitlines()[0].split(",")[2:]
-        assert header == [spec.webots_motors[j] for j in motion.joints]
-        assert "lleg_joint_4" in header or motion is not motions[-1]
-        back = read_webots_motion(out)
-        assert back.robot == "hoap2"
-        _assert_same_poses(motion, back)
+        assert len(header) == 25 and header[:len(motion.joints)] == [spec.webots_motors[j] for j in motion.joints]
+        assert _played_alike(motion, out.read_bytes(), "simple") <= EXPORT_TOLERANCE + 1e-6, path.name
 
 
 # --------------------------------------------------------------------------------------------
@@ -276,7 +445,6 @@ BAD = [
     ("bad version", "#WEBOTS_MOTION,V2.0,neck\n0,p,0\n", 1, "unsupported version 'V2.0'"),
     ("byte order mark", "\ufeff" + H + "0,p,0,0\n", 1, "byte order mark"),
     ("no motors", "#WEBOTS_MOTION,V1.0\n0,p\n", 1, "names no motor"),
-    ("duplicate motor", "#WEBOTS_MOTION,V1.0,neck,neck\n0,p,0,0\n", 1, "named twice"),
     ("no poses", H, None, "has no poses"),
     ("too few fields", H + "00:00:000,p,0.1,0.2\n00:00:040,q,0.1\n", 3, "has 3 fields; expected 4"),
     ("too many fields", H + "00:00:040,q,0.1,0.2,0.3\n", 2, "has 5 fields; expected 4"),
@@ -296,7 +464,7 @@ BAD = [
     ("only the start pose", H + "00:00:000,p,0,0\n", 2, "only the pose at 00:00:000"),
     ("pose after a blank line", H + "0,p,0,0\n40,q,0,0\n\n80,r,0,0\n", 5, "blank line 4"),
     ("NUL byte", H + "00:00:040,q,0\x00,0\n", 2, "NUL byte"),
-    ("not UTF-8", H.encode() + b"00:00:040,q\xff,0,0\n", 2, "not UTF-8"),
+    ("time over 9 digits", H + "1234567890,q,0,0\n", 2, "more than 9 digits"),
     ("line too long", H + "00:00:040,q,0," + "0" * MAX_LINE_BYTES + "\n", 2, "at most 4094 bytes"),
 ]
 
@@ -367,8 +535,8 @@ def test_convert_run_both_directions(tmp_path, capsys):
     assert len(err) == 1 and str(motion_out) in err[0] and "22 joints" in err[0] and "qrio" in err[0]
     assert convert_cmd.run(_convert_args(str(motion_out), str(xml_out), "--robot", "qrio")) == 0
     back = read_motion(xml_out)
-    _assert_same_poses(read_motion(MOTIONS / "walk.xml"), back)
-    assert back.sequences[0].id == WEBOTS_SEQ_ID
+    assert back.interp == "linear" and back.sequences[0].id == WEBOTS_SEQ_ID
+    assert _played_alike(read_motion(MOTIONS / "walk.xml"), motion_out.read_bytes(), "simple") <= EXPORT_TOLERANCE + 1e-6
     # same-format conversions
     assert convert_cmd.run(_convert_args(str(xml_out), str(tmp_path / "again.xml"))) == 0
     assert read_motion(tmp_path / "again.xml") == back
@@ -416,11 +584,10 @@ def test_cli_convert_end_to_end(tmp_path):
     assert done.returncode == 0, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and "wrote" in done.stderr
     back = read_webots_motion(out)
-    _assert_same_poses(read_motion(MOTIONS / "walk.xml"), back)
     xml = tmp_path / "walk.xml"
     done = _cli(str(out), str(xml))
     assert done.returncode == 0, done.stderr
-    _assert_same_poses(back, read_motion(xml))
+    assert read_motion(xml) == back
 
 
 def test_cli_convert_bad_input_exits_2_and_keeps_the_output(tmp_path):

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.interpolate import Trajectory
 from sim.robots import robot_spec
 from sim.motion import Motion
 
@@ -230,7 +229,7 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
     if joint not in robot.index:
         raise ValueError(f"unknown joint {joint!r} for robot {robot.name}")
     keys = motion.keyframes(robot.pose())
-    traj = Trajectory(keys.times, keys.q, method=interp)
+    traj = keys.trajectory(interp)
     k = robot.index[joint]
     grid = np.arange(0.0, float(keys.times[-1]) + dt / 2, dt)
     chosen: list[float] = []

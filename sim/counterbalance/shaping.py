@@ -9,7 +9,7 @@ import numpy as np
 
 from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.observer import Corrections
-from sim.interpolate import Trajectory
+from sim.interpolate import Trajectory  # noqa: F401  (the type these functions take)
 from sim.motion import Motion, PlayItem, Sequence, motion_to_bytes, parse_motion
 from sim.robots import RobotSpec, robot_spec
 
@@ -17,7 +17,7 @@ from sim.robots import RobotSpec, robot_spec
 def motion_trajectory(motion: Motion, interp: str = "simple") -> tuple[Trajectory, tuple]:
     """The whole-body trajectory of a motion from its robot's initial pose, and its played spans."""
     keys = motion.keyframes(robot_spec(motion.robot).pose())
-    return Trajectory(keys.times, keys.q, method=interp), keys.spans
+    return keys.trajectory(interp), keys.spans
 
 
 def limits(q: np.ndarray, robot: str | RobotSpec | None = None) -> np.ndarray:
@@ -74,14 +74,14 @@ def merge(traj: Trajectory, corr: Corrections, width: float = 0.0, cap: float = 
         d = np.abs(traj.times[:, None] - tc[None, :])  # (m, p)
         w = np.where(d < width, 0.5 * (1 + np.cos(np.pi * d / width)), 0.0)
         values[:, cols] += np.clip(w @ off, -cap, cap)
-        base = Trajectory(traj.times, limits(values, spec), method=traj.method)
+        base = traj.with_values(limits(values, spec))
         dc = np.abs(tc[:, None] - tc[None, :])
         share = np.where(dc < width, 0.5 * (1 + np.cos(np.pi * dc / width)), 0.0)
         off = np.clip(share @ off, -cap, cap) - base.sample(tc)[:, cols] + traj.sample(tc)[:, cols]
     dq = np.zeros((len(tc), traj.values.shape[1]))
     dq[:, cols] = off
     adjusted = base.adjust(tc, dq)
-    return Trajectory(adjusted.times, limits(adjusted.values, spec), method=traj.method)
+    return adjusted.with_values(limits(adjusted.values, spec))
 
 
 def lean(traj: Trajectory, joints: tuple[str, ...], offset: np.ndarray,
@@ -91,16 +91,20 @@ def lean(traj: Trajectory, joints: tuple[str, ...], offset: np.ndarray,
     spec = robot_spec(robot)
     values = traj.values.copy()
     values[:, [spec.index[j] for j in joints]] += offset
-    return Trajectory(traj.times, limits(values, spec), method=traj.method)
+    return traj.with_values(limits(values, spec))
 
 
 def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
     """A Figure 4.1 motion of ``traj`` for ``template``'s robot: one SEQ per played SEQ instance,
     all its joints, and a START_POSE for the joints whose t = 0 value is not the initial pose
-    (a held lean)."""
+    (a held lean); ``*`` where ``traj`` does not command a joint, and ``template``'s recorded
+    interpolation."""
     spec = robot_spec(template.robot)
     names = spec.joint_names
-    times, values = traj.times, traj.values
+    times = traj.times
+    values = traj.values.astype(object)
+    if traj.commanded is not None:
+        values[~traj.commanded] = None
     seqs, play_ids = [], []
     count: dict[str, int] = {}
     for span in spans:
@@ -108,13 +112,13 @@ def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
         sid = span.seq if count[span.seq] == 1 else f"{span.seq}_{count[span.seq]}"
         sel = (times > span.t_start + 1e-9) & (times <= span.t_end + 1e-9)
         rel = tuple(float(round(t - span.t_start, 9)) for t in times[sel])
-        vals = {name: tuple(float(v) for v in values[sel, k]) for k, name in enumerate(names)}
+        vals = {name: tuple(values[sel, k]) for k, name in enumerate(names)}
         seqs.append(Sequence.explicit(sid, rel, vals, comment=template.sequence(span.seq).comment))
         play_ids.append(sid)
     q0 = spec.pose()
-    start = {name: float(values[0, k]) for k, name in enumerate(names) if values[0, k] != q0[k]}
+    start = {name: values[0, k] for k, name in enumerate(names) if values[0, k] is None or values[0, k] != q0[k]}
     return Motion(joints=names, sequences=tuple(seqs), play=tuple(PlayItem(s) for s in play_ids),
-                  start_pose=start or None, robot=spec.name)
+                  start_pose=start or None, robot=spec.name, interp=template.interp)
 
 
 def as_played(traj: Trajectory, spans, template: Motion) -> tuple[Motion, Trajectory]:

@@ -40,27 +40,37 @@ class _ByJoint(Mapping[str, Any]):
         return f"{type(self).__name__}({self._items!r})"
 
 
+UNCOMMANDED = None
+"""A via point's (or START_POSE's) value that is Webots' ``*``: the joint is not commanded there
+(see the ``sim.motion`` package docstring and ``sim.interpolate``'s ``linear``)."""
+
+
+def _value(v: Any) -> float | None:
+    """A via-point value: a float [rad], or None for ``*`` (not commanded)."""
+    return None if v is None else float(v)
+
+
 class JointValues(_ByJoint):
-    """Joint name -> that joint's via-point values [rad], shape (k,)."""
+    """Joint name -> that joint's via-point values [rad], shape (k,); None is ``*``."""
 
     __slots__ = ()
 
     def __init__(
         self,
-        items: Mapping[str, Iterable[float]] | Iterable[tuple[str, Iterable[float]]] = (),
+        items: Mapping[str, Iterable[float | None]] | Iterable[tuple[str, Iterable[float | None]]] = (),
     ) -> None:
         pairs = items.items() if isinstance(items, Mapping) else items
-        self._items = {name: tuple(float(v) for v in values) for name, values in pairs}
+        self._items = {name: tuple(_value(v) for v in values) for name, values in pairs}
 
 
 class JointPose(_ByJoint):
-    """Joint name -> one value [rad]: a motion's START_POSE."""
+    """Joint name -> one value [rad] (None: ``*``, not commanded): a motion's START_POSE."""
 
     __slots__ = ()
 
-    def __init__(self, items: Mapping[str, float] | Iterable[tuple[str, float]] = ()) -> None:
+    def __init__(self, items: Mapping[str, float | None] | Iterable[tuple[str, float | None]] = ()) -> None:
         pairs = items.items() if isinstance(items, Mapping) else items
-        self._items = {name: float(value) for name, value in pairs}
+        self._items = {name: _value(value) for name, value in pairs}
 
 
 
@@ -178,8 +188,12 @@ class Keyframes:
             is the start pose.
         q: Joint values [rad], shape (m, n), columns in the robot's joint-table order. Row 0 is the
             start pose: the initial pose, with the joints of the motion's START_POSE (if any)
-            set to its values. A joint not named in a SEQ repeats its held value.
+            set to its values. A joint not named in a SEQ repeats its held value, and so does a
+            ``*`` (its value is the held one; ``commanded`` says it was a ``*``).
         spans: One Span per played SEQ (repeats unrolled), in play order.
+        commanded: (m, n) bool: False where the motion has ``*`` (the joint is not commanded at
+            that via point: Webots' rule, ``sim.interpolate``'s ``linear``); True elsewhere
+            (None on input: everywhere).
 
     The arrays are read-only. Equality is identity (arrays have no single truth value).
     """
@@ -187,6 +201,7 @@ class Keyframes:
     times: np.ndarray
     q: np.ndarray
     spans: tuple[Span, ...]
+    commanded: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         times = np.array(self.times, dtype=float)
@@ -194,11 +209,28 @@ class Keyframes:
         if times.ndim != 1 or q.ndim != 2 or q.shape[0] != times.shape[0]:
             raise ValueError("Keyframes needs times (m,) and q (m, n joints); "
                              f"got {times.shape} and {q.shape}")
-        times.setflags(write=False)
-        q.setflags(write=False)
+        mask = np.ones(q.shape, dtype=bool) if self.commanded is None else np.array(self.commanded, dtype=bool)
+        if mask.shape != q.shape:
+            raise ValueError(f"Keyframes' commanded must have q's shape {q.shape}, got {mask.shape}")
+        for a in (times, q, mask):
+            a.setflags(write=False)
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "q", q)
+        object.__setattr__(self, "commanded", mask)
         object.__setattr__(self, "spans", tuple(self.spans))
+
+    @property
+    def uncommanded(self) -> bool:
+        """Whether any via point has a ``*``."""
+        return not bool(self.commanded.all())
+
+    def trajectory(self, method: str = "simple", **kwargs: Any):
+        """The whole-body ``sim.interpolate.Trajectory`` of these via points (with the ``*``
+        mask, which ``linear`` plays as Webots does)."""
+        from sim.interpolate import Trajectory
+
+        return Trajectory(self.times, self.q, method,
+                          commanded=self.commanded if self.uncommanded else None, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -218,6 +250,10 @@ class Motion:
         robot: Keyword only. The robot the motion is for (``sim.robots``; GLOBAL_DEF's
             optional ``robot`` attribute; absent means ``"qrio"``). Joints and limits are
             checked against its joint table.
+        interp: Keyword only. The interpolation the motion is meant to be played with
+            (``sim.interpolate.METHODS``; GLOBAL_DEF's optional ``interp`` attribute), or None
+            (the run's choice: ``simple`` by default). A motion read from a Webots ``.motion``
+            file records ``"linear"``: it plays as Webots plays it.
     """
 
     joints: tuple[str, ...]
@@ -226,6 +262,7 @@ class Motion:
     source: str = field(default="<motion>", compare=False, repr=False)
     start_pose: Mapping[str, float] | None = field(default=None, kw_only=True)
     robot: str = field(default=DEFAULT_ROBOT, kw_only=True)
+    interp: str | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
         try:
@@ -294,20 +331,32 @@ class Motion:
         m = 1 + sum(seq.n_points for seq, *_ in timeline)
         times = np.zeros(m)
         q = np.empty((m, len(index)))
+        commanded = np.ones((m, len(index)), dtype=bool)
         q[0] = q0
         if self.start_pose:
-            q[0, [index[name] for name in self.start_pose]] = list(self.start_pose.values())
+            for name, value in self.start_pose.items():
+                if value is None:  # '*': not commanded, the initial pose held
+                    commanded[0, index[name]] = False
+                else:
+                    q[0, index[name]] = value
         spans: list[Span] = []
         row = 1
+        arrays = {seq.id: _seq_arrays(seq) for seq in self.sequences}
         for seq, r, t0, t_end in timeline:
             k = seq.n_points
             cols = [index[name] for name in seq.values]
+            block, star = arrays[seq.id]
             q[row : row + k] = q[row - 1]  # unnamed joints hold the previous value
-            q[row : row + k, cols] = np.array(list(seq.values.values())).T
+            q[row : row + k, cols] = block
+            if star is not None:  # '*' holds the previous value too, marked not commanded
+                for i in range(k):
+                    held = star[i]
+                    q[row + i, np.asarray(cols)[held]] = q[row + i - 1, np.asarray(cols)[held]]
+                commanded[row : row + k, cols] = ~star
             times[row : row + k] = t0 + np.asarray(seq.times)
             spans.append(Span(seq.id, r, t0, t_end))
             row += k
-        return Keyframes(times, q, tuple(spans))
+        return Keyframes(times, q, tuple(spans), commanded)
 
     def with_sequence(self, seq: Sequence) -> Motion:
         """A new Motion with ``seq`` replacing the SEQ of the same id, or appended if new.
@@ -324,7 +373,7 @@ class Motion:
         else:
             seqs.append(seq)
         return Motion(self.joints, tuple(seqs), self.play, source=self.source,
-                      start_pose=self.start_pose, robot=self.robot)
+                      start_pose=self.start_pose, robot=self.robot, interp=self.interp)
 
     def with_point(
         self,
@@ -334,6 +383,7 @@ class Motion:
         *,
         value: float | None = None,
         time: float | None = None,
+        uncommanded: bool = False,
     ) -> Motion:
         """A new, validated Motion with one via point changed.
 
@@ -345,6 +395,8 @@ class Motion:
             value: New value [rad] for ``joint`` at via point ``index``.
             time: New time [s] from the SEQ start for via point ``index``. The times are shared
                 by all the SEQ's joints, and the SEQ becomes ``explicit``.
+            uncommanded: Make ``joint``'s value at via point ``index`` a ``*`` (not commanded;
+                not with ``value``).
 
         Raises:
             MotionError: unknown SEQ or joint, bad index, or a result that fails validation
@@ -352,8 +404,11 @@ class Motion:
                 not increasing).
         """
         old = self.sequence(seq)
-        if value is None and time is None:
+        if value is None and time is None and not uncommanded:
             raise _error(self.source, "with_point needs a value or a time to change", seq=seq)
+        if uncommanded and value is not None:
+            raise _error(self.source, "a via point's value is a number or '*', not both", seq=seq,
+                         joint=joint)
         if joint is not None and joint not in old.values:
             known = joint in robot_spec(self.robot).by_name
             problem = "is not named in this SEQ" if known else _unknown_joint(joint, self.robot)
@@ -362,10 +417,11 @@ class Motion:
             raise _error(self.source, f"via point {index!r} does not exist (the SEQ has "
                          f"{old.n_points} via points, numbered from 0)", seq=seq, joint=joint)
         values = dict(old.values)
-        if value is not None:
+        if value is not None or uncommanded:
             if joint is None:
                 raise _error(self.source, "changing a value needs a joint", seq=seq)
-            values[joint] = _replaced(values[joint], index, value, "value", self.source, seq, joint)
+            values[joint] = (values[joint][:index] + (None,) + values[joint][index + 1:] if uncommanded
+                             else _replaced(values[joint], index, value, "value", self.source, seq, joint))
         if time is None:
             new = Sequence(old.id, old.comment, old.times, values, old.time_type, old.intervals)
         else:
@@ -382,6 +438,7 @@ class Motion:
                 existing via point's time. Each joint's value there is linear between the
                 neighbouring via points (held before the first and after the last), so the
                 edit starts from the curve the points draw; the values are then edited as usual.
+                Next to a ``*`` the new value is a ``*`` too, which plays the same.
 
         Raises:
             MotionError: unknown SEQ, a time that is not a finite number > 0, or one that
@@ -400,8 +457,12 @@ class Motion:
         if np.any(np.abs(times - t) < 1e-9):
             raise _error(self.source, f"a via point at {t!r} s exists already", seq=seq)
         at = int(np.searchsorted(times, t))
-        values = {name: v[:at] + (float(np.interp(t, times, v)),) + v[at:]
-                  for name, v in old.values.items()}
+
+        def inserted(v: tuple) -> float | None:
+            near = v[max(at - 1, 0)], v[min(at, len(v) - 1)]
+            return None if None in near else float(np.interp(t, times, v))
+
+        values = {name: v[:at] + (inserted(v),) + v[at:] for name, v in old.values.items()}
         new = Sequence(old.id, old.comment, old.times[:at] + (t,) + old.times[at:], values,
                        "explicit", None)
         return self.with_sequence(new)
@@ -425,6 +486,16 @@ class Motion:
         return self.with_sequence(new)
 
 
+def _seq_arrays(seq: Sequence) -> tuple[np.ndarray, np.ndarray | None]:
+    """A SEQ's values as a (k, joints) array (``*`` as 0.0) and its ``*`` mask (None if none)."""
+    rows = list(seq.values.values())
+    if not any(v is None for values in rows for v in values):
+        return np.array(rows, dtype=float).T, None
+    star = np.array([[v is None for v in values] for values in rows]).T
+    block = np.array([[0.0 if v is None else v for v in values] for values in rows]).T
+    return block, star
+
+
 def _replaced(
     items: tuple[float, ...], index: int, new: object, what: str, source: str, seq: str,
     joint: str | None,
@@ -444,10 +515,10 @@ def _joint_pose(pose: object, source: str) -> JointPose | None:
     if not isinstance(pose, Mapping):
         raise _error(source, "start_pose must map joint names to values [rad], got "
                      f"{type(pose).__name__}", part="START_POSE")
-    values: dict[Any, float] = {}
+    values: dict[Any, float | None] = {}
     for name, value in pose.items():
         try:
-            values[name] = float(value)
+            values[name] = _value(value)
         except (TypeError, ValueError):
             raise _error(source, f"value {_quote(value)} is not a number", part="START_POSE",
                          joint=str(name)) from None

@@ -33,6 +33,7 @@ def validate(motion: Motion, *, source: str = "<motion>") -> None:
     if not isinstance(motion, Motion):
         raise TypeError(f"validate needs a Motion, got {type(motion).__name__}")
     robot = robot_spec(motion.robot)
+    _check_interp(motion.interp, source)
     _check_define(motion.joints, robot, source)
     define = frozenset(motion.joints)
     _check_start_pose(motion.start_pose, define, robot, source)
@@ -48,6 +49,15 @@ def validate(motion: Motion, *, source: str = "<motion>") -> None:
         for item in motion.play:
             _check_play_item(item, by_id, source)
     _check_played_points(motion.play_order(), by_id, source)
+
+
+def _check_interp(interp: object, source: str) -> None:
+    """GLOBAL_DEF's interp (if any): one of ``sim.interpolate.METHODS``."""
+    from sim.interpolate import METHODS
+
+    if interp is not None and interp not in METHODS:
+        raise _error(source, f"unknown interp {_quote(interp, 32)} (interpolations are "
+                     f"{', '.join(METHODS)})", part="GLOBAL_DEF")
 
 
 def _check_define(joints: tuple[str, ...], robot: RobotSpec, source: str) -> None:
@@ -72,15 +82,18 @@ def _check_start_pose(
         _check_start_joint(name, value, define, robot, source)
 
 
-def _check_start_joint(name: object, value: float, define: frozenset[str],
+def _check_start_joint(name: object, value: float | None, define: frozenset[str],
                        robot: RobotSpec, source: str) -> None:
-    """One START_POSE JOINT: DEFINEd, its value finite and within the robot's limits (inclusive)."""
+    """One START_POSE JOINT: DEFINEd, its value finite and within the robot's limits (inclusive),
+    or None (``*``: not commanded)."""
     if not isinstance(name, str) or name not in robot.by_name:
         raise _error(source, _unknown_joint(name, robot.name), part="START_POSE")
     if name not in define:
         raise _error(source, "is not in DEFINE (add a JOINT_DEF for it)", part="START_POSE",
                      joint=name)
     spec = robot.by_name[name]
+    if value is None:
+        return
     if not math.isfinite(value):
         raise _error(source, f"non-finite value {value!r}", part="START_POSE", joint=name)
     if not spec.lower <= value <= spec.upper:
@@ -155,7 +168,8 @@ def _check_joint_values(
     seq_id: str, name: str, values: tuple[float, ...], k: int, define: frozenset[str],
     robot: RobotSpec, source: str,
 ) -> None:
-    """One JOINT of a SEQ: DEFINEd, k values, finite, within the robot's limits (inclusive)."""
+    """One JOINT of a SEQ: DEFINEd, k values, each finite and within the robot's limits
+    (inclusive) or None (``*``: not commanded)."""
     if not isinstance(name, str) or name not in robot.by_name:
         raise _error(source, _unknown_joint(name, robot.name), seq=seq_id)
     if name not in define:
@@ -165,6 +179,8 @@ def _check_joint_values(
                      seq=seq_id, joint=name)
     spec = robot.by_name[name]
     for i, v in enumerate(values):
+        if v is None:
+            continue
         if not math.isfinite(v):
             raise _error(source, f"non-finite value {v!r} at via point {i}", seq=seq_id, joint=name)
         if not spec.lower <= v <= spec.upper:

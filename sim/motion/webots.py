@@ -23,34 +23,63 @@ The format, as Webots' reader accepts it (``cyberbotics/webots`` ``src/controlle
 * Webots reads a line with ``fgets`` into a 4096-byte buffer, so a line longer than
   ``MAX_LINE_BYTES`` would be split by it: such lines are refused here, on reading and writing.
 
-This module is stricter than Webots where Webots would silently do something else: a value
-must be a whole decimal number (Webots' ``sscanf`` would drop trailing garbage), lines after the
-first blank line must be blank too (Webots would ignore them), a motor may be named only once,
-every motor must belong to the robot (Webots ignores unknown ones with a warning), and values
-must be finite and within the joint's limits. Input is limited to ``MAX_FILE_BYTES``, as XML is.
+Where Webots accepts what this reader refuses, the refusal and its message (each a one-line
+MotionError naming the file and line):
 
-Mapping onto Figure 4.1 (``parse_webots_motion``):
+* a value that is not a whole decimal number, ``non-numeric value '0.5x' ... (expected a number
+  or '*')``: Webots' ``sscanf`` would read 0.5 and drop the rest;
+* lines after the first blank line, ``pose after the blank line N (Webots stops reading at the
+  first blank line and would ignore it; ...)``: Webots ignores them;
+* a motor the robot does not have, ``unknown Webots motor 'X' for robot hoap2 (...)``: Webots
+  ignores its column with a warning;
+* a value outside the joint's limits, ``value 3.0 (motor 'lleg_joint_4') is outside the limits
+  [...]``: Webots clips the target to the motor's minPosition/maxPosition;
+* non-finite values (``nan``, ``inf``): Webots would command them;
+* a file with a single pose, at 00:00:000, ``has only the pose at 00:00:000; a motion needs at
+  least one later pose``: Webots sets those targets once (a motion of length 0); a Figure 4.1
+  motion needs a via point after t = 0;
+* a time field of more than 9 digits, ``time field '1234567890' has more than 9 digits (Webots
+  reads each field as a C int, which overflows)``, and a time over ``MAX_DURATION_S``;
+* a line over ``MAX_LINE_BYTES`` (Webots' ``fgets`` would split it) and input over
+  ``MAX_FILE_BYTES``, as XML is.
+
+Where this reader does as Webots does: a motor named twice is read as Webots plays it (every
+column sets the motor's target in header order, so at each step the last column that commands
+it wins; ``*`` commands nothing): the columns are merged into one, each pose taking the last
+numeric value, which plays exactly as Webots does whenever one column's segments decide each
+segment; a file where they cannot be merged so is refused, naming the motor. Bytes that are not
+UTF-8 are accepted (Webots compares bytes): in a pose name they do not matter (pose names are not
+kept), in a motor name they make it an unknown motor, in a value a non-numeric one.
+
+Mapping onto Figure 4.1 (``parse_webots_motion``); the motion records ``interp="linear"``, so
+it plays as Webots plays it (``sim.interpolate``'s ``linear``: straight lines between poses, a
+``*`` not commanded):
 
 * The header's motors become joints through the robot's ``RobotSpec.webots_motors`` (inverted);
-  DEFINE lists them in header order. Joints the header does not name are not in the motion.
-* A pose at time 0 (``00:00:000``) becomes the START_POSE, for the joints it commands. Every
-  later pose is a via point of one SEQ, ``WEBOTS_SEQ_ID`` (explicit times: the pose times in
-  seconds, as counted in the file from 0). A first pose later than 0 is a via point too, reached
-  from the start pose (the robot's initial pose) by the interpolator; Webots would instead hold
-  it from t = 0 (``motion_compute_joint_pos``).
-* A ``*`` holds the joint's previous value: the previous pose's, else the start pose's, else the
-  robot's initial pose (``robot_spec(r).pose()``). Every header joint is named in the SEQ.
+  DEFINE lists them in header order. Joints the header does not name are not in the motion (they
+  hold the robot's initial pose; Webots holds them where the world puts them).
+* A pose at time 0 (``00:00:000``) becomes the START_POSE, for every header joint (``*`` kept:
+  not commanded). Every later pose is a via point of one SEQ, ``WEBOTS_SEQ_ID`` (explicit
+  times: the pose times in seconds, as counted in the file from 0), its ``*`` kept. A first pose
+  later than 0 is held from t = 0, as Webots holds it (``motion_compute_joint_pos``): it is the
+  START_POSE and the first via point both.
+* Before the first pose that commands it, a joint's target is the robot's initial pose (ours);
+  in Webots it is the motor's position in the world file.
 * Pose names are not kept (Figure 4.1 has no place for them): the SEQ comment names the file and
   the number of poses, and export names the poses ``Pose1``, ``Pose2``, ... in order, as
   Webots' own files do.
 
 Export (``webots_motion_bytes``) flattens the motion with ``Motion.keyframes`` from the robot's
 initial pose, repeats unrolled (Webots has no repeat): one line a keyframe, the first at
-``00:00:000`` (the start pose), columns the DEFINEd joints in DEFINE order under their motor
-names, values written with ``repr`` (so reading them back gives the same floats), times as
-``mm:ss:mmm``. Every keyframe time must be a whole millisecond (within 1e-9 s) and at most
-``99:59:999``. Reading an exported file gives back the same keyframes: values exactly, times as
-the nearest float to each millisecond.
+``00:00:000`` (the start pose; left out when the first via point repeats it exactly, since
+Webots holds the first pose from 0 anyway), ``*`` where the motion has one. The columns are
+every motor of the robot: the DEFINEd joints in DEFINE order under their motor names, then
+the robot's other joints in joint-table order at the value we hold them at (the START_POSE's,
+else the initial pose), so that Webots commands every motor as we do. Values are written with
+``repr`` (so reading them back gives the same floats), times as ``mm:ss:mmm``. Every keyframe
+time must be a whole millisecond (within 1e-9 s) and at most ``99:59:999``. Reading an exported
+``.motion`` file and exporting it again gives the same poses, values and ``*`` in the file's own
+columns (the columns added are the robot's other motors).
 
 Errors are ``sim.errors.MotionError`` with one line naming the file and, when it comes from a
 line of the file, ``(line N)``.
@@ -64,6 +93,8 @@ import os
 import re
 from collections.abc import Mapping
 
+import numpy as np
+
 from sim.files import atomic_write
 from sim.motion.errors import _error, _quote
 from sim.motion.model import Motion, Sequence
@@ -72,6 +103,7 @@ from sim.motion.xml_io import _check_size, _read_bounded
 from sim.robots import ROBOT_NAMES, RobotSpec, robot_spec
 
 __all__ = [
+    "EXPORT_TOLERANCE",
     "MAX_LINE_BYTES",
     "WEBOTS_HEADER",
     "WEBOTS_SEQ_ID",
@@ -130,7 +162,9 @@ def _to_bytes(data: bytes | str, source: str) -> bytes:
 
 
 def _lines(raw: bytes, source: str) -> list[str]:
-    """The file's lines (without ``\\n``), checked: not empty, no NUL, UTF-8, Webots' line length."""
+    """The file's lines (without ``\n``), checked: not empty, no NUL, Webots' line length. Bytes
+    that are not UTF-8 are kept as surrogate escapes (Webots compares bytes; see the module
+    docstring)."""
     if not raw:
         raise _error(source, f"is empty (a Webots .motion file starts with {_EXPECTED_HEADER})")
     parts = raw.split(b"\n")
@@ -143,15 +177,12 @@ def _lines(raw: bytes, source: str) -> list[str]:
         if len(part) > MAX_LINE_BYTES:
             raise _error(source, f"line is {len(part)} bytes long; Webots reads lines of at most "
                          f"{MAX_LINE_BYTES} bytes (MAX_LINE in motion.c)", line=number)
-        try:
-            lines.append(part.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise _error(source, "not UTF-8 text", line=number) from None
+        lines.append(part.decode("utf-8", "surrogateescape"))
     return lines
 
 
 def _read_header(line: str, source: str) -> list[str]:
-    """Header line -> motor names (at least one, each once)."""
+    """Header line -> motor names (at least one; a name may repeat, as Webots allows)."""
     fields = _fields(line)
     if not fields:
         raise _error(source, f"missing header: the first line is blank (expected "
@@ -170,11 +201,6 @@ def _read_header(line: str, source: str) -> list[str]:
     if not motors:
         raise _error(source, "the header names no motor (a .motion file needs at least one "
                      "column)", line=1)
-    seen: set[str] = set()
-    for motor in motors:
-        if motor in seen:
-            raise _error(source, f"motor {_quote(motor)} is named twice in the header", line=1)
-        seen.add(motor)
     return motors
 
 
@@ -239,6 +265,9 @@ def _resolve_robot(
 
 def _parse_time(field: str, source: str, line: int) -> int:
     """``[[minutes:]seconds:]milliseconds`` -> ms, as motion.c's ``str_to_time``."""
+    if re.fullmatch(r"[0-9:]+", field) and any(len(p) > 9 for p in field.split(":")):
+        raise _error(source, f"time field {_quote(field)} has more than 9 digits (Webots reads "
+                     "each field as a C int, which overflows)", line=line)
     if not _TIME.match(field):
         raise _error(source, f"bad time {_quote(field)} (expected [[minutes:]seconds:]"
                      "milliseconds, digits only, e.g. 00:01:040)", line=line)
@@ -327,39 +356,72 @@ def parse_webots_motion(
     if not poses:
         raise _error(source, "has no poses (a .motion file needs at least one line after the "
                      "header)")
-    return _motion(poses, joints, spec, source)
+    joints, poses, merged = _merge_duplicates(joints, motors, poses, source)
+    return _motion(poses, joints, spec, source, merged)
+
+
+def _merge_duplicates(
+    joints: list[str], motors: list[str], poses: list[tuple[int, int, list[float | None]]],
+    source: str,
+) -> tuple[list[str], list[tuple[int, int, list[float | None]]], list[str]]:
+    """Columns of a motor named more than once merged into its first column, as Webots plays
+    them (the module docstring); the joints, the poses and the merged motors' notes."""
+    columns: dict[str, list[int]] = {}
+    for c, joint in enumerate(joints):
+        columns.setdefault(joint, []).append(c)
+    if all(len(cs) == 1 for cs in columns.values()):
+        return joints, poses, []
+    rows = [values for _line, _ms, values in poses]
+    merged_values: dict[str, list[float | None]] = {}
+    notes: list[str] = []
+    for joint, cs in columns.items():
+        if len(cs) == 1:
+            continue
+        motor = motors[cs[0]]
+        one = [next((r[c] for c in reversed(cs) if r[c] is not None), None) for r in rows]
+        for a in range(len(rows) - 1):
+            b = a + 1
+            used = next((c for c in reversed(cs) if rows[a][c] is not None and rows[b][c] is not None), None)
+            plays = (None, None) if used is None else (rows[a][used], rows[b][used])
+            ours = (one[a], one[b]) if one[a] is not None and one[b] is not None else (None, None)
+            if plays != ours:
+                raise _error(source, f"motor {_quote(motor)} is named {len(cs)} times in the header "
+                             f"and its columns' '*' differ so that one column cannot play what Webots "
+                             f"plays between these poses (lines {poses[a][0]} and {poses[b][0]}); give "
+                             "the motor one column", line=poses[b][0])
+        merged_values[joint] = one
+        notes.append(f"{motor} x{len(cs)}")
+    keep = [cs[0] for cs in columns.values()]
+    new_poses = [(line, ms, [merged_values[joints[c]][i] if joints[c] in merged_values else values[c]
+                             for c in keep])
+                 for i, (line, ms, values) in enumerate(poses)]
+    return [joints[c] for c in keep], new_poses, notes
 
 
 def _motion(
     poses: list[tuple[int, int, list[float | None]]], joints: list[str], spec: RobotSpec,
-    source: str,
+    source: str, merged: list[str] = (),
 ) -> Motion:
-    """Poses -> Motion: a pose at 0 ms is the START_POSE, the others one SEQ; ``*`` holds."""
-    initial = spec.pose()
-    held = [float(initial[spec.index[j]]) for j in joints]
-    start_pose: dict[str, float] = {}
-    via = poses
-    if poses[0][1] == 0:
-        for i, value in enumerate(poses[0][2]):
-            if value is not None:
-                start_pose[joints[i]] = held[i] = value
-        via = poses[1:]
+    """Poses -> Motion: the first pose is the START_POSE (held from t = 0 if it is later, as
+    Webots holds it), the later ones (and a later first one) one SEQ; ``*`` is kept."""
+    first_line, first_ms, first_values = poses[0]
+    start_pose = dict(zip(joints, first_values))
+    via = poses[1:] if first_ms == 0 else poses
     if not via:
         raise _error(source, "has only the pose at 00:00:000; a motion needs at least one later "
-                     "pose", line=poses[0][0])
-    columns: list[list[float]] = [[] for _ in joints]
+                     "pose", line=first_line)
+    columns: list[list[float | None]] = [[] for _ in joints]
     for _line, _ms, values in via:
         for i, value in enumerate(values):
-            if value is not None:
-                held[i] = value
-            columns[i].append(held[i])
+            columns[i].append(value)
     name = _XML_UNSAFE.sub("?", os.path.basename(source) or source)
+    note = f"; motors named twice merged as Webots plays them: {', '.join(merged)}" if merged else ""
     comment = (f"Imported from the Webots motion file {name}: {len(poses)} poses "
-               "(pose names not kept)")
+               f"(pose names not kept{note})")
     seq = Sequence.explicit(WEBOTS_SEQ_ID, [ms / 1000 for _line, ms, _v in via],
                             dict(zip(joints, columns)), comment=comment)
-    return Motion(tuple(joints), (seq,), None, source=source, start_pose=start_pose or None,
-                  robot=spec.name)
+    return Motion(tuple(joints), (seq,), None, source=source, start_pose=start_pose,
+                  robot=spec.name, interp="linear")
 
 
 def read_webots_motion(path: str | os.PathLike[str], *, robot: str | None = None) -> Motion:
@@ -389,31 +451,79 @@ def _point_of_row(motion: Motion, row: int) -> tuple[str, int]:
     raise IndexError(row)
 
 
-def webots_motion_bytes(motion: Motion) -> bytes:
+EXPORT_TOLERANCE = 5e-4
+"""How far [rad] Webots' linear playback of an exported motion may be from the motion's own
+interpolation at any millisecond, when that interpolation is not ``linear`` (the export then
+adds poses between the via points until it is within this)."""
+
+
+SAMPLE_DECIMALS = 6
+"""Decimals of a sampled pose's values [rad] (5e-7 rad, far inside ``EXPORT_TOLERANCE``; the
+via points of a ``linear`` motion are written exactly)."""
+
+
+def webots_motion_bytes(motion: Motion, *, interp: str | None = None,
+                        tolerance: float = EXPORT_TOLERANCE) -> bytes:
     """Serialize to a Webots ``.motion`` file (UTF-8, LF line ends); see the module docstring.
 
+    Args:
+        motion: The motion.
+        interp: The interpolation the motion plays with here (``sim.interpolate.METHODS``);
+            None: the one it records, else ``simple``. Webots plays straight lines between
+            poses, so for ``linear`` the poses are the via points (with their ``*``), and for any
+            other the via points and, between them, the fewest whole-millisecond samples of
+            that interpolation with which Webots' straight lines stay within ``tolerance``
+            [rad] of it at every millisecond (every motor commanded: such a playback commands
+            every joint at every step).
+
     Raises:
-        MotionError: a DEFINEd joint without a Webots motor, a keyframe time that is not a whole
+        MotionError: a joint without a Webots motor, a keyframe time that is not a whole
             millisecond or is after 99:59:999, or a line too long for Webots' reader.
     """
     if not isinstance(motion, Motion):
         raise TypeError(f"webots_motion_bytes needs a Motion, got {type(motion).__name__}")
     source = motion.source
     spec = robot_spec(motion.robot)
+    method = interp or motion.interp or "simple"
+    joints = list(motion.joints) + [j for j in spec.joint_names if j not in motion.joints]
     motors: list[str] = []
-    for joint in motion.joints:
+    for joint in joints:
         motor = spec.webots_motors.get(joint)
         if not motor:
-            raise _error(source, f"has no Webots motor for robot {spec.name}", part="DEFINE",
-                         joint=joint)
+            raise _error(source, f"has no Webots motor for robot {spec.name}",
+                         part="DEFINE" if joint in motion.joints else None, joint=joint)
         if _MOTOR_UNSAFE.search(motor) or motor in motors:
             raise _error(source, f"Webots motor name {motor!r} cannot be written as a column",
-                         part="DEFINE", joint=joint)
+                         part="DEFINE" if joint in motion.joints else None, joint=joint)
         motors.append(motor)
     keyframes = motion.keyframes(spec.pose())
-    columns = [spec.index[j] for j in motion.joints]
+    ms = _whole_milliseconds(motion, keyframes.times.tolist())
+    columns = [spec.index[j] for j in joints]
+    if method == "linear":
+        q, commanded = keyframes.q[:, columns], keyframes.commanded[:, columns]
+    else:
+        ms, q = _sampled(keyframes.trajectory(method), ms, tolerance)
+        q = np.round(q[:, columns], SAMPLE_DECIMALS) + 0.0  # ("+ 0.0": no "-0.0" written)
+        commanded = np.ones(q.shape, dtype=bool)
+    rows = list(range(len(ms)))
+    if len(rows) > 1 and np.array_equal(q[0], q[1]) and np.array_equal(commanded[0], commanded[1]):
+        rows = rows[1:]  # the start pose repeated by the first via point: Webots holds it from 0
     lines = [",".join([WEBOTS_HEADER, WEBOTS_VERSION, *motors])]
-    for row, t in enumerate(keyframes.times.tolist()):
+    for k, row in enumerate(rows, start=1):
+        values = ",".join(repr(v) if c else "*" for v, c in zip(q[row].tolist(), commanded[row].tolist()))
+        lines.append(f"{_format_ms(ms[row])},Pose{k},{values}")
+    for number, line in enumerate(lines, start=1):
+        size = len(line.encode("utf-8"))
+        if size > MAX_LINE_BYTES:
+            raise _error(source, f"line {number} of the .motion file would be {size} bytes; "
+                         f"Webots reads lines of at most {MAX_LINE_BYTES} bytes")
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+def _whole_milliseconds(motion: Motion, times: list[float]) -> list[int]:
+    """The keyframe times [s] as whole milliseconds, or a MotionError naming the via point."""
+    out = []
+    for row, t in enumerate(times):
         ms = round(t * 1000)
         if abs(t - ms / 1000) > 1e-9 or ms > _MAX_MS:
             seq_id, point = _point_of_row(motion, row)
@@ -422,24 +532,41 @@ def webots_motion_bytes(motion: Motion) -> bytes:
                        if abs(t - ms / 1000) > 1e-9 else
                        f"via point {point} is at {t!r} s from the motion start, after the "
                        f"latest time a .motion file can write ({_format_ms(_MAX_MS)})")
-            raise _error(source, problem, seq=seq_id)
-        values = ",".join(repr(float(v)) for v in keyframes.q[row, columns].tolist())
-        lines.append(f"{_format_ms(ms)},Pose{row + 1},{values}")
-    for number, line in enumerate(lines, start=1):
-        size = len(line.encode("utf-8"))
-        if size > MAX_LINE_BYTES:
-            raise _error(source, f"line {number} of the .motion file would be {size} bytes; "
-                         f"Webots reads lines of at most {MAX_LINE_BYTES} bytes (fewer joints "
-                         "would fit)")
-    return ("\n".join(lines) + "\n").encode("utf-8")
+            raise _error(motion.source, problem, seq=seq_id)
+        out.append(ms)
+    return out
 
 
-def write_webots_motion(motion: Motion, path: str | os.PathLike[str]) -> None:
+def _sampled(traj, knots_ms: list[int], tolerance: float) -> tuple[list[int], np.ndarray]:
+    """Poses (ms, values (k, n)) of ``traj`` at ``knots_ms`` and at as few more whole
+    milliseconds as keep straight lines between them within ``tolerance`` [rad] of ``traj``
+    at every millisecond: each round adds, in every interval still off by more, its worst
+    millisecond."""
+    grid = np.arange(knots_ms[-1] + 1)
+    target = traj.sample(grid / 1000.0)
+    knots = np.unique(np.asarray(knots_ms))
+    for _ in range(64):
+        if len(knots) == len(grid):
+            break
+        a = np.clip(np.searchsorted(knots, grid, side="right") - 1, 0, len(knots) - 2)
+        k0, k1 = knots[a], knots[a + 1]
+        w = ((grid - k0) / (k1 - k0))[:, None]
+        line = target[k0] + w * (target[k1] - target[k0])
+        err = np.abs(line - target).max(axis=1)
+        worst = np.maximum.reduceat(err, knots[:-1])
+        if not (worst > tolerance).any():
+            break
+        add = [int(knots[i] + np.argmax(err[knots[i]:knots[i + 1]])) for i in np.flatnonzero(worst > tolerance)]
+        knots = np.union1d(knots, add)
+    return knots.tolist(), target[knots]
+
+
+def write_webots_motion(motion: Motion, path: str | os.PathLike[str], *, interp: str | None = None) -> None:
     """Write a Webots ``.motion`` file atomically (``sim.files.atomic_write``: temp file, fsync,
-    ``os.replace``). On any error the previous file is untouched. OS errors are raised as
-    MotionError naming the path."""
+    ``os.replace``; ``interp`` as in ``webots_motion_bytes``). On any error the previous file is
+    untouched. OS errors are raised as MotionError naming the path."""
     target = os.fspath(path)
-    data = webots_motion_bytes(motion)  # serialize first: a failure here touches no file at all
+    data = webots_motion_bytes(motion, interp=interp)  # serialize first: a failure here touches no file at all
     try:
         atomic_write(target, data)
     except OSError as exc:

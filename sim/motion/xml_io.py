@@ -20,6 +20,7 @@ from sim.motion.errors import _at_line, _error, _quote, _unknown_joint
 from sim.motion.model import Motion, PlayItem, Sequence, _interval_times
 from sim.motion.validation import (
     TIME_TYPES,
+    _check_interp,
     _check_joint_values,
     _check_play_item,
     _check_seq_header,
@@ -198,11 +199,15 @@ def _uint(text: str) -> int | None:
 
 
 def _parse_floats(
-    text: str, what: str, source: str, line: int | None, **where: Any,
+    text: str, what: str, source: str, line: int | None, *, star: bool = False, **where: Any,
 ) -> tuple[float, ...]:
-    """Whitespace-separated decimal numbers. Non-numeric and non-finite tokens are errors."""
-    out: list[float] = []
+    """Whitespace-separated decimal numbers (and, with ``star``, ``*`` tokens, read as None: not
+    commanded). Non-numeric and non-finite tokens are errors."""
+    out: list[float | None] = []
     for i, token in enumerate(text.split()):
+        if star and token == "*":
+            out.append(None)
+            continue
         if _NON_FINITE.match(token):
             raise _error(source, f"non-finite {what} {_quote(token)} at position {i}; numbers "
                          "must be finite", line=line, **where)
@@ -222,7 +227,11 @@ def _motion_from_root(root: etree._Element, source: str, wanted: str | None = No
     if root.tag != "GLOBAL_DEF":
         raise _error(source, f"root element is <{_quote(root.tag, 40)[1:-1]}>; expected "
                      "<GLOBAL_DEF>", line=root.sourceline)
-    named = _attrs(root, (), ("robot",), source).get("robot")
+    attrs = _attrs(root, (), ("robot", "interp"), source)
+    named = attrs.get("robot")
+    interp = attrs["interp"].strip() if "interp" in attrs else None
+    with _at_line(root.sourceline):
+        _check_interp(interp, source)
     robot_name = (named.strip() if named is not None else wanted) or DEFAULT_ROBOT
     for name in (robot_name, wanted):
         if name is not None and name not in ROBOT_NAMES:
@@ -246,7 +255,8 @@ def _motion_from_root(root: etree._Element, source: str, wanted: str | None = No
                   if "START_POSE" in parts else None)
     sequences = _read_sequences(parts["MOTION_DEF"], numbers, robot, source)
     play = _read_play(parts["PLAY"], sequences, source) if "PLAY" in parts else None
-    return Motion(joints, sequences, play, source=source, start_pose=start_pose, robot=robot.name)
+    return Motion(joints, sequences, play, source=source, start_pose=start_pose, robot=robot.name,
+                  interp=interp)
 
 
 def _read_define(el: etree._Element, robot: RobotSpec, source: str) -> dict[int, str]:
@@ -292,7 +302,7 @@ def _read_start_pose(
             raise _error(source, f"duplicate JOINT in START_POSE (first at line {lines[name]})",
                          part="START_POSE", joint=name, line=line)
         text = _leaf_text(joint_el, source, part="START_POSE", joint=name)
-        values = _parse_floats(text, "value", source, line, part="START_POSE", joint=name)
+        values = _parse_floats(text, "value", source, line, star=True, part="START_POSE", joint=name)
         if len(values) != 1:
             raise _error(source, f"has {len(values)} values; a START_POSE JOINT holds exactly "
                          "one", part="START_POSE", joint=name, line=line)
@@ -374,7 +384,7 @@ def _read_joint(
     attrs = _attrs(el, ("id",), (), source, seq=seq_id)
     name = _resolve_joint_id(attrs["id"].strip(), numbers, robot, seq_id, source, el.sourceline)
     text = _leaf_text(el, source, seq=seq_id, joint=name)
-    return name, _parse_floats(text, "value", source, el.sourceline, seq=seq_id, joint=name)
+    return name, _parse_floats(text, "value", source, el.sourceline, star=True, seq=seq_id, joint=name)
 
 
 def _resolve_joint_id(
@@ -436,9 +446,9 @@ def _read_play(
 # Writing
 
 
-def _numbers_text(numbers: Iterable[float]) -> str:
-    """Space-separated ``repr`` floats (round-trip exact), padded as in Figure 4.1."""
-    return " " + " ".join(repr(float(x)) for x in numbers) + " "
+def _numbers_text(numbers: Iterable[float | None]) -> str:
+    """Space-separated ``repr`` floats (round-trip exact; None as ``*``), padded as in Figure 4.1."""
+    return " " + " ".join("*" if x is None else repr(float(x)) for x in numbers) + " "
 
 
 def motion_to_bytes(motion: Motion) -> bytes:
@@ -449,7 +459,10 @@ def motion_to_bytes(motion: Motion) -> bytes:
     if the motion has them.
     """
     # The robot is written only when it is not the default, so QRIO files stay plain Figure 4.1.
-    root = etree.Element("GLOBAL_DEF", {} if motion.robot == DEFAULT_ROBOT else {"robot": motion.robot})
+    attrs = {} if motion.robot == DEFAULT_ROBOT else {"robot": motion.robot}
+    if motion.interp is not None:
+        attrs["interp"] = motion.interp
+    root = etree.Element("GLOBAL_DEF", attrs)
     define = etree.SubElement(root, "DEFINE")
     for number, name in enumerate(motion.joints):
         etree.SubElement(define, "JOINT_DEF", {"number": str(number)}).text = f" {name} "
