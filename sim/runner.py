@@ -31,6 +31,7 @@ from sim.errors import Diverged
 from sim.gait_metrics import gait_figures
 from sim.interpolate import METHODS, Trajectory
 from sim.motion import Motion
+from sim.motors import Servo, speed_peak
 from sim.robot import Robot, initial_pose
 from sim.engine.geometry import MAX_POINTS, Polygons
 from sim.engine.measures import ArrayMeter, Block
@@ -135,12 +136,23 @@ class Summary:
         edge_events: Those events.
         max_sole_tilt_deg: Largest tilt from the ground of a sole whose foot carries load
             (``BalanceConfig.foot_load``) [deg].
+        outcome: ``"completed"`` (played to the end), ``"fell"`` (a fall ended the run) or
+            ``"fell_in_settle"`` (the robot fell while holding the start pose before the
+            motion: the motion never started; ``fell`` is true too).
+        peak_speed_rad_s: The fastest the run's targets command a joint [rad/s], relative to
+            its motor's maxVelocity (``sim.motors.speed_peak``).
+        peak_speed_joint: That joint.
+        peak_speed_t_s: When [s].
+        over_speed_joints: How many joints the targets command faster than their motor turns
+            (0: the motion is within the robot's limits; the motors then lag behind).
+        notes: Field -> why it has no value (null in JSON): ``min_margin_m`` when some step had
+            no finite margin.
     """
 
     fzmp_episodes: int
     fzmp_steps: int
     fzmp_time_s: float
-    min_margin_m: float
+    min_margin_m: float | None
     fell: bool
     distance_m: float
     duration_s: float
@@ -151,8 +163,16 @@ class Summary:
     edge_time_s: float = 0.0
     edge_events: int = 0
     max_sole_tilt_deg: float = 0.0
+    outcome: str = "completed"
+    peak_speed_rad_s: float = 0.0
+    peak_speed_joint: str = ""
+    peak_speed_t_s: float = 0.0
+    over_speed_joints: int = 0
+    notes: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The summary as strict JSON data (no NaN or infinity: a value that has none is None,
+        its reason in ``notes``)."""
         return asdict(self)
 
 
@@ -241,7 +261,8 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
 
     Args:
         motion: The motion to play.
-        config: Environment and run settings.
+        config: Environment and run settings (None: the defaults, with the interpolation the
+            motion records, else ``simple``).
         controller: Optional hook that changes the commanded pose step by step (closed loop:
             the per-step engine).
         robot: A loaded robot (its slope must match ``config.slope``); loaded if None.
@@ -255,7 +276,8 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
             (``RunResult.states``: what it takes to step on from there, bit for bit).
     """
     choice(engine, ENGINES, "engine")
-    config = config or RunConfig()
+    if config is None:  # the motion's own interpolation (a .motion file's: linear), else simple
+        config = RunConfig(interp=getattr(motion, "interp", None) or "simple")
     robot = robot or Robot.load(config.slope, motion.robot)
     if motion is not None and robot.name != motion.robot:
         raise ValueError(f"the motion is for robot {motion.robot}, the loaded robot is {robot.name}")
@@ -264,6 +286,7 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     model = robot.model
     dt = float(model.opt.timestep)
     t, q_t = targets if targets is not None else motion_targets(motion, config, dt)
+    servo = servo_of(robot, q_t[0], dt)
     flat = flat_schedule(model, q_t, robot.qpos_index, robot.sole_sites)
     data = mujoco.MjData(model)
     robot.place(data, q_t[0])
@@ -277,9 +300,12 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     old_wind, old_density = model.opt.wind.copy(), float(model.opt.density)
     try:
         if rollout_ok and engine != "step":
-            result = _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots)
+            result = _play_rollout(config, robot, monitor, progress, t, q_t, servo.references(q_t), flat,
+                                   data, wind, snapshots)
         else:
-            result = _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero)
+            controls = servo.references(q_t) if controller is None else servo
+            result = _play(config, robot, controller, monitor, progress, t, q_t, controls, flat, data, wind,
+                           aero)
         result.trace.robot = robot.name
         return result
     finally:
@@ -332,22 +358,32 @@ def external_forces(model: mujoco.MjModel, trunk: int, wind: np.ndarray, pushes:
     return out
 
 
-def _settle(config: RunConfig, robot: Robot, data: mujoco.MjData) -> None:
-    """Hold the initial pose for ``settle_s`` (not recorded)."""
+def servo_of(robot: Robot, start: np.ndarray, dt: float) -> Servo:
+    """The run's servo references (``sim.motors.Servo``) from ``start`` (n,) [rad], the pose
+    the settle holds, with the robot's motors."""
+    return Servo.of(robot.spec, start, dt)
+
+
+def _settle(config: RunConfig, robot: Robot, data: mujoco.MjData) -> bool:
+    """Hold the start pose for ``settle_s`` (not recorded); whether the robot fell meanwhile
+    (the fall test against the placed pose's height)."""
+    fallen = _FallCheck(data, robot, config)
     for _ in range(int(round(config.settle_s / float(robot.model.opt.timestep)))):
         mujoco.mj_step(robot.model, data)
+    return fallen()
 
 
-def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, snapshots) -> RunResult:
-    """:func:`run` on the open-loop engine: chunks of ``mujoco.rollout``, each chunk's balance
-    from its recorded arrays (``sim.engine.measures``), a fall checked after each chunk.
+def _play_rollout(config, robot, monitor, progress, t, q_t, controls, flat, data, wind, snapshots) -> RunResult:
+    """:func:`run` on the open-loop engine: chunks of ``mujoco.rollout`` stepping ``controls``
+    (the servo references of the targets ``q_t``), each chunk's balance from its recorded arrays
+    (``sim.engine.measures``), a fall checked after each chunk.
 
     Memory: the trace's arrays are allocated once for the whole run (~0.9 kB a step) and filled
     block by block; what a block needs besides (its sensor rows, ~2 kB a step) lives only while
     it is measured."""
     model = robot.model
     dt = float(model.opt.timestep)
-    _settle(config, robot, data)
+    settle_fell = _settle(config, robot, data)
     pushes = push_steps(model, config.environment, dt)
 
     def forces(start: int, n: int) -> np.ndarray:
@@ -373,13 +409,16 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
 
     pushed = bool(np.any(wind != 0.0) or pushes)
     meter = ArrayMeter(model, robot.frame, config.balance, forces if pushed else None)
-    parts = chunks(model, data, q_t, xfrc=xfrc if pushed else None, chunk=chunk, scratch=scratch, times=t, stops=wanted)
+    parts = chunks(model, data, controls, xfrc=xfrc if pushed else None, chunk=chunk, scratch=scratch, times=t,
+                   stops=wanted)
     for part in _merged(parts, chunk, wanted, states):
         block = meter.measure(part.time, part.qpos, part.sensordata, flat[part.start:part.start + len(part.time)],
                               part.start)
         height = layout.get(part.sensordata, "base_pos") @ normal
         up = np.clip(layout.get(part.sensordata, "base_zaxis") @ normal, -1.0, 1.0)
         down = np.flatnonzero((height < fall.min_height) | (np.arccos(up) > config.fall_tilt))
+        if settle_fell and first:  # fallen before the motion: the run ends at its first step
+            down = np.zeros(1, dtype=int)
         keep = len(part.time) if not down.size else int(down[0]) + 1
         end_qpos = part.qpos_end if keep == len(part.time) else part.qpos[keep]
         feet = np.stack([layout.get(part.sensordata[:keep], f"{f}_sole_site") for f in FEET], axis=1)
@@ -403,7 +442,8 @@ def _play_rollout(config, robot, monitor, progress, t, q_t, flat, data, wind, sn
     if end is not None and n:
         end(n - 1, float(t[n - 1]), record, scratch)
     trace, feet = out.trace(n, t, q_t, flat, robot.qpos_index)
-    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n, feet),
+    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n, feet,
+                                                    settle_fell=settle_fell),
                      end_qpos=end_qpos.copy(), engine="rollout",
                      states={k: v for k, v in states.items() if k < n})
 
@@ -487,11 +527,13 @@ def _block_record(block: Block, i: int) -> BalanceRecord:
         sole_tilt=pair(block.sole_tilt))
 
 
-def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind, aero) -> RunResult:
-    """:func:`run` on the per-step engine: the settle and the recorded steps."""
+def _play(config, robot, controller, monitor, progress, t, q_t, controls, flat, data, wind, aero) -> RunResult:
+    """:func:`run` on the per-step engine: the settle and the recorded steps; ``controls`` is
+    the servo references of ``q_t`` (steps, n), or with a controller the ``Servo`` that turns
+    each commanded pose into its reference."""
     model = robot.model
     dt = float(model.opt.timestep)
-    _settle(config, robot, data)
+    settle_fell = _settle(config, robot, data)
     if aero:  # from here on, as the force mode's wind: the settle is windless in both modes
         model.opt.wind[:] = wind
         model.opt.density = AIR_DENSITY
@@ -531,10 +573,10 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
     with _no_cyclic_gc():
         for i in range(steps):
             if controller is None:
-                q_cmd = q_t[i]
+                ctrl[:] = controls[i]
             else:
                 q_cmd = q_cmd_log[i] = controller.command(i, float(t[i]), q_t[i])
-            ctrl[:] = q_cmd
+                ctrl[:] = controls.step(q_cmd)
             if changes and i in changes:  # rare: a push starts or ends at this step
                 active = [p for p in pushes if p.first <= i < p.stop]
                 data.xfrc_applied[:, :3] = 0.0
@@ -570,7 +612,7 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
             n = i + 1
             if progress is not None and n % CHUNK_STEPS == 0:
                 progress(n / steps, count_episodes(rows[:n, _FLAG] != 0.0))
-            if fallen():
+            if fallen() or settle_fell:
                 fell = True
                 break
     end = getattr(monitor, "end", None)
@@ -580,7 +622,8 @@ def _play(config, robot, controller, monitor, progress, t, q_t, flat, data, wind
     trace = _trace(t[:n], q_target, qpos_log[:n, robot.qpos_index], rows[:n], flat[:n],
                    polygons[:n], flat_polygons[:n])
     trace.base = np.ascontiguousarray(qpos_log[:n, :7])
-    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n),
+    return RunResult(trace=trace, summary=summarize(trace, fell, dt, robot, meter.foot_load_n,
+                                                    settle_fell=settle_fell),
                      end_qpos=data.qpos.copy())
 
 
@@ -658,12 +701,33 @@ def max_loaded_tilt(trace: Trace, foot_load_n: float) -> float:
     return round(float(np.max(np.where(loaded, trace.sole_tilt, 0.0))), 4)
 
 
+OUTCOMES = ("completed", "fell", "fell_in_settle")
+"""``Summary.outcome``'s values."""
+
+
 def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
-              foot_load_n: float = 0.0, feet: np.ndarray | None = None) -> Summary:
+              foot_load_n: float = 0.0, feet: np.ndarray | None = None, *,
+              settle_fell: bool = False) -> Summary:
     """The run summary of a trace (with the gait figures when ``robot`` and ``trace.base`` are
     given; ``foot_load_n`` [N]: a foot carrying more is loaded, for the sole tilt; ``feet``:
-    the sole sites' recorded positions, ``sim.gait_metrics.gait_figures``)."""
+    the sole sites' recorded positions, ``sim.gait_metrics.gait_figures``; ``settle_fell``:
+    the robot fell before the motion started)."""
     steps = len(trace.t)
+    notes: dict[str, str] = {}
+    margin: float | None = round(float(np.min(trace.fzmp_margin)), 12) if steps else 0.0
+    if margin is not None and not math.isfinite(margin):
+        unbounded = int(np.count_nonzero(~np.isfinite(trace.fzmp_margin)))
+        notes["min_margin_m"] = (f"no finite value: at {unbounded} of {steps} steps no sole that should be flat "
+                                 "carried load, so the FZMP had no polygon to be measured against")
+        margin = None
+    if settle_fell:
+        notes["outcome"] = (f"the robot fell while holding the start pose for the settle before the motion; "
+                            "the motion never started")
+    speed = {}
+    if robot is not None and steps:
+        peak = speed_peak(trace.t, trace.q_target, robot.spec.joint_names, robot.spec.motor_array("max_velocity"))
+        speed = dict(peak_speed_rad_s=peak.speed_rad_s, peak_speed_joint=peak.joint, peak_speed_t_s=peak.t_s,
+                     over_speed_joints=peak.over_joints)
     flagged = int(np.count_nonzero(trace.flag))
     events, edge_time = edge_events(trace.edge, dt) if trace.edge is not None else (0, 0.0)
     gait = {}
@@ -677,8 +741,8 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
         fzmp_steps=flagged,
         fzmp_time_s=round(flagged * dt, 6),
         # to 1e-12 m: the engines sum the wrenches in different orders (last-digit differences)
-        min_margin_m=round(float(np.min(trace.fzmp_margin)), 12) if steps else 0.0,
-        fell=bool(fell),
+        min_margin_m=margin,
+        fell=bool(fell or settle_fell),
         distance_m=float(trace.trunk[-1, 0] - trace.trunk[0, 0]) if steps else 0.0,
         duration_s=round(steps * dt, 6),
         steps=steps,
@@ -686,6 +750,9 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
         edge_time_s=edge_time,
         edge_events=events,
         max_sole_tilt_deg=max_loaded_tilt(trace, foot_load_n),
+        outcome="fell_in_settle" if settle_fell else "fell" if fell else "completed",
+        **speed,
+        notes=notes,
     )
 
 

@@ -12,7 +12,8 @@ ROOT = Path(__file__).resolve().parents[1]
 TEMPLATES = ROOT / "motions"
 SUMMARY_KEYS = ["fzmp_episodes", "fzmp_steps", "fzmp_time_s", "min_margin_m", "fell",
                 "distance_m", "duration_s", "steps", "steps_taken", "heading_drift_deg", "foot_slip_m",
-                "edge_time_s", "edge_events", "max_sole_tilt_deg"]
+                "edge_time_s", "edge_events", "max_sole_tilt_deg", "outcome", "peak_speed_rad_s",
+                "peak_speed_joint", "peak_speed_t_s", "over_speed_joints", "notes"]
 TERMINAL = ("done", "failed", "cancelled")
 
 

@@ -99,7 +99,9 @@ def test_joint_names_order_and_limits_equal_the_note(model):
         assert tuple(m.joint(name).range) == pytest.approx(expected, abs=LIMIT_TOL), name
         assert (JOINTS[k].lower, JOINTS[k].upper) == pytest.approx(expected, abs=LIMIT_TOL), name
         assert m.actuator(k).name == name and m.actuator_trnid[k, 0] == m.joint(name).id
-        assert tuple(m.actuator_ctrlrange[k]) == pytest.approx(tuple(m.joint(name).range), abs=1e-12)
+        # widened by maxVelocity / P = 0.5 rad, the servo reference's reach (sim.motors)
+        lo, hi = m.joint(name).range
+        assert tuple(m.actuator_ctrlrange[k]) == pytest.approx((lo - 0.5, hi + 0.5), abs=1e-5)
         assert tuple(m.actuator_forcerange[k]) == (-9.0, 9.0)
 
 

@@ -45,7 +45,9 @@ def test_free_base_and_one_servo_per_joint(robot):
     for k, name in enumerate(JOINT_NAMES):
         assert m.actuator(k).name == name
         lo, hi = m.actuator_ctrlrange[k]
-        assert (lo, hi) == pytest.approx(TABLE_3_3[name])
+        band = 0.1  # maxVelocity / P = 10 / 100: the servo reference's reach beyond the range
+        assert (lo + band, hi - band) == pytest.approx(TABLE_3_3[name])
+        assert tuple(m.jnt_range[m.joint(name).id]) == pytest.approx(TABLE_3_3[name])
         assert m.actuator_forcerange[k] == pytest.approx((-build_qrio.TORQUE_LIMIT, build_qrio.TORQUE_LIMIT))
 
 

@@ -191,9 +191,11 @@ class Progress(BaseModel):
     fzmp_count: int
 
 
-RunSummary = create_model("RunSummary", __doc__="A run's summary (the keys of counterbalance run --json).",
-                          **{f.name: (f.type if isinstance(f.type, type) else
-                                      {"int": int, "float": float, "bool": bool}[str(f.type)], ...)
+_SUMMARY_TYPES = {"int": int, "float": float, "bool": bool, "str": str, "float | None": float | None,
+                  "dict": dict[str, str]}
+RunSummary = create_model("RunSummary", __doc__="A run's summary (the keys of counterbalance run --json; "
+                          "a value that has none is null, with the reason in notes).",
+                          **{f.name: (f.type if isinstance(f.type, type) else _SUMMARY_TYPES[str(f.type)], ...)
                              for f in fields(Summary)})
 
 

@@ -12,6 +12,7 @@ from mujoco import rollout as mj_rollout
 from sim.counterbalance.config import CorrectionConfig
 from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
 from sim.engine.rollout import STATE
+from sim.motors import Servo
 from sim.robot import Robot
 from sim.sensors import CONTACT_SLOTS, SensorLayout, has_balance_sensors
 from sim.zmp import foot_contacts
@@ -110,7 +111,10 @@ class JacobianSource:
     """J (2, k) [m/rad] of the selected joints at the current state, analytic or by rollout."""
 
     def __init__(self, robot: Robot, setup: JacobianSetup, cfg: CorrectionConfig, targets: np.ndarray) -> None:
-        self.robot, self.setup, self.cfg, self.targets = robot, setup, cfg, targets
+        self.robot, self.setup, self.cfg = robot, setup, cfg
+        # the rollout steps the servo's controls, as the run does (sim.motors.Servo)
+        self.targets = (Servo.of(robot.spec, targets[0], float(robot.model.opt.timestep)).references(targets)
+                        if cfg.source == "rollout" else targets)
         self.model = robot.model
         self.feet = (self.model.body("left_foot").id, self.model.body("right_foot").id)
         self.scratch = mujoco.MjData(self.model) if cfg.source == "rollout" else None

@@ -6,7 +6,7 @@ checks that the committed file is exactly what this generator produces.
 Sources (all in ``cyberbotics/webots``; data collected in ``/work/shared/notes/hoap2.md``):
 ``projects/robots/fujitsu/hoap2/protos/Hoap2.proto`` [P] (Pascal Cominoli's model, the one the
 thesis used) for every joint axis, anchor, limit, mass, centre of mass, inertia and box below;
-``docs/reference/motor.md`` for its servo. Units m, kg, kg m^2, rad; x forward, y left, z up.
+``docs/reference/motor.md`` for its servo (``sim.motors``). Units m, kg, kg m^2, rad; x forward, y left, z up.
 
 The joint table (names, order, limits) is ``sim.robots.hoap2.JOINTS``. Axes, anchors and zero
 pose are [P]'s, so a joint angle means the same as on the Webots motor of the same joint: legs
@@ -64,30 +64,23 @@ from sim.models.mjcf import fmt as _fmt
 MODEL_PATH = Path(__file__).with_name("hoap2.xml")
 TIMESTEP = 0.001  # [s] physics step; the runner's control period is one step
 
-# Servo. [P]'s motors hold up to 9 N m and drive the joint at 10 x error (Webots' default
-# velocity loop, P = 10, capped at 5 rad/s): a stiff servo with no static sag below 9 N m and a
-# 0.1 s lag. No HOAP-2 gain data exist. A MuJoCo position servo sags by load / kp, so kp is set
-# by the static loads. Measured here in single support: standing on the right leg in the
-# initial crouch, hip and ankle rolls at +-0.261 rad (CoM over the stance sole), left foot
-# lifted 16 mm, targets held, error after 2 s (stance loads: hip roll 2.8 N m, knee 1.5 N m):
+# Servo: [P]'s motors as Webots drives them (``sim.robots.hoap2.MOTOR``, ``sim.motors``): speed
+# = P x error with Webots' default P = 10 /s, capped at maxVelocity 5 rad/s, up to maxTorque
+# 9 N m; in MuJoCo a position servo kp = P kv behind the reference of ``sim.motors.Servo``. kv
+# must make the velocity loop stiff; it also sets the static sag, load / kp. Measured in single
+# support (standing on the right leg in the initial crouch, hip and ankle rolls at +-0.261 rad,
+# CoM over the stance sole, left foot lifted 16 mm, targets held, error after 2 s; stance loads:
+# hip roll 2.8 N m, knee 1.5 N m) with the old target-following servo:
 #   kp =  50, kv =  5 (the note's kp = 10 kv): hip roll 0.058 rad, knee 0.030, swing foot -6.7 mm
 #   kp = 100, kv = 10:                         hip roll 0.028 rad, knee 0.015, swing foot -3.1 mm
 #   kp = 300, kv =  3 (or 30):                 hip roll 0.0093 rad, knee 0.0049, swing foot -0.8 mm
 #   kp = 600, kv =  6:                         hip roll 0.0046 rad, knee 0.0024, swing foot -0.2 mm
-# kp = 300 keeps the sag under 0.01 rad (QRIO's lesson: at 0.04 rad the swing foot struck
-# early) and still puts the 9 N m limit only 30 mrad of error away, so a loaded or pushed joint
-# saturates as [P]'s does. kv = 3 N m s/rad, a 10 ms lag (kv/kp), not [P]'s 0.1 s: open-loop
-# gait targets are tracked rather than low-pass filtered. It damps a swinging leg (0.025 kg m^2
-# about the hip pitch axis with armature; critical 2 sqrt(kp I) = 5.5) at 0.55 of critical, the
-# torso on back_1 (0.042 kg m^2) at 0.4 and the light arms at 0.8-1.2 (0.005-0.012 kg m^2);
-# implicitfast integrates them stably at 1 ms. Armature
-# 0.005 kg m^2 is a geared rotor's reflected inertia (no HOAP-2 gear data: the note's guess,
-# an ESTIMATE); damping 0.05 N m s/rad is gear-train friction (an ESTIMATE).
-KP = 300.0
-KV = 3.0
-TORQUE_LIMIT = 9.0  # [N m] [P]'s maxTorque
+# SERVO_KV below and its step-response measurements: docs/webots.md.
+SERVO_KV = 30.0  # [N m s/rad]; kp = 10 x 30 = 300 N m/rad
 ARMATURE = 0.005
 DAMPING = 0.05
+# Armature 0.005 kg m^2 is a geared rotor's reflected inertia (no HOAP-2 gear data: the note's
+# guess, an ESTIMATE); damping 0.05 N m s/rad is gear-train friction (an ESTIMATE).
 
 # [P] lengths [m]
 HIP = (-0.034, 0.039, -0.055)  # hip yaw anchor in the pelvis (left; right mirrors y)
@@ -297,11 +290,11 @@ def standing_height() -> float:
 def build_mjcf() -> str:
     """Return the MJCF text of the robot on a ground plane (the floor geom is named ``floor``)."""
     # Imported here, not at the top: sim.robots.hoap2 imports this module.
-    from sim.robots.hoap2 import JOINTS
+    from sim.robots.hoap2 import JOINTS, MOTORS
 
     w = _Writer(JOINTS)
-    open_document(w, "hoap2", "sim/models/build_hoap2.py", timestep=TIMESTEP, kp=KP, kv=KV,
-                  torque_limit=TORQUE_LIMIT, armature=ARMATURE, damping=DAMPING)
+    open_document(w, "hoap2", "sim/models/build_hoap2.py", timestep=TIMESTEP, armature=ARMATURE,
+                  damping=DAMPING)
     w.body("waist", (0, 0, standing_height()), PELVIS, None, [
         _box("waist_vis", (-0.034, 0, 0), (0.037, 0.1335, 0.0465), GREY),
         _box("left_hip_housing_vis", (-0.034, 0.039, -0.0235), (0.035, 0.025, 0.08), GREY),
@@ -312,7 +305,7 @@ def build_mjcf() -> str:
     _leg(w, "right")
     _torso(w)
     w.close("body")  # waist
-    return close_document(w, JOINTS)
+    return close_document(w, JOINTS, MOTORS)
 
 
 def main() -> None:

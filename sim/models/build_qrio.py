@@ -66,14 +66,15 @@ SOLE_LENGTH = 0.10  # [m] foot box, x
 SOLE_WIDTH = 0.06  # [m] foot box, y
 SOLE_THICKNESS = 0.02  # [m]
 
-# Servo. Static loads on this 6.4 kg robot peak near 3 N m (ankle pitch with the ZMP 5 cm from
-# the ankle: 62.5 N x 0.05 m; stance hip roll in single support: 5.5 kg x g x 0.048 m = 2.6 N m).
-# kp = 300 N m/rad keeps that load's error near 0.01 rad: at kp = 100 the stance hip roll sagged
-# 0.04 rad in single support, which dropped the swing foot 8-10 mm and made it strike early.
-# The 8 N m limit leaves 2.5x headroom for dynamics, as a small hobby-class servo would.
-# kv = 3 N m s/rad (a 10 ms lag, kv/kp) damps a swinging leg (about 0.03 kg m^2 with armature,
-# 2 sqrt(kp I) = 6) at half of critical and overdamps the light arms; implicitfast integrates both
-# stably at 1 ms. Armature 0.005 kg m^2 is a geared rotor's reflected inertia (1e-7 kg m^2 x
+# Servo (the motor data are ``sim.robots.qrio.MOTOR``; its kp and kv are these). Static loads on
+# this 6.4 kg robot peak near 3 N m (ankle pitch with the ZMP 5 cm from the ankle: 62.5 N x
+# 0.05 m; stance hip roll in single support: 5.5 kg x g x 0.048 m = 2.6 N m). kp = 300 N m/rad
+# keeps that load's error near 0.01 rad: at kp = 100 the stance hip roll sagged 0.04 rad in
+# single support, which dropped the swing foot 8-10 mm and made it strike early. The 8 N m limit
+# leaves 2.5x headroom for dynamics, as a small hobby-class servo would. kv = 3 N m s/rad (a
+# 10 ms lag, kv/kp: P = 100 /s) damps a swinging leg (about 0.03 kg m^2 with armature,
+# 2 sqrt(kp I) = 6) at half of critical and overdamps the light arms; implicitfast integrates
+# both stably at 1 ms. Armature 0.005 kg m^2 is a geared rotor's reflected inertia (1e-7 kg m^2 x
 # 220^2); damping 0.05 N m s/rad is gear-train friction.
 KP = 300.0
 KV = 3.0
@@ -165,9 +166,12 @@ def standing_height() -> float:
 
 def build_mjcf() -> str:
     """Return the MJCF text of the robot on a ground plane (the floor geom is named ``floor``)."""
+    # Imported here, not at the top: sim.robots.qrio imports this module.
+    from sim.robots.qrio import MOTORS
+
     w = Writer()
-    open_document(w, "qrio_like", "sim/models/build_qrio.py", timestep=TIMESTEP, kp=KP, kv=KV,
-                  torque_limit=TORQUE_LIMIT, armature=ARMATURE, damping=DAMPING)
+    open_document(w, "qrio_like", "sim/models/build_qrio.py", timestep=TIMESTEP, armature=ARMATURE,
+                  damping=DAMPING)
     _body_open(w, "waist", (0, 0, standing_height()), MASS["waist"], (0, 0, 0), (0.08, 0.12, 0.04))
     w.add('<freejoint name="root"/>')
     w.add('<site name="root_site" size="0.005"/>')  # the waist's cfrc_int sensors (sim.sensors)
@@ -185,7 +189,7 @@ def build_mjcf() -> str:
     w.close("body")  # head
     w.close("body")  # body
     w.close("body")  # waist
-    return close_document(w, JOINTS)
+    return close_document(w, JOINTS, MOTORS)
 
 
 def main() -> None:

@@ -5,7 +5,7 @@
   <default>
     <joint type="hinge" armature="0.005" damping="0.05" limited="true"/>
     <geom contype="0" conaffinity="0" density="0"/>
-    <position kp="300" kv="3" forcelimited="true" forcerange="-9 9" ctrllimited="true"/>
+    <position forcelimited="true" ctrllimited="true"/>
     <default class="sole">
       <geom contype="1" conaffinity="0" condim="3" friction="1.0 0.005 0.0001" rgba="0.2 0.2 0.25 1"/>
     </default>
@@ -163,31 +163,31 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="back_1" joint="back_1" ctrlrange="-0.017453 1.5708"/>
-    <position name="left_hip_1" joint="left_hip_1" ctrlrange="-0.541052 1.58825"/>
-    <position name="left_hip_3" joint="left_hip_3" ctrlrange="-1.43117 1.23918"/>
-    <position name="left_hip_2" joint="left_hip_2" ctrlrange="-0.36652 0.541052"/>
-    <position name="left_knee" joint="left_knee" ctrlrange="-0.017453 2.26893"/>
-    <position name="left_ankle_1" joint="left_ankle_1" ctrlrange="-1.06465 1.06465"/>
-    <position name="left_ankle_2" joint="left_ankle_2" ctrlrange="-0.43633 0.43633"/>
-    <position name="right_hip_1" joint="right_hip_1" ctrlrange="-1.58825 0.541052"/>
-    <position name="right_hip_3" joint="right_hip_3" ctrlrange="-1.43117 1.23918"/>
-    <position name="right_hip_2" joint="right_hip_2" ctrlrange="-0.541052 0.36652"/>
-    <position name="right_knee" joint="right_knee" ctrlrange="-0.017453 2.26893"/>
-    <position name="right_ankle_1" joint="right_ankle_1" ctrlrange="-1.06465 1.06465"/>
-    <position name="right_ankle_2" joint="right_ankle_2" ctrlrange="-0.43633 0.43633"/>
-    <position name="left_shoulder_1" joint="left_shoulder_1" ctrlrange="-1.5882 2.6354"/>
-    <position name="left_shoulder_2" joint="left_shoulder_2" ctrlrange="-0.0175 1.6755"/>
-    <position name="left_shoulder_3" joint="left_shoulder_3" ctrlrange="-1.5882 1.5882"/>
-    <position name="left_elbow" joint="left_elbow" ctrlrange="-2.0071 0.01745"/>
-    <position name="left_hand_1" joint="left_hand_1" ctrlrange="-1.0472 1.0472"/>
-    <position name="right_shoulder_1" joint="right_shoulder_1" ctrlrange="-1.5882 2.6354"/>
-    <position name="right_shoulder_2" joint="right_shoulder_2" ctrlrange="-1.6755 0.0175"/>
-    <position name="right_shoulder_3" joint="right_shoulder_3" ctrlrange="-1.5882 1.5882"/>
-    <position name="right_elbow" joint="right_elbow" ctrlrange="-2.0071 0.01745"/>
-    <position name="right_hand_1" joint="right_hand_1" ctrlrange="-1.0472 1.0472"/>
-    <position name="neck" joint="neck" ctrlrange="-1.0472 1.0472"/>
-    <position name="neck_tilt" joint="neck_tilt" ctrlrange="-0.2618 1.0472"/>
+    <position name="back_1" joint="back_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.517453 2.0708"/>
+    <position name="left_hip_1" joint="left_hip_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.04105 2.08825"/>
+    <position name="left_hip_3" joint="left_hip_3" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.93117 1.73918"/>
+    <position name="left_hip_2" joint="left_hip_2" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.86652 1.04105"/>
+    <position name="left_knee" joint="left_knee" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.517453 2.76893"/>
+    <position name="left_ankle_1" joint="left_ankle_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.56465 1.56465"/>
+    <position name="left_ankle_2" joint="left_ankle_2" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.93633 0.93633"/>
+    <position name="right_hip_1" joint="right_hip_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.08825 1.04105"/>
+    <position name="right_hip_3" joint="right_hip_3" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.93117 1.73918"/>
+    <position name="right_hip_2" joint="right_hip_2" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.04105 0.86652"/>
+    <position name="right_knee" joint="right_knee" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.517453 2.76893"/>
+    <position name="right_ankle_1" joint="right_ankle_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.56465 1.56465"/>
+    <position name="right_ankle_2" joint="right_ankle_2" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.93633 0.93633"/>
+    <position name="left_shoulder_1" joint="left_shoulder_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.0882 3.1354"/>
+    <position name="left_shoulder_2" joint="left_shoulder_2" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.5175 2.1755"/>
+    <position name="left_shoulder_3" joint="left_shoulder_3" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.0882 2.0882"/>
+    <position name="left_elbow" joint="left_elbow" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.5071 0.51745"/>
+    <position name="left_hand_1" joint="left_hand_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.5472 1.5472"/>
+    <position name="right_shoulder_1" joint="right_shoulder_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.0882 3.1354"/>
+    <position name="right_shoulder_2" joint="right_shoulder_2" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.1755 0.5175"/>
+    <position name="right_shoulder_3" joint="right_shoulder_3" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.0882 2.0882"/>
+    <position name="right_elbow" joint="right_elbow" kp="300" kv="30" forcerange="-9 9" ctrlrange="-2.5071 0.51745"/>
+    <position name="right_hand_1" joint="right_hand_1" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.5472 1.5472"/>
+    <position name="neck" joint="neck" kp="300" kv="30" forcerange="-9 9" ctrlrange="-1.5472 1.5472"/>
+    <position name="neck_tilt" joint="neck_tilt" kp="300" kv="30" forcerange="-9 9" ctrlrange="-0.7618 1.5472"/>
   </actuator>
   <sensor>
     <contact name="left_contacts" geom1="floor" geom2="left_sole" num="4" data="found force pos normal tangent"/>

@@ -5,7 +5,7 @@
   <default>
     <joint type="hinge" armature="0.005" damping="0.05" limited="true"/>
     <geom contype="0" conaffinity="0" density="0"/>
-    <position kp="300" kv="3" forcelimited="true" forcerange="-8 8" ctrllimited="true"/>
+    <position forcelimited="true" ctrllimited="true"/>
     <default class="sole">
       <geom contype="1" conaffinity="0" condim="3" friction="1.0 0.005 0.0001" rgba="0.2 0.2 0.25 1"/>
     </default>
@@ -107,28 +107,28 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="back_1" joint="back_1" ctrlrange="-1 2"/>
-    <position name="back_2" joint="back_2" ctrlrange="-0.5 0.5"/>
-    <position name="left_hip_1" joint="left_hip_1" ctrlrange="-1.4 1.7"/>
-    <position name="left_hip_2" joint="left_hip_2" ctrlrange="-0.9 1.6"/>
-    <position name="left_hip_3" joint="left_hip_3" ctrlrange="-0.5 1"/>
-    <position name="left_knee" joint="left_knee" ctrlrange="-0.2 2.5"/>
-    <position name="left_ankle_1" joint="left_ankle_1" ctrlrange="-0.7 0.7"/>
-    <position name="left_ankle_2" joint="left_ankle_2" ctrlrange="-0.7 0.7"/>
-    <position name="right_hip_1" joint="right_hip_1" ctrlrange="-1.4 1.7"/>
-    <position name="right_hip_2" joint="right_hip_2" ctrlrange="-0.9 1.6"/>
-    <position name="right_hip_3" joint="right_hip_3" ctrlrange="-0.5 1"/>
-    <position name="right_knee" joint="right_knee" ctrlrange="-0.2 2.5"/>
-    <position name="right_ankle_1" joint="right_ankle_1" ctrlrange="-0.7 0.7"/>
-    <position name="right_ankle_2" joint="right_ankle_2" ctrlrange="-0.7 0.7"/>
-    <position name="left_shoulder_1" joint="left_shoulder_1" ctrlrange="-3.14 3.14"/>
-    <position name="left_shoulder_2" joint="left_shoulder_2" ctrlrange="0 3.14"/>
-    <position name="left_elbow" joint="left_elbow" ctrlrange="0 2.8"/>
-    <position name="right_shoulder_1" joint="right_shoulder_1" ctrlrange="-3.14 3.14"/>
-    <position name="right_shoulder_2" joint="right_shoulder_2" ctrlrange="0 3.14"/>
-    <position name="right_elbow" joint="right_elbow" ctrlrange="0 2.8"/>
-    <position name="neck" joint="neck" ctrlrange="-2 2"/>
-    <position name="neck_tilt" joint="neck_tilt" ctrlrange="-0.3 1.1"/>
+    <position name="back_1" joint="back_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-1.1 2.1"/>
+    <position name="back_2" joint="back_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.6 0.6"/>
+    <position name="left_hip_1" joint="left_hip_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-1.5 1.8"/>
+    <position name="left_hip_2" joint="left_hip_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-1 1.7"/>
+    <position name="left_hip_3" joint="left_hip_3" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.6 1.1"/>
+    <position name="left_knee" joint="left_knee" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.3 2.6"/>
+    <position name="left_ankle_1" joint="left_ankle_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.8 0.8"/>
+    <position name="left_ankle_2" joint="left_ankle_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.8 0.8"/>
+    <position name="right_hip_1" joint="right_hip_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-1.5 1.8"/>
+    <position name="right_hip_2" joint="right_hip_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-1 1.7"/>
+    <position name="right_hip_3" joint="right_hip_3" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.6 1.1"/>
+    <position name="right_knee" joint="right_knee" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.3 2.6"/>
+    <position name="right_ankle_1" joint="right_ankle_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.8 0.8"/>
+    <position name="right_ankle_2" joint="right_ankle_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.8 0.8"/>
+    <position name="left_shoulder_1" joint="left_shoulder_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-3.24 3.24"/>
+    <position name="left_shoulder_2" joint="left_shoulder_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.1 3.24"/>
+    <position name="left_elbow" joint="left_elbow" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.1 2.9"/>
+    <position name="right_shoulder_1" joint="right_shoulder_1" kp="300" kv="3" forcerange="-8 8" ctrlrange="-3.24 3.24"/>
+    <position name="right_shoulder_2" joint="right_shoulder_2" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.1 3.24"/>
+    <position name="right_elbow" joint="right_elbow" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.1 2.9"/>
+    <position name="neck" joint="neck" kp="300" kv="3" forcerange="-8 8" ctrlrange="-2.1 2.1"/>
+    <position name="neck_tilt" joint="neck_tilt" kp="300" kv="3" forcerange="-8 8" ctrlrange="-0.4 1.2"/>
   </actuator>
   <sensor>
     <contact name="left_contacts" geom1="floor" geom2="left_sole" num="4" data="found force pos normal tangent"/>

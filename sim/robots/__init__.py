@@ -23,6 +23,7 @@ from types import MappingProxyType
 import numpy as np
 
 from sim.joints import JointSpec
+from sim.motors import Motor
 
 DEFAULT_ROBOT = "qrio"
 _MODULES = {"qrio": "sim.robots.qrio", "hoap2": "sim.robots.hoap2"}
@@ -50,6 +51,10 @@ class RobotSpec:
         gait: Overrides of ``sim.gait.plan.GaitParams`` defaults for this robot.
         webots_motors: Joint -> Webots motor name (the ``.motion`` format's columns).
         walk_files: Directory under ``motions/`` of this robot's shipped motions ("" = top level).
+        motors: Joint -> its motor (``sim.motors.Motor``: Webots' P, maxVelocity, maxTorque and
+            the MuJoCo servo's kv), every joint; the model's actuators and the runs' servo
+            references are made from them.
+        motors_source: Where the motor data come from, for reports.
     """
 
     name: str
@@ -67,11 +72,17 @@ class RobotSpec:
     gait: Mapping[str, object] = field(default_factory=dict)
     webots_motors: Mapping[str, str] = field(default_factory=dict)
     walk_files: str = ""
+    motors: Mapping[str, Motor] = field(default_factory=dict)
+    motors_source: str = ""
 
     def __post_init__(self) -> None:
         names = [j.name for j in self.joints]
         if len(set(names)) != len(names):
             raise ValueError(f"robot {self.name}: duplicate joint names")
+        if set(self.motors) != set(names):
+            missing = sorted(set(names) - set(self.motors))
+            raise ValueError(f"robot {self.name}: motors must name every joint (missing {missing[:3]}, "
+                             f"unknown {sorted(set(self.motors) - set(names))[:3]})")
         for mapping in ("initial_pose", "webots_motors"):
             unknown = set(getattr(self, mapping)) - set(names)
             if unknown:
@@ -83,6 +94,7 @@ class RobotSpec:
         object.__setattr__(self, "roles", MappingProxyType(dict(self.roles)))
         object.__setattr__(self, "gait", MappingProxyType(dict(self.gait)))
         object.__setattr__(self, "webots_motors", MappingProxyType(dict(self.webots_motors)))
+        object.__setattr__(self, "motors", MappingProxyType(dict(self.motors)))
 
     @cached_property
     def joint_names(self) -> tuple[str, ...]:
@@ -112,6 +124,13 @@ class RobotSpec:
     def upper(self) -> np.ndarray:
         """(n,) upper limits [rad], joint-table order (read-only)."""
         a = np.array([j.upper for j in self.joints])
+        a.setflags(write=False)
+        return a
+
+    def motor_array(self, attribute: str) -> np.ndarray:
+        """(n,) one motor attribute (``p``, ``max_velocity``, ``max_torque``, ``kv``, ``kp``,
+        ``band``) of every joint, joint-table order (read-only)."""
+        a = np.array([getattr(self.motors[n], attribute) for n in self.joint_names], dtype=float)
         a.setflags(write=False)
         return a
 

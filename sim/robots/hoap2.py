@@ -12,6 +12,7 @@ import math
 
 from sim.joints import JointSpec
 from sim.models import build_hoap2
+from sim.motors import Motor
 from sim.robots import RobotSpec
 
 # --- Data (sim.models.build_hoap2.build_mjcf imports it when called, not at import time) ---
@@ -75,6 +76,12 @@ for _side, _s in (("left", 1.0), ("right", -1.0)):
     })
 INITIAL_POSE: dict[str, float] = {k: v * _RAD_PER_DEG for k, v in _INITIAL_POSE_DEG.items()}
 
+# Motors: every RotationalMotor of the proto has maxVelocity 5 rad/s and maxTorque 9 N m and no
+# controlPID, so Webots' default P = 10 /s (docs/reference/motor.md); kv is the MuJoCo servo's
+# (build_hoap2.SERVO_KV).
+MOTOR = Motor(p=10.0, max_velocity=5.0, max_torque=9.0, kv=build_hoap2.SERVO_KV)
+MOTORS: dict[str, Motor] = {j.name: MOTOR for j in JOINTS}
+
 # --- The description ---
 
 ROBOT = RobotSpec(
@@ -92,4 +99,6 @@ ROBOT = RobotSpec(
     gait={"foot_y": 0.039, "step_length": 0.10, "step_period": 1.0, "com_height": 0.25},
     webots_motors=WEBOTS_MOTORS,
     walk_files="hoap2",
+    motors=MOTORS,
+    motors_source="Hoap2.proto: maxVelocity 5 rad/s, maxTorque 9 N m, no controlPID (P = 10 /s)",
 )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from sim.joints import GROUPS, JOINTS
 from sim.models import build_qrio
+from sim.motors import Motor
 from sim.robots import RobotSpec
 
 # The fixed initial pose every run starts from [rad]: a slight crouch (hip_2 = a, knee = 2a,
@@ -14,6 +15,15 @@ INITIAL_POSE: dict[str, float] = {
     "left_ankle_1": 0.25, "right_ankle_1": 0.25, "left_shoulder_2": 0.1, "right_shoulder_2": 0.1,
     "left_elbow": 0.3, "right_elbow": 0.3,
 }
+
+# Motors. The thesis ran this robot on Webots servos and gives no servo data; Webots' default
+# maxVelocity is 10 rad/s (docs/reference/motor.md), the limit taken here. P and kv are the
+# servo the reproduction was tuned on (build_qrio: kp 300 = P kv, kv 3, so P = kp / kv = 100 /s,
+# a 10 ms lag) and +-8 N m its torque limit: where the targets never outrun 10 rad/s (by more
+# than maxVelocity / P = 0.1 rad of lag) the servo is commanded exactly its targets, as before.
+MOTOR = Motor(p=build_qrio.KP / build_qrio.KV, max_velocity=10.0, max_torque=build_qrio.TORQUE_LIMIT,
+              kv=build_qrio.KV)
+MOTORS: dict[str, Motor] = {j.name: MOTOR for j in JOINTS}
 
 ROBOT = RobotSpec(
     name="qrio",
@@ -29,4 +39,6 @@ ROBOT = RobotSpec(
            "hip_rolls": ("left_hip_3", "right_hip_3"), "head": ("neck", "neck_tilt")},
     # No Webots model of this robot exists: its .motion columns are the joint names themselves.
     webots_motors={j.name: j.name for j in JOINTS},
+    motors=MOTORS,
+    motors_source="Webots' default maxVelocity 10 rad/s; the model's servo (kp 300, kv 3, 8 N m)",
 )
