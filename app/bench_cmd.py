@@ -39,9 +39,12 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
-import numpy as np
+from app.jsonsafe import dumps
+
+if TYPE_CHECKING:  # mujoco and numpy are imported where they are used: `counterbalance --help`
+    import numpy as np  # loads this module
 
 ROOT = Path(__file__).resolve().parents[1]
 LEARN_JOINTS = ("back_1", "back_2", "left_hip_3")
@@ -67,6 +70,8 @@ def _motion(quick: bool, robot: str | None = None):
 
 
 def _raw_seconds(robot, q: np.ndarray, settle: int) -> float:
+    import mujoco
+
     model = robot.model
     data = mujoco.MjData(model)
     robot.place(data, q[0])
@@ -81,6 +86,8 @@ def _raw_seconds(robot, q: np.ndarray, settle: int) -> float:
 
 def _bare_raw_seconds(q: np.ndarray, settle: int, name: str | None = None) -> float:
     """:func:`_raw_seconds` on the model without its sensors."""
+    import mujoco
+
     from sim.robot import Robot
     from sim.robots import robot_spec
 
@@ -137,6 +144,8 @@ def _view_fps(frames: int) -> float:
 
     from web import overlays as ov
     from web.scene import RobotScene
+
+    import numpy as np
 
     with contextlib.redirect_stdout(sys.stderr):  # viser prints a banner; keep stdout JSON
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
@@ -253,7 +262,7 @@ def _hold_xml(seconds: float) -> str:
 def run(args: argparse.Namespace) -> int:
     figures = measure(quick=args.quick, robot_name=args.robot)
     if args.json:
-        print(json.dumps(figures, indent=2))
+        print(dumps(figures, indent=2))
     else:
         for key, value in figures.items():
             print(f"{key:<24} {value}")

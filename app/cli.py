@@ -6,15 +6,19 @@ Bad input exits with status 2 and one line on stderr that names the problem.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import sys
 from pathlib import Path
 
 from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, suggest_cmd, sweep_cmd
+from app.jsonsafe import dumps
 from sim.errors import SimError
 from sim.interpolate import METHODS
+
+# Every subcommand module is imported above, so each must import only what its parser needs at
+# the top (no MuJoCo, scipy or the engines): the help answers at once, and a subcommand loads the
+# rest when it runs (tests/test_cli.py checks).
 
 MOTIONS_DIR = Path(__file__).resolve().parents[1] / "motions"
 DEFAULT_MOTION = "walk.xml"
@@ -44,8 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="play a motion headless and print its balance summary")
     run.add_argument("motion", nargs="?", default=None,
-                     help=f"motion file (Figure 4.1 XML); default the robot's {DEFAULT_MOTION} "
-                          f"(motions/{DEFAULT_MOTION} for QRIO)")
+                     help=f"motion file (Figure 4.1 .xml or Webots .motion); default the robot's "
+                          f"{DEFAULT_MOTION} (motions/{DEFAULT_MOTION} for QRIO)")
     add_robot_argument(run)
     run.add_argument("--wind", nargs=3, type=_finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0),
                      help="constant force on the trunk, world frame [N]; with --wind-mode aero the "
@@ -55,7 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "moving at --wind [m/s] on every link")
     run.add_argument("--slope", type=_finite, default=0.0, help="ground slope [rad], downhill positive")
     add_push_argument(run)
-    run.add_argument("--interp", default="simple", help=f"interpolation: {', '.join(METHODS)}")
+    run.add_argument("--interp", default=None,
+                     help=f"interpolation: {', '.join(METHODS)}; default the one the motion records "
+                          "(a Webots .motion's: linear, as Webots plays it), else simple")
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument("--trace", metavar="CSV", help="also write the per-step trace as CSV")
     serve = sub.add_parser("serve", help="run the HTTP API and the browser view")
@@ -158,21 +164,21 @@ def _announce(server, host: str) -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
-    from sim.motion import read_motion
     from sim.robots import robot_spec
     from sim.runner import run
     from sim.spec import RunSpec
     from sim.trace_io import write_trace_csv
 
-    if args.interp not in METHODS:
+    if args.interp is not None and args.interp not in METHODS:
         raise UsageError(f"unknown interpolation {args.interp!r}; choose one of {', '.join(METHODS)}")
     path = args.motion or str(default_motion(args.robot))
-    motion = read_motion(path, robot=args.robot)
+    motion = read_any_motion(path, robot=args.robot)
     try:
         spec = RunSpec(motion=_motion_name(path), robot=motion.robot,
                        environment=Environment(wind=tuple(args.wind), wind_mode=args.wind_mode, slope=args.slope,
                                                pushes=pushes_of(args.push)),
-                       settings=CorrectionConfig(interp=args.interp, joints=robot_spec(motion.robot).role("torso")))
+                       settings=CorrectionConfig(interp=args.interp or motion.interp or "simple",
+                                                 joints=robot_spec(motion.robot).role("torso")))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     result = run(motion, spec.run_config())
@@ -180,12 +186,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
         write_trace_csv(result.trace, args.trace)
     summary = result.summary.to_dict()
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(dumps(summary, indent=2))
     else:
         width = max(len(k) for k in summary)
         for key, value in summary.items():
             print(f"{key:<{width}}  {value}")
+    if result.summary.over_speed_joints:  # the report a user must not miss, also beside --json
+        print(f"counterbalance: note: {speed_line(result.summary)}", file=sys.stderr)
+    for key, why in result.summary.notes.items():
+        print(f"counterbalance: note: {key}: {why}", file=sys.stderr)
     return 0
+
+
+def speed_line(summary) -> str:
+    """The summary's commanded-speed report as one line (joint, time, speed)."""
+    s = summary
+    if not s.over_speed_joints:
+        return (f"peak commanded speed {s.peak_speed_rad_s:.2f} rad/s ({s.peak_speed_joint} at "
+                f"{s.peak_speed_t_s:.3f} s): within the motors' limits")
+    return (f"the motion commands {s.over_speed_joints} joint(s) faster than their motors turn: "
+            f"{s.peak_speed_joint} at {s.peak_speed_t_s:.3f} s at {s.peak_speed_rad_s:.2f} rad/s "
+            "(the motors lag behind there)")
+
+
+def read_any_motion(path: str, robot: str | None = None):
+    """A motion file by its extension: a Webots ``.motion`` (it plays as Webots plays it) or
+    Figure 4.1 XML (any other name)."""
+    if Path(path).suffix.lower() == ".motion":
+        from sim.motion.webots import read_webots_motion
+
+        return read_webots_motion(path, robot=robot)
+    from sim.motion import read_motion
+
+    return read_motion(path, robot=robot)
 
 
 def add_robot_argument(parser) -> None:

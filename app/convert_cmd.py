@@ -23,6 +23,10 @@ def add_parser(sub) -> None:
                                        "XML (direction by extension)")
     p.add_argument("input", metavar="IN", help="motion to read: a Webots .motion or a Figure 4.1 .xml")
     p.add_argument("output", metavar="OUT", help="file to write: .motion or .xml (replaced atomically)")
+    p.add_argument("--interp", default=None,
+                   help="for a .motion output: the interpolation the motion plays with here (default the one "
+                        "it records, else simple); Webots plays straight lines, so any other is written as its "
+                        "via points and samples between them within 0.5 mrad of it")
     p.add_argument("--robot", help=f"robot of a .motion input ({', '.join(ROBOT_NAMES)}); default: "
                                    "the one whose Webots motor names the header uses. For an .xml "
                                    "input the file's own robot is used, and --robot must agree")
@@ -59,11 +63,19 @@ def run(args: argparse.Namespace) -> int:
                              "for an .xml input")
     out = args.output
     if out_kind == "motion":
-        data = webots_motion_bytes(motion)
+        from sim.interpolate import METHODS
+
+        interp = args.interp or motion.interp or "simple"
+        if interp not in METHODS:
+            raise ValueError(f"unknown interpolation {interp!r}; choose one of {', '.join(METHODS)}")
+        data = webots_motion_bytes(motion, interp=interp)
         parse_webots_motion(data, robot=motion.robot, source=out)  # what we write must read back
-        write_webots_motion(motion, out)
+        write_webots_motion(motion, out, interp=interp)
         rows = data.count(b"\n") - 1
-        what = f"Webots .motion, {rows} poses"
+        motors = data.split(b"\n", 1)[0].count(b",") - 1
+        how = ("its via points" if interp == "linear" else
+               f"{interp} sampled for Webots' straight lines")
+        what = f"Webots .motion, {rows} poses ({how}), {motors} motors"
     else:
         parse_motion(motion_to_bytes(motion), source=out)  # what we write must read back
         write_motion(motion, out)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from app.jsonsafe import dumps
 from sim.counterbalance import JACOBIAN_MODES
 
 
@@ -20,7 +20,7 @@ def add_parser(sub, finite) -> None:
     p.add_argument("--jacobian", default="table-analytic", help=f"one of {', '.join(JACOBIAN_MODES)}")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", metavar="DIR", help="write the corrected motion, corrections, CSVs and figures here")
-    p.add_argument("--motion", help="a motion file instead of a preset")
+    p.add_argument("--motion", help="a motion file instead of a preset (Figure 4.1 .xml or Webots .motion)")
     p.add_argument("--joints", help="comma-separated joints to correct (with --motion)")
     p.add_argument("--wind", nargs=3, type=finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0))
     p.add_argument("--slope", type=finite, default=0.0)
@@ -57,15 +57,16 @@ def run(args: argparse.Namespace, usage_error) -> int:
             raise usage_error("give a preset name or --motion, not both")
         if not args.joints:
             raise usage_error("--motion needs --joints a,b,...")
-        from app.cli import _motion_name, pushes_of
+        from app.cli import _motion_name, pushes_of, read_any_motion
 
-        motion = read_motion(args.motion, robot=args.robot)
+        motion = read_any_motion(args.motion, robot=args.robot)  # .xml or a Webots .motion
         try:
             spec = RunSpec(motion=_motion_name(args.motion), robot=motion.robot,
                            environment=Environment(wind=tuple(args.wind), slope=args.slope,
                                                    pushes=pushes_of(args.push)),
                            settings=base.with_changes(
-                               {"joints": [j.strip() for j in args.joints.split(",") if j.strip()]}))
+                               {"joints": [j.strip() for j in args.joints.split(",") if j.strip()],
+                                "interp": motion.interp or base.interp}))  # a .motion plays linear
         except ValueError as exc:
             raise usage_error(str(exc)) from None
         runs = [(spec, motion)]
@@ -96,7 +97,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         print(file=sys.stderr)
         results.append(exp.to_dict())
     if args.json:
-        print(json.dumps(results[0] if len(results) == 1 else results, indent=2))
+        print(dumps(results[0] if len(results) == 1 else results, indent=2))
     else:
         for d in results:
             print(_line(d))

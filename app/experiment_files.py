@@ -3,7 +3,6 @@ and the API's experiment jobs write."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -13,6 +12,7 @@ from sim.experiments import ExperimentResult, run_experiment
 from sim.motion import Motion
 from sim.spec import RunSpec
 from sim.trace_io import atomic_write
+from app.jsonsafe import dumps
 
 
 def write_outputs(exp: ExperimentResult, out: Path) -> None:
@@ -22,7 +22,7 @@ def write_outputs(exp: ExperimentResult, out: Path) -> None:
     exp.out_dir = out
     write_result_files(exp.result, out)
     save_figures(exp, out)
-    atomic_write(out / "result.json", lambda fh: fh.write(json.dumps(exp.to_dict(), indent=2)))
+    atomic_write(out / "result.json", lambda fh: fh.write(dumps(exp.to_dict(), indent=2)))
 
 
 def run_and_save(spec: RunSpec, motion: Motion, *, out_dir: str | os.PathLike | None = None,

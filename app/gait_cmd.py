@@ -47,11 +47,16 @@ def add_parser(sub) -> None:
     p.add_argument("--no-preview", dest="preview", action="store_false",
                    help="plan the CoM as if balance were static (a dynamic fault)")
     p.add_argument("--no-torso", dest="torso", action="store_false", help="keep the torso joints at zero")
+    p.add_argument("--interp", choices=("simple", "linear"), default=None,
+                   help="how the walk plays (it records linear; joint speeds stay within the motors' "
+                        "limits played so); default simple (QRIO; the robot's own otherwise: HOAP-2's linear)")
     p.add_argument("--out", help="motion file to write (default: the robot's motions/.../walk_tuned.xml)")
 
 
 def params_from_args(args: argparse.Namespace) -> GaitParams:
     given = {field: getattr(args, field) for _, field, _, _ in _OPTIONS if getattr(args, field) is not None}
+    if getattr(args, "interp", None) is not None:
+        given["interp"] = args.interp
     return replace(robot_defaults(getattr(args, "robot", None)), **given, preview=args.preview,
                    torso=args.torso)
 
@@ -68,6 +73,8 @@ def command_line(params: GaitParams, out: str, robot: str | None = None) -> str:
         parts.append("--no-preview")
     if not params.torso:
         parts.append("--no-torso")
+    if params.interp != defaults.interp:
+        parts += ["--interp", params.interp]
     parts += ["--out", out]
     return shlex.join(parts)
 

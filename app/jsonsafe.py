@@ -15,3 +15,12 @@ def finite(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [finite(v) for v in obj]
     return obj
+
+
+def dumps(obj: Any, **kwargs: Any) -> str:
+    """Strict JSON text of ``obj``: non-finite floats become null (``finite``), and anything else
+    that JSON cannot hold raises (``allow_nan=False``) instead of writing NaN or Infinity, which
+    no strict JSON reader accepts."""
+    import json
+
+    return json.dumps(finite(obj), allow_nan=False, **kwargs)

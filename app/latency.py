@@ -12,7 +12,6 @@ p99 and max in milliseconds. Only loopback addresses are accepted.
 from __future__ import annotations
 
 import argparse
-import json
 import socket
 import statistics
 import subprocess
@@ -23,6 +22,8 @@ import urllib.parse
 from pathlib import Path
 
 import httpx
+
+from app.jsonsafe import dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -79,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         host = urllib.parse.urlsplit(args.url).hostname or ""
         if host not in ("127.0.0.1", "localhost", "::1") and not host.startswith("127."):
             parser.error("only loopback servers are measured")
-        print(json.dumps(measure(args.url, requests=args.requests, motion=args.motion)))
+        print(dumps(measure(args.url, requests=args.requests, motion=args.motion)))
         return 0
     port = _free_port()
     with tempfile.TemporaryDirectory() as workspace:
@@ -96,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
                     if time.monotonic() > deadline:
                         break
                     time.sleep(0.05)
-            print(json.dumps(measure(url, requests=args.requests, motion=args.motion)))
+            print(dumps(measure(url, requests=args.requests, motion=args.motion)))
         finally:
             proc.terminate()
             proc.wait(20)

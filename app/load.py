@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import re
 import subprocess
 import sys
@@ -31,6 +30,7 @@ from pathlib import Path
 import httpx
 
 from app.latency import _free_port, _percentile
+from app.jsonsafe import dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 _RUN = re.compile(r'"run": (\d+)')
@@ -249,11 +249,11 @@ def main(argv: list[str] | None = None) -> int:
         host = urllib.parse.urlsplit(args.url).hostname or ""
         if host not in ("127.0.0.1", "localhost", "::1") and not host.startswith("127."):
             parser.error("only loopback servers are measured")
-        print(json.dumps(asyncio.run(measure(args.url, **kw))))
+        print(dumps(asyncio.run(measure(args.url, **kw))))
         return 0
     proc, url, workspace = serve(view=not args.no_view)
     try:
-        print(json.dumps(asyncio.run(measure(url, **kw))))
+        print(dumps(asyncio.run(measure(url, **kw))))
     finally:
         proc.terminate()
         try:

@@ -141,10 +141,11 @@ class Session:
         check_name(name, field="motion")
         if not self.storage.exists(name):
             raise NotFound(f"motion {name!r} not found")
-        robot = self.storage.read_motion(name).motion.robot
+        motion = self.storage.read_motion(name).motion
+        robot = motion.robot
         with self._lock:
             self._motion, self._robot = name, robot
-            self._settings = _fit_joints(self._settings, robot)
+            self._settings = _fit_interp(_fit_joints(self._settings, robot), motion)
             self._environment = _fit_pushes(self._environment, robot)
             self._save()
         return name
@@ -228,9 +229,12 @@ class Session:
         name = self._motion if motion is None else check_name(motion, field="motion")
         stored = self.storage.read_motion(name)
         robot = stored.motion.robot
+        base = _fit_joints(self._settings, robot)
+        if name != self._motion:  # another motion plays with its own interpolation, if it records one
+            base = _fit_interp(base, stored.motion)
         spec = _spec(motion=name, robot=robot,
                      environment=check_pushes(updated(self._environment, environment, "environment"), robot),
-                     settings=updated(_fit_joints(self._settings, robot), settings, "settings"))
+                     settings=updated(base, settings, "settings"))
         return spec, stored.raw
 
     def submit(self, kind: str, *, motion: str | None = None, preset: str | None = None,
@@ -278,6 +282,13 @@ def _fit_joints(settings: CorrectionConfig, robot: str) -> CorrectionConfig:
     if all(j in robot_spec(robot).by_name for j in settings.joints):
         return settings
     return settings.with_changes({"joints": robot_spec(robot).role("torso")})
+
+
+def _fit_interp(settings: CorrectionConfig, motion) -> CorrectionConfig:
+    """``settings`` with the interpolation ``motion`` records (a Webots file's: linear), if any."""
+    if motion.interp is None or motion.interp == settings.interp:
+        return settings
+    return settings.with_changes({"interp": motion.interp})
 
 
 def _fit_pushes(environment: Environment, robot: str) -> Environment:

@@ -49,7 +49,7 @@ from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
 
 from app.errors import Conflict, InvalidInput, NotFound, TooLarge, WorkspaceBusy
 from app.history import History
-from app.jsonsafe import finite
+from app.jsonsafe import dumps
 from app.preconditions import check_preconditions, etag_of
 
 TEMPLATES_DIR = Path(__file__).resolve().parents[1] / "motions"
@@ -105,7 +105,7 @@ def atomic_write(path: str | os.PathLike[str], data: bytes, *, mode: int = 0o644
 
 def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> None:
     """``atomic_write`` of ``obj`` as JSON (non-finite numbers become null)."""
-    atomic_write(path, json.dumps(finite(obj), indent=2).encode("utf-8") + b"\n")
+    atomic_write(path, dumps(obj, indent=2).encode("utf-8") + b"\n")
 
 
 # --------------------------------------------------------------------------------------------

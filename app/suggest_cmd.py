@@ -7,9 +7,10 @@ cores) and prints the predicted rank beside the measured one."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
+
+from app.jsonsafe import dumps
 
 
 def add_parser(sub, finite) -> None:
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
                      for s in verify if s in measured],
     }
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(dumps(report, indent=2))
         return 0
     reg = need.run.summary
     print(f"regular run: {reg.fzmp_episodes} FZMP episodes, fell {reg.fell}; score = share of the asked-for ZMP "

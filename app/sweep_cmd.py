@@ -27,6 +27,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from app.jsonsafe import dumps
 from sim import sweep as sw
 
 # swept flag -> (axis, type)
@@ -291,7 +292,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         robustness_map(sweep, rows, png)
         print(f"map: {png}", file=sys.stderr)
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(dumps(rows, indent=2))
     else:
         print(f"{len(rows)} of {len(cells)} cells in {out / 'results.csv'} ({failed} failed)")
     if not complete:

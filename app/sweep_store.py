@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from app.jsonsafe import dumps
 from sim.files import atomic_write
 
 
@@ -33,7 +34,7 @@ class SweepStore:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self.journal = self.root / "journal.jsonl"
-        doc = json.dumps(definition, indent=2, sort_keys=True)
+        doc = dumps(definition, indent=2, sort_keys=True)
         defn = self.root / "sweep.json"
         if defn.exists() and json.loads(defn.read_text()) != json.loads(doc):
             raise ValueError(f"{defn}: this folder holds another sweep; give a new --out")
@@ -60,7 +61,7 @@ class SweepStore:
     def append(self, key: str, row: Mapping[str, Any]) -> None:
         """Journal one finished cell (flushed to disk before this returns)."""
         with open(self.journal, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps({"key": key, "row": row}, allow_nan=True) + "\n")
+            fh.write(dumps({"key": key, "row": row}) + "\n")  # strict JSON: None, never NaN
             fh.flush()
             os.fsync(fh.fileno())
 

@@ -20,11 +20,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.counterbalance import CorrectionConfig, CounterbalanceResult, counterbalance
+from typing import TYPE_CHECKING
+
+from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment, Push
 from sim.motion import Motion, read_motion
 from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
 from sim.spec import RunSpec
+
+if TYPE_CHECKING:
+    from sim.counterbalance import CounterbalanceResult
 
 MOTIONS = Path(__file__).resolve().parents[1] / "motions"
 CHAPTER5 = ("exp1", "exp2", "exp3", "exp4")
@@ -47,9 +52,12 @@ class Preset:
         return MOTIONS / robot_spec(self.robot).walk_files / self.motion
 
     def spec(self, base: CorrectionConfig | None = None) -> RunSpec:
-        """The run specification of this preset: its motion, environment and joints, and the
-        rest of the settings from ``base`` (the defaults if None)."""
-        settings = (base or CorrectionConfig()).with_changes({"joints": self.joints})
+        """The run specification of this preset: its motion, environment and joints, the
+        interpolation its motion records (HOAP-2's walks: linear, as Webots plays them) or else
+        ``base``'s, and the rest of the settings from ``base`` (the defaults if None)."""
+        base = base or CorrectionConfig()
+        recorded = read_motion(self.motion_path).interp
+        settings = base.with_changes({"joints": self.joints, "interp": recorded or base.interp})
         return RunSpec(motion=Path(self.motion).stem, environment=self.environment,
                        settings=settings, preset=self.name, robot=self.robot)
 
@@ -170,5 +178,7 @@ def run_experiment(spec: RunSpec | str, motion: Motion | None = None, *, progres
     if motion.robot != spec.robot:
         raise ValueError(f"the motion is for robot {motion.robot}, the spec for {spec.robot}")
     start = time.perf_counter()
+    from sim.counterbalance import counterbalance
+
     result = counterbalance(motion, spec.run_config(), spec.settings, progress=progress, monitor=monitor)
     return ExperimentResult(spec=spec, result=result, out_dir=None, wall_time_s=time.perf_counter() - start)

@@ -717,11 +717,12 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
     margin: float | None = round(float(np.min(trace.fzmp_margin)), 12) if steps else 0.0
     if margin is not None and not math.isfinite(margin):
         unbounded = int(np.count_nonzero(~np.isfinite(trace.fzmp_margin)))
-        notes["min_margin_m"] = (f"no finite value: at {unbounded} of {steps} steps no sole that should be flat "
-                                 "carried load, so the FZMP had no polygon to be measured against")
+        notes["min_margin_m"] = (f"no finite value: at {unbounded} of {steps} steps no sole was to be flat "
+                                 "(the motion had both feet off the ground), so the FZMP had no polygon to be "
+                                 "measured against")
         margin = None
     if settle_fell:
-        notes["outcome"] = (f"the robot fell while holding the start pose for the settle before the motion; "
+        notes["outcome"] = ("the robot fell while holding the start pose for the settle before the motion; "
                             "the motion never started")
     speed = {}
     if robot is not None and steps:

@@ -16,7 +16,6 @@ from sim.checks import SpecError
 from sim.counterbalance.config import CorrectionConfig
 from sim.environment import Environment
 from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
-from sim.runner import RunConfig
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
@@ -55,8 +54,10 @@ class RunSpec:
                             field="robot")
         check_joints(self.settings.joints, self.robot)
 
-    def run_config(self) -> RunConfig:
-        """The engine's settings for the runs of this spec."""
+    def run_config(self):
+        """The engine's settings for the runs of this spec (``sim.runner.RunConfig``)."""
+        from sim.runner import RunConfig  # here: the runner loads MuJoCo and the engines
+
         return RunConfig(environment=self.environment, interp=self.settings.interp)
 
     def to_dict(self) -> dict[str, Any]:

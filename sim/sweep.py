@@ -198,8 +198,8 @@ def row(cell: Cell, kind: str, result: Mapping[str, Any] | None, error: str | No
     r["status"] = "failed" if error else "done"
     r["error"] = error or ""
     r["kind"] = kind
-    r["spec"] = json.dumps(cell.spec.to_dict(), sort_keys=True)
-    r["gait"] = json.dumps(cell.gait, sort_keys=True) if cell.gait is not None else ""
+    r["spec"] = json.dumps(cell.spec.to_dict(), sort_keys=True, allow_nan=False)
+    r["gait"] = json.dumps(cell.gait, sort_keys=True, allow_nan=False) if cell.gait is not None else ""
     for part in ("regular", "actual"):  # None where there is no such run (an empty CSV field)
         summary = (result or {}).get(part) or {}
         for f in SUMMARY_FIELDS:

@@ -50,3 +50,68 @@ def test_an_invalid_motion_file_is_named_with_its_problem(tmp_path):
     assert out.returncode == 2
     line = out.stderr.strip()
     assert "bad.xml" in line and "SEQ 'S'" in line and "back_1" in line and "limits" in line
+
+
+def _strict(text: str):
+    """``json.loads`` that refuses NaN and Infinity (which Python's reader would accept)."""
+    def refuse(name):
+        raise AssertionError(f"not strict JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_run_takes_a_webots_motion_and_plays_it_as_webots_does(tmp_path):
+    motion = tmp_path / "wave.motion"
+    motion.write_text("#WEBOTS_MOTION,V1.0,larm_joint_1,larm_joint_4,head_joint_1\n"
+                      "00:00:000,Pose1,1.5708,-0.4363,*\n00:00:500,Pose2,0.9,-1.2,0.3\n"
+                      "00:01:000,Pose3,1.5708,-0.4363,*\n")
+    out = _cli("run", str(motion), "--json")
+    assert out.returncode == 0, out.stderr
+    summary = _strict(out.stdout)
+    assert list(summary) == KEYS and summary["outcome"] == "completed" and summary["fell"] is False
+    # linear: 0.67 rad in 0.5 s on the shoulder, 1.53 rad/s (the simple cubic would peak at 2.3)
+    assert summary["peak_speed_joint"] == "left_elbow" and abs(summary["peak_speed_rad_s"] - 1.5274) < 1e-3
+    assert summary["over_speed_joints"] == 0 and out.stderr == ""
+
+
+def test_a_fall_during_the_settle_is_its_own_outcome():
+    out = _cli("run", "tests/data/motion/hoap2_fall_in_settle.xml", "--json")
+    assert out.returncode == 0, out.stderr
+    summary = _strict(out.stdout)
+    assert summary["outcome"] == "fell_in_settle" and summary["fell"] is True and summary["steps"] == 1
+    assert "never started" in summary["notes"]["outcome"]
+    assert "never started" in out.stderr
+
+
+def test_a_motion_faster_than_the_motors_is_reported_by_run(tmp_path):
+    fast = tmp_path / "fast.motion"
+    fast.write_text("#WEBOTS_MOTION,V1.0,larm_joint_4\n00:00:000,a,-0.4363\n00:00:100,b,-1.4363\n"
+                    "00:00:500,c,-0.4363\n")
+    out = _cli("run", str(fast))
+    assert out.returncode == 0, out.stderr
+    assert "over_speed_joints" in out.stdout
+    note = out.stderr.strip().splitlines()
+    assert len(note) == 1 and "1 joint(s) faster" in note[0], out.stderr
+    assert "left_elbow at 0.0" in note[0] and "at 10.00 rad/s" in note[0], out.stderr  # 1 rad in 0.1 s
+
+
+def test_json_outputs_are_strict(tmp_path):
+    """Every --json and JSON file: no NaN or Infinity; a value that has none is null."""
+    out = _cli("experiment", "--motion", "motions/hoap2/stand.xml", "--joints", "back_1", "--iterations", "1",
+               "--json", "--out", str(tmp_path / "exp"))
+    assert out.returncode == 0, out.stderr
+    result = _strict(out.stdout)
+    assert result["regular"]["outcome"] == "completed" and result["regular"]["notes"] == {}
+    saved = (tmp_path / "exp" / "result.json").read_text()
+    assert _strict(saved)["actual"] == result["actual"]
+
+
+def test_the_command_line_loads_no_physics_for_its_help():
+    """`counterbalance --help` and every `SUB --help` import what the parser needs only: no
+    MuJoCo, scipy, numba or the engines (those load when a subcommand runs). The time it takes is
+    a benchmark figure (docs/performance.md), not a test."""
+    code = ("import sys, app.cli; app.cli.build_parser(); "
+            "print(sorted(m for m in ('mujoco', 'scipy', 'numba', 'sim.runner', 'sim.counterbalance.loop', "
+            "'fastapi', 'viser', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -139,3 +141,20 @@ def test_speed_peak_names_joint_time_and_speed():
     assert (peak.joint, peak.t_s, peak.speed_rad_s, peak.over_joints, peak.over_steps) == ("b", 0.02, 20.0, 1, 2)
     assert "over its limit 10 rad/s" in peak.line()
     assert not speed_peak(t, q * 0.1, ("a", "b"), np.array([5.0, 10.0])).over
+
+
+MOTIONS = Path(__file__).resolve().parents[1] / "motions"
+
+
+@pytest.mark.parametrize("name", sorted(str(p.relative_to(MOTIONS)) for p in MOTIONS.rglob("*.xml")))
+def test_no_shipped_motion_commands_a_joint_beyond_its_motor(name):
+    """Played as it records (HOAP-2's walks: linear; the others: simple), every shipped motion
+    of both robots stays within its robot's maxVelocity (QRIO 10, HOAP-2 5 rad/s)."""
+    from sim.motion import read_motion
+    from sim.runner import RunConfig, motion_targets
+
+    motion = read_motion(MOTIONS / name)
+    spec = robot_spec(motion.robot)
+    t, q = motion_targets(motion, RunConfig(interp=motion.interp or "simple"), 0.001)
+    peak = speed_peak(t, q, spec.joint_names, spec.motor_array("max_velocity"))
+    assert not peak.over, peak.line()

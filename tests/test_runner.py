@@ -156,3 +156,21 @@ def test_a_scheduled_push_is_in_the_physics_and_the_zmp_counts_it(motions_dir, r
     assert 0.015 < shift < 0.03
     assert np.array_equal(tr.cop[before], quiet.trace.cop[before])  # nothing before it starts
     assert not res.summary.fell
+
+
+def test_a_margin_with_no_finite_value_is_null_with_its_reason(motions_dir):
+    """A step whose flat-sole polygon is empty has margin -inf (no polygon to measure against):
+    the summary says null and why, so its JSON is strict."""
+    import json
+
+    from sim.robot import Robot
+    from sim.runner import summarize
+
+    result = run(read_motion(motions_dir / "stand.xml"))
+    trace = result.trace
+    trace.fzmp_margin = trace.fzmp_margin.copy()
+    trace.fzmp_margin[[10, 20]] = -np.inf
+    s = summarize(trace, False, 0.001, Robot.load(0.0))
+    assert s.min_margin_m is None and "at 2 of" in s.notes["min_margin_m"]
+    json.loads(json.dumps(s.to_dict()), parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}"))
+    assert result.summary.min_margin_m > 0 and result.summary.notes == {} and result.summary.outcome == "completed"

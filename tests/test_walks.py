@@ -1,5 +1,6 @@
 """The shipped walks and the gait generator, played on the real model."""
 
+import numpy as np
 import pytest
 
 from sim.gait.generator import make_walk, walk_bytes
@@ -55,3 +56,25 @@ def test_a_walk_at_1_3_times_the_default_speed_also_walks():
     s = run(make_walk(fast).motion).summary
     assert not s.fell and s.steps_taken >= 8
     assert s.distance_m > 1.2 * 0.3
+
+
+def test_the_generator_keeps_every_joint_within_its_motor_where_the_plan_asks_more():
+    """A HOAP-2 walk of 0.12 m steps every 0.8 s asks its knees for more than 5 rad/s; the IK's
+    per-sample bound (sim.gait.ik.StepLimit) keeps the written walk within the motors (played
+    linear, as it records) and lets the CoM lag a few millimetres instead."""
+    from dataclasses import replace
+
+    from sim.gait.generator import SPEED_MARGIN
+    from sim.motors import speed_peak
+    from sim.robots import robot_spec
+    from sim.runner import RunConfig, motion_targets
+
+    spec = robot_spec("hoap2")
+    params = replace(GaitParams(**spec.gait), step_length=0.12, step_period=0.8, steps=4)
+    walk = make_walk(params, "hoap2")
+    assert walk.motion.interp == "linear"
+    t, q = motion_targets(walk.motion, RunConfig(interp="linear"), 0.001)
+    peak = speed_peak(t, q, spec.joint_names, spec.motor_array("max_velocity"))
+    assert not peak.over and peak.speed_rad_s <= 5.0 * SPEED_MARGIN + 1e-3, peak.line()
+    assert np.max(np.abs(np.diff(walk.q, axis=0))) <= 5.0 * SPEED_MARGIN * params.dt + 1e-9
+    assert 0.003 < walk.ik_error < 0.05  # the bound binds: the tasks lag, by millimetres

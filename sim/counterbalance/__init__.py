@@ -6,12 +6,28 @@ iterations). Every departure from the thesis is an option of :class:`CorrectionC
 measurements behind them are in docs/results.md.
 """
 
+import importlib
+
 from sim.counterbalance.config import (INVERSES, JACOBIAN_MODES, LEANS, LEGS, MAX_ITERATIONS,
                                        CorrectionConfig)
-from sim.counterbalance.loop import (Candidate, CounterbalanceResult, Iteration, LearnResult, better,
-                                     counterbalance, learn, sample_targets)
-from sim.counterbalance.observer import Corrections, JacobianSource, JacobianTable, Observer
-from sim.counterbalance.shaping import as_played, lean, merge, motion_trajectory, to_motion
+
+# The loop, observer and shaping (MuJoCo, the engines) load on first use: the settings alone are
+# what the command line's help and a run specification need.
+_LAZY = {
+    "loop": ("Candidate", "CounterbalanceResult", "Iteration", "LearnResult", "better", "counterbalance",
+             "learn", "sample_targets"),
+    "observer": ("Corrections", "JacobianSource", "JacobianTable", "Observer"),
+    "shaping": ("as_played", "lean", "merge", "motion_trajectory", "to_motion"),
+}
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f"sim.counterbalance.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'sim.counterbalance' has no attribute {name!r}")
 
 __all__ = [
     "INVERSES", "JACOBIAN_MODES", "LEANS", "LEGS", "MAX_ITERATIONS", "Candidate", "CorrectionConfig",

@@ -76,9 +76,24 @@ def make_walk(params: GaitParams, robot: str | None = None) -> Walk:
     else:
         com_xy = static_com(zref, params.dt)
     com = np.column_stack((com_xy, _com_height(plan, com_z0, z_c)))
-    ik = solve_plan(robot, q0, left, right, com, torso=params.torso)
+    ik = solve_plan(robot, q0, left, right, com, torso=params.torso, max_step=max_step(robot.spec, params.dt, params.interp))
     motion = _to_motion(plan, ik.q, params, robot.spec.joint_names, robot.name)
     return Walk(motion=motion, plan=plan, com=com, q=ik.q, ik_error=ik.max_error)
+
+
+INTERP_PEAK = {"simple": 1.5, "linear": 1.0}
+"""Peak over mean speed between two via points: Appendix B's simple cubic (3/2: zero speed at
+both ends), Webots' straight line (1)."""
+
+SPEED_MARGIN = 0.95
+"""The share of each motor's maxVelocity a generated walk may command."""
+
+
+def max_step(robot, dt: float, interp: str = "simple") -> np.ndarray:
+    """(n,) the most each joint may turn in one plan sample of ``dt`` [s]: its motor's
+    maxVelocity x ``SPEED_MARGIN`` / ``INTERP_PEAK[interp]``, so the written via points, played
+    with ``interp``, never command a joint faster than its motor turns."""
+    return robot.motor_array("max_velocity") * SPEED_MARGIN / INTERP_PEAK[interp] * dt
 
 
 def _com_height(plan: GaitPlan, z_rest: float, z_c: float) -> np.ndarray:
@@ -136,7 +151,8 @@ def _to_motion(plan: GaitPlan, q: np.ndarray, params: GaitParams, names: tuple[s
     for k in range(2, params.steps + 1):
         play.append(PlayItem("WALK_LEFT" if steps[k - 1].swing == "left" else "WALK_RIGHT"))
     play.append(PlayItem("LAST_STEP"))
-    return Motion(joints=names, sequences=tuple(seqs), play=tuple(play), robot=robot)
+    return Motion(joints=names, sequences=tuple(seqs), play=tuple(play), robot=robot,
+                  interp=None if params.interp == "simple" else params.interp)
 
 
 def walk_bytes(walk: Walk, command: str) -> bytes:

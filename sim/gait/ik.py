@@ -4,6 +4,14 @@ Each plan sample is solved by a few warm-started differential IK iterations of m
 the robot's joint limits as constraints, until the feet and CoM errors are below
 ``tolerance``. The free base is part of the configuration, so the solution is the joint angles
 of the whole robot that put the soles on their footprints and the CoM on the planned path.
+
+The joints' motors bound how fast they turn (``sim.robots.RobotSpec.motors``), so each sample's
+solution stays within ``max_step`` of the previous sample's, joint by joint (``StepLimit``, a
+box in the QP): where the plan asks more (a knee near its straight stop, where a foot's small
+move is a large knee turn) the tasks lag by a few millimetres instead of the knee jumping. That
+was the cause of the old chatter: undamped Newton steps near the knee's singularity flipped it
+between the straight stop and 0.7 rad from one 10 ms sample to the next (74 rad/s in the plan,
+HOAP-2's walk.xml at 11.12 s).
 """
 
 from __future__ import annotations
@@ -18,6 +26,29 @@ from sim.robot import Robot
 
 ARM_AND_HEAD_GROUPS = ("left_arm", "right_arm", "head")
 """Limb groups the IK keeps near their rest posture (they do not place the feet)."""
+
+
+class StepLimit(mink.Limit):
+    """The robot's joints within ``max_step`` (n,) [rad] of a centre pose (``center``): the QP
+    inequality ``center - max_step <= q + dq <= center + max_step`` on the joints' DoFs."""
+
+    def __init__(self, model, dof_index: np.ndarray, qpos_index: np.ndarray, max_step: np.ndarray) -> None:
+        n = len(dof_index)
+        select = np.zeros((n, model.nv))
+        select[np.arange(n), dof_index] = 1.0
+        self.G = np.vstack((select, -select))
+        self.qpos_index = np.asarray(qpos_index)
+        self.max_step = np.asarray(max_step, dtype=float)
+        self.center: np.ndarray | None = None
+
+    def compute_qp_inequalities(self, configuration, dt):
+        del dt  # a displacement bound
+        if self.center is None:
+            return mink.limits.Constraint()
+        q = configuration.q[self.qpos_index]
+        up = np.maximum(self.center + self.max_step - q, 0.0)
+        down = np.maximum(q - (self.center - self.max_step), 0.0)
+        return mink.limits.Constraint(G=self.G, h=np.concatenate((up, down)))
 
 
 @dataclass(frozen=True)
@@ -35,9 +66,12 @@ class WholeBodyIk:
         robot: The robot (its model is used on flat ground).
         q_rest: (n,) posture the IK regularises towards [rad].
         torso: Whether the torso joints may move to place the CoM.
+        max_step: (n,) the most each joint may turn from one ``solve`` to the next [rad]
+            (None: no bound).
     """
 
-    def __init__(self, robot: Robot, q_rest: np.ndarray, *, torso: bool = True) -> None:
+    def __init__(self, robot: Robot, q_rest: np.ndarray, *, torso: bool = True,
+                 max_step: np.ndarray | None = None) -> None:
         self.robot = robot
         model = robot.model
         self.model = model
@@ -68,6 +102,10 @@ class WholeBodyIk:
         self.pelvis.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
         self.trunk.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
         self.limits = [mink.ConfigurationLimit(model)]
+        self.step_limit = None
+        if max_step is not None:
+            self.step_limit = StepLimit(model, robot.dof_index, robot.qpos_index, max_step)
+            self.limits.append(self.step_limit)
         self.tasks = [self.feet["left"], self.feet["right"], self.com, self.pelvis, self.trunk, self.posture]
 
     def com_position(self) -> np.ndarray:
@@ -85,6 +123,8 @@ class WholeBodyIk:
         self.feet["left"].set_target(mink.SE3.from_rotation_and_translation(eye, left))
         self.feet["right"].set_target(mink.SE3.from_rotation_and_translation(eye, right))
         self.com.set_target(com)
+        if self.step_limit is not None:  # within max_step of the previous solution
+            self.step_limit.center = self.config.q[self.robot.qpos_index].copy()
         err = np.inf
         for _ in range(iterations):
             vel = mink.solve_ik(self.config, self.tasks, 1.0, "daqp", damping=1e-6, limits=self.limits)
@@ -105,9 +145,10 @@ class WholeBodyIk:
 
 
 def solve_plan(robot: Robot, q_rest: np.ndarray, left: np.ndarray, right: np.ndarray, com: np.ndarray,
-               *, torso: bool = True) -> IkResult:
-    """Joint angles for every sample of (n, 3) feet and CoM targets [m]."""
-    ik = WholeBodyIk(robot, q_rest, torso=torso)
+               *, torso: bool = True, max_step: np.ndarray | None = None) -> IkResult:
+    """Joint angles for every sample of (n, 3) feet and CoM targets [m], each joint within
+    ``max_step`` (n,) [rad] of the sample before (None: no bound)."""
+    ik = WholeBodyIk(robot, q_rest, torso=torso, max_step=max_step)
     out = np.empty((len(com), len(robot.qpos_index)))
     worst = 0.0
     for k in range(len(com)):

@@ -15,6 +15,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 
+GAIT_INTERPS = ("simple", "linear")
+"""The interpolations a generated walk may be written for."""
+
+
 @dataclass(frozen=True)
 class GaitParams:
     """Walk parameters (SI units).
@@ -39,6 +43,10 @@ class GaitParams:
         prep_s: Standing time before the first step, while the CoM shifts [s].
         end_s: Standing time after the closing step [s].
         dt: Planning and IK sample time [s].
+        interp: How the written walk plays (``simple``, Appendix B's cubic, or ``linear``,
+            Webots' playback); the walk records it when it is not ``simple``, and the IK bounds
+            each joint's speed so that, played so, no joint is commanded faster than its motor
+            turns (``sim.gait.generator.max_step``).
     """
 
     step_length: float = 0.05
@@ -56,6 +64,7 @@ class GaitParams:
     prep_s: float = 1.0
     end_s: float = 1.0
     dt: float = 0.01
+    interp: str = "simple"
 
     def __post_init__(self) -> None:
         checks = [
@@ -74,6 +83,8 @@ class GaitParams:
         for name, ok in checks:
             if not ok:
                 raise ValueError(f"gait parameter {name} = {getattr(self, name)!r} is out of range")
+        if self.interp not in GAIT_INTERPS:
+            raise ValueError(f"gait parameter interp = {self.interp!r} is not one of {', '.join(GAIT_INTERPS)}")
         if self.com_height is not None and not 0.15 <= self.com_height <= 0.35:
             raise ValueError(f"gait parameter com_height = {self.com_height!r} is out of range [0.15, 0.35] m")
         ratio = self.via_dt / self.dt

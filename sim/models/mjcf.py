@@ -11,7 +11,6 @@ from collections.abc import Iterable, Mapping
 
 from sim.joints import JointSpec
 from sim.motors import Motor
-from sim.sensors import sensor_mjcf
 
 
 def fmt(values) -> str:
@@ -81,6 +80,8 @@ def close_document(w: Writer, joints: Iterable[JointSpec], motors: Mapping[str, 
         w.add(f'<position name="{j.name}" joint="{j.name}" kp="{m.kp:.6g}" kv="{m.kv:.6g}" '
               f'forcerange="{-m.max_torque:.6g} {m.max_torque:.6g}" ctrlrange="{lo:.6g} {hi:.6g}"/>')
     w.close("actuator")
+    from sim.sensors import sensor_mjcf  # here: sim.sensors loads MuJoCo, a description needs none
+
     w.open("<sensor>")
     for line in sensor_mjcf(w.bodies):
         w.add(line)

@@ -96,7 +96,9 @@ ROBOT = RobotSpec(
     timestep=build_hoap2.TIMESTEP,
     roles={"torso": ("back_1",), "torso_pitch": ("back_1",),
            "hip_rolls": ("left_hip_2", "right_hip_2"), "head": ("neck", "neck_tilt")},
-    gait={"foot_y": 0.039, "step_length": 0.10, "step_period": 1.0, "com_height": 0.25},
+    # linear: the walks play as Webots plays them (and their knee swing fits the 5 rad/s motors:
+    # under the simple cubic's 1.5x peak it would not, docs/webots.md)
+    gait={"foot_y": 0.039, "step_length": 0.10, "step_period": 1.0, "com_height": 0.25, "interp": "linear"},
     webots_motors=WEBOTS_MOTORS,
     walk_files="hoap2",
     motors=MOTORS,
