@@ -178,3 +178,35 @@ def test_the_regression_table_recovers_a_jacobian_that_varies_with_the_pose_wher
     assert CorrectionConfig(jacobian="regression-analytic").table and CorrectionConfig(jacobian="regression-analytic").regression
     with pytest.raises(ValueError, match="empty"):
         JacobianTable(keys=np.zeros((0, 22)), jacobians=np.zeros((0, 2, 3)), regression=True).lookup(q)
+
+
+def test_an_iteration_that_commands_a_joint_faster_than_its_motor_is_not_kept(motions_dir):
+    """Figure B.3 exactly (width 0, no pooling) puts a lone correction via point a millisecond
+    from the walk's own: back_2 is commanded at 50 rad/s, beyond QRIO's 10 rad/s motors. Such an
+    iteration is undone and retried with half the alpha, as a falling one is."""
+    motion = read_motion(motions_dir / "walk.xml")
+    settings = CorrectionConfig(joints=("back_1", "back_2"), iterations=2, width=0.0, spacing=0.0)
+    result = counterbalance(motion, RunConfig(), settings)
+    assert result.regular.summary.over_speed_joints == 0
+    first, second = result.iterations
+    assert first.summary.over_speed_joints >= 1 and first.summary.peak_speed_rad_s > 10.0
+    assert not first.accepted and second.alpha == first.alpha / 2 and not first.summary.fell
+    assert result.actual.summary.over_speed_joints == 0
+
+
+def test_a_motion_with_stars_keeps_them_through_a_correction():
+    """A .motion's '*' (not commanded) survives Figure B.3's merge and the corrected file: the
+    joints the motion leaves alone stay uncommanded; a corrected joint's via points command."""
+    from sim.counterbalance import to_motion
+    from sim.motion.webots import parse_webots_motion
+
+    motion = parse_webots_motion("#WEBOTS_MOTION,V1.0,back_1,neck\n00:00:000,a,0,*\n00:00:500,b,0.1,*\n"
+                                 "00:01:000,c,0,0.3\n")
+    traj, spans = motion_trajectory(motion, "linear")
+    corr = Corrections(("back_1",), np.array([0.25]), np.array([[0.02]]))
+    new = merge(traj, corr, width=0.0, robot=motion.robot)
+    out = to_motion(new, spans, motion)
+    assert out.interp == "linear" and out.start_pose["neck"] is None
+    (seq,) = out.sequences
+    assert seq.values["neck"][:2] == (None, None) and seq.values["neck"][-1] == 0.3
+    assert seq.values["back_1"][0] == pytest.approx(0.07)  # 0.05 on the line at 0.25 s, + 0.02

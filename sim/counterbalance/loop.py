@@ -14,8 +14,9 @@ iterations, actual run.
      Figure 4.1 motion and read back, so what is played is what the file says;
    - Jacobian update run: play MG' and rebuild the table.
    The loop ends when an update run shows no FZMP or after ``iterations``. An iteration whose
-   update run falls is undone (back to the last MG that did not fall) and retried with half the
-   alpha, which the thesis could not do (section 6.3).
+   update run falls, or whose MG' commands more joints faster than their motors turn
+   (``Summary.over_speed_joints``), is undone (back to the last MG that did not) and retried with
+   half the alpha, which the thesis could not do (section 6.3).
 3. actual run: the best MG'. Its update run played exactly the saved file on the same
    deterministic physics, so that run is the actual run.
 """
@@ -204,8 +205,10 @@ def counterbalance(motion: Motion, config: RunConfig | None = None, settings: Co
             new_traj = lean(new_traj, setup.joints, held, motion.robot)
         new_motion, new_traj = as_played(new_traj, spans, motion)
         update, obs = play(new_traj, iteration=index, episodes=cur.summary.fzmp_episodes)
-        # Kept if it does not fall, or, when the motion it corrects fell, if it falls later.
+        # Kept if it does not fall, or, when the motion it corrects fell, if it falls later; and if
+        # it commands no more joints faster than their motors turn (sim.motors) than that motion.
         ok = not update.summary.fell or (cur.summary.fell and update.summary.steps > cur.summary.steps)
+        ok = ok and update.summary.over_speed_joints <= cur.summary.over_speed_joints
         iterations.append(Iteration(index, alpha, corr, comp_run.summary, update.summary, ok,
                                     update.trace.q_target))
         if ok:
