@@ -3,18 +3,23 @@
 ``motion_to_data`` gives::
 
     {"robot": "qrio" | "hoap2" ...,             (the motion's robot; absent on input: QRIO)
+     "interp": "linear" | ... | null,            (the interpolation it records; null: the run's)
      "joints": [...DEFINE order...],
      "sequences": [{"id", "comment", "time_type": "explicit" | "interval",
                     "times": [s, from the SEQ start], "intervals": [s] | null,
-                    "values": {joint: [rad, one per via point]}}],
+                    "values": {joint: [rad or null, one per via point]}}],  (null: Webots' '*')
      "play": [{"seq", "repeat"}] | null,        (as written; null: each SEQ once, in order)
-     "start_pose": {joint: rad} | null,          (START_POSE: the pose at t = 0 for these joints)
+     "start_pose": {joint: rad or null} | null,  (START_POSE: the pose at t = 0 for these joints)
      "play_order": [{"seq", "repeat"}],          (what is played)
-     "duration_s": total played time}
+     "duration_s": total played time,
+     "speed": {"interp", "joint", "t_s", "speed_rad_s", "limit_rad_s", "over_joints"}}
+                                                 (the fastest it commands a joint, played with
+                                                 its interpolation, against that joint's motor)
 
 ``motion_from_data`` builds and validates a ``sim.motion.Motion`` from the same shape (``times``
 is used for explicit SEQs, ``intervals`` for interval ones; ``play_order`` and ``duration_s`` are
-ignored). Invalid content raises ``MotionError`` with the motion reader's messages.
+ignored, as is ``speed``). Invalid content raises ``MotionError`` with the motion reader's
+messages.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from sim.motion import Motion, PlayItem, Sequence
 def motion_to_data(motion: Motion) -> dict[str, Any]:
     return {
         "robot": motion.robot,
+        "interp": motion.interp,
         "joints": list(motion.joints),
         "sequences": [{"id": s.id, "comment": s.comment, "time_type": s.time_type,
                        "times": list(s.times),
@@ -40,7 +46,23 @@ def motion_to_data(motion: Motion) -> dict[str, Any]:
         "start_pose": dict(motion.start_pose) if motion.start_pose else None,
         "play_order": [{"seq": p.seq, "repeat": p.repeat} for p in motion.play_order()],
         "duration_s": motion.duration(),
+        "speed": speed_of(motion),
     }
+
+
+def speed_of(motion: Motion, interp: str | None = None) -> dict[str, Any]:
+    """The fastest ``motion`` commands a joint, played with ``interp`` (None: the one it
+    records, else simple), against that joint's motor (``sim.motors.speed_peak``)."""
+    from sim.motors import speed_peak
+    from sim.robots import robot_spec
+    from sim.runner import RunConfig, motion_targets
+
+    interp = interp or motion.interp or "simple"
+    spec = robot_spec(motion.robot)
+    t, q = motion_targets(motion, RunConfig(interp=interp, tail_s=0.0), spec.timestep)
+    peak = speed_peak(t, q, spec.joint_names, spec.motor_array("max_velocity"))
+    return {"interp": interp, "joint": peak.joint, "t_s": peak.t_s, "speed_rad_s": peak.speed_rad_s,
+            "limit_rad_s": peak.limit_rad_s, "over_joints": peak.over_joints}
 
 
 def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
@@ -66,4 +88,5 @@ def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
     items = None if play is None else tuple(PlayItem(p["seq"], p.get("repeat", 1)) for p in play)
     start = data.get("start_pose")
     return Motion(tuple(data["joints"]), tuple(sequences), items, source=source,
-                  start_pose=dict(start) if start else None, robot=data.get("robot") or "qrio")
+                  start_pose=dict(start) if start else None, robot=data.get("robot") or "qrio",
+                  interp=data.get("interp"))

@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 from app.main import create_app
 from tests.test_api_support import wait_job
 
-# A HOAP-2 Webots motion: the waist and both knees, from the crouch; '*' holds a value.
+# A HOAP-2 Webots motion: the waist and both knees, from the crouch; '*': not commanded.
 WEBOTS = ("#WEBOTS_MOTION,V1.0,body_joint_1,lleg_joint_4,rleg_joint_4\n"
           "00:00:000,Pose1,0,0.698132,0.698132\n"
           "00:00:400,Pose2,0.1,*,0.75\n"
@@ -65,15 +65,40 @@ def test_a_webots_motion_uploads_and_downloads(client):
     data = r.json()
     assert data["robot"] == "hoap2" and data["joints"] == ["back_1", "left_knee", "right_knee"]
     seq = data["sequences"][0]
-    assert seq["times"] == [0.4, 0.8]
-    assert seq["values"]["left_knee"] == [0.698132, 0.698132]  # '*' held the start pose's value
+    assert seq["times"] == [0.4, 0.8] and data["interp"] == "linear"  # it plays as Webots plays it
+    assert seq["values"]["left_knee"] == [None, 0.698132]  # '*' kept: null
     assert data["start_pose"] == {"back_1": 0.0, "left_knee": 0.698132, "right_knee": 0.698132}
+    assert data["speed"]["interp"] == "linear" and data["speed"]["over_joints"] == 0
+    assert data["speed"]["joint"] == "back_1" and abs(data["speed"]["speed_rad_s"] - 0.25) < 1e-6
     down = client.get("/api/motions/h2knees/webots")
     assert down.status_code == 200 and down.headers["content-disposition"].endswith('"h2knees.motion"')
     lines = down.text.splitlines()
-    assert lines[0] == "#WEBOTS_MOTION,V1.0,body_joint_1,lleg_joint_4,rleg_joint_4"
+    header = lines[0].split(",")
+    assert header[:5] == ["#WEBOTS_MOTION", "V1.0", "body_joint_1", "lleg_joint_4", "rleg_joint_4"]
+    assert len(header) == 2 + 25  # every motor of the robot
     assert [ln.split(",")[0] for ln in lines[1:]] == ["00:00:000", "00:00:400", "00:00:800"]
-    assert lines[2].split(",")[2:] == ["0.1", "0.698132", "0.75"]
+    assert lines[2].split(",")[2:5] == ["0.1", "*", "0.75"]
+    # played with another interpolation, the export samples it for Webots' straight lines
+    simple = client.get("/api/motions/h2knees/webots?interp=simple").text.splitlines()
+    assert len(simple) > len(lines) and "*" not in simple[2]
+    r = client.get("/api/motions/h2knees/webots?interp=cubic")
+    assert r.status_code == 422 and "unknown interpolation 'cubic'" in r.json()["detail"]
+
+
+def test_a_via_point_becomes_a_star_and_a_job_plays_the_motion_as_webots_does(client):
+    etag = client.get("/api/motions/h2knees").headers["ETag"]
+    r = client.patch("/api/motions/h2knees/sequences/WEBOTS/joints/back_1/points/0", json={"uncommanded": True},
+                     headers={"If-Match": etag})
+    assert r.status_code == 200, r.text
+    assert r.json()["sequences"][0]["values"]["back_1"] == [None, 0.0]
+    r = client.patch("/api/motions/h2knees/sequences/WEBOTS/joints/back_1/points/0",
+                     json={"uncommanded": True, "value": 0.1})
+    assert r.status_code == 422 and "not both" in r.json()["detail"]
+    r = client.post("/api/jobs", json={"kind": "regular", "motion": "h2knees"})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=120)
+    assert job["state"] == "done" and job["settings"]["interp"] == "linear"
+    assert job["summary"]["outcome"] == "completed" and job["summary"]["over_speed_joints"] == 0
 
 
 def test_a_bad_webots_upload_is_422_naming_the_line_and_writes_nothing(client):

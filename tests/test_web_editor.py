@@ -107,3 +107,26 @@ def test_save_as_copies_the_motion_and_makes_it_the_sessions(view):
     ed.g_save_name.value = "../escape"
     ed._on_save_as(USER)
     assert view.session.motion == "sway_mine"
+
+
+def test_a_via_point_made_a_star_is_saved_shown_and_played_linear(view):
+    """The editor's '*' (not commanded): saved through storage, shown as not commanded with the
+    held value on the slider, no mark on the curve; the panel names the peak commanded speed."""
+    ed = view.controls.editor
+    ed.g_seq.value, ed.g_joint.value, ed.g_index.value = "SHIFT_LEFT", "left_hip_3", 1
+    ed.show()
+    assert "peak commanded speed (simple)" in ed.g_speed.content and "within its motor's 10 rad/s" in ed.g_speed.content
+    ed.g_star.value = True
+    ed._on_apply(USER)
+    seq = _seq(view, "SHIFT_LEFT")
+    assert seq.values["left_hip_3"] == (-0.24, None)
+    ed.show()
+    assert ed.g_star.value is True and ed.g_value.value == pytest.approx(-0.24)  # the held value
+    chart = plots.curve_chart(view.session.storage.read_motion("sway").motion, "SHIFT_LEFT", "left_hip_3", 1,
+                              interp="linear")
+    marks = chart.data[2][~np.isnan(chart.data[2])]
+    assert len(marks) == 1 and marks[0] == pytest.approx(-0.24)  # the '*' is not marked
+    ed.g_star.value = False
+    ed.g_value.value = -0.2
+    ed._on_apply(USER)
+    assert _seq(view, "SHIFT_LEFT").values["left_hip_3"] == (-0.24, -0.2)

@@ -15,16 +15,24 @@ from tests.test_web_view import USER
 from web.motion_files import motion_download, store_upload, upload_name
 
 
-def test_the_sessions_motion_downloads_in_both_formats_with_the_same_poses(view):
+def test_the_sessions_motion_downloads_in_both_formats_playing_the_same(view):
+    from sim.motion.webots import EXPORT_TOLERANCE
+    from sim.runner import RunConfig, motion_targets
+
     storage = view.session.storage
     name, xml = motion_download(storage, "sway", "Figure 4.1 XML")
     assert name == "sway.xml" and xml == storage.read_motion("sway").raw
-    name, webots = motion_download(storage, "sway", "Webots .motion")
+    name, webots = motion_download(storage, "sway", "Webots .motion", interp="simple")
     assert name == "sway.motion" and webots.startswith(b"#WEBOTS_MOTION,V1.0,")
     a, b = parse_motion(xml), parse_webots_motion(webots)
-    ka, kb = (m.keyframes(robot_spec(m.robot).pose()) for m in (a, b))
-    assert ka.q.shape == kb.q.shape and (ka.q == kb.q).all()  # every pose, exactly
-    assert abs(ka.times - kb.times).max() < 1e-9
+    assert b.interp == "linear" and len(b.joints) == len(robot_spec(a.robot).joint_names)
+    # the .motion's straight lines are the sway's simple cubic, to EXPORT_TOLERANCE at every step
+    (_, qa), (_, qb) = motion_targets(a, RunConfig(interp="simple"), 0.001), motion_targets(b, RunConfig(interp="linear"), 0.001)
+    assert qa.shape == qb.shape and abs(qa - qb).max() <= EXPORT_TOLERANCE + 1e-6
+    # played linear here, it downloads as its via points exactly
+    _, exact = motion_download(storage, "sway", "Webots .motion", interp="linear")
+    ka, kb = (m.keyframes(robot_spec(m.robot).pose()) for m in (a, parse_webots_motion(exact)))
+    assert ka.q.shape == kb.q.shape and (ka.q == kb.q).all()
 
 
 def test_an_uploaded_webots_file_is_stored_and_loaded_and_a_bad_one_is_refused(view):

@@ -123,6 +123,9 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
     assert f"| FZMP episodes | {reg['fzmp_episodes']} | {act['fzmp_episodes']} |" in text
     assert f"| flagged steps | {reg['fzmp_steps']} | {act['fzmp_steps']} |" in text
     assert f"| fell | {'yes' if reg['fell'] else 'no'} | {'yes' if act['fell'] else 'no'} |" in text
+    assert "| outcome | completed | completed |" in text  # the walk is within QRIO's motors:
+    assert f"| peak commanded speed | {reg['peak_speed_rad_s']:.2f} rad/s, {reg['peak_speed_joint']} at" in text
+    assert "over their motors" not in text
     assert "iterations: " in text and "wall time" in text
     # every file is offered; the corrected motion is chosen and downloads as a valid motion
     assert tuple(downloads.g_file.options) == tuple(files) and downloads.g_file.value == "corrected.xml"

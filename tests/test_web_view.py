@@ -133,3 +133,15 @@ def test_a_watching_tab_is_disabled_refused_and_kept_in_sync_until_it_takes_cont
     assert view.session.settings.alpha == 0.4 and first.g_alpha.value == 0.4
     view.close_tab("second")
     assert view.controls is first and not first.g_alpha.disabled
+
+
+def test_a_run_that_fell_in_the_settle_or_outran_its_motors_is_named_so():
+    """The view's words for a summary's outcome and its speed report (results table, job line)."""
+    from web.results_panel import outcome_text, speed_text, table
+
+    summary = {"outcome": "fell_in_settle", "fell": True, "peak_speed_rad_s": 12.5, "peak_speed_joint": "left_knee",
+               "peak_speed_t_s": 2.02, "over_speed_joints": 2, "fzmp_episodes": 1}
+    assert outcome_text(summary) == "fell in the settle, before the motion started"
+    assert speed_text(summary) == "12.50 rad/s, left_knee at 2.020 s (**2 joint(s) over their motors' limit**)"
+    text = table({"id": 3, "kind": "regular", "motion": "m", "summary": summary}, None)
+    assert "| outcome | fell in the settle, before the motion started |" in text

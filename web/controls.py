@@ -230,7 +230,8 @@ class TabControls:
         if event.client is None:
             return
         try:
-            name, data = motion_download(self.session.storage, self.session.motion, self.g_format.value)
+            name, data = motion_download(self.session.storage, self.session.motion, self.g_format.value,
+                                         interp=self.session.settings.interp)
         except (AppError, MotionError) as exc:
             self.view._notify("Download", str(exc), event, color="red")
             return

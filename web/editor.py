@@ -1,6 +1,7 @@
 """The via-point editor panel: choose a SEQ, joint and via point; change its value (bounded by the
-joint's limits) and time; add or remove a via point; undo; save the motion under a new name; and
-the joint's interpolated curve, redrawn as the value is dragged.
+joint's limits) and time, or make it a ``*`` (not commanded, as in a Webots .motion); add or
+remove a via point; undo; save the motion under a new name; the joint's interpolated curve,
+redrawn as the value is dragged; and the fastest the motion commands a joint against its motor.
 
 Every edit goes through the session's storage, the same validated path as the API's
 ``/api/motions/...`` endpoints (``Motion.with_point``, ``with_point_added``, ``without_point``),
@@ -59,6 +60,9 @@ class ViaPointEditor:
         self.g_joint = gui.add_dropdown("Joint", ["-"])
         self.g_index = gui.add_number("Via point", 0, min=0, step=1)
         self.g_value = gui.add_slider("Value [rad]", min=-1.0, max=1.0, step=0.01, initial_value=0.0)
+        self.g_star = gui.add_checkbox("Not commanded (*)", False,
+                                       hint="Webots' '*': the joint keeps its last target through the "
+                                            "segments next to this via point (linear playback)")
         self.g_time = gui.add_number("Time [s]", 0.0, min=0.0, step=0.01)
         self.g_apply = gui.add_button("Apply via point")
         self.g_new_time = gui.add_number("New via point at [s]", 0.1, min=0.0, step=0.01,
@@ -71,6 +75,7 @@ class ViaPointEditor:
         self.g_save = gui.add_button("Save as")
         self.g_curve = gui.add_uplot(*_empty(), title="joint curve", aspect=1.6,
                                      scales=plots.SCALES)
+        self.g_speed = gui.add_markdown("")
         for handle in (self.g_seq, self.g_joint, self.g_index):
             handle.on_update(self._on_select)
         self.g_value.on_update(self._on_value)
@@ -84,8 +89,8 @@ class ViaPointEditor:
         """Enable the panel's fields and buttons, or disable them (a tab that watches); Undo only
         while there is an edit to undo."""
         self._enabled = enabled
-        for handle in (self.g_seq, self.g_joint, self.g_index, self.g_value, self.g_time, self.g_apply,
-                       self.g_new_time, self.g_add, self.g_remove, self.g_save_name, self.g_save):
+        for handle in (self.g_seq, self.g_joint, self.g_index, self.g_value, self.g_star, self.g_time,
+                       self.g_apply, self.g_new_time, self.g_add, self.g_remove, self.g_save_name, self.g_save):
             handle.disabled = not enabled
         self._show_undo()
 
@@ -131,13 +136,31 @@ class ViaPointEditor:
         self.g_index.max = len(values) - 1
         index = min(max(int(self.g_index.value), 0), len(values) - 1)
         self.g_index.value = index
-        spec = robot_spec(motion.robot).by_name[self.g_joint.value]  # the motion's robot's bounds
+        robot = robot_spec(motion.robot)
+        spec = robot.by_name[self.g_joint.value]  # the motion's robot's bounds
         self.g_value.min, self.g_value.max = spec.lower, spec.upper
-        self.g_value.value = float(np.clip(values[index], spec.lower, spec.upper))
+        star = values[index] is None
+        self.g_star.value = star
+        shown = _held(motion, seq.id, index, spec.name) if star else values[index]
+        self.g_value.value = float(np.clip(shown, spec.lower, spec.upper))
         self.g_time.value = float(seq.times[index])
         after = seq.times[index + 1] if index + 1 < len(seq.times) else seq.times[index] + 0.2
         self.g_new_time.value = round(0.5 * (seq.times[index] + after), 3)
         self._draw(motion, index)
+        self._show_speed(motion)
+
+    def _show_speed(self, motion) -> None:
+        """The fastest the motion, played with the session's interpolation, commands a joint."""
+        from app.motion_json import speed_of
+
+        try:
+            s = speed_of(motion, self.session.settings.interp)
+        except (ValueError, MotionError):
+            return
+        verdict = (f"**over** its motor's {s['limit_rad_s']:g} rad/s ({s['over_joints']} joint(s) over theirs: "
+                   "the motors lag there)" if s["over_joints"] else f"within its motor's {s['limit_rad_s']:g} rad/s")
+        self.g_speed.content = (f"peak commanded speed ({s['interp']}): {s['speed_rad_s']:.2f} rad/s, "
+                                f"{s['joint']} at {s['t_s']:.3f} s, {verdict}")
 
     def _draw(self, motion, index: int) -> None:
         try:
@@ -187,7 +210,8 @@ class ViaPointEditor:
         motion = self._motion()
         seq, joint, index = self._selection()
         try:
-            preview = motion.with_point(seq, joint, index, value=float(self.g_value.value))
+            preview = motion.with_point(seq, joint, index, value=float(self.g_value.value),
+                                        uncommanded=False)
         except (MotionError, AttributeError):
             return
         self._draw(preview, index)
@@ -195,6 +219,10 @@ class ViaPointEditor:
     def _on_apply(self, event) -> None:
         seq, joint, index = self._selection()
         value, t = float(self.g_value.value), float(self.g_time.value)
+        if self.g_star.value:  # '*': not commanded at this via point
+            self._edit(event, lambda m: m.with_point(seq, joint, index, time=t, uncommanded=True),
+                       f"{seq} {joint}[{index}] = * (not commanded) at {t:.3f} s")
+            return
         self._edit(event, lambda m: m.with_point(seq, joint, index, value=value, time=t),
                    f"{seq} {joint}[{index}] = {value:.3f} rad at {t:.3f} s")
 
@@ -229,6 +257,19 @@ class ViaPointEditor:
             self._notify("Saved as", f"{to} (now the session's motion)", event)
 
         self._guard(event, go)
+
+
+def _held(motion, seq: str, index: int, joint: str) -> float:
+    """The value a ``*`` holds at via point ``index`` of SEQ ``seq`` where the SEQ first plays
+    (``Motion.keyframes``), what the slider shows for it."""
+    robot = robot_spec(motion.robot)
+    keys = motion.keyframes(robot.pose())
+    row = 1
+    for span in keys.spans:
+        if span.seq == seq:
+            return float(keys.q[row + index, robot.index[joint]])
+        row += motion.sequence(span.seq).n_points
+    return float(robot.pose()[robot.index[joint]])
 
 
 def _empty() -> tuple[tuple[np.ndarray, ...], tuple[dict, ...]]:

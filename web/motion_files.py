@@ -11,13 +11,15 @@ FORMATS = {"Figure 4.1 XML": ".xml", "Webots .motion": ".motion"}
 """What a download may be: its label -> the file's extension."""
 
 
-def motion_download(storage, name: str, fmt: str) -> tuple[str, bytes]:
-    """(file name, bytes) of the stored motion ``name`` in format ``fmt`` (a key of ``FORMATS``)."""
+def motion_download(storage, name: str, fmt: str, interp: str | None = None) -> tuple[str, bytes]:
+    """(file name, bytes) of the stored motion ``name`` in format ``fmt`` (a key of ``FORMATS``);
+    a ``.motion`` plays in Webots as the motion plays here with ``interp`` (None: the one it
+    records, else simple; ``sim.motion.webots.webots_motion_bytes``)."""
     from sim.motion import webots_motion_bytes
 
     stored = storage.read_motion(name)
     if FORMATS[fmt] == ".motion":
-        return f"{name}.motion", webots_motion_bytes(stored.motion)
+        return f"{name}.motion", webots_motion_bytes(stored.motion, interp=interp)
     return f"{name}.xml", stored.raw
 
 

@@ -224,7 +224,8 @@ def iterations_chart(result: Mapping) -> Chart:
 def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
                 interp: str = "simple", dt: float = CURVE_DT) -> Chart:
     """The joint's commanded curve through the whole motion [rad] with SEQ ``seq``'s via points
-    marked (every time that SEQ is played), and via point ``index`` highlighted."""
+    marked (every time that SEQ is played; a ``*``, not commanded, is not marked), and via point
+    ``index`` highlighted."""
     robot = robot_spec(motion.robot)
     if joint not in robot.index:
         raise ValueError(f"unknown joint {joint!r} for robot {robot.name}")
@@ -250,7 +251,7 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
     sel = np.full(len(x), np.nan)
     if len(rows):
         at = np.searchsorted(x, marks_t)
-        vias[at] = keys.q[rows, k]
+        vias[at] = np.where(keys.commanded[rows, k], keys.q[rows, k], np.nan)  # a '*' is no mark
         for tc in chosen:
             j = int(np.searchsorted(x, tc))
             sel[j] = curve[j]

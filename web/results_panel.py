@@ -9,7 +9,24 @@ import json
 from typing import Any
 
 ROWS = (("FZMP episodes", "fzmp_episodes"), ("flagged steps", "fzmp_steps"), ("edge time [s]", "edge_time_s"),
-        ("edge events", "edge_events"), ("min margin [mm]", "min_margin_m"), ("fell", "fell"))
+        ("edge events", "edge_events"), ("min margin [mm]", "min_margin_m"), ("fell", "fell"),
+        ("outcome", "outcome"), ("peak commanded speed", "peak_speed_rad_s"))
+
+
+def outcome_text(summary: dict[str, Any]) -> str:
+    """A run's outcome in words: completed, fell, or fell in the settle (the motion never started)."""
+    return {"fell_in_settle": "fell in the settle, before the motion started",
+            "fell": "fell", "completed": "completed"}.get(summary.get("outcome"), str(summary.get("outcome", "?")))
+
+
+def speed_text(summary: dict[str, Any]) -> str:
+    """The run's peak commanded joint speed (joint, time, speed) and whether the motors could follow."""
+    if summary.get("peak_speed_joint") is None:
+        return "-"
+    text = (f"{float(summary.get('peak_speed_rad_s', 0.0)):.2f} rad/s, {summary['peak_speed_joint']} at "
+            f"{float(summary.get('peak_speed_t_s', 0.0)):.3f} s")
+    over = int(summary.get("over_speed_joints", 0) or 0)
+    return text + (f" (**{over} joint(s) over their motors' limit**)" if over else "")
 
 
 def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
@@ -39,6 +56,10 @@ def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
 
 def _cell(summary: dict, key: str) -> str:
     v = summary.get(key)
+    if key == "outcome":
+        return outcome_text(summary)
+    if key == "peak_speed_rad_s":
+        return speed_text(summary)
     if v is None:
         return "-"
     if key == "min_margin_m":

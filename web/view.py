@@ -46,7 +46,7 @@ from sim.robots import robot_spec
 from web import overlays as ov
 from web import plots
 from web.controls import SLOTS, TabControls, Tabs
-from web.results_panel import ResultsPanel
+from web.results_panel import ResultsPanel, outcome_text, speed_text
 from web.scene import RobotScene
 from web.sweep_panel import SweepPanel
 
@@ -431,7 +431,9 @@ class View:
         if job["state"] == "done":
             body = (f"FZMP episodes {summary.get('fzmp_episodes', '?')}, on an edge "
                     f"{summary.get('edge_time_s', '?')} s ({summary.get('edge_events', '?')} events), "
-                    f"sole tilt {summary.get('max_sole_tilt_deg', '?')}°, fell {summary.get('fell', '?')}")
+                    f"sole tilt {summary.get('max_sole_tilt_deg', '?')}°, {outcome_text(summary)}")
+            if summary.get("over_speed_joints"):
+                body += f"; commanded faster than the motors: {speed_text(summary)}"
         else:
             body = job.get("error") or job["state"]
         self.status.content = f"**{job['kind']} job {job['id']}**: {job['state']} — {body}"

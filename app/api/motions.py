@@ -12,6 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
 from app.api.deps import SessionDep, router
+from sim.interpolate import METHODS
 from sim.robots import ROBOT_NAMES
 
 from app.api.schemas import Deleted, MotionData, errors
@@ -44,7 +45,8 @@ class SequenceBody(BaseModel):
     time_type: str = "explicit"
     times: list[float] | None = None
     intervals: list[float] | None = None
-    values: dict[str, list[float]]
+    values: dict[str, list[float | None]] = Field(description="joint -> one value per via point [rad]; "
+                                                  "null: not commanded there (Webots' '*')")
 
 
 class PlayItemBody(BaseModel):
@@ -62,14 +64,19 @@ class MotionBody(BaseModel):
     joints: list[str]
     sequences: list[SequenceBody]
     play: list[PlayItemBody] | None = None
-    start_pose: dict[str, float] | None = Field(None, description="START_POSE: joint -> value at "
-                                                "t = 0 [rad] (the others keep the initial pose)")
+    start_pose: dict[str, float | None] | None = Field(None, description="START_POSE: joint -> value at "
+                                                       "t = 0 [rad] (the others keep the initial pose; "
+                                                       "null: not commanded)")
+    interp: str | None = Field(None, description="the interpolation the motion records (null: none)",
+                               json_schema_extra={"enum": list(METHODS)})
 
 
 class PointBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
     value: float | None = Field(None, description="new joint value [rad]")
     time: float | None = Field(None, description="new via-point time from the SEQ start [s]")
+    uncommanded: bool = Field(False, description="make the joint's value at this via point a '*' "
+                              "(not commanded there, as in Webots; not with value)")
 
 
 class NewPointBody(BaseModel):
@@ -125,7 +132,8 @@ def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Resp
 def patch_point(name: Name, seq: str, joint: str, index: Index, body: PointBody,
                 session: SessionDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
-        return motion.with_point(seq, joint, index, value=body.value, time=body.time)
+        return motion.with_point(seq, joint, index, value=body.value, time=body.time,
+                                 uncommanded=body.uncommanded)
 
     return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
 
@@ -211,11 +219,20 @@ async def put_xml(name: Name, request: Request, session: SessionDep, response: R
          responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}},
                           "description": "the motion in Webots' format (its robot's motor names)"},
                     **errors(404, 422)})
-def get_webots(name: Name, session: SessionDep) -> Response:
+def get_webots(name: Name, session: SessionDep,
+               interp: Annotated[str | None, Query(description="the interpolation the motion plays with "
+                                                   "here (default the one it records, else simple); Webots "
+                                                   "plays straight lines, so any other is written as its via "
+                                                   "points and samples within 0.5 mrad of it",
+                                                   json_schema_extra={"enum": list(METHODS)})] = None
+               ) -> Response:
     from sim.motion.webots import webots_motion_bytes
 
+    if interp is not None and interp not in METHODS:
+        raise InvalidInput(f"interp: unknown interpolation {interp!r}; choose one of {', '.join(METHODS)}",
+                           field="interp")
     stored = session.storage.read_motion(name)
-    return Response(webots_motion_bytes(stored.motion), media_type="text/plain",
+    return Response(webots_motion_bytes(stored.motion, interp=interp), media_type="text/plain",
                     headers={"Content-Disposition": f'attachment; filename="{stored.name}.motion"'})
 
 

@@ -151,12 +151,24 @@ class SequenceData(BaseModel):
     time_type: Literal["explicit", "interval"]
     times: list[float] = Field(description="via-point times from the SEQ start [s]")
     intervals: list[float] | None
-    values: dict[str, list[float]] = Field(description="joint -> one value per via point [rad]")
+    values: dict[str, list[float | None]] = Field(description="joint -> one value per via point [rad]; "
+                                                  "null: not commanded there (Webots' '*')")
 
 
 class PlayItemData(BaseModel):
     seq: str
     repeat: int
+
+
+class SpeedData(BaseModel):
+    """The fastest a motion commands a joint, played with ``interp``, against its motor."""
+
+    interp: str
+    joint: str
+    t_s: float = Field(description="when [s, motion time]")
+    speed_rad_s: float = Field(description="the commanded speed [rad/s]")
+    limit_rad_s: float = Field(description="that joint's motor's maxVelocity [rad/s]")
+    over_joints: int = Field(description="joints commanded faster than their motors turn (0: within)")
 
 
 class MotionData(BaseModel):
@@ -168,12 +180,15 @@ class MotionData(BaseModel):
     edited: bool
     etag: str
     robot: str = Field(description="the robot the motion is for (GLOBAL_DEF's robot attribute)")
+    interp: str | None = Field(description="the interpolation the motion records (a Webots .motion's: "
+                               "linear); null: the run's choice")
     joints: list[str]
     sequences: list[SequenceData]
     play: list[PlayItemData] | None
-    start_pose: dict[str, float] | None
+    start_pose: dict[str, float | None] | None
     play_order: list[PlayItemData]
     duration_s: float
+    speed: SpeedData
 
 
 class Deleted(BaseModel):
