@@ -107,3 +107,28 @@ def test_the_queue_is_bounded_and_a_queued_job_can_be_cancelled(session):
     assert (session.storage.jobs_dir / str(third["id"]) / "motion.xml").read_bytes() == \
         session.storage.read_motion("stand").raw
 
+
+
+def test_a_motion_that_records_its_interpolation_plays_with_it(session):
+    """A Webots .motion (stored as XML recording interp="linear") and HOAP-2's walks play linear
+    when the session loads them, and in a job for another motion; other motions keep the
+    session's choice."""
+    from sim.motion.webots import parse_webots_motion
+
+    motion = parse_webots_motion("#WEBOTS_MOTION,V1.0,neck\n00:00:000,a,0\n00:00:500,b,0.3\n", source="n.motion")
+    session.storage.save_motion("nod", motion)
+    session.set_settings({"interp": "akima"})
+    spec, _ = session.spec("regular", motion="nod")  # another motion: its own interpolation
+    assert spec.settings.interp == "linear"
+    spec, _ = session.spec("regular", motion="stand")
+    assert spec.settings.interp == "akima"
+    session.load_motion("nod")
+    assert session.settings.interp == "linear"
+    session.load_motion("stand")  # records none: the session's choice stays
+    assert session.settings.interp == "linear"
+    session.set_settings({"interp": "simple"})
+    spec, _ = session.spec("experiment", preset="exp1")  # QRIO's walk records none
+    assert spec.settings.interp == "simple"
+    session.set_robot("hoap2")
+    spec, _ = session.spec("experiment", preset="exp1")  # HOAP-2's walk records linear
+    assert spec.settings.interp == "linear" and spec.motion == "walk"
