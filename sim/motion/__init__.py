@@ -39,7 +39,13 @@ Semantics (the reference for users of this module):
   - ``type="interval"``: one value d (times d, 2d, ..., kd) or k durations, each > 0 (the times
     are their running sums).
 * Values (in SEQs and START_POSE) must be finite and within the joint's Table 3.3 limits
-  (``BY_NAME[name].lower/upper``, inclusive).
+  (``BY_NAME[name].lower/upper``, inclusive), or ``*``: Webots' "not commanded" (None in the
+  model). Under ``linear`` playback (``sim.interpolate``) a ``*`` leaves the joint's target where
+  it was, as Webots does; the other interpolations pass through the value the joint holds there
+  (``Keyframes.q``; ``Keyframes.commanded`` marks the ``*``).
+* GLOBAL_DEF may record the interpolation the motion plays with: ``interp="linear"`` (one of
+  ``sim.interpolate.METHODS``; ``Motion.interp``; absent: the run's choice, ``simple`` by
+  default). A motion read from a Webots ``.motion`` file records ``linear``.
 * Playing: the first played SEQ starts at t = 0 from the start pose (the initial pose with the
   START_POSE joints set to its values), which is itself a via point at t = 0. Each later SEQ
   starts at the last via point of the one before it. A joint that a SEQ does not name holds the
