@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from app.jsonsafe import finite
+from app.jsonsafe import dumps
 
 
 
@@ -69,7 +69,7 @@ class History:
             cur = db.execute(
                 "INSERT INTO jobs (kind, motion, preset, request, state, created) "
                 "VALUES (?, ?, ?, ?, 'queued', ?)",
-                (kind, motion, preset, json.dumps(finite(request)), time.time()))
+                (kind, motion, preset, dumps(request), time.time()))
             return int(cur.lastrowid)
 
     def update(self, job_id: int, **fields: Any) -> None:
@@ -79,7 +79,7 @@ class History:
         unknown = set(fields) - set(_COLUMNS)
         if unknown:
             raise ValueError(f"unknown history columns {sorted(unknown)}")
-        values = [json.dumps(finite(v)) if k in _JSON_COLUMNS and v is not None else v
+        values = [dumps(v) if k in _JSON_COLUMNS and v is not None else v
                   for k, v in fields.items()]
         assignments = ", ".join(f"{k} = ?" for k in fields)
         with self._tx() as db:

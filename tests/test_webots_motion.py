@@ -602,3 +602,16 @@ def test_cli_convert_bad_input_exits_2_and_keeps_the_output(tmp_path):
     done = _cli(str(bad), str(tmp_path / "out.json"))
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "'.json'" in done.stderr
+
+
+def test_an_export_too_big_to_read_back_is_refused_naming_the_limit(tmp_path):
+    """A 100 s walk played simple needs ~3,500 sampled poses for Webots' straight lines; over
+    MAX_FILE_BYTES the export says so (our readers could not read it back) and writes nothing."""
+    walk = read_motion(MOTIONS / "walk.xml")
+    long = Motion(walk.joints, walk.sequences, tuple(walk.play_order()) * 7, robot=walk.robot)
+    out = tmp_path / "long.motion"
+    with pytest.raises(MotionError, match="over the 2000000-byte limit .*as linear"):
+        write_webots_motion(long, out)
+    assert not out.exists()
+    write_webots_motion(long, out, interp="linear")  # its via points alone fit
+    assert read_webots_motion(out).interp == "linear"

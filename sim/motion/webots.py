@@ -99,7 +99,7 @@ from sim.files import atomic_write
 from sim.motion.errors import _error, _quote
 from sim.motion.model import Motion, Sequence
 from sim.motion.validation import MAX_DURATION_S
-from sim.motion.xml_io import _check_size, _read_bounded
+from sim.motion.xml_io import MAX_FILE_BYTES, _check_size, _read_bounded
 from sim.robots import ROBOT_NAMES, RobotSpec, robot_spec
 
 __all__ = [
@@ -517,7 +517,12 @@ def webots_motion_bytes(motion: Motion, *, interp: str | None = None,
         if size > MAX_LINE_BYTES:
             raise _error(source, f"line {number} of the .motion file would be {size} bytes; "
                          f"Webots reads lines of at most {MAX_LINE_BYTES} bytes")
-    return ("\n".join(lines) + "\n").encode("utf-8")
+    data = ("\n".join(lines) + "\n").encode("utf-8")
+    if len(data) > MAX_FILE_BYTES:  # the readers' limit: what we write must read back
+        raise _error(source, f"the .motion file would be {len(data)} bytes ({len(rows)} poses of {method}), over "
+                     f"the {MAX_FILE_BYTES}-byte limit (MAX_FILE_BYTES); export it as linear (its via points "
+                     "alone) or a shorter motion")
+    return data
 
 
 def _whole_milliseconds(motion: Motion, times: list[float]) -> list[int]:
