@@ -115,3 +115,13 @@ def test_the_command_line_loads_no_physics_for_its_help():
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_experiment_takes_a_webots_motion(tmp_path):
+    motion = tmp_path / "hold.motion"
+    motion.write_text("#WEBOTS_MOTION,V1.0,body_joint_1\n00:00:000,a,0\n00:01:000,b,0.05\n")
+    out = _cli("experiment", "--motion", str(motion), "--joints", "back_1", "--iterations", "1", "--json")
+    assert out.returncode == 0, out.stderr
+    result = _strict(out.stdout)
+    assert result["robot"] == "hoap2" and result["spec"]["settings"]["interp"] == "linear"
+    assert result["regular"]["outcome"] == "completed"

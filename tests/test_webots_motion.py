@@ -424,12 +424,15 @@ def test_hoap2_shipped_motions_export_as_we_play_them(tmp_path):
     assert [p.name for p in shipped] == ["stand.xml", "sway.xml", "walk.xml", "walk_tuned.xml"]
     for path in shipped:
         motion = read_motion(path)
-        assert motion.robot == "hoap2" and motion.interp is None
+        assert motion.robot == "hoap2" and motion.interp == ("linear" if "walk" in path.name else None)
         out = tmp_path / "h.motion"
         write_webots_motion(motion, out)
         header = out.read_text().splitlines()[0].split(",")[2:]
         assert len(header) == 25 and header[:len(motion.joints)] == [spec.webots_motors[j] for j in motion.joints]
-        assert _played_alike(motion, out.read_bytes(), "simple") <= EXPORT_TOLERANCE + 1e-6, path.name
+        played = motion.interp or "simple"  # the walks play linear: exported as their own via points
+        assert _played_alike(motion, out.read_bytes(), played) <= EXPORT_TOLERANCE + 1e-6, path.name
+        if played == "linear":
+            assert len(out.read_text().splitlines()) - 1 == len(_keyframes(motion).times)
 
 
 # --------------------------------------------------------------------------------------------
