@@ -1,5 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Made by the gait generator; the exact command is in FIRST_STEP's comment. -->
+<!-- Made by the gait generator; the exact command is in FIRST_STEP's comment. Made before the generator bounded
+     each joint's speed by its motor (sim/gait/ik.py, StepLimit): it is within QRIO's 10 rad/s (peak 8.60 rad/s
+     played with the simple cubic), so it is kept as it was; the command now gives a walk with the same 4 FZMP
+     episodes on flat ground that is less robust to wind and pushes (docs/webots.md). -->
 <GLOBAL_DEF>
   <DEFINE>
     <JOINT_DEF number="0"> back_1 </JOINT_DEF>

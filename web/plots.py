@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.interpolate import Trajectory
 from sim.robots import robot_spec
 from sim.motion import Motion
 
@@ -225,12 +224,13 @@ def iterations_chart(result: Mapping) -> Chart:
 def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
                 interp: str = "simple", dt: float = CURVE_DT) -> Chart:
     """The joint's commanded curve through the whole motion [rad] with SEQ ``seq``'s via points
-    marked (every time that SEQ is played), and via point ``index`` highlighted."""
+    marked (every time that SEQ is played; a ``*``, not commanded, is not marked), and via point
+    ``index`` highlighted."""
     robot = robot_spec(motion.robot)
     if joint not in robot.index:
         raise ValueError(f"unknown joint {joint!r} for robot {robot.name}")
     keys = motion.keyframes(robot.pose())
-    traj = Trajectory(keys.times, keys.q, method=interp)
+    traj = keys.trajectory(interp)
     k = robot.index[joint]
     grid = np.arange(0.0, float(keys.times[-1]) + dt / 2, dt)
     chosen: list[float] = []
@@ -251,7 +251,7 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
     sel = np.full(len(x), np.nan)
     if len(rows):
         at = np.searchsorted(x, marks_t)
-        vias[at] = keys.q[rows, k]
+        vias[at] = np.where(keys.commanded[rows, k], keys.q[rows, k], np.nan)  # a '*' is no mark
         for tc in chosen:
             j = int(np.searchsorted(x, tc))
             sel[j] = curve[j]
