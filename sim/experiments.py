@@ -87,10 +87,12 @@ PRESETS_BY_ROBOT: dict[str, dict[str, Preset]] = {
                    Push(start_s=3.3, body="body", force=(5.94, 0.0, 0.0), duration_s=0.2)),
     # HOAP-2: the thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first
     # FZMP episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md).
-    # Its push: 11.63 N backwards for 0.2 s in the second step (1.2 x the weakest that fells it
-    # then; its waist leans forward only, so a backward push is the one it can answer).
+    # Its push: 14.81 N backwards for 0.2 s in the second step (1.2 x 12.34 N, the weakest that
+    # fells it then on the Webots-like servo, bisected 2026-12-18; before the servo it was 11.63 N,
+    # which the walk now takes; its waist leans forward only, so a backward push is the one it can
+    # answer).
     "hoap2": _roles("hoap2", 0.2, 6.5, "27 -> 4-5 (at 0.2 N)",
-                    Push(start_s=3.28, body="body", force=(-11.63, 0.0, 0.0), duration_s=0.2)),
+                    Push(start_s=3.28, body="body", force=(-14.81, 0.0, 0.0), duration_s=0.2)),
 }
 
 

@@ -35,6 +35,7 @@ from sim.checks import SpecError
 from sim.counterbalance import CorrectionConfig
 from sim.counterbalance.loop import TILT_SLACK_DEG, better
 from sim.environment import Environment, Push
+from sim.motion import read_motion
 from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.runner import Summary
 from sim.spec import RunSpec
@@ -141,7 +142,15 @@ def _expand(group: Mapping[str, Any], base: Mapping[str, Any], where: str) -> li
     joints = group.get("joints")
     joints = tuple(j.strip() for j in joints.split(",")) if isinstance(joints, str) else tuple(
         joints or desc.role("torso"))
-    settings = CorrectionConfig().with_changes({**base, **dict(group.get("settings", {})), "joints": joints})
+    # played with the interpolation the walk records (HOAP-2's: linear, as Webots plays them)
+    if motion is not None:
+        path = MOTIONS / desc.walk_files / motion
+        recorded = read_motion(path).interp if path.is_file() else None
+    else:
+        recorded = {**desc.gait, **dict(gait or {})}.get("interp")
+    interp = {"interp": recorded} if recorded and "interp" not in base else {}
+    settings = CorrectionConfig().with_changes({**base, **interp, **dict(group.get("settings", {})),
+                                                "joints": joints})
     fixed = {"wind": tuple(float(v) for v in group.get("wind", (0.0, 0.0, 0.0))),
              "wind_mode": group.get("wind_mode", "force"), "slope": float(group.get("slope", 0.0)),
              "pushes": tuple(_push(p, name) for p in group.get("pushes", ()) if "pushes" not in varied)}

@@ -158,7 +158,11 @@ def _walk(gait_json: str, robot: str = "qrio"):
     from sim.gait.generator import make_walk
     from sim.gait.plan import GaitParams
 
-    return make_walk(GaitParams(**json.loads(gait_json)), robot).motion
+    from sim.robots import robot_spec
+
+    # the robot's own gait defaults (HOAP-2's foot spacing, CoM height, linear playback) under
+    # the cell's parameters
+    return make_walk(GaitParams(**{**robot_spec(robot).gait, **json.loads(gait_json)}), robot).motion
 
 
 def run_cell(kind: str, spec: dict, gait: dict | None, motion_xml: str) -> dict:

@@ -195,9 +195,10 @@ def test_the_sole_tilt_matches_a_posed_tilt(robot, tilt_deg):
 
 def test_hoap2_standing_on_both_heels_rear_edges_is_on_an_edge_in_both_engines():
     """HOAP-2 in exp4-strong's 6.5 N head wind rocks back onto both heels at the start of its walk
-    (0.06-0.34 s): both feet loaded, the soles tilted about a degree, the bearing contacts within
-    a fraction of a millimetre of one line across both heels. With ``line_tol`` that is an edge
-    (the robot can rotate about it), in both engines alike; the exact test saw an area."""
+    (0.054-0.242 s on the Webots-like servo): both feet loaded, the soles tilted about half a
+    degree, the bearing contacts within a fraction of a millimetre of one line across both heels.
+    With ``line_tol`` that is an edge (the robot can rotate about it), in both engines alike; the
+    exact test saw an area."""
     from dataclasses import replace
 
     from sim.experiments import preset
@@ -210,10 +211,10 @@ def test_hoap2_standing_on_both_heels_rear_edges_is_on_an_edge_in_both_engines()
     fast, ref = run(motion, config, engine="rollout"), run(motion, config, engine="step")
     assert np.array_equal(fast.trace.edge, ref.trace.edge) and fast.summary == ref.summary
     tr = fast.trace
-    stand = (tr.t >= 0.06) & (tr.t <= 0.34)
+    stand = (tr.t >= 0.06) & (tr.t <= 0.24)
     assert tr.edge[stand].mean() > 0.95
     assert (tr.foot_force[stand] > 10.0).all()  # both feet bear the robot
-    assert tr.sole_tilt[stand].max() > 0.8  # rocked back onto the heels
+    assert tr.sole_tilt[stand].max() > 0.4  # rocked back onto the heels
     exact = run(motion, replace(config, balance=BalanceConfig(line_tol=0.0)))
     assert not exact.trace.edge[stand].any()
-    assert fast.summary.edge_time_s > exact.summary.edge_time_s + 0.25
+    assert fast.summary.edge_time_s > exact.summary.edge_time_s + 0.15

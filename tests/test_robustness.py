@@ -92,7 +92,7 @@ def test_outcomes_read_the_targets_and_the_judge():
 
 
 # The fast subset: the two walks issue 25 found the loop no longer rescued, a push and a slope.
-SUBSET = ("qrio side -1.2 N", "qrio walk.xml side +0.8 N", "qrio slope -0.05 rad", "hoap2 push backward 11 N at 4.2 s")
+SUBSET = ("qrio side -1.2 N", "qrio walk.xml side +0.8 N", "qrio slope -0.05 rad", "hoap2 push backward 14.8 N at 3.2 s")
 
 
 @pytest.mark.parametrize("name", SUBSET)
