@@ -9,7 +9,12 @@ from app.errors import PreconditionFailed
 
 def etag_of(raw: bytes) -> str:
     """Strong ETag of a motion file's bytes."""
-    return '"' + hashlib.sha256(raw).hexdigest()[:32] + '"'
+    return etag_of_digest(hashlib.sha256(raw))
+
+
+def etag_of_digest(digest) -> str:
+    """``etag_of`` from the SHA-256 of the bytes (a ``hashlib`` object fed block by block)."""
+    return '"' + digest.hexdigest()[:32] + '"'
 
 
 def _tags(header: str) -> list[str]:

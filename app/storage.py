@@ -32,6 +32,7 @@ The run history is ``app.history``; JSON-safe numbers are ``app.jsonsafe``.
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import json
 import os
 import re
@@ -50,7 +51,7 @@ from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
 from app.errors import Conflict, InvalidInput, NotFound, TooLarge, WorkspaceBusy
 from app.history import History
 from app.jsonsafe import finite
-from app.preconditions import check_preconditions, etag_of
+from app.preconditions import check_preconditions, etag_of, etag_of_digest
 
 TEMPLATES_DIR = Path(__file__).resolve().parents[1] / "motions"
 """The shipped motions (templates), never written."""
@@ -239,22 +240,30 @@ class Storage:
         has_template = self._template_path(name).is_file()
         for origin, path in (("workspace", self._workspace_path(name)),
                              ("template", self._template_path(name))):
-            raw = _read_bounded(path, name)
-            if raw is not None:
+            try:
+                raw = _read_bounded(path, name)
+                if raw is None:
+                    continue
                 motion = parse_motion(raw, source=name)
-                return StoredMotion(name, origin, has_template, motion, raw, etag_of(raw))
+            except MotionError as exc:
+                # the file exists but cannot be served: its ETag still names it, so that a
+                # client can overwrite or delete it with If-Match (``app.api.deps`` sends it)
+                exc.etag = _file_etag(path)
+                raise
+            return StoredMotion(name, origin, has_template, motion, raw, etag_of(raw))
         raise NotFound(f"motion {name!r} not found")
 
     def current_etag(self, name: str) -> str | None:
         """ETag of the file served as ``name`` (workspace, else template), None if neither exists.
 
-        The file is hashed, not parsed, so even an unreadable motion can be overwritten.
+        The file is hashed, not parsed, and whatever its size, so even a motion no read accepts
+        (too large, invalid) can be overwritten or deleted.
         """
         check_name(name)
         for path in (self._workspace_path(name), self._template_path(name)):
-            raw = _read_bounded(path, name)
-            if raw is not None:
-                return etag_of(raw)
+            etag = _file_etag(path)
+            if etag is not None:
+                return etag
         return None
 
     def save_motion(self, name: str, motion: Motion, *, if_match: str | None = None,
@@ -280,8 +289,10 @@ class Storage:
         """Read, change and write ``name`` under the lock, so concurrent edits cannot interleave."""
         with self._lock:
             current = self.read_motion(name)
-            check_preconditions(current.etag, if_match=if_match, what=f"motion {name!r}")
+            # the change is checked first (a bad SEQ or index is 422 whatever the If-Match): RFC
+            # 9110 evaluates preconditions after the request's own checks
             changed = change(current.motion)
+            check_preconditions(current.etag, if_match=if_match, what=f"motion {name!r}")
             stored, _ = self._write(name, motion_to_bytes(changed), changed, None, None)
             return stored
 
@@ -298,22 +309,30 @@ class Storage:
     def delete_motion(self, name: str, *, if_match: str | None = None) -> bool:
         """Remove the workspace file of ``name``. Returns whether a template remains under it.
 
+        The file is hashed, not read as a motion, so any file there goes, whatever its size or
+        content.
+
         Raises:
             NotFound: no workspace file (templates cannot be deleted).
         """
+        check_name(name)
         with self._lock:
-            current = self.read_motion(name)
-            if current.origin != "workspace":
-                raise NotFound(f"motion {name!r} has no workspace file to delete (templates are "
-                               "never deleted)")
-            check_preconditions(current.etag, if_match=if_match, what=f"motion {name!r}")
+            has_template = self._template_path(name).is_file()
+            etag = _file_etag(self._workspace_path(name))
+            if etag is None:
+                if has_template:
+                    raise NotFound(f"motion {name!r} has no workspace file to delete (templates are "
+                                   "never deleted)")
+                raise NotFound(f"motion {name!r} not found")
+            check_preconditions(etag, if_match=if_match, what=f"motion {name!r}")
             self._workspace_path(name).unlink()
             files.fsync_directory(self.motions_dir)
-            return current.has_template
+            return has_template
 
     def _write(self, name: str, raw: bytes, motion: Motion, if_match: str | None,
                if_none_match: str | None) -> tuple[StoredMotion, bool]:
         check_name(name)
+        check_stored_size(name, raw, motion)  # before the lock and before anything is written
         with self._lock:
             current = self.current_etag(name)
             check_preconditions(current, if_match=if_match, if_none_match=if_none_match,
@@ -355,6 +374,55 @@ class Storage:
         if name not in recorded or not path.is_file():
             raise NotFound(f"job {job_id} has no file {name!r} (files: {', '.join(recorded) or 'none'})")
         return path
+
+
+def check_stored_size(name: str, raw: bytes, motion: Motion) -> None:
+    """TooLarge (413) unless what would be stored can be read back and sent back: the file's
+    bytes and the motion's Webots export (``GET .../webots``) both within ``MAX_FILE_BYTES``, the
+    limit of every read and every upload. A serialization can be several times its source (a
+    Webots file's ``*`` become values; repeats are unrolled in an export), so the bytes written
+    are what is checked, not the request's."""
+    if len(raw) > MAX_FILE_BYTES:
+        raise TooLarge(f"motion {name!r} would be stored as {len(raw)} bytes of XML, over the "
+                       f"{MAX_FILE_BYTES}-byte limit of every read (MAX_FILE_BYTES); nothing was written")
+    from sim.motion.webots import webots_motion_bytes
+
+    if _webots_bound(motion) <= MAX_FILE_BYTES:
+        return  # the export's longest possible size fits: no need to make it
+    try:
+        size = len(webots_motion_bytes(motion))
+    except MotionError:  # a motion Webots cannot express (e.g. sub-millisecond times): no export
+        return
+    if size > MAX_FILE_BYTES:
+        raise TooLarge(f"motion {name!r}: its Webots export would be {size} bytes, over the "
+                       f"{MAX_FILE_BYTES}-byte upload limit, so it could not be uploaded again; "
+                       "nothing was written")
+
+
+def _webots_bound(motion: Motion) -> int:
+    """The most bytes ``webots_motion_bytes(motion)`` can be: a line per keyframe (the start
+    pose and every played via point, repeats unrolled), each at most a time, a pose name and a
+    ``repr`` float (<= 24 characters) per joint, under a header of motor names (<= 64 each)."""
+    points = {s.id: s.n_points for s in motion.sequences}
+    rows = 1 + sum(item.repeat * points.get(item.seq, 0) for item in motion.play_order())
+    joints = len(motion.joints)
+    return 64 * (joints + 2) + rows * (len(f"99:59:999,Pose{rows},") + 25 * joints + 1)
+
+
+def _file_etag(path: Path) -> str | None:
+    """``etag_of`` the bytes of a regular file, read in blocks (any size); None if there is none."""
+    try:
+        with open(path, "rb") as handle:
+            if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
+                return None
+            digest = hashlib.sha256()
+            while block := handle.read(1 << 20):
+                digest.update(block)
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
+        return None
+    except OSError as exc:
+        raise MotionError(f"{path.stem}: cannot read file: {exc.strerror or exc}") from None
+    return etag_of_digest(digest)
 
 
 def _read_bounded(path: Path, name: str) -> bytes | None:

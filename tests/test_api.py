@@ -17,8 +17,9 @@ from sim.motion import MAX_FILE_BYTES, parse_motion
 
 from app.main import create_app
 from app.history import History
-from tests.test_api_support import (read_events, LONG, SHORT, SUMMARY_KEYS, TEMPLATES, hold_motion, wait_for,
-                                    wait_job, wait_running)
+from tests.test_api_support import (read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
+                                    compact_motion_xml, hold_motion, repeated_motion_xml,
+                                    starred_webots_motion, wait_for, wait_job, wait_running)
 
 
 def _digest(path) -> str:
@@ -264,6 +265,99 @@ def test_bodies_over_the_limit_are_413(client):
                    headers={"Content-Type": "application/json"})
     assert r.status_code == 413
     assert client.get("/api/motions/huge").status_code == 404
+
+
+# -- what is stored can be read back: every write checks the bytes it will store --------------------
+
+
+def _unchanged(client, name: str, etag: str | None) -> None:
+    """``name`` is as it was: its ETag ``etag``, or still absent (None)."""
+    r = client.get(f"/api/motions/{name}")
+    assert (r.status_code == 404) if etag is None else (r.headers["etag"] == etag), r.status_code
+
+
+def test_a_json_put_whose_xml_is_over_the_limit_is_413_and_stores_nothing(client):
+    body = {"joints": list(QRIO_JOINTS), "sequences": [{
+        "id": "S", "times": [round(0.0005 * (k + 1), 6) for k in range(25_000)],
+        "values": {j: [0] * 25_000 for j in QRIO_JOINTS}}]}
+    sent = len(__import__("json").dumps(body))
+    assert sent < MAX_FILE_BYTES  # the request fits; the file it would make does not
+    stand = client.get("/api/motions/stand").headers["etag"]
+    r = client.put("/api/motions/stand", json=body)
+    assert r.status_code == 413, r.text
+    assert "would be stored as 2368" in r.json()["detail"] and "nothing was written" in r.json()["detail"]
+    _unchanged(client, "stand", stand)
+    assert client.post("/api/jobs", json={"kind": "regular", "motion": "stand"}).status_code == 202
+
+
+def test_an_xml_put_whose_webots_export_is_over_the_limit_is_413(client):
+    raw = repeated_motion_xml()  # 4 kB, 100,000 lines as a .motion
+    r = client.put("/api/motions/repeated/xml", content=raw)
+    assert r.status_code == 413, r.text
+    assert "Webots export would be 2388947 bytes" in r.json()["detail"]
+    _unchanged(client, "repeated", None)
+    fewer = raw.replace(b'repeat="200"', b'repeat="20"')
+    assert client.put("/api/motions/repeated/xml", content=fewer).status_code == 201
+    down = client.get("/api/motions/repeated/webots")
+    assert down.status_code == 200 and len(down.content) < MAX_FILE_BYTES
+    assert client.put("/api/motions/repeated_again/webots", content=down.content).status_code == 201
+    assert client.delete("/api/motions/repeated").status_code == 200
+    assert client.delete("/api/motions/repeated_again").status_code == 200
+
+
+def test_a_webots_put_whose_xml_is_over_the_limit_is_413(client):
+    raw = starred_webots_motion()  # the issue's 1.97 MB upload: 11.2 MB as XML
+    assert len(raw) < MAX_FILE_BYTES
+    r = client.put("/api/motions/p/webots", content=raw)
+    assert r.status_code == 413, r.text
+    assert "would be stored as 11182238 bytes of XML" in r.json()["detail"]
+    _unchanged(client, "p", None)
+    assert client.delete("/api/motions/p").status_code == 404
+
+
+def test_an_edit_that_grows_a_motion_over_the_limit_is_413_and_changes_nothing(client):
+    up = client.put("/api/motions/compact/xml", content=compact_motion_xml(25_000))  # 1.27 MB as sent
+    assert up.status_code == 201, up.text
+    etag = up.headers["etag"]
+    patch = client.patch("/api/motions/compact/sequences/S/joints/back_1/points/0", json={"value": 0.1},
+                         headers={"If-Match": etag})
+    assert patch.status_code == 413 and "would be stored as 2368" in patch.json()["detail"], patch.text
+    _unchanged(client, "compact", etag)
+    point = client.post("/api/motions/compact/sequences/S/points", json={"time": 0.00025})
+    assert point.status_code == 413 and "would be stored as" in point.json()["detail"], point.text
+    _unchanged(client, "compact", etag)
+    removed = client.delete("/api/motions/compact/sequences/S/points/0")
+    assert removed.status_code == 413, removed.text
+    _unchanged(client, "compact", etag)
+    assert client.delete("/api/motions/compact", headers={"If-Match": etag}).status_code == 200
+
+
+def test_a_copy_is_checked_like_any_write(client):
+    # a file put there by hand (or by an older server): readable, but its export too large
+    (client.workspace / "motions" / "by_hand.xml").write_bytes(repeated_motion_xml())
+    r = client.post("/api/motions/by_hand/copy", json={"to": "by_hand_copy"})
+    assert r.status_code == 413 and "Webots export" in r.json()["detail"], r.text
+    _unchanged(client, "by_hand_copy", None)
+    assert client.delete("/api/motions/by_hand").status_code == 200
+
+
+def test_a_stored_file_no_read_accepts_is_still_deleted_and_overwritten_by_its_etag(client):
+    path = client.workspace / "motions" / "stand.xml"
+    path.write_bytes(compact_motion_xml(25_000).replace(b"> 0", b">  0") * 2)  # 2.5 MB, not XML either
+    for url in ("/api/motions/stand", "/api/motions/stand/xml"):
+        r = client.get(url)
+        assert r.status_code == 422 and "over the 2000000-byte limit" in r.json()["detail"]
+    etag = client.get("/api/motions/stand").headers["etag"]
+    assert etag == '"' + hashlib.sha256(path.read_bytes()).hexdigest()[:32] + '"'
+    stale = client.delete("/api/motions/stand", headers={"If-Match": '"0"'})
+    assert stale.status_code == 412 and path.exists()
+    body = client.get("/api/motions/sway").json()
+    put = client.put("/api/motions/stand", json=body, headers={"If-Match": etag})
+    assert put.status_code == 200 and put.json()["sequences"] == body["sequences"], put.text
+    path.write_bytes(b"x" * (3 * MAX_FILE_BYTES))
+    gone = client.delete("/api/motions/stand", headers={"If-Match": client.get("/api/motions/stand").headers["etag"]})
+    assert gone.status_code == 200 and gone.json() == {"name": "stand", "deleted": True, "template": True}
+    assert client.get("/api/motions/stand").json()["origin"] == "template"
 
 
 # -- settings, environment, session --------------------------------------------------------------

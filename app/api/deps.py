@@ -27,10 +27,15 @@ STATUS: tuple[tuple[type[Exception], int], ...] = (
 
 
 def http_error(exc: Exception) -> HTTPException:
-    """The HTTP error for a domain error: its status and its one-line message as ``detail``."""
+    """The HTTP error for a domain error: its status and its one-line message as ``detail``
+    (with the file's ``ETag`` when a stored motion cannot be read: it can still be overwritten or
+    deleted with If-Match)."""
     for cls, status in STATUS:
         if isinstance(exc, cls):
             headers = {"Retry-After": "5"} if status == 429 else None
+            etag = getattr(exc, "etag", None)
+            if isinstance(etag, str):
+                headers = {**(headers or {}), "ETag": etag}
             return HTTPException(status_code=status, detail=str(exc), headers=headers)
     return HTTPException(status_code=500, detail=f"{type(exc).__name__}: {exc}")
 
