@@ -30,6 +30,8 @@ class JobContext:
         run_progress: A ``sim.runner.Progress`` (``(fraction, episodes)``) that reports the
             progress of a job's single run.
         options: The kind's own parameters from the job's record (a sweep's axes).
+        should_stop: True once the job is to stop (cancelled, or the server stopping), for work
+            that waits rather than reports (a sweep waiting on its cells' processes).
     """
 
     out_dir: Path
@@ -37,6 +39,7 @@ class JobContext:
     monitor: Monitor | None = None
     run_progress: Callable[[float, int], None] | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
+    should_stop: Callable[[], bool] = field(default=lambda: False)
 
 
 @dataclass
@@ -118,13 +121,25 @@ def sweep_of(spec: RunSpec, motion_xml: str, options: Mapping[str, Any]):
             values = tuple(tuple(v) if isinstance(v, (list, tuple)) else tuple(str(v).split(",")) for v in values)
         out.append(sw.Axis(name, tuple(values)))
     sweep = sw.Sweep(kind=options.get("kind", "regular"), base=spec, axes=tuple(out), motion_xml=motion_xml)
-    if len(sweep.cells()) > MAX_SWEEP_CELLS:
-        raise SpecError(f"sweep.axes: {len(sweep.cells())} cells; a job sweeps at most {MAX_SWEEP_CELLS}",
+    # the size is the product of the axes' lengths, known before a cell is built (building and
+    # checking 10^6 cells to count them cost minutes of the server's CPU)
+    if sweep.size > MAX_SWEEP_CELLS:
+        shape = " x ".join(str(n) for n in sweep.shape)
+        raise SpecError(f"sweep.axes: {shape} = {sweep.size} cells; a job sweeps at most {MAX_SWEEP_CELLS}",
                         field="sweep.axes")
+    sweep.cells()  # every cell's spec is checked (SpecError naming the field), at most 100 of them
     return sweep
 
 
 MAX_SWEEP_CELLS = 100
+
+
+def sweep_workers(sweep) -> int:
+    """The cell processes a sweep job runs at once: one per core, fewer if the memory available
+    would not hold that many of its cells (``app.sweep_backends.memory_workers``)."""
+    from app.sweep_backends import cell_bytes, memory_workers
+
+    return memory_workers(cell_bytes(sweep.kind, sweep.longest_s()))
 
 
 def run_sweep(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
@@ -143,8 +158,13 @@ def run_sweep(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
         done = sum(r["status"] == "done" for r in rows)
         ctx.progress(len(rows) / len(cells), iteration=len(rows), fzmp_count=len(rows) - done)
 
-    # the sweep's folder is the job's: sweep.json, journal.jsonl, results.csv and .parquet
-    rows, _ = execute(sweep, cells, ctx.out_dir, LocalBackend(), log=_Quiet(), on_row=tick)
+    # the sweep's folder is the job's: sweep.json, journal.jsonl, results.csv and .parquet; a
+    # cancel ends the running cells at once (the job's worker goes on to the next job)
+    backend = LocalBackend(sweep_workers(sweep))
+    rows, complete = execute(sweep, cells, ctx.out_dir, backend, log=_Quiet(), on_row=tick,
+                             should_stop=ctx.should_stop)
+    if not complete:
+        ctx.progress(len(rows) / len(cells))  # raises JobCancelled: the job was stopped
     if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
         from app.sweep_figures import robustness_map
 

@@ -1,11 +1,18 @@
 """Where a sweep's cells run: this machine's cores (``local``) or a Ray cluster (``ray``), behind
 one map function.
 
-``backend.map(tasks, on_result)`` runs ``sim.sweep.run_cell(*args)`` for every (key, args) task
-and calls ``on_result(key, result, error)`` from the caller's thread as each one ends (``error``
-is None or one line saying why it failed). A task whose worker dies (a crash, not an exception)
-is run once more on a fresh worker, then reported as failed; an exception fails it at once (the
-cell is deterministic: it would fail again). The sweep goes on either way.
+``backend.map(tasks, on_result, should_stop=None)`` runs ``sim.sweep.run_cell(*args)`` for every
+(key, args) task and calls ``on_result(key, result, error)`` from the caller's thread as each one
+ends (``error`` is None or one line saying why it failed). A task whose worker dies (a crash, not
+an exception) is run once more on a fresh worker, then reported as failed; an exception fails it
+at once (the cell is deterministic: it would fail again). The sweep goes on either way. It
+returns True once every task has ended, False if ``should_stop()`` (asked every ``POLL_S``)
+said to stop: then the running cells are ended at once, mid-cell, and the others never start.
+
+Cells end with what runs them: a local worker process watches its parent as the job worker does
+(``app.worker``) and ends within ``PARENT_CHECK_S`` when it is gone (a killed job worker, a
+stopped server), ignores Ctrl-C (the sweep that started it stops it: a cell's traceback in the
+log is no news) and leaves quietly if nobody reads its result any more.
 """
 
 from __future__ import annotations
@@ -13,15 +20,25 @@ from __future__ import annotations
 import os
 import pickle
 import select
+import signal
 import struct
 import subprocess
 import sys
+import threading
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
 
 Task = tuple[str, tuple]
 OnResult = Callable[[str, Any, "str | None"], None]
+ShouldStop = Callable[[], bool]
+
+POLL_S = 0.1
+"""How often a map asks ``should_stop`` and looks at its workers [s] (a cancel reaches a running
+cell within about this)."""
+PARENT_CHECK_S = 0.25
+"""How often a cell process checks that its parent is alive [s]."""
 
 
 def _call(target: str, args: tuple) -> Any:
@@ -48,24 +65,38 @@ def _recv(fh):
     return pickle.loads(data)
 
 
+def _watch_parent(ppid: int) -> None:
+    """End this process at once when the process that started it is gone (its parent changes)."""
+    while True:
+        time.sleep(PARENT_CHECK_S)
+        if os.getppid() != ppid:
+            os._exit(0)  # nobody reads the result: nothing to flush or keep
+
+
 def serve(target: str) -> None:
     """A local worker's loop (``python -m app.sweep_backends TARGET``): run each task read from
     stdin, write (key, result, error) to stdout."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle: it ends us
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), name="parent-watch", daemon=True).start()
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # what the cells print must not corrupt the results' stream
     while True:
         try:
             msg = _recv(inp)
-        except EOFError:
+        except (EOFError, OSError):
             return
         if msg is None:
             return
         key, args = msg
         try:
-            _send(out, (key, _call(target, args), None))
+            reply = (key, _call(target, args), None)
         except Exception as exc:  # reported as the cell's failure, the worker goes on
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-            _send(out, (key, None, last))
+            reply = (key, None, last)
+        try:
+            _send(out, reply)
+        except (BrokenPipeError, OSError):  # the sweep has stopped: leave without a traceback
+            os._exit(0)
 
 
 class _Worker:
@@ -84,38 +115,107 @@ class _Worker:
         return self.proc.stdout.fileno()
 
     def stop(self) -> None:
+        """End the process: an idle one is told to (it leaves at once), a busy one's cell is
+        abandoned (SIGTERM now, SIGKILL if it has not gone within a second)."""
+        if self.task is not None:
+            self.proc.terminate()
+        else:
+            try:
+                _send(self.proc.stdin, None)
+            except (OSError, ValueError):
+                pass
+        for stream in (self.proc.stdin, self.proc.stdout):
+            try:
+                stream.close()
+            except (OSError, ValueError):
+                pass
         try:
-            _send(self.proc.stdin, None)
-            self.proc.stdin.close()
-        except (OSError, ValueError):
-            pass
-        try:
-            self.proc.wait(timeout=5)
+            self.proc.wait(timeout=1.0)
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+
+
+CELL_BASE_BYTES = 200_000_000
+"""Memory of a cell process before its cell [bytes]: Python with MuJoCo, numpy and the
+simulation imported (190 MB of resident memory measured)."""
+CELL_STEP_BYTES = {"regular": 3_000, "experiment": 8_000}
+"""Memory a cell adds per physics step of its motion [bytes]: a run keeps its whole trace, and an
+experiment several runs at once (measured, peak resident: a 60 s hold's regular run +136 MB,
+walk.xml's experiment +100 MB for 13,500 steps)."""
+MEMORY_SHARE = 0.8
+"""The share of the memory available that a sweep's cells may take together."""
+
+
+def cell_bytes(kind: str, duration_s: float, *, step_s: float = 0.001, settle_s: float = 1.0) -> int:
+    """The most memory one cell of ``kind`` playing ``duration_s`` of motion takes [bytes]."""
+    steps = (max(0.0, float(duration_s)) + settle_s) / step_s
+    return int(CELL_BASE_BYTES + steps * CELL_STEP_BYTES.get(kind, CELL_STEP_BYTES["experiment"]))
+
+
+def available_bytes() -> int | None:
+    """Memory this process may still use [bytes]: the kernel's MemAvailable, within the cgroup's
+    limit if one is set (None if neither can be read)."""
+    found: list[int] = []
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    found.append(int(line.split()[1]) * 1024)
+    except OSError:
+        pass
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            limit = fh.read().strip()
+        with open("/sys/fs/cgroup/memory.current") as fh:
+            used = int(fh.read().strip())
+        if limit != "max":
+            found.append(max(0, int(limit) - used))
+    except (OSError, ValueError):
+        pass
+    return min(found) if found else None
+
+
+def memory_workers(per_cell: int, *, cores: int | None = None, available: int | None = None) -> int:
+    """Worker processes for cells of ``per_cell`` bytes each: one per core, fewer if their memory
+    together would pass ``MEMORY_SHARE`` of what is available; at least one."""
+    cores = int(cores or len(os.sched_getaffinity(0)))
+    available = available_bytes() if available is None else available
+    if available is None or per_cell <= 0:
+        return max(1, cores)
+    return max(1, min(cores, int(MEMORY_SHARE * available // per_cell)))
 
 
 class LocalBackend:
     """Worker processes on this machine, one task at a time each.
 
     Args:
-        workers: Processes (default: every core).
+        workers: Processes (default: every core, as many as the memory available holds cells of
+            ``cell_memory`` bytes, ``memory_workers``).
         target: ``module:function`` each task calls (``sim.sweep:run_cell``).
+        cell_memory: The most memory one task takes [bytes] (``cell_bytes``); None: not known.
     """
 
     name = "local"
 
-    def __init__(self, workers: int | None = None, target: str = "sim.sweep:run_cell") -> None:
-        self.workers = max(1, int(workers or len(os.sched_getaffinity(0))))
+    def __init__(self, workers: int | None = None, target: str = "sim.sweep:run_cell", *,
+                 cell_memory: int | None = None) -> None:
+        if workers:
+            self.workers = max(1, int(workers))
+        elif cell_memory:
+            self.workers = memory_workers(int(cell_memory))
+        else:
+            self.workers = max(1, len(os.sched_getaffinity(0)))
         self.target = target
 
-    def map(self, tasks: Sequence[Task], on_result: OnResult) -> None:
+    def map(self, tasks: Sequence[Task], on_result: OnResult, should_stop: ShouldStop | None = None) -> bool:
         pending = list(tasks)[::-1]  # popped from the end: in order
         tries: dict[str, int] = {}
         workers = [_Worker(self.target) for _ in range(min(self.workers, len(pending)))]
         try:
             while pending or any(w.task is not None for w in workers):
+                if should_stop is not None and should_stop():
+                    return False  # the workers (and their cells) end in ``finally``
                 for w in workers:
                     if w.task is None and pending:
                         w.task = pending.pop()
@@ -125,7 +225,7 @@ class LocalBackend:
                         except (BrokenPipeError, OSError):
                             pass  # it died: seen below
                 busy = [w for w in workers if w.task is not None]
-                ready, _, _ = select.select(busy, [], [], 1.0)
+                ready, _, _ = select.select(busy, [], [], POLL_S)
                 for k, w in enumerate(workers):
                     if w.task is None or (w not in ready and w.proc.poll() is None):
                         continue
@@ -142,6 +242,7 @@ class LocalBackend:
                         continue
                     w.task = None
                     on_result(key, result, error)
+            return True
         finally:
             for w in workers:
                 w.stop()
@@ -175,13 +276,19 @@ class RayBackend:
                     raise
                 ray.init(runtime_env=env, log_to_driver=False, include_dashboard=False)  # start one here
 
-    def map(self, tasks: Sequence[Task], on_result: OnResult) -> None:
+    def map(self, tasks: Sequence[Task], on_result: OnResult, should_stop: ShouldStop | None = None) -> bool:
         ray = self._ray
         remote = ray.remote(max_retries=1, retry_exceptions=False)(_call)
         refs = {remote.remote(self.target, args): key for key, args in tasks}
         waiting = list(refs)
         while waiting:
-            ready, waiting = ray.wait(waiting, num_returns=1)
+            if should_stop is not None and should_stop():
+                for ref in waiting:
+                    ray.cancel(ref, force=True)
+                return False
+            ready, waiting = ray.wait(waiting, num_returns=1, timeout=POLL_S)
+            if not ready:
+                continue
             ref = ready[0]
             key = refs[ref]
             try:
@@ -193,13 +300,14 @@ class RayBackend:
                 on_result(key, None, "the worker died twice")
             except ray.exceptions.RayError as exc:
                 on_result(key, None, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+        return True
 
 
 def backend(name: str, *, workers: int | None = None, address: str = "auto",
-            target: str = "sim.sweep:run_cell"):
+            target: str = "sim.sweep:run_cell", cell_memory: int | None = None):
     """The backend called ``name`` ("local" or "ray")."""
     if name == "local":
-        return LocalBackend(workers, target)
+        return LocalBackend(workers, target, cell_memory=cell_memory)
     if name == "ray":
         return RayBackend(address, target)
     raise ValueError(f"unknown backend {name!r}; choose local or ray")

@@ -192,11 +192,12 @@ def definition(sweep: sw.Sweep) -> dict:
 
 
 def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
-            on_row=None) -> tuple[list[dict], bool]:
+            on_row=None, should_stop=None) -> tuple[list[dict], bool]:
     """Run the cells not yet done in ``out``'s journal on ``backend``; returns (rows in grid order,
-    whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept.
-    ``on_row(rows)`` is told the rows so far (grid order) after each cell; what it raises stops
-    the sweep as Ctrl-C does, and is raised again."""
+    whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept, the
+    running ones end at once. ``on_row(rows)`` is told the rows so far (grid order) after each
+    cell; what it raises stops the sweep as Ctrl-C does, and is raised again. ``should_stop()``
+    (asked several times a second, ``app.sweep_backends.POLL_S``) stops it too, mid-cell."""
     from app.sweep_store import SweepStore
 
     store = SweepStore(out, definition(sweep))
@@ -228,7 +229,10 @@ def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
     complete = True
     try:
         print("\r" + tally.line(), end="", file=log, flush=True)
-        backend.map(tasks, on_result)
+        if should_stop is None:
+            backend.map(tasks, on_result)  # a backend of the plain interface
+        else:
+            complete = backend.map(tasks, on_result, should_stop) is not False
     except KeyboardInterrupt:
         complete = False
     finally:
@@ -272,12 +276,17 @@ def run(args: argparse.Namespace, usage_error) -> int:
     out = Path(opt["out"]) if opt["out"] else Path("workspace") / "sweeps" / hashlib.sha256(
         json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
     try:
+        from app.sweep_backends import cell_bytes
+
+        per_cell = cell_bytes(sweep.kind, sweep.longest_s())
         backend = make_backend(opt["backend"] or "local", workers=opt["workers"],
-                               address=opt["ray_address"] or "auto")
+                               address=opt["ray_address"] or "auto", cell_memory=per_cell)
     except RuntimeError as exc:
         raise usage_error(str(exc)) from None
+    workers = (f" ({backend.workers} workers, up to {per_cell / 1e6:.0f} MB a cell)"
+               if backend.name == "local" else "")
     print(f"sweep: {len(cells)} cells ({' x '.join(str(n) for n in sweep.shape) or '1'}), kind {sweep.kind}, "
-          f"backend {backend.name}, folder {out}", file=sys.stderr)
+          f"backend {backend.name}{workers}, folder {out}", file=sys.stderr)
     previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops it as Ctrl-C does
     try:
         rows, complete = execute(sweep, cells, out, backend)

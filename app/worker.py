@@ -242,7 +242,7 @@ def execute(task: dict, emit: Callable[[dict], None], cancelled: Callable[[], bo
         motion = parse_motion(task["motion_xml"], source=spec.motion, robot=spec.robot)
         ctx = JobContext(out_dir=out, progress=report, monitor=frame_emitter(spec, report),
                          run_progress=lambda fraction, episodes: report(fraction, 0, episodes),
-                         options=options or {})
+                         options=options or {}, should_stop=report.should_stop)
         outcome = kind.run(spec, motion, ctx)
         summary = outcome.summary.to_dict() if outcome.summary is not None else None
         files: list[str] = []  # motion.xml is the server's (written when the job was queued)

@@ -10,7 +10,6 @@ experiment, the actual run's), the iterations and the wall time.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 import time
@@ -21,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from sim.checks import SpecError
-from sim.environment import Environment
 from sim.spec import RunSpec
 
 KINDS = ("regular", "experiment")
@@ -109,35 +107,72 @@ class Sweep:
     def shape(self) -> tuple[int, ...]:
         return tuple(len(a.values) for a in self.axes)
 
+    @property
+    def grid_size(self) -> int:
+        """Cells in the whole grid: the product of the axes' lengths (nothing is built)."""
+        return math.prod(self.shape)
+
+    @property
+    def size(self) -> int:
+        """Cells this sweep runs (the sample's, or the whole grid's), known before any is built:
+        what a limit on a sweep's work is checked against."""
+        return self.grid_size if self.sample is None else min(self.sample, self.grid_size)
+
+    def longest_s(self) -> float:
+        """The longest motion a cell plays [s]: the sweep's motion, or the longest walk its gait
+        axes make (``sim.gait.plan``: preparation, the steps and the closing one, the end)."""
+        if self.gait is None:
+            from sim.motion import parse_motion
+
+            return parse_motion(self.motion_xml, source=self.base.motion, robot=self.base.robot).duration()
+        from sim.gait.plan import GaitParams
+
+        g = GaitParams(**self.gait)
+        period = max((float(v) for a in self.axes if a.name == "step_period" for v in a.values),
+                     default=g.step_period)
+        return g.prep_s + (g.steps + 1) * period + g.end_s
+
     def cells(self) -> list[Cell]:
-        """Every cell, in grid order (or the random sample's, sorted by grid index)."""
-        grid = list(itertools.product(*(a.values for a in self.axes)))
-        index = list(range(len(grid)))
-        if self.sample is not None and self.sample < len(grid):
-            index = sorted(np.random.default_rng(self.seed).choice(len(grid), self.sample, replace=False).tolist())
+        """Every cell, in grid order (or the random sample's, sorted by grid index); each cell's
+        coordinates come from its index, so a sample of a huge grid builds only its own cells."""
+        total = self.grid_size
+        index: Sequence[int] = range(total)
+        if self.sample is not None and self.sample < total:
+            index = sorted(np.random.default_rng(self.seed).choice(total, self.sample, replace=False).tolist())
         out = []
         for i in index:
-            values = {a.name: v for a, v in zip(self.axes, grid[i])}
+            coords = np.unravel_index(i, self.shape) if self.axes else ()
+            values = {a.name: a.values[int(k)] for a, k in zip(self.axes, coords)}
             spec, gait = _apply(self.base, self.gait, values)
             out.append(Cell(index=i, values=values, spec=spec, gait=gait))
         return out
 
 
+_WIND = ("wind_x", "wind_y", "wind_z")
+"""The wind's components as axes (the environment's ``wind`` vector, one axis each)."""
+
+
 def _apply(base: RunSpec, gait: dict | None, values: Mapping[str, Any]) -> tuple[RunSpec, dict | None]:
-    """The spec (and gait fields) of a cell: ``base`` with the swept ``values``."""
+    """The spec (and gait fields) of a cell: ``base`` with the swept ``values``.
+
+    The one rule of what a cell inherits: every field of ``base`` that no axis sets, by
+    construction. The environment and the settings are ``base``'s own values with only the
+    swept fields replaced (``dataclasses.replace``, ``with_changes``), and the spec is ``base``
+    with only those two replaced, so a field added to ``Environment``, ``CorrectionConfig`` or
+    ``RunSpec`` (pushes, the preset, the robot, ...) reaches every cell without a line here."""
     env = base.environment
-    wind = list(env.wind)
-    for k, name in enumerate(("wind_x", "wind_y", "wind_z")):
-        if name in values:
-            wind[k] = float(values[name])
-    environment = Environment(wind=tuple(wind), wind_mode=values.get("wind_mode", env.wind_mode),
-                              slope=float(values.get("slope", env.slope)))
+    env_changes: dict[str, Any] = {n: values[n] for n in ENV_AXES if n in values and n not in _WIND}
+    if any(n in values for n in _WIND):
+        env_changes["wind"] = tuple(float(values[n]) if n in values else w for n, w in zip(_WIND, env.wind))
+    if "slope" in env_changes:
+        env_changes["slope"] = float(env_changes["slope"])
+    environment = replace(env, **env_changes) if env_changes else env
     changes = {}
     for name in SETTINGS_AXES:
         if name in values:
             changes[name] = list(values[name]) if name == "joints" else values[name]
     settings = base.settings.with_changes(changes) if changes else base.settings
-    spec = replace(base, environment=environment, settings=settings, preset=None)
+    spec = replace(base, environment=environment, settings=settings)
     if gait is None:
         return spec, None
     g = dict(gait)

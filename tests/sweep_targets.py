@@ -13,3 +13,12 @@ def work(x: int, log_dir: str) -> int:
     if x == 5:
         os._exit(7)
     return 2 * x
+
+
+def slow(x: int, log_dir: str) -> int:
+    """x after a minute (a cell only a stop can end early); its process id is logged at the start."""
+    import time
+
+    (Path(log_dir) / f"{x}.pid").write_text(str(os.getpid()))
+    time.sleep(60)
+    return x

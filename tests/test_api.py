@@ -676,14 +676,61 @@ def test_sweep_and_suggest_bodies_are_checked(client):
     assert r.status_code == 422
 
 
-def test_a_running_sweep_job_is_cancelled_between_cells(client):
-    r = client.post("/api/jobs", json={"kind": "sweep", "sweep": {"wind_x": [-2.0, -1.5, -1.0, -0.5, 0.0],
-                                                                   "alpha": [0.3, 0.5]}})
+def test_a_sweep_of_a_million_cells_is_refused_by_its_size_alone(client):
+    ten = [round(k / 1000, 3) for k in range(10)]
+    body = {"kind": "sweep", "sweep": {"slope": ten, "wind_x": ten, "wind_y": ten,
+                                       "alpha": [round(0.1 + k / 20, 2) for k in range(10)],
+                                       "iterations": list(range(1, 11)),
+                                       "joints": [["back_1"], ["back_2"]] * 5}}
+    r = client.post("/api/jobs", json=body)
+    assert r.status_code == 422, r.text
+    assert "10 x 10 x 10 x 10 x 10 x 10 = 1000000 cells; a job sweeps at most 100" in r.json()["detail"]
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    stat = fh.read()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def test_a_cancel_reaches_a_running_sweep_cell_and_ends_its_processes(client):
+    # each cell plays the 60 s hold: the job can only end this soon if the cancel stops a cell
+    r = client.post("/api/jobs", json={"kind": "sweep", "motion": "long",
+                                       "sweep": {"wind_x": [-1.0, 0.0], "slope": [0.0, 0.01]}})
     job_id = r.json()["id"]
     wait_running(client, job_id)
+    health = client.get("/api/health").json()["worker"]
+    cells = wait_for(lambda: _children(health["pid"]))  # the sweep's cell processes
     assert client.post(f"/api/jobs/{job_id}/cancel").status_code == 202
-    job = wait_job(client, job_id, timeout=120)
-    assert job["state"] == "cancelled"
+    job = wait_job(client, job_id, timeout=30)
+    assert job["state"] == "cancelled" and job["error"] is None
+    # the job's worker stopped it itself (it was not killed), and no cell process is left
+    assert client.get("/api/health").json()["worker"] == health
+    wait_for(lambda: not any(os.path.exists(f"/proc/{pid}") and pid in _children(health["pid"])
+                             for pid in cells), timeout=10)
+
+
+def test_every_cell_of_a_sweep_job_plays_the_jobs_push(client):
+    push = {"start_s": 0.1, "body": "body", "force": [300.0, 0.0, 0.0], "duration_s": 0.2}
+    calm = _run(client)
+    assert calm["summary"]["fell"] is False
+    r = client.post("/api/jobs", json={"kind": "sweep", "motion": "short", "environment": {"pushes": [push]},
+                                       "sweep": {"slope": [0.0, 0.01]}})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=240)
+    assert job["state"] == "done" and job["environment"]["pushes"] == [push]
+    rows = client.get(f"/api/jobs/{job['id']}/files/result.json").json()["rows"]
+    assert [__import__("json").loads(row["spec"])["environment"]["pushes"] for row in rows] == [[push]] * 2
+    assert [row["regular_fell"] for row in rows] == [True, True]
 
 
 def test_scheduled_pushes_travel_in_the_environment_into_a_jobs_record(client):

@@ -221,3 +221,43 @@ def test_a_client_that_leaves_mid_upload_costs_one_log_line(tmp_path):
     assert "Traceback" not in s.stderr and "ClientDisconnect" not in s.stderr
     lines = [line for line in s.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "the client disconnected before the body arrived" in lines[0], s.stderr
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.append(int(entry))
+        except OSError:
+            pass
+    return out
+
+
+def _sweep_cells(s: Server) -> tuple[int, list[int]]:
+    """Queue a sweep of 60 s holds; (its worker's pid, its cell processes) once they run."""
+    assert s.http.put("/api/motions/long/xml", content=LONG).status_code in (200, 201)
+    job = s.http.post("/api/jobs", json={"kind": "sweep", "motion": "long", "sweep": {"slope": [0.0, 0.01]}})
+    assert job.status_code == 202, job.text
+    wait_running(s.http, job.json()["id"])
+    worker = s.http.get("/api/health").json()["worker"]["pid"]
+    deadline = time.monotonic() + 60
+    while not (cells := _children(worker)):
+        assert time.monotonic() < deadline, "no cell process started"
+        time.sleep(0.05)
+    return worker, cells
+
+
+def test_a_sweeps_cells_end_with_a_killed_worker_and_with_a_stopped_server(tmp_path):
+    s = Server(tmp_path)
+    try:
+        worker, cells = _sweep_cells(s)
+        os.kill(worker, signal.SIGKILL)  # the job's worker dies: its cells see it and end
+        assert all(_wait_gone(pid, 10.0) for pid in cells)
+        worker, cells = _sweep_cells(s)  # the server goes on, with a fresh worker
+    finally:
+        # SIGTERM mid-sweep: an orderly stop, nothing in the log, no cell left behind
+        assert s.stop(), s.stderr
+    assert all(_wait_gone(pid, 10.0) for pid in cells)

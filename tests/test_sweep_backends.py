@@ -46,3 +46,49 @@ def test_ray_gives_the_local_results_and_reports_failures(tmp_path, ray_backend)
     remote = _collect(ray_backend, tmp_path / "r", [1, 2, 3, 4])
     assert remote["k1"] == local["k1"] == (2, None) and remote["k4"] == local["k4"] == (8, None)
     assert remote["k3"][0] is None and "three is refused" in remote["k3"][1]
+
+
+# -- cells end with what runs them -------------------------------------------------------------------
+
+import os  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from tests.test_api_support import wait_for  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _gone(pid: int) -> bool:
+    """The process has ended (no such process, or a zombie nobody reaped yet)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
+def test_a_stop_ends_the_running_cells_at_once_and_quietly(tmp_path, capfd):
+    started = lambda: len(list(tmp_path.glob("*.pid"))) == 2  # noqa: E731
+    results = []
+    done = LocalBackend(workers=2, target="tests.sweep_targets:slow").map(
+        [(f"k{x}", (x, str(tmp_path))) for x in range(4)], lambda *r: results.append(r), should_stop=started)
+    assert done is False and results == []  # stopped mid-cell: no cell ended, none of the others began
+    pids = [int(p.read_text()) for p in tmp_path.glob("*.pid")]
+    assert len(pids) == 2 and all(_gone(pid) for pid in pids)  # map returns once they have ended
+    assert sorted(p.name for p in tmp_path.glob("*.pid")) == ["0.pid", "1.pid"]
+    assert "Traceback" not in capfd.readouterr().err
+
+
+def test_a_cell_process_ends_when_the_process_running_the_sweep_is_killed(tmp_path):
+    code = ("import sys; from app.sweep_backends import LocalBackend; "
+            "LocalBackend(workers=1, target='tests.sweep_targets:slow').map([('k', (7, sys.argv[1]))], print)")
+    parent = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    pid = int(wait_for(lambda: (tmp_path / "7.pid").exists() and (tmp_path / "7.pid").read_text()))
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    wait_for(lambda: _gone(pid), timeout=10)  # the cell would sleep a minute more
+    assert "Traceback" not in parent.stderr.read()

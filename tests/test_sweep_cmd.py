@@ -45,6 +45,7 @@ def test_a_sweep_stopped_halfway_resumes_without_running_its_done_cells_again(tm
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "the same command goes on where it stopped" in err
+    assert "Traceback" not in err  # an orderly stop: the running cell is ended, not left to crash
     first = _journal(out)
     assert 2 <= len(first) < 6 and all(e["row"]["status"] == "done" for e in first)
     with open(out / "results.csv") as fh:
