@@ -98,6 +98,24 @@ class History:
                                     "LIMIT ? OFFSET ?", (int(limit), int(offset))).fetchall()
         return [_row(r) for r in rows]
 
+    def ids(self, *, limit: int = 100, offset: int = 0) -> list[int]:
+        """The ids of :meth:`list`'s rows, newest first (nothing else read)."""
+        with self._lock:
+            rows = self._db.execute("SELECT id FROM jobs ORDER BY id DESC LIMIT ? OFFSET ?",
+                                    (int(limit), int(offset))).fetchall()
+        return [int(r[0]) for r in rows]
+
+    def get_many(self, ids: list[int]) -> list[dict[str, Any]]:
+        """The rows of ``ids`` that exist (in no particular order)."""
+        out: list[dict[str, Any]] = []
+        for start in range(0, len(ids), 500):  # SQLite's host-parameter limit
+            part = [int(i) for i in ids[start:start + 500]]
+            with self._lock:
+                rows = self._db.execute(f"SELECT {', '.join(_COLUMNS)} FROM jobs WHERE id IN "
+                                        f"({', '.join('?' * len(part))})", part).fetchall()
+            out += [_row(r) for r in rows]
+        return out
+
     def interrupt_active(self, reason: str) -> int:
         """Mark jobs left queued or running by a server that stopped as failed; returns how many."""
         with self._tx() as db:

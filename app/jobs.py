@@ -25,7 +25,7 @@ import os
 import shutil
 import threading
 import time
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -129,6 +129,8 @@ class JobManager:
         self._frame_listeners: dict[int, set[Callable[[], None]]] = {}
         self._thread: threading.Thread | None = None
         self.worker_restarts = 0
+        self._revision = 0  # bumped by every change a listing shows (a job's version, a new job)
+        self._listing = _Listing()
 
     # -- lifecycle ------------------------------------------------------------------------------
 
@@ -178,6 +180,8 @@ class JobManager:
             job.files = ["motion.xml"]
             self.storage.history.update(job_id, files=job.files)
             self._jobs[job_id] = job
+            self._revision += 1
+            self._listing.new_job()
             self._pending.append(job)
             self._cond.notify_all()
             return job.snapshot()
@@ -234,6 +238,27 @@ class JobManager:
             return [self._jobs[r["id"]].snapshot() if r["id"] in self._jobs else _snapshot_of_row(r)
                     for r in rows]
 
+    @property
+    def revision(self) -> int:
+        """Bumped by every change of what :meth:`list` answers (a job's state or progress, a new
+        job): a listing encoded at one revision holds until the next."""
+        return self._revision
+
+    def listing(self, encode: Callable[[dict[str, Any]], bytes], *, limit: int = 100, offset: int = 0,
+                cached_only: bool = False) -> bytes | None:
+        """:meth:`list` as a JSON array, each job's snapshot encoded by ``encode`` (the API's
+        model) once per version of it: while a job runs only its own element is encoded again,
+        and a listing asked again at the same revision is the bytes already made.
+
+        ``cached_only``: None instead of reading the history or encoding more than the jobs this
+        server changed (the caller then asks again off its event loop)."""
+        return self._listing.get(self, encode, limit, offset, cached_only)
+
+    def _changed(self, job: Job) -> None:
+        """A change of ``job`` that clients see (call with the lock held)."""
+        job.version += 1
+        self._revision += 1
+
     def cancel(self, job_id: int) -> dict[str, Any]:
         """Cancel a queued job now, or ask a running one to stop. Raises NotFound / Conflict."""
         with self._cond:
@@ -248,7 +273,7 @@ class JobManager:
                 self._finish(job, "cancelled")
             else:
                 job.cancel_requested = True
-                job.version += 1
+                self._changed(job)
                 self._cond.notify_all()
             return job.snapshot()
 
@@ -287,7 +312,7 @@ class JobManager:
                     return
                 job = self._pending.popleft()
                 job.state, job.started = "running", time.time()
-                job.version += 1
+                self._changed(job)
                 self._running = job
                 self.storage.history.update(job.id, state="running", started=job.started)
             try:
@@ -371,7 +396,7 @@ class JobManager:
             if kind == "progress":
                 job.progress = {"fraction": msg["fraction"], "iteration": msg["iteration"],
                                 "fzmp_count": msg["fzmp_count"]}
-                job.version += 1
+                self._changed(job)
                 return False
             if kind == "done":
                 job.summary = msg["summary"]
@@ -411,7 +436,7 @@ class JobManager:
         job.state, job.error, job.finished = state, error, time.time()
         if state != "done":  # what its worker wrote is not the output of a finished job
             shutil.rmtree(self.storage.jobs_dir / str(job.id) / STAGING, ignore_errors=True)
-        job.version += 1
+        self._changed(job)
         job.motion_xml = b""  # it is in the job's folder; keep memory bounded
         self.storage.history.update(job.id, state=state, error=error, finished=job.finished,
                                     summary=job.summary, progress=job.progress, files=job.files)
@@ -420,3 +445,68 @@ class JobManager:
             del self._jobs[old]  # the history has them
         self._tell_frame_listeners(job.id)
         self._cond.notify_all()
+
+
+class _Listing:
+    """Encoded listings of one job manager: per (limit, offset) the job ids (they change only when
+    a job is queued) and the bytes at a revision; per (job id, version) each job's element."""
+
+    PIECES = 5000
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._ids: dict[tuple[int, int], list[int]] = {}
+        self._answers: dict[tuple[int, int, Any], tuple[int, bytes]] = {}
+        self._pieces: OrderedDict[tuple[int, int, Any], bytes] = OrderedDict()
+
+    def new_job(self) -> None:
+        with self._lock:
+            self._ids.clear()
+
+    def get(self, manager: JobManager, encode: Callable[[dict[str, Any]], bytes], limit: int, offset: int,
+            cached_only: bool) -> bytes | None:
+        revision = manager.revision
+        with self._lock:
+            answer = self._answers.get((limit, offset, encode))
+            if answer is not None and answer[0] == revision:
+                return answer[1]
+            ids = self._ids.get((limit, offset))
+        if ids is None:
+            if cached_only:
+                return None
+            ids = manager.storage.history.ids(limit=limit, offset=offset)
+        with manager._cond:  # the live snapshots, and the revision they are at
+            revision = manager.revision
+            live = {i: manager._jobs[i] for i in ids if i in manager._jobs}
+            snapshots = {i: (job.version, job.snapshot) for i, job in live.items()}
+        with self._lock:
+            # a history row's element is keyed apart (-1) from a live job's versions
+            keys = [(i, snapshots[i][0] if i in snapshots else -1, encode) for i in ids]
+            missing = [k for k in keys if k not in self._pieces]
+        rows = [k[0] for k in missing if k[0] not in snapshots]
+        if rows and cached_only:
+            return None
+        found = {r["id"]: r for r in manager.storage.history.get_many(rows)} if rows else {}
+        made = {}
+        for key in missing:
+            i = key[0]
+            if i in snapshots:
+                made[key] = encode(snapshots[i][1]())
+            elif i in found:
+                made[key] = encode(_snapshot_of_row(found[i]))
+        with self._lock:
+            for key, piece in made.items():
+                self._pieces[key] = piece
+            pieces = []
+            for key in keys:
+                if key in self._pieces:
+                    self._pieces.move_to_end(key)
+                    pieces.append(self._pieces[key])
+            while len(self._pieces) > self.PIECES:
+                self._pieces.popitem(last=False)
+            body = b"[" + b",".join(pieces) + b"]"
+            self._ids[(limit, offset)] = ids
+            self._answers[(limit, offset, encode)] = (revision, body)
+            if len(self._answers) > 16:
+                self._answers.pop(next(iter(self._answers)))
+        return body

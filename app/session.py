@@ -83,6 +83,7 @@ class Session:
         self.storage = storage
         self.jobs = jobs if jobs is not None else JobManager(storage)
         self._lock = threading.RLock()
+        self._revision = 0
         state = storage.load_session_state()
         self._motion = DEFAULT_MOTION
         self._robot = DEFAULT_ROBOT
@@ -180,7 +181,14 @@ class Session:
         return {"robot": self._robot, "motion": self._motion, "environment": self._environment.to_dict(),
                 "settings": self._settings.to_dict()}
 
+    @property
+    def revision(self) -> int:
+        """Bumped by every change of :meth:`to_dict` (an answer encoded at one revision holds
+        until the next)."""
+        return self._revision
+
     def _save(self) -> None:
+        self._revision += 1
         self.storage.save_session_state(self.to_dict())
 
     # -- jobs -----------------------------------------------------------------------------------

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
 import threading
@@ -27,22 +28,11 @@ def _number(text: str) -> float:
 
 
 def _parse(p: Path) -> dict[str, np.ndarray]:
-    with open(p, newline="") as handle:
-        header = next(csv.reader(handle), [])
-    if not header:
-        return {}
-    try:
-        # numpy's C reader: about 4x the csv module's speed on a 13.5 s walk's trace (0.06 s
-        # against 0.25 s), which matters because the view loads a trace while it serves requests
-        table = np.loadtxt(p, delimiter=",", skiprows=1, dtype=float, ndmin=2)
-    except ValueError:  # empty cells: the csv module, cell by cell
-        with open(p, newline="") as handle:
-            rows = csv.reader(handle)
-            next(rows, None)
-            table = np.array([[_number(c) for c in row] for row in rows], dtype=float).reshape(-1, len(header))
-    if table.shape[0] == 0:
-        table = np.zeros((0, len(header)))
-    return {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(header)}
+    # numpy's C reader (about 4x the csv module's speed), a chunk of rows at a time: the view
+    # loads traces in the server's process, and one call over a whole long trace held the
+    # interpreter (and so every request) for as long as it took
+    names = header(p)
+    return read_columns(p, names) if names else {}
 
 
 def read_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
@@ -76,6 +66,59 @@ def json_column(name: str, values: np.ndarray) -> list:
     if not np.isfinite(values).all():
         out = [v if math.isfinite(v) else None for v in out]
     return out
+
+
+CHUNK_ROWS = 2_000
+"""Rows parsed at a time by :func:`read_columns` (about 1.3 MB of a QRIO trace's text: each chunk
+is a few milliseconds of work, so another thread gets the interpreter between chunks)."""
+
+
+def count_rows(path: str | os.PathLike[str]) -> int:
+    """Rows of a trace CSV after its header (its line count less one), read in 1 MB blocks."""
+    lines = 0
+    last = b"\n"
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 20):
+            lines += block.count(b"\n")
+            last = block[-1:]
+    if last != b"\n":
+        lines += 1  # a last line without its end
+    return max(0, lines - 1)
+
+
+def header(path: str | os.PathLike[str]) -> list[str]:
+    """A trace CSV's column names."""
+    with open(path, newline="") as handle:
+        return next(csv.reader(handle), [])
+
+
+def read_columns(path: str | os.PathLike[str], names: list[str], stride: int = 1) -> dict[str, np.ndarray]:
+    """Columns ``names`` (of :func:`header`) of every ``stride``-th row (0, stride, ...) as floats
+    (nan where a value is missing), parsed ``CHUNK_ROWS`` rows at a time: memory is what is
+    returned plus one chunk, never the whole table (a 120 s run's trace is 79 MB of floats)."""
+    columns = header(path)
+    index = [columns.index(n) for n in names]
+    parts: list[np.ndarray] = []
+    with open(path, newline="") as handle:
+        next(handle, None)
+        start = 0
+        while True:
+            lines = list(itertools.islice(handle, CHUNK_ROWS))
+            if not lines:
+                break
+            first = (-start) % stride  # the first row of this chunk on the global stride
+            keep = lines[first::stride]
+            start += len(lines)
+            if not keep:
+                continue
+            try:
+                table = np.loadtxt(keep, delimiter=",", dtype=float, ndmin=2, usecols=index)
+            except ValueError:  # empty cells: the csv module, cell by cell
+                rows = csv.reader(keep)
+                table = np.array([[_number(row[k]) for k in index] for row in rows], dtype=float)
+            parts.append(table.reshape(-1, len(index)))
+    table = np.concatenate(parts) if parts else np.zeros((0, len(index)))
+    return {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(names)}
 
 
 def read_trace(path: str | os.PathLike[str]) -> dict[str, list]:

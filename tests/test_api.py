@@ -453,6 +453,50 @@ def test_a_regular_job_gives_the_run_summary_trace_and_files(client):
     assert any(j["id"] == job["id"] for j in client.get("/api/jobs").json())
 
 
+def test_a_long_trace_comes_stride_bounded_and_whole_as_its_file(client):
+    job = _run(client)
+    path = client.workspace / "jobs" / str(job["id"]) / "trace.csv"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines + lines[1:] * 29) + "\n")  # 30,030 rows of 82 columns: 2.46M values
+    whole = client.get(f"/api/jobs/{job['id']}/files/trace.csv")
+    assert whole.status_code == 200 and len(whole.content.splitlines()) == 30_031
+    r = client.get(f"/api/jobs/{job['id']}/trace")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json"
+    body = r.json()
+    assert body["steps"] == 30_030 and body["stride"] == 2 and len(body["columns"]) == len(lines[0].split(","))
+    t = [float(row.split(",")[0]) for row in (lines[1:] * 30)[::2]]
+    assert body["columns"]["t"] == t and body["columns"]["flag"][:3] == [int(v) for v in body["columns"]["flag"][:3]]
+    refused = client.get(f"/api/jobs/{job['id']}/trace", params={"stride": 1})
+    assert refused.status_code == 422, refused.text
+    assert refused.json()["detail"] == (f"stride: 30030 rows x 82 columns is over the 2000000 values one request "
+                                        f"answers; give stride >= 2 or fewer columns, or download the whole trace: "
+                                        f"/api/jobs/{job['id']}/files/trace.csv")
+    few = client.get(f"/api/jobs/{job['id']}/trace", params={"stride": 1, "columns": "t,zmp_x"}).json()
+    assert few["stride"] == 1 and few["columns"]["t"] == [float(row.split(",")[0]) for row in lines[1:] * 30]
+
+
+def test_the_jobs_list_answers_each_job_as_its_own_route_does_and_follows_a_running_one(client):
+    _run(client)
+    running = client.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    first = wait_running(client, running)
+    listed = client.get("/api/jobs", params={"limit": 5}).json()
+    assert listed[0]["id"] == running and [j["id"] for j in listed] == sorted((j["id"] for j in listed), reverse=True)
+    for job in listed[1:]:
+        assert job == client.get(f"/api/jobs/{job['id']}").json()
+    # the running job's element follows its progress, and the next page starts where this one ends
+    wait_for(lambda: client.get("/api/jobs", params={"limit": 5}).json()[0]["progress"]["fraction"]
+             > first["progress"]["fraction"])
+    assert client.get("/api/jobs", params={"limit": 2, "offset": 3}).json() == listed[3:5]
+    assert client.post(f"/api/jobs/{running}/cancel").status_code == 202
+    ended = wait_job(client, running)
+    assert client.get("/api/jobs", params={"limit": 5}).json()[0] == ended
+    # a motion loaded shows in the session's answer at once
+    before = client.get("/api/session").json()
+    assert client.put("/api/session", json={"motion": "sway"}).status_code == 200
+    assert client.get("/api/session").json() == dict(before, motion="sway")
+    client.put("/api/session", json={"motion": before["motion"]})
+
+
 def test_a_job_plays_the_environment_overrides(client):
     job = _run(client, {"environment": {"wind": [3.0, 0, 0]}, "settings": {"interp": "akima"}})
     assert job["state"] == "done" and job["environment"]["wind"] == [3.0, 0.0, 0.0]

@@ -92,3 +92,15 @@ def test_a_cell_process_ends_when_the_process_running_the_sweep_is_killed(tmp_pa
     parent.wait()
     wait_for(lambda: _gone(pid), timeout=10)  # the cell would sleep a minute more
     assert "Traceback" not in parent.stderr.read()
+
+
+def test_a_sweep_runs_as_many_cells_at_once_as_the_memory_holds():
+    from app.sweep_backends import CELL_BASE_BYTES, cell_bytes, memory_workers
+
+    walk = cell_bytes("experiment", 13.5)
+    assert walk == CELL_BASE_BYTES + 14_500 * 8_000  # the settle's second too
+    assert cell_bytes("regular", 120.0) < cell_bytes("experiment", 120.0)
+    assert memory_workers(walk, cores=2, available=10 * walk) == 2
+    assert memory_workers(walk, cores=2, available=2 * walk) == 1  # 80% of it: one cell
+    assert memory_workers(walk, cores=8, available=walk // 2) == 1  # never none
+    assert LocalBackend(cell_memory=10 ** 15).workers == 1 and LocalBackend(workers=3, cell_memory=10 ** 15).workers == 3

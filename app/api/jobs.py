@@ -7,7 +7,7 @@ import json
 import time
 from typing import Annotated, Any
 
-from fastapi import Path, Query, Request
+from fastapi import Path, Query, Request, Response
 from fastapi.responses import FileResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
@@ -19,7 +19,8 @@ from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
 from app.jsonsafe import finite
 from app.storage import FILE_NAME_REGEX, NAME_REGEX, TERMINAL_STATES
-from app.traces import json_column, read_arrays
+from app.traces import count_rows, json_column, read_columns
+from app.traces import header as trace_header
 
 api = router(prefix="/api/jobs", tags=["jobs"])
 
@@ -104,10 +105,20 @@ def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
     return _public(snapshot)
 
 
+def _encode_job(snapshot: dict[str, Any]) -> bytes:
+    """A job's snapshot as its ``Job`` answer's JSON (what the response model would send)."""
+    return Job.model_validate(_public(snapshot)).model_dump_json(by_alias=True).encode()
+
+
 @api.get("", response_model=list[Job], responses=errors(422), summary="Jobs, newest first")
-def list_jobs(session: SessionDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-              offset: Annotated[int, Query(ge=0, le=2**53)] = 0) -> list[dict[str, Any]]:
-    return [_public(s) for s in session.jobs.list(limit=limit, offset=offset)]
+async def list_jobs(session: SessionDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+                    offset: Annotated[int, Query(ge=0, le=2**53)] = 0) -> Response:
+    # polled by every open view: answered from the bytes of the last listing, each job encoded
+    # once per change of it; only what this server has not encoded yet is read off the loop
+    body = session.jobs.listing(_encode_job, limit=limit, offset=offset, cached_only=True)
+    if body is None:
+        body = await run_in_threadpool(session.jobs.listing, _encode_job, limit=limit, offset=offset)
+    return Response(body, media_type="application/json")
 
 
 @api.get("/{job_id}", response_model=Job, responses=errors(404, 422),
@@ -216,28 +227,54 @@ async def frames(job_id: JobId, session: SessionDep, request: Request) -> Stream
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
 
+MAX_TRACE_VALUES = 2_000_000
+"""Most values one trace request answers (about 20 MB of JSON, built column by column off the
+event loop): rows (one every ``stride`` steps) times columns. Without a stride the smallest one
+within it is used (a 13.5 s walk's whole trace: stride 1; a 120 s run's: 5); the whole trace is
+the file ``trace.csv`` (``/files/trace.csv``, streamed from disk)."""
+
+
+def _trace_body(job_id: int, path, names: list[str], steps: int, stride: int) -> bytes:
+    """The JSON of ``TraceColumns``, one column encoded at a time (each a few milliseconds of
+    work holding the interpreter, so the event loop is never held up for long)."""
+    data = read_columns(path, names, stride)
+    head = json.dumps({"job": job_id, "steps": steps, "stride": stride})[:-1].encode()
+    parts = [json.dumps(name).encode() + b":" + json.dumps(json_column(name, data.pop(name))).encode()
+             for name in names]
+    return head + b', "columns": {' + b", ".join(parts) + b"}}"
+
+
 @api.get("/{job_id}/trace", response_model=TraceColumns, responses=errors(404, 422),
-         summary="Per-step data as JSON columns (every stride-th step)")
+         summary="Per-step data as JSON columns (every stride-th step; at most 2,000,000 values: "
+                 "the whole trace is the file trace.csv)")
 async def trace(job_id: JobId, session: SessionDep,
-                stride: Annotated[int, Query(ge=1, le=100_000)] = 1,
+                stride: Annotated[int | None, Query(ge=1, le=100_000, description=(
+                    "every stride-th step; default: the smallest stride that keeps the answer "
+                    f"within {MAX_TRACE_VALUES:,} values (rows x columns)"))] = None,
                 columns: Annotated[str | None, Query(description="comma-separated column names")] = None,
-                ) -> dict[str, Any]:
+                ) -> Response:
     snapshot = session.jobs.get(job_id)
     if "trace.csv" not in snapshot["files"]:
         raise NotFound(f"job {job_id} has no trace (state: {snapshot['state']})")
-    wanted = [c for c in columns.split(",") if c] if columns else None
     path = session.storage.job_file(job_id, "trace.csv", snapshot["files"])
-    data = await run_in_threadpool(read_arrays, path)
-    names = list(data)
-    if wanted is not None:
-        unknown = [c for c in wanted if c not in data]
-        if unknown:
-            raise InvalidInput(f"columns: unknown column {unknown[0]!r} (known: {', '.join(names[:6])}, ...)",
-                               field="columns")
-        names = wanted
-    steps = len(data["t"]) if "t" in data else 0
-    return {"job": job_id, "steps": steps, "stride": stride,
-            "columns": {c: json_column(c, data[c][::stride]) for c in names}}
+    known = await run_in_threadpool(trace_header, path)
+    names = [c for c in columns.split(",") if c] if columns else known
+    unknown = [c for c in names if c not in known]
+    if unknown:
+        raise InvalidInput(f"columns: unknown column {unknown[0]!r} (known: {', '.join(known[:6])}, ...)",
+                           field="columns")
+    steps = await run_in_threadpool(count_rows, path)
+    per_row = max(1, len(names))
+    fit = max(1, -(-steps * per_row // MAX_TRACE_VALUES))  # the smallest stride within the bound
+    if stride is None:
+        stride = fit
+    elif -(-steps // stride) * per_row > MAX_TRACE_VALUES:
+        raise InvalidInput(f"stride: {-(-steps // stride)} rows x {per_row} columns is over the "
+                           f"{MAX_TRACE_VALUES} values one request answers; give stride >= {fit} or fewer "
+                           f"columns, or download the whole trace: /api/jobs/{job_id}/files/trace.csv",
+                           field="stride")
+    body = await run_in_threadpool(_trace_body, job_id, path, names, steps, stride)
+    return Response(body, media_type="application/json")
 
 
 @api.get("/{job_id}/files/{name}", summary="A file of the job (e.g. trace.csv, summary.json)",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from fastapi import Request, Response
 from pydantic import BaseModel, Field
 
 from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
@@ -111,8 +112,14 @@ def put_environment(body: EnvironmentBody, session: SessionDep) -> dict[str, Any
 
 
 @api.get("/session", response_model=SessionState, summary="The loaded motion, environment and settings")
-def get_session_state(session: SessionDep) -> dict[str, Any]:
-    return session.to_dict()
+async def get_session_state(session: SessionDep, request: Request) -> Response:
+    # what every open view polls: on the event loop, the state encoded once per change of it
+    revision = session.revision
+    cached = getattr(request.app.state, "session_answer", None)
+    if cached is None or cached[0] is not session or cached[1] != revision:
+        body = SessionState.model_validate(session.to_dict()).model_dump_json(by_alias=True).encode()
+        request.app.state.session_answer = cached = (session, revision, body)
+    return Response(cached[2], media_type="application/json")
 
 
 @api.put("/session", response_model=SessionState, responses=errors(404, 413, 422),
