@@ -22,7 +22,12 @@ Measured in one process (the experiments in two worker processes), as ratios whe
   running job at 10 Hz for 30 s with SSE clients on its events and frames (``p50_ms``, ``p99_ms``,
   ``max_ms``, ``errors``, ``frames_per_s`` a client receives while a run streams,
   ``frames_per_s_job`` over the whole job with the pauses between its runs), and the same with 5
-  pollers (``p99_ms_5``).
+  pollers (``p99_ms_5``);
+- ``api_view_load``: the poll mix of open views while experiments run (``python -m app.load
+  --routes session,jobs --job experiment``): 50 clients at 10 Hz alternating ``GET /api/session``
+  and ``GET /api/jobs`` (a history of 100 jobs) for 30 s, beside the events and frames clients
+  (``p50_ms``, ``p99_ms``, ``max_ms``, ``errors``, ``served_share`` of the 500 requests a second
+  offered, ``p99_ms_by_route``, ``frames_per_s``). Target: p99 <= 100 ms, >= 95 % served.
 
 ``--quick`` shortens everything (a 2-step walk, one iteration, fewer frames and requests) for the
 test that checks every key is printed; its figures are not the benchmark's.
@@ -167,9 +172,9 @@ def _api_p99(requests: int) -> float:
     return float(json.loads(out.stdout.strip().splitlines()[-1])["p99_ms"])
 
 
-def _load(pollers: int, seconds: float) -> dict:
-    out = subprocess.run([sys.executable, "-m", "app.load", "--pollers", str(pollers), "--seconds", str(seconds)],
-                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+def _load(pollers: int, seconds: float, *extra: str) -> dict:
+    out = subprocess.run([sys.executable, "-m", "app.load", "--pollers", str(pollers), "--seconds", str(seconds),
+                          *extra], cwd=ROOT, capture_output=True, text=True, timeout=600)
     if out.returncode != 0:
         raise RuntimeError(f"app.load failed: {out.stderr.strip().splitlines()[-1:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -181,6 +186,12 @@ def _api_load(quick: bool) -> dict:
     return {"p50_ms": many["p50_ms"], "p99_ms": many["p99_ms"], "max_ms": many["max_ms"],
             "errors": many["errors"] + few["errors"], "frames_per_s": many["frames_per_s"],
             "frames_per_s_job": many["frames_per_s_job"], "p99_ms_5": few["p99_ms"]}
+
+
+def _api_view_load(quick: bool) -> dict:
+    mix = _load(50, 3.0 if quick else 30.0, "--routes", "session,jobs", "--job", "experiment")
+    return {k: mix[k] for k in ("p50_ms", "p99_ms", "max_ms", "errors", "served_share", "p99_ms_by_route",
+                                "frames_per_s")}
 
 
 def measure(quick: bool = False, robot_name: str | None = None) -> dict:
@@ -237,6 +248,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> dict:
         "view_fps": round(_view_fps(60 if quick else 600), 1),
         "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
         "api_load": _api_load(quick),
+        "api_view_load": _api_view_load(quick),
         "robot": desc.name,
     }
 

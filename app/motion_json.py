@@ -43,13 +43,19 @@ def motion_to_data(motion: Motion) -> dict[str, Any]:
     }
 
 
+def _zero(values):
+    """The numbers of ``values`` with -0.0 as 0.0 (one zero, as the settings store it); anything
+    else is left for the motion's own validation to name."""
+    return [v + 0.0 if isinstance(v, float) else v for v in values] if isinstance(values, list) else values
+
+
 def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
     """Build a validated Motion. Raises MotionError naming ``source``, the SEQ and the joint."""
     sequences = []
     for i, seq in enumerate(data["sequences"]):
         sid = seq["id"]
         comment = seq.get("comment") or ""
-        values = seq["values"]
+        values = {joint: _zero(v) for joint, v in seq["values"].items()}
         if seq.get("time_type", "explicit") == "interval":
             intervals = seq.get("intervals")
             if not intervals:
@@ -65,5 +71,6 @@ def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
     play = data.get("play")
     items = None if play is None else tuple(PlayItem(p["seq"], p.get("repeat", 1)) for p in play)
     start = data.get("start_pose")
+    start = {joint: v + 0.0 if isinstance(v, float) else v for joint, v in start.items()} if start else start
     return Motion(tuple(data["joints"]), tuple(sequences), items, source=source,
                   start_pose=dict(start) if start else None, robot=data.get("robot") or "qrio")

@@ -36,7 +36,7 @@ def number(value: Any, label: str) -> float:
     """A finite real number as float; bool is not a number here."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SpecError(f"{label}: must be a number, got {value!r}", field=bare(label))
-    out = float(value)
+    out = float(value) + 0.0  # -0.0 is 0.0: one zero, stored and shown alike
     if not math.isfinite(out):
         raise SpecError(f"{label}: must be finite, got {value!r}", field=bare(label))
     return out

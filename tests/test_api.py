@@ -788,3 +788,77 @@ def test_scheduled_pushes_travel_in_the_environment_into_a_jobs_record(client):
     job = wait_job(client, client.post("/api/jobs", json={"kind": "regular"}).json()["id"], timeout=120)
     assert job["state"] == "done" and job["environment"]["pushes"] == [push]
     assert client.put("/api/environment", json={"pushes": []}).json()["pushes"] == []
+
+
+# -- the smaller bounds (issue: the API's bounds, item 7) -------------------------------------------
+
+import math  # noqa: E402
+
+JSON_OPERATIONS = [("put", "/api/motions/utf"), ("patch", "/api/motions/short/sequences/HOLD/joints/back_1/points/0"),
+                   ("post", "/api/motions/short/sequences/HOLD/points"), ("post", "/api/motions/short/copy"),
+                   ("put", "/api/settings"), ("put", "/api/environment"), ("put", "/api/session"),
+                   ("post", "/api/jobs")]
+
+
+@pytest.mark.parametrize("method, path", JSON_OPERATIONS)
+def test_a_json_body_that_is_not_utf8_is_a_422_naming_the_byte(client, method, path):
+    r = client.request(method.upper(), path, content=b'{"alpha": "\xff"}', headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"] == "body: not UTF-8 at byte 11: a JSON body is UTF-8 text"
+    doc = client.get("/openapi.json").json()["paths"]
+    templated = path.replace("/short/", "/{name}/").replace("/utf", "/{name}").replace("HOLD", "{seq}") \
+        .replace("back_1", "{joint}").replace("points/0", "points/{index}")
+    assert "422" in doc[templated][method]["responses"]
+
+
+def test_numbers_are_typed_in_the_schema_and_null_is_refused_where_the_schema_has_none(client):
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    assert schemas["PushBody"]["properties"]["force"]["items"]["type"] == "number"
+    wind = schemas["EnvironmentBody"]["properties"]["wind"]
+    assert wind["type"] == "array" and wind["items"]["type"] == "number" and "anyOf" not in wind
+    assert "anyOf" not in schemas["SettingsBody"]["properties"]["lean"]
+    assert {"type": "null"} in schemas["SettingsBody"]["properties"]["max_total"]["anyOf"]
+    before = client.get("/api/settings").json()
+    for path, body, field in (("/api/settings", {"lean": None}, "body.lean"),
+                              ("/api/environment", {"slope": None}, "body.slope"),
+                              ("/api/motions/short/sequences/HOLD/joints/back_1/points/0", {"value": None}, "body.value"),
+                              ("/api/jobs", {"kind": "regular", "preset": None}, "body.preset")):
+        r = client.request("PATCH" if "points" in path else ("POST" if path == "/api/jobs" else "PUT"), path, json=body)
+        assert r.status_code == 422 and r.json()["detail"].startswith(field), r.text
+    assert client.get("/api/settings").json() == before
+    # max_total's null is its documented "no bound"
+    assert client.put("/api/settings", json={"max_total": None}).json()["max_total"] is None
+    assert client.put("/api/settings", json={"max_total": before["max_total"]}).json() == before
+
+
+def test_a_bad_via_point_is_422_even_with_a_stale_if_match(client):
+    etag = client.get("/api/motions/short").headers["etag"]
+    r = client.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/9", json={"value": 0.0},
+                     headers={"If-Match": '"stale"'})
+    assert r.status_code == 422 and "via point 9 does not exist" in r.json()["detail"], r.text
+    r = client.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/0", json={"value": 0.0},
+                     headers={"If-Match": '"stale"'})
+    assert r.status_code == 412  # a good edit on a stale version
+    assert client.get("/api/motions/short").headers["etag"] == etag
+
+
+def test_too_many_pushes_are_counted_before_they_are_read(client):
+    push = {"start_s": 0.2, "body": "body", "force": [1.0, 0.0, 0.0], "duration_s": 0.1}
+    r = client.put("/api/environment", json={"pushes": [push] * 5000})
+    assert r.status_code == 422 and r.json()["detail"] == "body.pushes: Value error, 5000 pushes; at most 20"
+    assert client.get("/api/environment").json()["pushes"] == []
+
+
+def test_minus_zero_is_stored_as_zero(client):
+    env = client.put("/api/environment", json={"slope": -0.0, "wind": [-0.0, 0.0, -0.0]}).json()
+    assert math.copysign(1.0, env["slope"]) == 1.0 and all(math.copysign(1.0, w) == 1.0 for w in env["wind"])
+    assert '"slope": 0.0' in (client.workspace / "session.json").read_text()
+    body = client.get("/api/motions/stand").json()
+    body["sequences"][0]["values"]["back_1"] = [-0.0]
+    body["start_pose"] = {"back_1": -0.0}
+    assert client.put("/api/motions/minus_zero", json=body).status_code == 201
+    xml = client.get("/api/motions/minus_zero/xml").text
+    assert "-0.0" not in xml and "> 0.0 <" in xml
+    r = client.patch("/api/motions/minus_zero/sequences/HOLD/joints/back_1/points/0", json={"value": -0.0})
+    assert r.status_code == 200 and math.copysign(1.0, r.json()["sequences"][0]["values"]["back_1"][0]) == 1.0
+    assert client.delete("/api/motions/minus_zero").status_code == 200

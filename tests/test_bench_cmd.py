@@ -8,7 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["mj_step_per_s", "mj_step_bare_per_s", "regular_ratio", "regular_ratio_bare", "learning_ratio",
         "batch_speedup", "batch_steps_per_s", "run_memory_mb", "exp1_wall_s", "all_experiments_wall_s",
-        "view_fps", "api_p99_ms", "api_load", "robot"]
+        "view_fps", "api_p99_ms", "api_load", "api_view_load", "robot"]
 
 
 def test_bench_quick_prints_every_key_as_json():
@@ -19,10 +19,14 @@ def test_bench_quick_prints_every_key_as_json():
     assert list(figures) == KEYS
     assert set(figures["learning_ratio"]) == {"analytic", "rollout"}
     assert figures["robot"] == "qrio"
-    flat = [v for k, v in figures.items() if k not in ("learning_ratio", "api_load", "run_memory_mb", "robot")]
+    flat = [v for k, v in figures.items()
+            if k not in ("learning_ratio", "api_load", "api_view_load", "run_memory_mb", "robot")]
     flat += list(figures["learning_ratio"].values()) + list(figures["run_memory_mb"].values())
     assert set(figures["run_memory_mb"]) == {"walk", "long_60s"}
     assert all(isinstance(v, (int, float)) and v > 0 for v in flat)
     load = figures["api_load"]
     assert set(load) == {"p50_ms", "p99_ms", "max_ms", "errors", "frames_per_s", "frames_per_s_job", "p99_ms_5"}
     assert load["errors"] == 0 and 0 < load["p50_ms"] <= load["p99_ms"] <= load["max_ms"]
+    mix = figures["api_view_load"]
+    assert set(mix) == {"p50_ms", "p99_ms", "max_ms", "errors", "served_share", "p99_ms_by_route", "frames_per_s"}
+    assert mix["errors"] == 0 and set(mix["p99_ms_by_route"]) == {"session", "jobs"} and 0 < mix["served_share"] <= 1

@@ -5,7 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable, Coroutine
 from typing import Annotated, Any
 
+import math
+
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from fastapi.exceptions import RequestValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from fastapi.routing import APIRoute
 from pydantic import BaseModel
 
@@ -51,6 +55,15 @@ class DomainRoute(APIRoute):
                 return await handler(request)
             except (AppError, MotionError) as exc:
                 raise http_error(exc) from None
+            except StarletteHTTPException as exc:
+                cause = exc.__cause__
+                if exc.status_code == 400 and isinstance(cause, UnicodeDecodeError):
+                    # FastAPI's undocumented 400 for a JSON body that is not UTF-8: the 422 of any
+                    # body that is not JSON (RFC 8259 JSON is UTF-8), naming where it breaks
+                    raise RequestValidationError([{
+                        "type": "json_invalid", "loc": ("body",), "input": None,
+                        "msg": f"not UTF-8 at byte {cause.start}: a JSON body is UTF-8 text"}]) from None
+                raise
 
         return route_handler
 
@@ -61,8 +74,13 @@ def router(**kwargs: Any) -> APIRouter:
 
 
 def given_fields(body: BaseModel) -> dict[str, Any]:
-    """The fields a client sent (not null): a partial update for the session layer."""
-    return {k: v for k, v in body.model_dump(exclude_unset=True).items() if v is not None}
+    """The fields a client sent: a partial update for the session layer. A body's fields are not
+    nullable (null is refused: leave a field out to keep it) but ``max_total``, whose null means
+    no bound (inf)."""
+    changes = body.model_dump(exclude_unset=True)
+    if "max_total" in changes and changes["max_total"] is None:
+        changes["max_total"] = math.inf
+    return changes
 
 
 async def get_session(request: Request) -> Session:

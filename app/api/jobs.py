@@ -72,11 +72,11 @@ class JobBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
     kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}",
                       json_schema_extra={"enum": list(kinds.KINDS)})
-    motion: str | None = Field(None, description="motion name; the session's motion if omitted (an "
-                               "experiment plays its preset's: leave it out)",
-                               json_schema_extra={"pattern": NAME_REGEX})
-    preset: str | None = Field(None, description="experiment preset (experiment jobs only)",
-                               json_schema_extra={"enum": list(kinds.presets())})
+    motion: str = Field(None, description="motion name; the session's motion if omitted (an "
+                        "experiment plays its preset's: leave it out)",
+                        json_schema_extra={"pattern": NAME_REGEX})
+    preset: str = Field(None, description="experiment preset (experiment jobs only)",
+                        json_schema_extra={"enum": list(kinds.presets())})
     environment: EnvironmentBody | None = Field(None, description="overrides for this job only")
     settings: SettingsBody | None = Field(None, description="overrides for this job only")
     sweep: SweepBody | None = Field(None, description="the grid of a sweep job (kind sweep only)")

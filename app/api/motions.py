@@ -68,8 +68,8 @@ class MotionBody(BaseModel):
 
 class PointBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
-    value: float | None = Field(None, description="new joint value [rad]")
-    time: float | None = Field(None, description="new via-point time from the SEQ start [s]")
+    value: float = Field(None, description="new joint value [rad] (left out: kept)")
+    time: float = Field(None, description="new via-point time from the SEQ start [s] (left out: kept)")
 
 
 class NewPointBody(BaseModel):
@@ -124,8 +124,10 @@ def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Resp
            summary="Change one via point's value and/or time; If-Match honoured")
 def patch_point(name: Name, seq: str, joint: str, index: Index, body: PointBody,
                 session: SessionDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
+    value = body.value + 0.0 if body.value is not None else None  # -0.0 is 0.0
+
     def change(motion: Any) -> Any:
-        return motion.with_point(seq, joint, index, value=body.value, time=body.time)
+        return motion.with_point(seq, joint, index, value=value, time=body.time)
 
     return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
 

@@ -69,8 +69,9 @@ def _settings_model(body: bool) -> type[BaseModel]:
     spec: dict[str, Any] = {}
     for f in fields(CorrectionConfig):
         typ = _PY_TYPES[type(getattr(defaults, f.name))]
-        if body:
-            spec[f.name] = (typ | None, Field(None, description=docs[f.name], json_schema_extra=limits[f.name]))
+        if body:  # not nullable (null is refused), but max_total: null is no bound
+            spec[f.name] = (typ | None if f.name == "max_total" else typ,
+                            Field(None, description=docs[f.name], json_schema_extra=limits[f.name]))
         else:
             spec[f.name] = (typ | None if f.name == "max_total" else typ, Field(description=docs[f.name]))
     if body:

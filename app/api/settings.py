@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import Request, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, field_validator
 
 from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 
@@ -33,25 +33,35 @@ class PushBody(BaseModel):
                       json_schema_extra={"pattern": NAME_REGEX})
     force: list[float] = Field(description="world-frame force (x, y, z) [N]",
                                json_schema_extra={"minItems": 3, "maxItems": 3,
-                                                  "items": {"minimum": -MAX_PUSH_N, "maximum": MAX_PUSH_N}})
+                                                  "items": {"type": "number", "minimum": -MAX_PUSH_N,
+                                                            "maximum": MAX_PUSH_N}})
     duration_s: float = Field(description="how long it acts [s]",
                               json_schema_extra={"exclusiveMinimum": 0.0, "maximum": MAX_PUSH_S})
 
 
 class EnvironmentBody(BaseModel):
-    """Environment; fields left out keep their current values."""
+    """Environment; fields left out keep their current values (null is not a value)."""
 
     model_config = _STRICT
-    wind: list[float] | None = Field(
+    wind: list[float] = Field(
         None, description="wind (x, y, z), world frame: a force on the trunk [N] in 'force' mode, "
         "the air's velocity [m/s] in 'aero' mode",
-        json_schema_extra={"minItems": 3, "maxItems": 3, "items": {"minimum": -MAX_WIND, "maximum": MAX_WIND}})
-    wind_mode: str | None = Field(None, description=f"one of {', '.join(WIND_MODES)}",
-                                  json_schema_extra={"enum": list(WIND_MODES)})
-    slope: float | None = Field(None, description="ground slope [rad], downhill positive along +x",
-                                json_schema_extra={"minimum": -MAX_SLOPE_RAD, "maximum": MAX_SLOPE_RAD})
-    pushes: list[PushBody] | None = Field(None, description="scheduled pushes (replaces the list)",
-                                          json_schema_extra={"maxItems": MAX_PUSHES})
+        json_schema_extra={"minItems": 3, "maxItems": 3,
+                           "items": {"type": "number", "minimum": -MAX_WIND, "maximum": MAX_WIND}})
+    wind_mode: str = Field(None, description=f"one of {', '.join(WIND_MODES)}",
+                           json_schema_extra={"enum": list(WIND_MODES)})
+    slope: float = Field(None, description="ground slope [rad], downhill positive along +x",
+                         json_schema_extra={"minimum": -MAX_SLOPE_RAD, "maximum": MAX_SLOPE_RAD})
+    pushes: list[PushBody] = Field(None, description="scheduled pushes (replaces the list)",
+                                   json_schema_extra={"maxItems": MAX_PUSHES})
+
+    @field_validator("pushes", mode="before")
+    @classmethod
+    def _few_enough(cls, value: Any) -> Any:
+        # counted before a push is read: 5,000 of them took half a second to validate and refuse
+        if isinstance(value, list) and len(value) > MAX_PUSHES:
+            raise ValueError(f"{len(value)} pushes; at most {MAX_PUSHES}")
+        return value
 
 
 class SessionBody(BaseModel):
@@ -59,10 +69,10 @@ class SessionBody(BaseModel):
     motion is loaded; the corrected joints become its torso's if they are not its joints)."""
 
     model_config = _STRICT
-    motion: str | None = Field(None, description="the motion the session works on",
-                               json_schema_extra={"pattern": NAME_REGEX})
-    robot: str | None = Field(None, description="switch to this robot (see /api/robots)",
-                              json_schema_extra={"enum": list(ROBOT_NAMES)})
+    motion: str = Field(None, description="the motion the session works on",
+                        json_schema_extra={"pattern": NAME_REGEX})
+    robot: str = Field(None, description="switch to this robot (see /api/robots)",
+                       json_schema_extra={"enum": list(ROBOT_NAMES)})
 
 
 def robot_state(name: str) -> dict[str, Any]:
