@@ -12,7 +12,7 @@ import signal
 import sys
 from pathlib import Path
 
-from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, suggest_cmd, sweep_cmd
+from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, retention, suggest_cmd, sweep_cmd
 from sim.errors import SimError
 from sim.interpolate import METHODS
 
@@ -67,12 +67,16 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--workspace", default="workspace", metavar="DIR",
                        help="where edited motions, results and the run history live "
                             "(default ./workspace)")
+    serve.add_argument("--quota-mb", type=_finite, metavar="MB",
+                       help="keep the ended jobs' files within this many MB: after each job the oldest "
+                            "jobs' files go first, each removal logged (default: keep them all)")
     gait_cmd.add_parser(sub)
     convert_cmd.add_parser(sub)
     experiment_cmd.add_parser(sub, _finite)
     bench_cmd.add_parser(sub)
     sweep_cmd.add_parser(sub)
     suggest_cmd.add_parser(sub, _finite)
+    retention.add_parser(sub)
     return parser
 
 
@@ -104,7 +108,10 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     view = None if args.no_view else {"host": args.host, "port": args.view_port,
                                        "default_motion": Path(DEFAULT_MOTION).stem}
-    app = create_app(workspace, warm=True, view=view)
+    if args.quota_mb is not None and args.quota_mb < 0:
+        raise UsageError(f"--quota-mb: must be >= 0, got {args.quota_mb}")
+    app = create_app(workspace, warm=True, view=view,
+                     quota_bytes=None if args.quota_mb is None else int(args.quota_mb * 1e6))
     # timeout_graceful_shutdown: an open event stream must not hold the shutdown until its job ends
     config = uvicorn.Config(app, host=args.host, port=args.api_port, log_level="warning",
                             access_log=False, timeout_graceful_shutdown=2)
@@ -254,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
             return sweep_cmd.run(args, UsageError)
         if args.command == "suggest":
             return suggest_cmd.run(args, UsageError)
+        if args.command == "gc":
+            return retention.run(args, UsageError)
         raise UsageError(f"unknown command {args.command!r}")
     except UsageError as exc:
         print(f"counterbalance: error: {exc}", file=sys.stderr)

@@ -105,6 +105,12 @@ class History:
                                     (int(limit), int(offset))).fetchall()
         return [int(r[0]) for r in rows]
 
+    def ids_and_states(self) -> list[tuple[int, str, str, float | None]]:
+        """(id, kind, state, finished) of every job, oldest first."""
+        with self._lock:
+            rows = self._db.execute("SELECT id, kind, state, finished FROM jobs ORDER BY id").fetchall()
+        return [(int(r[0]), r[1], r[2], r[3]) for r in rows]
+
     def get_many(self, ids: list[int]) -> list[dict[str, Any]]:
         """The rows of ``ids`` that exist (in no particular order)."""
         out: list[dict[str, Any]] = []

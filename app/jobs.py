@@ -21,6 +21,7 @@ is kept in memory while the job runs and written when it ends.
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import threading
@@ -35,6 +36,7 @@ from app.storage import ACTIVE_STATES, TERMINAL_STATES, Storage, atomic_write
 from app.worker import STAGING, WorkerHandle
 from sim.spec import RunSpec
 
+LOG = logging.getLogger("counterbalance.jobs")
 DEFAULT_MAX_QUEUE = 8
 KEEP_ENDED = 100
 """Ended jobs kept in memory (older ones are read back from the history)."""
@@ -115,8 +117,10 @@ class JobManager:
 
     def __init__(self, storage: Storage, *, max_queue: int = DEFAULT_MAX_QUEUE,
                  cancel_grace_s: float = 3.0,
-                 worker_factory: Callable[[], WorkerHandle] = WorkerHandle) -> None:
+                 worker_factory: Callable[[], WorkerHandle] = WorkerHandle,
+                 retention: Any = None) -> None:
         self.storage = storage
+        self.retention = retention  # an app.retention.Policy applied after each job, or None
         self.max_queue = int(max_queue)
         self.cancel_grace_s = float(cancel_grace_s)
         self._worker_factory = worker_factory
@@ -326,6 +330,26 @@ class JobManager:
             finally:
                 with self._cond:
                     self._running = None
+            self._retain()
+
+    def _retain(self) -> None:
+        """Apply the retention policy (the oldest jobs' files first), saying what went in the log."""
+        if self.retention is None:
+            return
+        from app.retention import collect
+
+        try:
+            collect(self.storage, self.retention, say=lambda line: LOG.warning("retention: %s", line),
+                    removed=self._files_removed)
+        except OSError as exc:  # a full or failing disk must not stop the jobs
+            LOG.warning("retention: %s", exc)
+
+    def _files_removed(self, job_id: int, left: list[str]) -> None:
+        with self._cond:
+            job = self._jobs.get(job_id)
+            if job is not None:
+                job.files = list(left)
+                self._changed(job)
 
     def _task(self, job: Job) -> dict[str, Any]:
         return {"job_id": job.id, "kind": job.kind, "spec": job.request, "motion_xml": job.motion_xml,

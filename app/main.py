@@ -153,7 +153,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
                templates: str | os.PathLike[str] = TEMPLATES_DIR,
                max_queue: int = DEFAULT_MAX_QUEUE, warm: bool = False,
                cancel_grace_s: float = 3.0, max_body_bytes: int = MAX_BODY_BYTES,
-               view: dict[str, Any] | None = None) -> FastAPI:
+               view: dict[str, Any] | None = None, quota_bytes: int | None = None) -> FastAPI:
     """The API app on ``workspace`` (see ``app.storage`` for its layout).
 
     Args:
@@ -165,13 +165,18 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         max_body_bytes: Largest request body.
         view: Also start the browser view on the same session: keyword arguments of
             ``web.view.start_view`` (``host``, ``port``, ``default_motion``); None: the API alone.
+        quota_bytes: Keep the ended jobs' files within this (``app.retention``: the oldest go
+            first after each job, each removal logged); None: keep them all.
     """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         storage = Storage(Path(workspace), templates=templates)
+        from app.retention import Policy
+
+        retention = Policy(max_bytes=int(quota_bytes)) if quota_bytes is not None else None
         session = Session(storage, JobManager(storage, max_queue=max_queue,
-                                              cancel_grace_s=cancel_grace_s))
+                                              cancel_grace_s=cancel_grace_s, retention=retention))
         session.start(warm=warm)
         app.state.session = session
         app.state.view = None
