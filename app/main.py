@@ -179,6 +179,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
                                               cancel_grace_s=cancel_grace_s, retention=retention))
         session.start(warm=warm)
         app.state.session = session
+        app.openapi()  # made now, not by the first /openapi.json or OPTIONS on the event loop (0.2 s)
         app.state.view = None
         try:
             if view is not None:

@@ -105,6 +105,10 @@ class _Worker:
     def __init__(self, target: str) -> None:
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        # a cell never renders: without a GL backend MuJoCo's import starts no GLFW probe
+        # process (0.14 s less a start, and no orphan printing to a closed pipe when a cell is
+        # stopped while it imports)
+        env.setdefault("MUJOCO_GL", "disable")
         # a plain subprocess, not multiprocessing: a job's worker is itself a daemonic process,
         # which multiprocessing does not let have children
         self.proc = subprocess.Popen([sys.executable, "-m", "app.sweep_backends", target], stdin=subprocess.PIPE,

@@ -68,9 +68,10 @@ def json_column(name: str, values: np.ndarray) -> list:
     return out
 
 
-CHUNK_ROWS = 2_000
-"""Rows parsed at a time by :func:`read_columns` (about 1.3 MB of a QRIO trace's text: each chunk
-is a few milliseconds of work, so another thread gets the interpreter between chunks)."""
+CHUNK_ROWS = 500
+"""Rows parsed at a time by :func:`read_columns` (about 0.3 MB of a QRIO trace's text: each chunk
+is a few milliseconds of work in one call that holds the interpreter, so the event loop and
+other threads get it between chunks)."""
 
 
 def count_rows(path: str | os.PathLike[str]) -> int:

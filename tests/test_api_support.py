@@ -81,44 +81,6 @@ def read_events(client, path: str) -> list[tuple[str | None, Any]]:
     return events
 
 
-# -- motions whose stored form is larger than what was sent (the write checks' inputs) ------------
 
-QRIO_JOINTS = ("back_1", "back_2", "left_hip_1", "left_hip_2", "left_hip_3", "left_knee", "left_ankle_1",
-               "left_ankle_2", "right_hip_1", "right_hip_2", "right_hip_3", "right_knee", "right_ankle_1",
-               "right_ankle_2", "left_shoulder_1", "left_shoulder_2", "left_elbow", "right_shoulder_1",
-               "right_shoulder_2", "right_elbow", "neck", "neck_tilt")
-
-
-def compact_motion_xml(points: int, *, dt: float = 0.0005) -> bytes:
-    """Every QRIO joint at 0 at ``points`` via points ``dt`` apart, each value written as "0":
-    the reader's own serialization (``repr`` floats, "0.0") is about twice as long. With the
-    default sub-millisecond ``dt`` it has no Webots export (times are not whole milliseconds)."""
-    zeros = " ".join("0" for _ in range(points))
-    joints = "".join(f'<JOINT_DEF number="{k}">{j}</JOINT_DEF>' for k, j in enumerate(QRIO_JOINTS))
-    values = "".join(f'<JOINT id="{j}">{zeros}</JOINT>' for j in QRIO_JOINTS)
-    times = " ".join(repr(round(dt * (k + 1), 6)) for k in range(points))
-    return (f'<GLOBAL_DEF><DEFINE>{joints}</DEFINE><MOTION_DEF><SEQ id="S">{values}'
-            f'<TIME_DEF type="explicit">{times}</TIME_DEF></SEQ></MOTION_DEF></GLOBAL_DEF>').encode()
-
-
-def repeated_motion_xml(points: int = 500, repeat: int = 200) -> bytes:
-    """A small file whose Webots export is large: one SEQ of ``points`` via points 1 ms apart on
-    back_1, played ``repeat`` times (an export unrolls repeats: one line a via point)."""
-    zeros = " ".join("0" for _ in range(points))
-    times = " ".join(f"{(k + 1) / 1000:.3f}" for k in range(points))
-    return (f'<GLOBAL_DEF><DEFINE><JOINT_DEF number="0">back_1</JOINT_DEF></DEFINE><MOTION_DEF>'
-            f'<SEQ id="S"><JOINT id="back_1">{zeros}</JOINT><TIME_DEF type="explicit">{times}</TIME_DEF>'
-            f'</SEQ></MOTION_DEF><PLAY><ITEM seq="S" repeat="{repeat}"/></PLAY></GLOBAL_DEF>').encode()
-
-
-def starred_webots_motion(poses: int = 34_000) -> bytes:
-    """The issue's upload: HOAP-2's Webots header, then ``poses`` poses 3 ms apart that command
-    no motor (``*``): 1.97 MB that read as 34,000 via points of 25 joints (11.2 MB of XML)."""
-    from sim.motion.webots import WEBOTS_HEADER, WEBOTS_VERSION
-    from sim.robots import robot_spec
-
-    spec = robot_spec("hoap2")
-    motors = [spec.webots_motors.get(j, j) for j in spec.joint_names]
-    stars = ",".join("*" * len(motors))
-    rows = "\n".join(f"{3 * (i + 1)},P,{stars}" for i in range(poses))
-    return (",".join([WEBOTS_HEADER, WEBOTS_VERSION, *motors]) + "\n" + rows + "\n").encode()
+# the write checks' inputs: motions whose stored form is larger than what was sent (app.bounds)
+from app.bounds import QRIO_JOINTS, compact_motion_xml, repeated_motion_xml, starred_webots_motion  # noqa: E402,F401

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 import time
 from typing import Annotated, Any
 
@@ -234,9 +235,19 @@ within it is used (a 13.5 s walk's whole trace: stride 1; a 120 s run's: 5); the
 the file ``trace.csv`` (``/files/trace.csv``, streamed from disk)."""
 
 
+_TRACE_BUILDS = threading.BoundedSemaphore(1)
+"""One trace answer is made at a time: two made at once took turns holding the interpreter and
+left the event loop waiting behind both (GET /api/health 283 ms against 58 ms with one)."""
+
+
 def _trace_body(job_id: int, path, names: list[str], steps: int, stride: int) -> bytes:
     """The JSON of ``TraceColumns``, one column encoded at a time (each a few milliseconds of
     work holding the interpreter, so the event loop is never held up for long)."""
+    with _TRACE_BUILDS:
+        return _encode_trace(job_id, path, names, steps, stride)
+
+
+def _encode_trace(job_id: int, path, names: list[str], steps: int, stride: int) -> bytes:
     data = read_columns(path, names, stride)
     head = json.dumps({"job": job_id, "steps": steps, "stride": stride})[:-1].encode()
     parts = [json.dumps(name).encode() + b":" + json.dumps(json_column(name, data.pop(name))).encode()
