@@ -7,6 +7,7 @@ Needs Python Playwright (the driver only, never `playwright install`) and Debian
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -31,6 +32,15 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsaf
 
 pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM),
                                 reason=f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+
+
+SLOW_S = 240.0
+"""The longest a step of these tests waits for what it expects to see [s]. Every step waits for
+an event (a text shown, a state reached, a record in the API), never a fixed time; this bound
+only ends a wait that would never end. On a quiet machine each comes within a few seconds; on a
+busy one (CI beside other jobs, or this suite beside a CPU-bound process) a tab took more than
+30 s to come up and a click 10 s to reach the server."""
+SLOW_MS = SLOW_S * 1000
 
 
 def _wait(predicate, timeout: float, what: str, every: float = 0.2):
@@ -111,13 +121,61 @@ def _watch_for(page, prefix: str) -> None:
 _TWO_FRAMES_JS = "() => new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))"
 
 
-def _open_view(browser, url: str):
-    """A new 1280x900 page on the view, once its GUI is up (and a moment to draw)."""
-    page = browser.new_page(viewport={"width": 1280, "height": 900})
-    page.goto(url)
-    page.get_by_text("Apply via point").wait_for(timeout=30000)
-    page.wait_for_timeout(1000)
+def _new_page(browser, **viewport):
+    """A new page whose every locator action waits up to ``SLOW_S`` for its element."""
+    page = browser.new_page(viewport=viewport or {"width": 1280, "height": 900})
+    page.set_default_timeout(SLOW_MS)
     return page
+
+
+def _open_view(browser, url: str):
+    """A new 1280x900 page on the view, once its GUI is up and drawn."""
+    page = _new_page(browser)
+    page.goto(url)
+    page.get_by_text("Apply via point").wait_for(timeout=SLOW_MS)
+    page.evaluate(_TWO_FRAMES_JS)
+    return page
+
+
+def _until(done, act, what: str, every_s: float = 5.0):
+    """``act()`` until ``done()``: again every ``every_s`` s while it is not (an action the view
+    may take a moment to be ready for, and that does the same again: a click of Apply)."""
+    deadline = time.monotonic() + SLOW_S
+    while time.monotonic() < deadline:
+        act()
+        try:
+            return _wait(done, every_s, what)
+        except AssertionError:
+            continue
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _hold_control(page) -> None:
+    """Make ``page`` the tab holding control if it is not (a tab whose connection dropped under
+    load comes back as a new tab, watching)."""
+    mine = page.get_by_text(re.compile(r"^You have control \(tab \d+\)$"))
+    if not mine.count():
+        page.get_by_role("button", name="Take control", exact=True).click()
+        mine.first.wait_for(timeout=SLOW_MS)
+
+
+def _job_from_click(page, http, label: str, kind: str) -> dict:
+    """Click the button ``label`` (from the tab holding control) until a ``kind`` job of it is
+    queued (a click can be lost while the view is still drawing a tab that just opened); the
+    first job, any other cancelled."""
+    before = {j["id"] for j in http.get("/api/jobs").json()}
+
+    def new() -> list[int]:
+        return sorted(j["id"] for j in http.get("/api/jobs").json() if j["kind"] == kind and j["id"] not in before)
+
+    def click() -> None:
+        _hold_control(page)
+        page.get_by_text(label, exact=True).click()
+
+    ids = _until(new, click, f"a {kind} job from {label!r}", every_s=30)
+    for extra in ids[1:]:
+        http.post(f"/api/jobs/{extra}/cancel")
+    return http.get(f"/api/jobs/{ids[0]}").json()
 
 
 def _job_end(http, job_id: int, timeout: float) -> dict:
@@ -144,7 +202,7 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             # a short run first: the page draws the overlays once (software WebGL stalls a page
             # for seconds on their first frame, long enough to miss the live frames checked below)
             warm = http.post("/api/jobs", json={"kind": "regular", "motion": "walk"}).json()
-            page.get_by_text(f"regular job {warm['id']} (walk)").wait_for(timeout=60000)
+            page.get_by_text(f"regular job {warm['id']} (walk)").wait_for(timeout=SLOW_MS)
 
             # a via point: FIRST_STEP back_1[0] of walk, through the slider's number box
             before = http.get("/api/motions/walk").json()
@@ -154,47 +212,43 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             value_box = _control(page, "Value [rad]").locator("xpath=..").locator(
                 "input:not([type='hidden'])").first
             _type(value_box, f"{new}")
-            page.wait_for_timeout(300)
-            page.get_by_text("Apply via point").click()
 
             def edited():
                 data = http.get("/api/motions/walk").json()
                 s = next(s for s in data["sequences"] if s["id"] == "FIRST_STEP")
                 return abs(s["values"]["back_1"][0] - new) < 1e-6
-            _wait(edited, 10, "the via point edit to reach the API")
+            # Apply once the value has reached the server (again if the click came first)
+            _until(edited, page.get_by_text("Apply via point").click, "the via point edit to reach the API")
 
             # a joint for correction
             page.get_by_text("left leg", exact=True).click()
-            page.wait_for_timeout(500)
-            _tick(page, "left_hip_3")
-            _wait(lambda: "left_hip_3" in http.get("/api/settings").json()["joints"], 10,
+            _wait(lambda: page.evaluate(_TICK_JS, "left_hip_3"), SLOW_S, "left_hip_3's box shown and ticked")
+            _wait(lambda: "left_hip_3" in http.get("/api/settings").json()["joints"], SLOW_S,
                   "left_hip_3 in /api/settings")
 
             # wind
             _type(_control(page, "Wind [N]"), "-0.2")  # the label names the x box
-            _wait(lambda: http.get("/api/environment").json()["wind"][0] == -0.2, 10,
+            _wait(lambda: http.get("/api/environment").json()["wind"][0] == -0.2, SLOW_S,
                   "the wind in /api/environment")
 
             # one compensation iteration, from the GUI
             _type(_control(page, "Iterations"), "1")
-            _wait(lambda: http.get("/api/settings").json()["iterations"] == 1, 10, "iterations=1")
-            other = browser.new_page(viewport={"width": 1000, "height": 700})  # a second tab
+            _wait(lambda: http.get("/api/settings").json()["iterations"] == 1, SLOW_S, "iterations=1")
+            other = _new_page(browser, width=1000, height=700)  # a second tab
             other.goto(url)
-            other.get_by_text("Apply via point").wait_for(timeout=30000)
+            other.get_by_text("Apply via point").wait_for(timeout=SLOW_MS)
+            other.get_by_text("Watching — tab 1 has control").wait_for(timeout=SLOW_MS)  # set up in full
             other.evaluate(_TWO_FRAMES_JS)  # its first frames drawn before the job (as above)
-            other.wait_for_timeout(2000)
             for tab in (page, other):
                 _watch_for(tab, "live: job")
-            page.get_by_text("Compensation iterations").click()
-            job = _wait(lambda: next((j for j in http.get("/api/jobs").json() if j["kind"] == "compensate"), None),
-                        10, "the job to appear")
+            job = _job_from_click(page, http, "Compensation iterations", "compensate")
             # while it runs, the view shows the frames it streams, in every open tab
             seen = _wait(lambda: [t.evaluate("window.__seen") for t in (page, other)]
                          if all(t.evaluate("window.__seen") for t in (page, other)) else None,
-                         60, "live frames in both tabs")
+                         SLOW_S, "live frames in both tabs")
             assert all(line.startswith(f"live: job {job['id']}, run ") for line in seen), seen
             live = http.get(f"/api/jobs/{job['id']}/frame")
-            done = _job_end(http, job["id"], 240)
+            done = _job_end(http, job["id"], SLOW_S)
             assert done["state"] == "done", done
             assert done["kind"] == "compensate"
             assert done["settings"]["joints"][-1] == "left_hip_3"
@@ -205,15 +259,15 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             assert result["actual"]["steps"] > 0
             # the view loads the run for replay and tells the user
             for tab in (page, other):
-                tab.get_by_text(f"compensate job {job['id']} (walk)").wait_for(timeout=20000)
+                tab.get_by_text(f"compensate job {job['id']} (walk)").wait_for(timeout=SLOW_MS)
             other.close()
             # the results panel shows the job's numbers, equal to its result.json
-            page.get_by_text(f"job {job['id']}: compensate of walk").first.wait_for(timeout=20000)
+            page.get_by_text(f"job {job['id']}: compensate of walk").first.wait_for(timeout=SLOW_MS)
             for label, key in (("FZMP episodes", "fzmp_episodes"), ("flagged steps", "fzmp_steps")):
                 row = page.locator("tr", has_text=label).first.inner_text().split()
                 assert row[-2:] == [str(result["regular"][key]), str(result["actual"][key])], (label, row)
             # and its corrected motion downloads from the browser as a motion file
-            with page.expect_download(timeout=20000) as download:
+            with page.expect_download(timeout=SLOW_MS) as download:
                 page.get_by_text("Download", exact=True).click()
             saved = tmp_path / "downloaded.xml"
             download.value.save_as(saved)
@@ -224,7 +278,7 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             # and draws its charts: the FZMP count per iteration, from result.json
             page.get_by_text("Per iteration", exact=True).click()
             title = f"FZMP episodes per iteration (actual: {result['actual']['fzmp_episodes']})"
-            page.get_by_text(title).wait_for(timeout=10000)
+            page.get_by_text(title).wait_for(timeout=SLOW_MS)
             page.wait_for_timeout(500)
             page.screenshot(path=str(tmp_path / "view_iterations.png"))
             page.get_by_text("ZMP", exact=True).click()  # the Fig. 5.4 charts in the screenshot
@@ -259,22 +313,21 @@ def test_the_robot_selector_switches_the_scene_joints_and_jobs_to_hoap2(served, 
             page = _open_view(browser, url)
             _control(page, "Robot").click()
             page.get_by_role("option", name="hoap2", exact=True).click()
-            _wait(lambda: http.get("/api/session").json()["robot"] == "hoap2", 15, "the session on hoap2")
+            _wait(lambda: http.get("/api/session").json()["robot"] == "hoap2", SLOW_S, "the session on hoap2")
             state = http.get("/api/session").json()
             assert state["motion"] == "hoap2_stand" and state["settings"]["joints"] == ["back_1"]
             # the joint lists follow: HOAP-2's gripper joint shows, QRIO's torso roll does not
             page.get_by_text("left arm", exact=True).click()
-            _wait(lambda: page.evaluate(_VISIBLE_JS, "left_hand_1"), 10, "left_hand_1 in the joint list")
+            _wait(lambda: page.evaluate(_VISIBLE_JS, "left_hand_1"), SLOW_S, "left_hand_1 in the joint list")
             assert not page.evaluate(_VISIBLE_JS, "back_2")
             # the editor's bounds are HOAP-2's: its knee stops at 2.26893 rad (QRIO's at 2.5)
             assert http.get("/api/motions/hoap2_stand").json()["robot"] == "hoap2"
             # a regular run from the GUI plays HOAP-2 and streams its 25 joints
-            page.get_by_text("Regular run", exact=True).click()
-            job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10, "the job to appear")
-            done = _job_end(http, job["id"], 120)
+            job = _job_from_click(page, http, "Regular run", "regular")
+            done = _job_end(http, job["id"], SLOW_S)
             assert done["state"] == "done" and done["robot"] == "hoap2", done
             assert len(http.get(f"/api/jobs/{job['id']}/frame").json()["q"]) == 25
-            page.get_by_text(f"regular job {job['id']} (hoap2_stand)").wait_for(timeout=20000)
+            page.get_by_text(f"regular job {job['id']} (hoap2_stand)").wait_for(timeout=SLOW_MS)
             page.wait_for_timeout(2500)
             shot = tmp_path / "view_hoap2.png"
             page.screenshot(path=str(shot))
@@ -302,23 +355,16 @@ def _number_box(page, label: str):
     return _control(page, label).locator("xpath=..").locator("input:not([type='hidden'])").first
 
 
-SLOW_S = 240.0
-"""The longest this test waits for the view to show something [s]: every step waits for what
-it expects to see (an event), never a fixed time, and this bound only ends a wait that would
-never end. On a quiet machine a tab is up in a few seconds; a busy one (CI beside other jobs)
-took more than 30 s."""
-
-
 def test_one_tab_holds_control_the_others_watch_and_take_it_over(served, tmp_path):
     http, url = served
-    ms = SLOW_S * 1000
+    ms = SLOW_MS
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            a = browser.new_page(viewport={"width": 1280, "height": 900})
+            a = _new_page(browser)
             a.goto(url)
             a.get_by_text("You have control (tab 1)").wait_for(timeout=ms)
-            b = browser.new_page(viewport={"width": 1280, "height": 900})
+            b = _new_page(browser)
             b.goto(url)
             b.get_by_text("Watching — tab 1 has control").wait_for(timeout=ms)
             # the watcher's controls that change something are disabled, the holder's are not
@@ -369,6 +415,22 @@ def test_one_tab_holds_control_the_others_watch_and_take_it_over(served, tmp_pat
             browser.close()
 
 
+def _steady_shot(page, box, *, unlike: bytes | None = None, pixels: int = 0) -> bytes:
+    """A screenshot once the view in ``box`` has settled (two in a row alike there) and, given
+    ``unlike``, differs from it in more than ``pixels`` pixels: the update it waits for has been
+    drawn (software WebGL takes from a frame to seconds, as the machine allows)."""
+    deadline = time.monotonic() + SLOW_S
+    last = None
+    while time.monotonic() < deadline:
+        page.evaluate(_TWO_FRAMES_JS)
+        shot = page.screenshot()
+        if last is not None and not _ghost_mask(last, shot, box).any() and (
+                unlike is None or _ghost_mask(unlike, shot, box).sum() > pixels):
+            return shot
+        last = shot
+    raise AssertionError("timed out waiting for the view to settle" + (" changed" if unlike else ""))
+
+
 def _ghost_mask(on_png: bytes, off_png: bytes, box) -> np.ndarray:
     """(h, w) bool: the pixels of the 3D view (``box``: x0, y0, x1, y1) that change when the ghost
     is drawn, i.e. the ghost."""
@@ -392,41 +454,39 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
             page = _open_view(browser, url)
             # the push, in the Environment folder's push editor
             page.get_by_text("Pushes", exact=True).click()
-            page.wait_for_timeout(500)
+            page.get_by_text("Start [s]", exact=True).wait_for(timeout=SLOW_MS)
             _type(_control(page, "Start [s]"), "3.3")
             _type(_control(page, "Force [N]"), "2")  # the label names the x box
             _type(_control(page, "Duration [s]"), "0.1")
             page.get_by_text("Add push", exact=True).click()
-            _wait(lambda: http.get("/api/environment").json()["pushes"] == [push], 10, "the push in the API")
+            _wait(lambda: http.get("/api/environment").json()["pushes"] == [push], SLOW_S, "the push in the API")
             _control(page, "Push").click()  # the push list offers it
-            page.get_by_role("option", name="1: body (+2, +0, +0) N, 3.3-3.4 s").wait_for(timeout=10000)
+            page.get_by_role("option", name="1: body (+2, +0, +0) N, 3.3-3.4 s").wait_for(timeout=SLOW_MS)
             page.keyboard.press("Escape")
             # a job plays it, and its record carries it
-            page.get_by_text("Compensation iterations", exact=True).click()
-            job = _wait(lambda: next(iter(http.get("/api/jobs").json()), None), 10, "the job to appear")
-            done = _job_end(http, job["id"], 240)
+            job = _job_from_click(page, http, "Compensation iterations", "compensate")
+            done = _job_end(http, job["id"], SLOW_S)
             assert done["state"] == "done" and done["environment"]["pushes"] == [push], done
             assert done["summary"]["duration_s"] > 9.0, done["summary"]  # it walks on past the push
-            page.get_by_text(f"compensate job {job['id']} (walk)").first.wait_for(timeout=30000)
+            page.get_by_text(f"compensate job {job['id']} (walk)").first.wait_for(timeout=SLOW_MS)
             # the timeline marks the push
-            page.get_by_text("push 1", exact=True).wait_for(timeout=10000)
+            page.get_by_text("push 1", exact=True).wait_for(timeout=SLOW_MS)
             _tick(page, "Follow the robot")  # a still camera: the ghost's move shows on screen
-            page.wait_for_timeout(500)
             masks, shots = {}, {}
+            box = (0, 0, 870, 900)  # the 3D view
             for t in (3.35, 9.0):
                 _type(_number_box(page, "Replay time [s]"), f"{t}")
                 note = page.get_by_text("push on body (+2, +0, +0) N")
                 if t < 9:  # the push acts at its time ...
-                    note.first.wait_for(timeout=10000)
+                    note.first.wait_for(timeout=SLOW_MS)
                 else:  # ... and not after it
-                    _wait(lambda: note.count() == 0, 10, "the push to stop acting")
-                page.wait_for_timeout(2500)
-                shots[t] = page.screenshot()
-                _tick(page, "Ghost")  # off
-                page.wait_for_timeout(2500)
-                off = page.screenshot()
+                    _wait(lambda: note.count() == 0, SLOW_S, "the push to stop acting")
+                shots[t] = _steady_shot(page, box)
+                _tick(page, "Ghost")  # off: the view changes where the ghost was (it is drawn)
+                off = _steady_shot(page, box, unlike=shots[t], pixels=200)
                 _tick(page, "Ghost")  # on again
-                masks[t] = _ghost_mask(shots[t], off, (0, 0, 870, 900))
+                _steady_shot(page, box, unlike=off, pixels=200)
+                masks[t] = _ghost_mask(shots[t], off, box)
             for t, mask in masks.items():
                 assert mask.sum() > 200, (t, int(mask.sum()))  # the ghost is drawn
             centre = {t: np.argwhere(m)[:, 1].mean() for t, m in masks.items()}
