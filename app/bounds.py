@@ -304,8 +304,11 @@ def case_trace(http: httpx.Client, ctx: dict) -> dict:
             t.join()
         after = _rss_peak_mb(ctx.get("pid"))
         r, ms = answers[0]
-        body = r.json()
-        out[f"{n}_at_once"] = {"status": r.status_code, "mb": round(len(r.content) / 1e6, 1), "stride": body.get("stride"),
+        # only the answer's head is decoded: 18 MB of JSON decoded here would hold this process's
+        # interpreter, and with it the health poller's timing, for a fifth of a second
+        head = (json.loads(r.content[:r.content.index(b'"columns"')].rstrip(b", ") + b"}")
+                if r.status_code == 200 else {})
+        out[f"{n}_at_once"] = {"status": r.status_code, "mb": round(len(r.content) / 1e6, 1), "stride": head.get("stride"),
                                "ms": max(a[1] for a in answers), "health_max_ms": ctx["health"].worst(),
                                "rss_growth_mb": round(after - rss, 1) if rss is not None and after is not None else None}
     r, ms = _timed(lambda: http.get(f"/api/jobs/{job['id']}/files/trace.csv"))
