@@ -17,8 +17,9 @@ from sim.motion import MAX_FILE_BYTES, parse_motion
 
 from app.main import create_app
 from app.history import History
-from tests.test_api_support import (read_events, LONG, SHORT, SUMMARY_KEYS, TEMPLATES, hold_motion, wait_for,
-                                    wait_job, wait_running)
+from tests.test_api_support import (read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
+                                    compact_motion_xml, hold_motion, repeated_motion_xml,
+                                    starred_webots_motion, wait_for, wait_job, wait_running)
 
 
 def _digest(path) -> str:
@@ -266,6 +267,99 @@ def test_bodies_over_the_limit_are_413(client):
     assert client.get("/api/motions/huge").status_code == 404
 
 
+# -- what is stored can be read back: every write checks the bytes it will store --------------------
+
+
+def _unchanged(client, name: str, etag: str | None) -> None:
+    """``name`` is as it was: its ETag ``etag``, or still absent (None)."""
+    r = client.get(f"/api/motions/{name}")
+    assert (r.status_code == 404) if etag is None else (r.headers["etag"] == etag), r.status_code
+
+
+def test_a_json_put_whose_xml_is_over_the_limit_is_413_and_stores_nothing(client):
+    body = {"joints": list(QRIO_JOINTS), "sequences": [{
+        "id": "S", "times": [round(0.0005 * (k + 1), 6) for k in range(25_000)],
+        "values": {j: [0] * 25_000 for j in QRIO_JOINTS}}]}
+    sent = len(__import__("json").dumps(body))
+    assert sent < MAX_FILE_BYTES  # the request fits; the file it would make does not
+    stand = client.get("/api/motions/stand").headers["etag"]
+    r = client.put("/api/motions/stand", json=body)
+    assert r.status_code == 413, r.text
+    assert "would be stored as 2368" in r.json()["detail"] and "nothing was written" in r.json()["detail"]
+    _unchanged(client, "stand", stand)
+    assert client.post("/api/jobs", json={"kind": "regular", "motion": "stand"}).status_code == 202
+
+
+def test_an_xml_put_whose_webots_export_is_over_the_limit_is_413(client):
+    raw = repeated_motion_xml()  # 4 kB, 100,000 lines as a .motion
+    r = client.put("/api/motions/repeated/xml", content=raw)
+    assert r.status_code == 413, r.text
+    assert "Webots export would be 2388947 bytes" in r.json()["detail"]
+    _unchanged(client, "repeated", None)
+    fewer = raw.replace(b'repeat="200"', b'repeat="20"')
+    assert client.put("/api/motions/repeated/xml", content=fewer).status_code == 201
+    down = client.get("/api/motions/repeated/webots")
+    assert down.status_code == 200 and len(down.content) < MAX_FILE_BYTES
+    assert client.put("/api/motions/repeated_again/webots", content=down.content).status_code == 201
+    assert client.delete("/api/motions/repeated").status_code == 200
+    assert client.delete("/api/motions/repeated_again").status_code == 200
+
+
+def test_a_webots_put_whose_xml_is_over_the_limit_is_413(client):
+    raw = starred_webots_motion()  # the issue's 1.97 MB upload: 11.2 MB as XML
+    assert len(raw) < MAX_FILE_BYTES
+    r = client.put("/api/motions/p/webots", content=raw)
+    assert r.status_code == 413, r.text
+    assert "would be stored as 11182238 bytes of XML" in r.json()["detail"]
+    _unchanged(client, "p", None)
+    assert client.delete("/api/motions/p").status_code == 404
+
+
+def test_an_edit_that_grows_a_motion_over_the_limit_is_413_and_changes_nothing(client):
+    up = client.put("/api/motions/compact/xml", content=compact_motion_xml(25_000))  # 1.27 MB as sent
+    assert up.status_code == 201, up.text
+    etag = up.headers["etag"]
+    patch = client.patch("/api/motions/compact/sequences/S/joints/back_1/points/0", json={"value": 0.1},
+                         headers={"If-Match": etag})
+    assert patch.status_code == 413 and "would be stored as 2368" in patch.json()["detail"], patch.text
+    _unchanged(client, "compact", etag)
+    point = client.post("/api/motions/compact/sequences/S/points", json={"time": 0.00025})
+    assert point.status_code == 413 and "would be stored as" in point.json()["detail"], point.text
+    _unchanged(client, "compact", etag)
+    removed = client.delete("/api/motions/compact/sequences/S/points/0")
+    assert removed.status_code == 413, removed.text
+    _unchanged(client, "compact", etag)
+    assert client.delete("/api/motions/compact", headers={"If-Match": etag}).status_code == 200
+
+
+def test_a_copy_is_checked_like_any_write(client):
+    # a file put there by hand (or by an older server): readable, but its export too large
+    (client.workspace / "motions" / "by_hand.xml").write_bytes(repeated_motion_xml())
+    r = client.post("/api/motions/by_hand/copy", json={"to": "by_hand_copy"})
+    assert r.status_code == 413 and "Webots export" in r.json()["detail"], r.text
+    _unchanged(client, "by_hand_copy", None)
+    assert client.delete("/api/motions/by_hand").status_code == 200
+
+
+def test_a_stored_file_no_read_accepts_is_still_deleted_and_overwritten_by_its_etag(client):
+    path = client.workspace / "motions" / "stand.xml"
+    path.write_bytes(compact_motion_xml(25_000).replace(b"> 0", b">  0") * 2)  # 2.5 MB, not XML either
+    for url in ("/api/motions/stand", "/api/motions/stand/xml"):
+        r = client.get(url)
+        assert r.status_code == 422 and "over the 2000000-byte limit" in r.json()["detail"]
+    etag = client.get("/api/motions/stand").headers["etag"]
+    assert etag == '"' + hashlib.sha256(path.read_bytes()).hexdigest()[:32] + '"'
+    stale = client.delete("/api/motions/stand", headers={"If-Match": '"0"'})
+    assert stale.status_code == 412 and path.exists()
+    body = client.get("/api/motions/sway").json()
+    put = client.put("/api/motions/stand", json=body, headers={"If-Match": etag})
+    assert put.status_code == 200 and put.json()["sequences"] == body["sequences"], put.text
+    path.write_bytes(b"x" * (3 * MAX_FILE_BYTES))
+    gone = client.delete("/api/motions/stand", headers={"If-Match": client.get("/api/motions/stand").headers["etag"]})
+    assert gone.status_code == 200 and gone.json() == {"name": "stand", "deleted": True, "template": True}
+    assert client.get("/api/motions/stand").json()["origin"] == "template"
+
+
 # -- settings, environment, session --------------------------------------------------------------
 
 
@@ -357,6 +451,50 @@ def test_a_regular_job_gives_the_run_summary_trace_and_files(client):
     for name, status in (("%2e%2e", 422), (".hidden", 422), ("other.csv", 404), ("a%2Fb", 404)):
         assert client.get(f"/api/jobs/{job['id']}/files/{name}").status_code == status
     assert any(j["id"] == job["id"] for j in client.get("/api/jobs").json())
+
+
+def test_a_long_trace_comes_stride_bounded_and_whole_as_its_file(client):
+    job = _run(client)
+    path = client.workspace / "jobs" / str(job["id"]) / "trace.csv"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines + lines[1:] * 29) + "\n")  # 30,030 rows of 82 columns: 2.46M values
+    whole = client.get(f"/api/jobs/{job['id']}/files/trace.csv")
+    assert whole.status_code == 200 and len(whole.content.splitlines()) == 30_031
+    r = client.get(f"/api/jobs/{job['id']}/trace")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/json"
+    body = r.json()
+    assert body["steps"] == 30_030 and body["stride"] == 2 and len(body["columns"]) == len(lines[0].split(","))
+    t = [float(row.split(",")[0]) for row in (lines[1:] * 30)[::2]]
+    assert body["columns"]["t"] == t and body["columns"]["flag"][:3] == [int(v) for v in body["columns"]["flag"][:3]]
+    refused = client.get(f"/api/jobs/{job['id']}/trace", params={"stride": 1})
+    assert refused.status_code == 422, refused.text
+    assert refused.json()["detail"] == (f"stride: 30030 rows x 82 columns is over the 2000000 values one request "
+                                        f"answers; give stride >= 2 or fewer columns, or download the whole trace: "
+                                        f"/api/jobs/{job['id']}/files/trace.csv")
+    few = client.get(f"/api/jobs/{job['id']}/trace", params={"stride": 1, "columns": "t,zmp_x"}).json()
+    assert few["stride"] == 1 and few["columns"]["t"] == [float(row.split(",")[0]) for row in lines[1:] * 30]
+
+
+def test_the_jobs_list_answers_each_job_as_its_own_route_does_and_follows_a_running_one(client):
+    _run(client)
+    running = client.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
+    first = wait_running(client, running)
+    listed = client.get("/api/jobs", params={"limit": 5}).json()
+    assert listed[0]["id"] == running and [j["id"] for j in listed] == sorted((j["id"] for j in listed), reverse=True)
+    for job in listed[1:]:
+        assert job == client.get(f"/api/jobs/{job['id']}").json()
+    # the running job's element follows its progress, and the next page starts where this one ends
+    wait_for(lambda: client.get("/api/jobs", params={"limit": 5}).json()[0]["progress"]["fraction"]
+             > first["progress"]["fraction"])
+    assert client.get("/api/jobs", params={"limit": 2, "offset": 3}).json() == listed[3:5]
+    assert client.post(f"/api/jobs/{running}/cancel").status_code == 202
+    ended = wait_job(client, running)
+    assert client.get("/api/jobs", params={"limit": 5}).json()[0] == ended
+    # a motion loaded shows in the session's answer at once
+    before = client.get("/api/session").json()
+    assert client.put("/api/session", json={"motion": "sway"}).status_code == 200
+    assert client.get("/api/session").json() == dict(before, motion="sway")
+    client.put("/api/session", json={"motion": before["motion"]})
 
 
 def test_a_job_plays_the_environment_overrides(client):
@@ -582,14 +720,61 @@ def test_sweep_and_suggest_bodies_are_checked(client):
     assert r.status_code == 422
 
 
-def test_a_running_sweep_job_is_cancelled_between_cells(client):
-    r = client.post("/api/jobs", json={"kind": "sweep", "sweep": {"wind_x": [-2.0, -1.5, -1.0, -0.5, 0.0],
-                                                                   "alpha": [0.3, 0.5]}})
+def test_a_sweep_of_a_million_cells_is_refused_by_its_size_alone(client):
+    ten = [round(k / 1000, 3) for k in range(10)]
+    body = {"kind": "sweep", "sweep": {"slope": ten, "wind_x": ten, "wind_y": ten,
+                                       "alpha": [round(0.1 + k / 20, 2) for k in range(10)],
+                                       "iterations": list(range(1, 11)),
+                                       "joints": [["back_1"], ["back_2"]] * 5}}
+    r = client.post("/api/jobs", json=body)
+    assert r.status_code == 422, r.text
+    assert "10 x 10 x 10 x 10 x 10 x 10 = 1000000 cells; a job sweeps at most 100" in r.json()["detail"]
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    stat = fh.read()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def test_a_cancel_reaches_a_running_sweep_cell_and_ends_its_processes(client):
+    # each cell plays the 60 s hold: the job can only end this soon if the cancel stops a cell
+    r = client.post("/api/jobs", json={"kind": "sweep", "motion": "long",
+                                       "sweep": {"wind_x": [-1.0, 0.0], "slope": [0.0, 0.01]}})
     job_id = r.json()["id"]
     wait_running(client, job_id)
+    health = client.get("/api/health").json()["worker"]
+    cells = wait_for(lambda: _children(health["pid"]))  # the sweep's cell processes
     assert client.post(f"/api/jobs/{job_id}/cancel").status_code == 202
-    job = wait_job(client, job_id, timeout=120)
-    assert job["state"] == "cancelled"
+    job = wait_job(client, job_id, timeout=30)
+    assert job["state"] == "cancelled" and job["error"] is None
+    # the job's worker stopped it itself (it was not killed), and no cell process is left
+    assert client.get("/api/health").json()["worker"] == health
+    wait_for(lambda: not any(os.path.exists(f"/proc/{pid}") and pid in _children(health["pid"])
+                             for pid in cells), timeout=10)
+
+
+def test_every_cell_of_a_sweep_job_plays_the_jobs_push(client):
+    push = {"start_s": 0.1, "body": "body", "force": [300.0, 0.0, 0.0], "duration_s": 0.2}
+    calm = _run(client)
+    assert calm["summary"]["fell"] is False
+    r = client.post("/api/jobs", json={"kind": "sweep", "motion": "short", "environment": {"pushes": [push]},
+                                       "sweep": {"slope": [0.0, 0.01]}})
+    assert r.status_code == 202, r.text
+    job = wait_job(client, r.json()["id"], timeout=240)
+    assert job["state"] == "done" and job["environment"]["pushes"] == [push]
+    rows = client.get(f"/api/jobs/{job['id']}/files/result.json").json()["rows"]
+    assert [__import__("json").loads(row["spec"])["environment"]["pushes"] for row in rows] == [[push]] * 2
+    assert [row["regular_fell"] for row in rows] == [True, True]
 
 
 def test_scheduled_pushes_travel_in_the_environment_into_a_jobs_record(client):
@@ -603,3 +788,77 @@ def test_scheduled_pushes_travel_in_the_environment_into_a_jobs_record(client):
     job = wait_job(client, client.post("/api/jobs", json={"kind": "regular"}).json()["id"], timeout=120)
     assert job["state"] == "done" and job["environment"]["pushes"] == [push]
     assert client.put("/api/environment", json={"pushes": []}).json()["pushes"] == []
+
+
+# -- the smaller bounds (issue: the API's bounds, item 7) -------------------------------------------
+
+import math  # noqa: E402
+
+JSON_OPERATIONS = [("put", "/api/motions/utf"), ("patch", "/api/motions/short/sequences/HOLD/joints/back_1/points/0"),
+                   ("post", "/api/motions/short/sequences/HOLD/points"), ("post", "/api/motions/short/copy"),
+                   ("put", "/api/settings"), ("put", "/api/environment"), ("put", "/api/session"),
+                   ("post", "/api/jobs")]
+
+
+@pytest.mark.parametrize("method, path", JSON_OPERATIONS)
+def test_a_json_body_that_is_not_utf8_is_a_422_naming_the_byte(client, method, path):
+    r = client.request(method.upper(), path, content=b'{"alpha": "\xff"}', headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"] == "body: not UTF-8 at byte 11: a JSON body is UTF-8 text"
+    doc = client.get("/openapi.json").json()["paths"]
+    templated = path.replace("/short/", "/{name}/").replace("/utf", "/{name}").replace("HOLD", "{seq}") \
+        .replace("back_1", "{joint}").replace("points/0", "points/{index}")
+    assert "422" in doc[templated][method]["responses"]
+
+
+def test_numbers_are_typed_in_the_schema_and_null_is_refused_where_the_schema_has_none(client):
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    assert schemas["PushBody"]["properties"]["force"]["items"]["type"] == "number"
+    wind = schemas["EnvironmentBody"]["properties"]["wind"]
+    assert wind["type"] == "array" and wind["items"]["type"] == "number" and "anyOf" not in wind
+    assert "anyOf" not in schemas["SettingsBody"]["properties"]["lean"]
+    assert {"type": "null"} in schemas["SettingsBody"]["properties"]["max_total"]["anyOf"]
+    before = client.get("/api/settings").json()
+    for path, body, field in (("/api/settings", {"lean": None}, "body.lean"),
+                              ("/api/environment", {"slope": None}, "body.slope"),
+                              ("/api/motions/short/sequences/HOLD/joints/back_1/points/0", {"value": None}, "body.value"),
+                              ("/api/jobs", {"kind": "regular", "preset": None}, "body.preset")):
+        r = client.request("PATCH" if "points" in path else ("POST" if path == "/api/jobs" else "PUT"), path, json=body)
+        assert r.status_code == 422 and r.json()["detail"].startswith(field), r.text
+    assert client.get("/api/settings").json() == before
+    # max_total's null is its documented "no bound"
+    assert client.put("/api/settings", json={"max_total": None}).json()["max_total"] is None
+    assert client.put("/api/settings", json={"max_total": before["max_total"]}).json() == before
+
+
+def test_a_bad_via_point_is_422_even_with_a_stale_if_match(client):
+    etag = client.get("/api/motions/short").headers["etag"]
+    r = client.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/9", json={"value": 0.0},
+                     headers={"If-Match": '"stale"'})
+    assert r.status_code == 422 and "via point 9 does not exist" in r.json()["detail"], r.text
+    r = client.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/0", json={"value": 0.0},
+                     headers={"If-Match": '"stale"'})
+    assert r.status_code == 412  # a good edit on a stale version
+    assert client.get("/api/motions/short").headers["etag"] == etag
+
+
+def test_too_many_pushes_are_counted_before_they_are_read(client):
+    push = {"start_s": 0.2, "body": "body", "force": [1.0, 0.0, 0.0], "duration_s": 0.1}
+    r = client.put("/api/environment", json={"pushes": [push] * 5000})
+    assert r.status_code == 422 and r.json()["detail"] == "body.pushes: Value error, 5000 pushes; at most 20"
+    assert client.get("/api/environment").json()["pushes"] == []
+
+
+def test_minus_zero_is_stored_as_zero(client):
+    env = client.put("/api/environment", json={"slope": -0.0, "wind": [-0.0, 0.0, -0.0]}).json()
+    assert math.copysign(1.0, env["slope"]) == 1.0 and all(math.copysign(1.0, w) == 1.0 for w in env["wind"])
+    assert '"slope": 0.0' in (client.workspace / "session.json").read_text()
+    body = client.get("/api/motions/stand").json()
+    body["sequences"][0]["values"]["back_1"] = [-0.0]
+    body["start_pose"] = {"back_1": -0.0}
+    assert client.put("/api/motions/minus_zero", json=body).status_code == 201
+    xml = client.get("/api/motions/minus_zero/xml").text
+    assert "-0.0" not in xml and "> 0.0 <" in xml
+    r = client.patch("/api/motions/minus_zero/sequences/HOLD/joints/back_1/points/0", json={"value": -0.0})
+    assert r.status_code == 200 and math.copysign(1.0, r.json()["sequences"][0]["values"]["back_1"][0]) == 1.0
+    assert client.delete("/api/motions/minus_zero").status_code == 200

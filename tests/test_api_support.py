@@ -80,3 +80,8 @@ def read_events(client, path: str) -> list[tuple[str | None, Any]]:
             elif line.startswith("data: "):
                 events.append((name, json.loads(line[6:])))
     return events
+
+
+
+# the write checks' inputs: motions whose stored form is larger than what was sent (app.bounds)
+from app.bounds import QRIO_JOINTS, compact_motion_xml, repeated_motion_xml, starred_webots_motion  # noqa: E402,F401
