@@ -69,15 +69,18 @@ def repeated_motion_xml(points: int = 500, repeat: int = 200) -> bytes:
             f'</SEQ></MOTION_DEF><PLAY><ITEM seq="S" repeat="{repeat}"/></PLAY></GLOBAL_DEF>').encode()
 
 
-def starred_webots_motion(poses: int = 34_000) -> bytes:
+def starred_webots_motion(poses: int = 34_000, value: str = "*") -> bytes:
     """The issue's upload: HOAP-2's Webots header, then ``poses`` poses 3 ms apart that command
-    no motor (``*``): 1.97 MB that read as 34,000 via points of 25 joints (11.2 MB of XML)."""
+    no motor (``*``): 1.97 MB that read as 34,000 via points of 25 joints (11.2 MB of XML while a
+    ``*`` was stored as a value; 1.94 MB since it is kept as ``*``, but its export, every pose
+    named and timed in full, is 2.37 MB). With ``value`` "0" every motor is commanded: the same
+    1.97 MB are 3.6 MB of XML."""
     from sim.motion.webots import WEBOTS_HEADER, WEBOTS_VERSION
     from sim.robots import robot_spec
 
     spec = robot_spec("hoap2")
     motors = [spec.webots_motors.get(j, j) for j in spec.joint_names]
-    stars = ",".join("*" * len(motors))
+    stars = ",".join(value * len(motors))
     rows = "\n".join(f"{3 * (i + 1)},P,{stars}" for i in range(poses))
     return (",".join([WEBOTS_HEADER, WEBOTS_VERSION, *motors]) + "\n" + rows + "\n").encode()
 
@@ -180,10 +183,15 @@ def _gone(pid: int) -> bool:
 
 def case_writes(http: httpx.Client, ctx: dict) -> dict:
     out = {}
-    webots = starred_webots_motion()
+    webots = starred_webots_motion(value="0")
     r, ms = _timed(lambda: http.put("/api/motions/p/webots", content=webots))
     out["webots_put"] = {"sent_bytes": len(webots), "status": r.status_code, "ms": ms, "detail": r.json().get("detail")}
     out["webots_put"]["delete_after"] = http.delete("/api/motions/p").status_code
+    starred = starred_webots_motion()  # the issue's own file: 1.94 MB of XML, its export 2.37 MB
+    r, ms = _timed(lambda: http.put("/api/motions/p/webots", content=starred))
+    out["webots_put_starred"] = {"sent_bytes": len(starred), "status": r.status_code, "ms": ms,
+                                 "read_back": http.get("/api/motions/p").status_code,
+                                 "delete_after": http.delete("/api/motions/p").status_code}
     n = 25_000
     body = {"joints": list(QRIO_JOINTS), "sequences": [{"id": "S", "times": [round(0.0005 * (k + 1), 6) for k in range(n)],
                                                         "values": {j: [0] * n for j in QRIO_JOINTS}}]}
@@ -320,7 +328,7 @@ def case_trace(http: httpx.Client, ctx: dict) -> dict:
 
 def case_small(http: httpx.Client, ctx: dict) -> dict:
     out = {}
-    xml = repeated_motion_xml(500, 130)  # 1.4 MB as a .motion: under the limit
+    xml = repeated_motion_xml(500, 20)  # 1.1 MB as a .motion (every motor): under the limit
     big = repeated_motion_xml(500, 200)
     r = http.put("/api/motions/exported/xml", content=big)
     out["export_over_limit"] = {"status": r.status_code, "detail": r.json().get("detail")}

@@ -94,13 +94,49 @@ class Job:
                 "cancel_requested": self.cancel_requested, "version": self.version}
 
 
+def _current(request: dict[str, Any]) -> tuple[Any, Any]:
+    """A recorded job's environment and settings with the fields a later version added at their
+    defaults (an older server's history lists, as ``RunSpec.from_dict`` reads it to run again);
+    a record no longer valid is shown as it was stored."""
+    from sim.checks import SpecError
+    from sim.counterbalance.config import CorrectionConfig
+    from sim.environment import Environment
+
+    env, settings = request.get("environment"), request.get("settings")
+    try:
+        env = Environment.from_dict(env).to_dict() if env is not None else None
+        settings = CorrectionConfig.from_dict(settings).to_dict() if settings is not None else None
+    except (SpecError, TypeError, ValueError):
+        pass
+    return env, settings
+
+
+def _summary_of(stored: dict[str, Any] | None) -> dict[str, Any] | None:
+    """A recorded summary with the keys a later version added at their defaults."""
+    if stored is None:
+        return None
+    from dataclasses import MISSING, fields as dc_fields
+
+    from sim.runner import Summary
+
+    out = {}
+    for f in dc_fields(Summary):
+        if f.default is not MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not MISSING:
+            out[f.name] = f.default_factory()
+    out.update(stored)
+    return out
+
+
 def _snapshot_of_row(row: dict[str, Any]) -> dict[str, Any]:
     request = row.get("request") or {}
+    environment, settings = _current(request)
     return {"id": row["id"], "kind": row["kind"], "motion": row["motion"], "preset": row["preset"],
             "robot": request.get("robot") or "qrio", "state": row["state"],
             "progress": row.get("progress") or {"fraction": 0.0, "iteration": 0, "fzmp_count": 0},
-            "summary": row.get("summary"), "error": row.get("error"), "files": row.get("files") or [],
-            "environment": request.get("environment"), "settings": request.get("settings"),
+            "summary": _summary_of(row.get("summary")), "error": row.get("error"),
+            "files": row.get("files") or [], "environment": environment, "settings": settings,
             "created": row["created"], "started": row["started"], "finished": row["finished"],
             "cancel_requested": False, "version": 0}
 

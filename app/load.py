@@ -77,8 +77,8 @@ def seed_history(workspace: str | Path, jobs: int = HISTORY) -> None:
     from sim.spec import RunSpec
 
     request = RunSpec(motion="walk").to_dict()
-    summary = {f: (0.0125 if t == "float" else (False if t == "bool" else 17))
-               for f, t in ((f.name, str(f.type)) for f in __import__("dataclasses").fields(Summary))}
+    summary = Summary(fzmp_episodes=17, fzmp_steps=17, fzmp_time_s=0.0125, min_margin_m=0.0125, fell=False,
+                      distance_m=0.0125, duration_s=0.0125, steps=17, steps_taken=17).to_dict()
     files = ["motion.xml", "trace.csv", "result.json", "summary.json", "corrected.xml", "corrections.csv",
              "regular.csv", "actual.csv", "adjustments.csv"]
     history = History(Path(workspace) / "history.sqlite3")

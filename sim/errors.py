@@ -9,6 +9,14 @@ class MotionError(SimError, ValueError):
     """A motion file or motion object is invalid; the message names file, SEQ, joint and problem."""
 
 
+class ExportTooLarge(MotionError):
+    """A motion's export would be larger than its readers accept; ``size`` is its bytes."""
+
+    def __init__(self, message: str, size: int) -> None:
+        super().__init__(message)
+        self.size = size
+
+
 class ModelError(SimError, ValueError):
     """The robot model or an environment option is invalid."""
 

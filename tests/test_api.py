@@ -291,10 +291,10 @@ def test_a_json_put_whose_xml_is_over_the_limit_is_413_and_stores_nothing(client
 
 
 def test_an_xml_put_whose_webots_export_is_over_the_limit_is_413(client):
-    raw = repeated_motion_xml()  # 4 kB, 100,000 lines as a .motion
+    raw = repeated_motion_xml()  # 4 kB, 100,000 lines of every motor as a .motion
     r = client.put("/api/motions/repeated/xml", content=raw)
     assert r.status_code == 413, r.text
-    assert "Webots export would be 2388947 bytes" in r.json()["detail"]
+    assert "Webots export would be 11189177 bytes" in r.json()["detail"]
     _unchanged(client, "repeated", None)
     fewer = raw.replace(b'repeat="200"', b'repeat="20"')
     assert client.put("/api/motions/repeated/xml", content=fewer).status_code == 201
@@ -306,13 +306,18 @@ def test_an_xml_put_whose_webots_export_is_over_the_limit_is_413(client):
 
 
 def test_a_webots_put_whose_xml_is_over_the_limit_is_413(client):
-    raw = starred_webots_motion()  # the issue's 1.97 MB upload: 11.2 MB as XML
+    raw = starred_webots_motion(value="0")  # 1.97 MB, every motor commanded: 3.6 MB as XML
     assert len(raw) < MAX_FILE_BYTES
     r = client.put("/api/motions/p/webots", content=raw)
     assert r.status_code == 413, r.text
-    assert "would be stored as 11182238 bytes of XML" in r.json()["detail"]
+    assert "would be stored as 3635348 bytes of XML" in r.json()["detail"]
     _unchanged(client, "p", None)
     assert client.delete("/api/motions/p").status_code == 404
+    # the issue's own upload: its '*' are kept as '*' (1.94 MB of XML), but its export, every pose
+    # named and timed in full, would be over the upload limit: refused too, nothing stored
+    r = client.put("/api/motions/p/webots", content=starred_webots_motion())
+    assert r.status_code == 413 and "its Webots export would be 2369239 bytes" in r.json()["detail"], r.text
+    _unchanged(client, "p", None)
 
 
 def test_an_edit_that_grows_a_motion_over_the_limit_is_413_and_changes_nothing(client):
@@ -862,3 +867,31 @@ def test_minus_zero_is_stored_as_zero(client):
     r = client.patch("/api/motions/minus_zero/sequences/HOLD/joints/back_1/points/0", json={"value": -0.0})
     assert r.status_code == 200 and math.copysign(1.0, r.json()["sequences"][0]["values"]["back_1"][0]) == 1.0
     assert client.delete("/api/motions/minus_zero").status_code == 200
+
+
+def test_a_history_from_an_older_server_lists(tmp_path):
+    """Jobs recorded before the summary and the settings gained fields (outcome, peak speed,
+    lean_tries, ...) list and read with those fields at their defaults, not as a server error."""
+    import time as _time
+
+    from app.history import History
+    from sim.spec import RunSpec
+
+    request = RunSpec(motion="walk").to_dict()
+    for name in ("lean_tries",):  # what a server of 2026-12-15 recorded
+        del request["settings"][name]
+    old = {"fzmp_episodes": 3, "fzmp_steps": 10, "fzmp_time_s": 0.01, "min_margin_m": 0.01, "fell": False,
+           "distance_m": 0.5, "duration_s": 13.5, "steps": 13501}
+    history = History(tmp_path / "history.sqlite3")
+    job = history.insert(kind="regular", motion="walk", preset=None, request=request)
+    now = _time.time()
+    history.update(job, state="done", summary=old, files=["motion.xml"], started=now, finished=now,
+                   progress={"fraction": 1.0, "iteration": 0, "fzmp_count": 3})
+    history.close()
+    with TestClient(create_app(tmp_path)) as c:
+        listed = c.get("/api/jobs")
+        assert listed.status_code == 200, listed.text
+        (row,) = listed.json()
+        assert row["summary"]["fzmp_episodes"] == 3 and row["summary"]["outcome"] == "completed"
+        assert row["settings"]["lean_tries"] == 3
+        assert c.get(f"/api/jobs/{job}").json()["summary"] == row["summary"]

@@ -96,6 +96,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from sim.files import atomic_write
+from sim.errors import ExportTooLarge
 from sim.motion.errors import _error, _quote
 from sim.motion.model import Motion, Sequence
 from sim.motion.validation import MAX_DURATION_S
@@ -519,9 +520,10 @@ def webots_motion_bytes(motion: Motion, *, interp: str | None = None,
                          f"Webots reads lines of at most {MAX_LINE_BYTES} bytes")
     data = ("\n".join(lines) + "\n").encode("utf-8")
     if len(data) > MAX_FILE_BYTES:  # the readers' limit: what we write must read back
-        raise _error(source, f"the .motion file would be {len(data)} bytes ({len(rows)} poses of {method}), over "
-                     f"the {MAX_FILE_BYTES}-byte limit (MAX_FILE_BYTES); export it as linear (its via points "
-                     "alone) or a shorter motion")
+        raise ExportTooLarge(str(_error(
+            source, f"the .motion file would be {len(data)} bytes ({len(rows)} poses of {method}), over "
+            f"the {MAX_FILE_BYTES}-byte limit (MAX_FILE_BYTES); export it as linear (its via points "
+            "alone) or a shorter motion")), len(data))
     return data
 
 
