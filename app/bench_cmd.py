@@ -15,6 +15,10 @@ Measured in one process (the experiments in two worker processes), as ratios whe
 - ``run_memory_mb``: the peak of Python-tracked memory (numpy's included) during a regular run,
   of walk.xml (13.5 s: ``walk``) and of a 60 s stand (``long_60s``);
 - ``exp1_wall_s``, ``all_experiments_wall_s`` (exp1..exp4 on both cores);
+- ``optimize_runs_per_s``: runs a second of the optimiser (``--method optimize``) on exp1,
+  everything it plays counted (regular, warm start, probe, generations, actual), over its wall
+  time; ``optimize_wall_s`` that time; ``optimize_population_speedup``: one population (13
+  candidates of exp1's curves) on 2 threads against 1;
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
@@ -132,6 +136,34 @@ def _experiment(args) -> float:
     return time.perf_counter() - t0
 
 
+def _optimize(quick: bool, robot: str | None) -> dict:
+    """The optimiser's figures of the module docstring."""
+    from sim.correct import LocalRunner, correct
+    from sim.counterbalance import CorrectionConfig
+    from sim.correct.curves import OffsetCurves, choose_form
+    from sim.counterbalance.shaping import as_played, motion_trajectory
+    from sim.experiments import preset
+    from sim.motion import read_motion
+
+    p = preset("exp1", robot)
+    motion = _motion(quick, robot) if quick else read_motion(p.motion_path)
+    spec = p.spec(CorrectionConfig(method="optimize", budget=20 if quick else 300))
+    t0 = time.perf_counter()
+    res = correct(spec, motion)
+    wall = time.perf_counter() - t0
+    traj, spans = motion_trajectory(motion)
+    curves = OffsetCurves(traj, spec.settings.joints, choose_form("auto", spans, float(traj.times[-1])), 8, motion.robot)
+    xs = np.random.default_rng(0).normal(0.0, 0.005, (4 if quick else 13, curves.size))
+    items = [(as_played(curves.trajectory(x), spans, motion)[0], spec.run_config()) for x in xs]
+    times = {}
+    for threads in (1, 2):
+        t0 = time.perf_counter()
+        LocalRunner(threads).scores(items)
+        times[threads] = time.perf_counter() - t0
+    return {"optimize_runs_per_s": round(res.runs / wall, 2), "optimize_wall_s": round(wall, 1),
+            "optimize_population_speedup": round(times[1] / times[2], 2)}
+
+
 def _view_fps(frames: int) -> float:
     import viser
 
@@ -223,6 +255,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> dict:
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_experiment, [(n, iterations, desc.name) for n in names]))
     all_wall = time.perf_counter() - t0
+    optimized = _optimize(quick, desc.name)
     return {
         "mj_step_per_s": round((len(q) + settle) / raw),
         "mj_step_bare_per_s": round((len(q) + settle) / bare),
@@ -234,6 +267,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> dict:
         "run_memory_mb": memory,
         "exp1_wall_s": round(exp1, 2),
         "all_experiments_wall_s": round(all_wall, 2),
+        **optimized,
         "view_fps": round(_view_fps(60 if quick else 600), 1),
         "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
         "api_load": _api_load(quick),

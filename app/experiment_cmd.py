@@ -18,6 +18,14 @@ def add_parser(sub, finite) -> None:
     p.add_argument("--iterations", type=int, default=5, help="most compensation iterations (default 5)")
     p.add_argument("--alpha", type=finite, default=0.5, help="fraction of each correction taken (default 0.5)")
     p.add_argument("--jacobian", default="table-analytic", help=f"one of {', '.join(JACOBIAN_MODES)}")
+    p.add_argument("--method", default="thesis", help="the corrector: thesis (Figure 4.5's loop) or optimize "
+                                                      "(CMA-ES over offset curves of the whole motion)")
+    p.add_argument("--budget", type=int, help="optimize: most runs of the search (default 300)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="any other correction setting (GET /api/settings), e.g. --set curve=time; repeatable")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="optimize: where each population runs (local threads, or Ray: --ray-address)")
+    p.add_argument("--ray-address", default="auto", help="optimize --backend ray: the cluster ('auto': here)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", metavar="DIR", help="write the corrected motion, corrections, CSVs and figures here")
     p.add_argument("--motion", help="a motion file instead of a preset")
@@ -30,12 +38,32 @@ def add_parser(sub, finite) -> None:
     add_robot_argument(p)
 
 
+def _settings(args: argparse.Namespace, usage_error) -> dict:
+    """``--budget`` and every ``--set FIELD=VALUE`` as settings changes (values read as JSON,
+    else as text: ``--set curve=time``, ``--set knots=6``, ``--set warm_start=false``)."""
+    changes = {} if args.budget is None else {"budget": args.budget}
+    for item in args.set:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise usage_error(f"--set {item!r}: give FIELD=VALUE")
+        try:
+            value = json.loads(text)
+        except ValueError:
+            value = text
+        changes[name.strip()] = value
+    return changes
+
+
 def _line(d: dict) -> str:
     reg, act = d["regular"], d["actual"]
     robot = "" if d.get("robot", "qrio") == "qrio" else f" ({d['robot']})"
+    steps = (f"{len(d['generations'])} generations, {d['runs']} runs" if "generations" in d
+             else f"{len(d['iterations'])} iterations")
+    added = f", joints added {','.join(d['added_joints'])}" if d.get("added_joints") else ""
     return (f"{d['name']}{robot}: {reg['fzmp_episodes']} -> {act['fzmp_episodes']} FZMP episodes "
-            f"({reg['fzmp_steps']} -> {act['fzmp_steps']} steps), fell {act['fell']}, "
-            f"{len(d['iterations'])} iterations, {d['wall_time_s']:.1f} s")
+            f"({reg['fzmp_steps']} -> {act['fzmp_steps']} steps), edge {reg['edge_time_s']} -> "
+            f"{act['edge_time_s']} s, tilt {reg['max_sole_tilt_deg']} -> {act['max_sole_tilt_deg']} deg, "
+            f"fell {act['fell']}, {steps}{added}, {d['wall_time_s']:.1f} s")
 
 
 def run(args: argparse.Namespace, usage_error) -> int:
@@ -49,9 +77,18 @@ def run(args: argparse.Namespace, usage_error) -> int:
     if args.jacobian not in JACOBIAN_MODES:
         raise usage_error(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
     try:
-        base = CorrectionConfig(iterations=args.iterations, alpha=args.alpha, jacobian=args.jacobian)
+        base = CorrectionConfig(iterations=args.iterations, alpha=args.alpha, jacobian=args.jacobian,
+                                method=args.method).with_changes(_settings(args, usage_error))
     except ValueError as exc:
         raise usage_error(str(exc)) from None
+    runs = None
+    if args.backend == "ray":
+        from app.batch_runners import RayRunner
+
+        try:
+            runs = RayRunner(args.ray_address)
+        except RuntimeError as exc:
+            raise usage_error(str(exc)) from None
     if args.motion:
         if args.name:
             raise usage_error("give a preset name or --motion, not both")
@@ -92,7 +129,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
             print(f"\r{_name}: {fraction * 100:5.1f}%  iteration {iteration}  FZMP episodes {fzmp_count}   ",
                   end="", file=sys.stderr, flush=True)
 
-        exp = run_and_save(spec, motion, out_dir=out, progress=progress)
+        exp = run_and_save(spec, motion, out_dir=out, progress=progress, runs=runs)
         print(file=sys.stderr)
         results.append(exp.to_dict())
     if args.json:

@@ -17,7 +17,8 @@ from sim.trace_io import atomic_write
 
 def write_outputs(exp: ExperimentResult, out: Path) -> None:
     """corrected.xml (MG'), corrections.csv (the corrections alone), regular.csv and actual.csv
-    (per step), adjustments.csv, joints.png, adjustments.png, zmp.png and result.json."""
+    (per step), adjustments.csv, joints.png, adjustments.png, zmp.png and result.json; for the
+    optimiser's result generations.csv, and cost.png and offsets.png for adjustments.png."""
     out.mkdir(parents=True, exist_ok=True)
     exp.out_dir = out
     write_result_files(exp.result, out)
@@ -26,9 +27,10 @@ def write_outputs(exp: ExperimentResult, out: Path) -> None:
 
 
 def run_and_save(spec: RunSpec, motion: Motion, *, out_dir: str | os.PathLike | None = None,
-                 progress=None, monitor=None) -> ExperimentResult:
-    """``sim.experiments.run_experiment`` then :func:`write_outputs` when ``out_dir`` is given."""
-    exp = run_experiment(spec, motion, progress=progress, monitor=monitor)
+                 progress=None, monitor=None, runs=None, journal=None) -> ExperimentResult:
+    """``sim.experiments.run_experiment`` then :func:`write_outputs` when ``out_dir`` is given
+    (``runs``, ``journal``: the optimiser's batches and generations, ``sim.correct.correct``)."""
+    exp = run_experiment(spec, motion, progress=progress, monitor=monitor, runs=runs, journal=journal)
     if out_dir is not None:
         write_outputs(exp, Path(out_dir))
     return exp

@@ -4,6 +4,11 @@
 - ``adjustments.png`` (Fig. 5.3): the accumulated correction of each joint after each iteration.
 - ``zmp.png`` (Fig. 5.4): CoM and ZMP/FZMP x and y over time, the flat-sole polygon's extent
   shaded, the fictitious-ZMP steps marked, regular vs actual.
+
+The optimiser's result (``sim.correct``) has no iterations: in place of ``adjustments.png`` it
+gets ``cost.png`` (best and median cost per generation, log scale, the regular run's cost as a
+line) and ``offsets.png`` (each joint's offset curve at the motion's via points, the range the
+joint's limits left it).
 """
 
 from __future__ import annotations
@@ -93,8 +98,63 @@ def zmp_figure(exp, path: Path) -> None:
     plt.close(fig)
 
 
+COST_FLOOR = 1e-12
+"""Costs are drawn on a log scale from here (a clean run's cost is its tie term alone, ~1e-9)."""
+
+
+def cost_figure(exp, path: Path) -> None:
+    """Best and median cost of every generation, and the best so far (log scale)."""
+    res = exp.result
+    gens = res.generations
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    if gens:
+        x = [g.index for g in gens]
+        ax.semilogy(x, [max(g.best_cost, COST_FLOOR) for g in gens], "o-", ms=3, lw=1, label="generation's best")
+        ax.semilogy(x, [max(g.median_cost, COST_FLOOR) for g in gens], lw=0.8, color="0.5", label="median")
+        ax.semilogy(x, [max(g.best_so_far, COST_FLOOR) for g in gens], "k--", lw=0.8, label="best so far")
+        for g0, g1 in zip(gens, gens[1:]):
+            if g1.restart != g0.restart:
+                ax.axvline(g1.index - 0.5, color="c", lw=0.8)
+    else:
+        ax.text(0.5, 0.5, f"no generation: {res.stop}", transform=ax.transAxes, ha="center")
+    ax.axhline(max(res.regular_cost, COST_FLOOR), color="r", lw=0.8, label="regular run")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("cost (falls from 3 M, tilt from M; M: run steps)", fontsize=8)
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set_title(f"{exp.name}: cost per generation ({res.runs} runs; {res.stop})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def offsets_figure(exp, path: Path) -> None:
+    """Each corrected joint's offset at the motion's via points [rad] (what corrected.xml adds)."""
+    res = exp.result
+    spec = robot_spec(res.regular.trace.robot)
+    fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.0 * len(res.joints)), sharex=True, squeeze=False)
+    for i, (ax, name) in enumerate(zip(axes[:, 0], res.joints)):
+        ax.plot(res.corrections.times, res.offsets[:, i], lw=1.0)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        added = " (added)" if name in res.added else ""
+        ax.set_ylabel(f"d{name}{added} [rad]", fontsize=8)
+        j = spec.by_name[name]
+        ax.set_title(f"{name}: range {j.lower:.3f}..{j.upper:.3f} rad", fontsize=7, loc="right")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{exp.name}: offset curves ({res.form})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def save_figures(exp, out: Path) -> list[Path]:
-    """Write the three figures into ``out``; returns their paths."""
+    """Write the figures into ``out``; returns their paths."""
+    if getattr(exp.result, "method", "thesis") == "optimize":
+        paths = [out / "joints.png", out / "cost.png", out / "offsets.png", out / "zmp.png"]
+        joints_figure(exp, paths[0])
+        cost_figure(exp, paths[1])
+        offsets_figure(exp, paths[2])
+        zmp_figure(exp, paths[3])
+        return paths
     paths = [out / "joints.png", out / "adjustments.png", out / "zmp.png"]
     joints_figure(exp, paths[0])
     adjustments_figure(exp, paths[1])

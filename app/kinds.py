@@ -83,12 +83,31 @@ def run_learn(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     return Outcome(res.summary, res.trace, res.to_dict())
 
 
-def run_counterbalance(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
-    """Figure 4.5: regular, iterations, actual; the result's files into the job's folder."""
-    from app.result_files import write_result_files
-    from sim.counterbalance import counterbalance
+GENERATIONS_JOURNAL = "generations.jsonl"
+"""A job's optimiser writes one line per generation here as it ends (the view's live chart)."""
 
-    res = counterbalance(motion, spec.run_config(), spec.settings, progress=ctx.progress, monitor=ctx.monitor)
+
+def journal_to(out_dir: Path):
+    """A ``journal`` for ``sim.correct.correct`` that appends each generation to the job's
+    :data:`GENERATIONS_JOURNAL` (one JSON line each, flushed: a reader sees whole lines)."""
+    import json
+
+    from app.jsonsafe import finite
+
+    def write(generation: dict) -> None:
+        with open(out_dir / GENERATIONS_JOURNAL, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(finite(generation)) + "\n")
+
+    return write
+
+
+def run_counterbalance(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
+    """The spec's corrector (``settings.method``: Figure 4.5's loop, or the optimiser): regular,
+    iterations or generations, actual; the result's files into the job's folder."""
+    from app.result_files import write_result_files
+    from sim.correct import correct
+
+    res = correct(spec, motion, progress=ctx.progress, monitor=ctx.monitor, journal=journal_to(ctx.out_dir))
     write_result_files(res, ctx.out_dir)
     return Outcome(res.actual.summary, res.actual.trace, dict(res.to_dict(), spec=spec.to_dict()))
 
@@ -97,7 +116,8 @@ def run_experiment(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     """A chapter 5 preset (already resolved into ``spec``), with its files and figures."""
     from app.experiment_files import run_and_save
 
-    exp = run_and_save(spec, motion, out_dir=ctx.out_dir, progress=ctx.progress, monitor=ctx.monitor)
+    exp = run_and_save(spec, motion, out_dir=ctx.out_dir, progress=ctx.progress, monitor=ctx.monitor,
+                       journal=journal_to(ctx.out_dir))
     return Outcome(exp.summary, exp.trace, dict(exp.to_dict(), corrected_motion="corrected.xml"))
 
 

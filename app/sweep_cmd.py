@@ -47,6 +47,8 @@ def add_parser(sub) -> None:
     p.add_argument("--wind-mode", choices=("force", "aero"), help="the wind's mode (default force)")
     p.add_argument("--joints", metavar="A,B;C", help="joint sets to correct, ';' between sets (default back_1,back_2)")
     p.add_argument("--jacobian", metavar="MODES", help="Jacobian mode(s), comma list (default table-analytic)")
+    p.add_argument("--method", metavar="METHODS", help="corrector(s): thesis, optimize, or both as a comma list "
+                                                       "(default thesis)")
     p.add_argument("--kind", choices=sw.KINDS, help="each cell a regular run or a whole experiment (default experiment)")
     p.add_argument("--sample", type=int, metavar="N", help="run N cells drawn at random from the grid")
     p.add_argument("--seed", type=int, default=None, help="the random sample's seed (default 0)")
@@ -74,7 +76,7 @@ def _load_toml(path: str, usage_error) -> dict:
 
 def _axis_values(name: str, raw, typ, usage_error) -> tuple:
     try:
-        if name in ("jacobian", "interp", "wind_mode"):  # names, not numbers
+        if name in ("jacobian", "interp", "wind_mode", "method"):  # names, not numbers
             values = tuple(v.strip() for v in (raw.split(",") if isinstance(raw, str) else raw) if v.strip())
             if not values:
                 raise ValueError(f"{raw!r}: no values")
@@ -113,6 +115,8 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
         axes_raw["joints"] = args.joints
     if args.jacobian is not None:
         axes_raw["jacobian"] = args.jacobian
+    if args.method is not None:
+        axes_raw["method"] = args.method
     axes = []
     for name, raw in axes_raw.items():
         if name not in sw.AXES:

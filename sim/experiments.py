@@ -19,12 +19,16 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from sim.counterbalance import CorrectionConfig, CounterbalanceResult, counterbalance
+from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment, Push
 from sim.motion import Motion, read_motion
 from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
 from sim.spec import RunSpec
+
+if TYPE_CHECKING:
+    from sim.correct import CorrectionResult
 
 MOTIONS = Path(__file__).resolve().parents[1] / "motions"
 CHAPTER5 = ("exp1", "exp2", "exp3", "exp4")
@@ -113,7 +117,7 @@ class ExperimentResult:
     its wall time."""
 
     spec: RunSpec
-    result: CounterbalanceResult
+    result: CorrectionResult  # sim.correct: the thesis loop's or the optimiser's
     out_dir: Path | None
     wall_time_s: float
 
@@ -137,9 +141,10 @@ class ExperimentResult:
         d = self.result.to_dict()
         table = presets(self.spec.robot)
         thesis = table[self.spec.preset].thesis if self.spec.preset in table else ""
-        return {
+        out = {
             "name": self.name,
             "robot": self.spec.robot,
+            "method": self.spec.settings.method,
             "spec": self.spec.to_dict(),
             "joints": d["joints"],
             "motion": self.spec.motion,
@@ -154,13 +159,17 @@ class ExperimentResult:
             "corrected_motion": str(self.out_dir / "corrected.xml") if self.out_dir else None,
             "wall_time_s": round(self.wall_time_s, 3),
         }
+        if "generations" in d:  # the optimiser's own record (sim.correct.optimize.OptimizeResult)
+            out.update({k: v for k, v in d.items() if k not in out})
+        return out
 
 
-def run_experiment(spec: RunSpec | str, motion: Motion | None = None, *, progress=None, monitor=None
-                   ) -> ExperimentResult:
-    """Run the counterbalance of ``spec`` (or of the preset so named, on the default settings)
-    on ``motion`` (its preset's file if None); ``app.experiment_files`` writes the files and
-    figures. ``monitor`` watches every run."""
+def run_experiment(spec: RunSpec | str, motion: Motion | None = None, *, progress=None, monitor=None,
+                   runs=None, journal=None) -> ExperimentResult:
+    """Run the corrector of ``spec`` (``settings.method``: the thesis loop or the optimiser; the
+    preset so named on the default settings, for a name) on ``motion`` (its preset's file if
+    None); ``app.experiment_files`` writes the files and figures. ``monitor`` watches every run
+    (the optimiser's regular and actual runs); ``runs`` and ``journal`` as ``sim.correct.correct``."""
     if isinstance(spec, str):
         spec = preset(spec).spec()
     if motion is None:
@@ -169,6 +178,8 @@ def run_experiment(spec: RunSpec | str, motion: Motion | None = None, *, progres
         motion = read_motion(preset(spec.preset, spec.robot).motion_path)
     if motion.robot != spec.robot:
         raise ValueError(f"the motion is for robot {motion.robot}, the spec for {spec.robot}")
+    from sim.correct import correct
+
     start = time.perf_counter()
-    result = counterbalance(motion, spec.run_config(), spec.settings, progress=progress, monitor=monitor)
+    result = correct(spec, motion, runs=runs, progress=progress, monitor=monitor, journal=journal)
     return ExperimentResult(spec=spec, result=result, out_dir=None, wall_time_s=time.perf_counter() - start)

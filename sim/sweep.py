@@ -27,7 +27,7 @@ from sim.spec import RunSpec
 KINDS = ("regular", "experiment")
 
 ENV_AXES = ("slope", "wind_x", "wind_y", "wind_z", "wind_mode")
-SETTINGS_AXES = ("alpha", "iterations", "joints", "jacobian", "zeta", "interp")
+SETTINGS_AXES = ("alpha", "iterations", "joints", "jacobian", "zeta", "interp", "method")
 GAIT_AXES = ("step_length", "step_period", "sway", "zmp_offset", "double_support", "step_height")
 AXES = ENV_AXES + SETTINGS_AXES + GAIT_AXES
 """The fields a sweep can vary: the environment's, the counterbalance settings', and for a
@@ -185,7 +185,7 @@ def run_cell(kind: str, spec: dict, gait: dict | None, motion_xml: str) -> dict:
         d = exp.to_dict()
         out["regular"] = d["regular"]
         out["actual"] = d["actual"]
-        out["iterations"] = len(d["iterations"])
+        out["iterations"] = len(d.get("generations") or d["iterations"])  # the optimiser's: generations
     out["wall_s"] = round(time.perf_counter() - start, 3)
     return out
 

@@ -8,7 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["mj_step_per_s", "mj_step_bare_per_s", "regular_ratio", "regular_ratio_bare", "learning_ratio",
         "batch_speedup", "batch_steps_per_s", "run_memory_mb", "exp1_wall_s", "all_experiments_wall_s",
-        "view_fps", "api_p99_ms", "api_load", "robot"]
+        "optimize_runs_per_s", "optimize_wall_s", "optimize_population_speedup", "view_fps", "api_p99_ms", "api_load", "robot"]
 
 
 def test_bench_quick_prints_every_key_as_json():

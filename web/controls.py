@@ -18,6 +18,7 @@ from typing import Any
 
 from app import kinds
 from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
+from sim.counterbalance.config import CORRECTORS
 from sim.environment import WIND_MODES, Environment
 from sim.interpolate import METHODS
 from sim.robots import ROBOT_NAMES, robot_spec
@@ -175,7 +176,14 @@ class TabControls:
         self.g_iterations = gui.add_number("Iterations", 5, min=1, max=50, step=1)
         self.g_interp = gui.add_dropdown("Interpolation", METHODS, initial_value="simple")
         self.g_jacobian = gui.add_dropdown("Jacobian mode", JACOBIAN_MODES, initial_value="table-analytic")
-        for handle in (self.g_alpha, self.g_zeta, self.g_iterations, self.g_interp, self.g_jacobian):
+        self.g_method = gui.add_dropdown("Method", CORRECTORS, initial_value="thesis",
+                                         hint="thesis: Figure 4.5's loop; optimize: CMA-ES over offset "
+                                              "curves of the whole motion (its cost per generation: "
+                                              "Plots, Per generation)")
+        self.g_budget = gui.add_number("Budget [runs]", CorrectionConfig().budget, min=10, max=5000, step=10,
+                                       hint="optimize: most runs of the search")
+        for handle in (self.g_alpha, self.g_zeta, self.g_iterations, self.g_interp, self.g_jacobian,
+                       self.g_method, self.g_budget):
             self._changes(handle).on_update(self._on_settings)
 
     def _build_run(self, gui) -> None:
@@ -257,7 +265,8 @@ class TabControls:
     def _on_settings(self, event) -> None:
         changes = {"alpha": float(self.g_alpha.value), "zeta": float(self.g_zeta.value),
                    "iterations": int(self.g_iterations.value), "interp": self.g_interp.value,
-                   "jacobian": self.g_jacobian.value}
+                   "jacobian": self.g_jacobian.value, "method": self.g_method.value,
+                   "budget": int(self.g_budget.value)}
         self._guard(event, lambda: self.session.set_settings(changes))
 
     # -- the view's state -> this tab -------------------------------------------------------------
@@ -300,6 +309,8 @@ class TabControls:
         self.g_iterations.value = int(cfg["iterations"])
         self.g_interp.value = cfg["interp"]
         self.g_jacobian.value = cfg["jacobian"]
+        self.g_method.value = cfg.get("method", "thesis")
+        self.g_budget.value = int(cfg.get("budget", CorrectionConfig().budget))
 
     def show_replay(self) -> None:
         """The view's replay: whether it plays, its speed, its length and time, the ghost."""

@@ -10,6 +10,9 @@ without a browser.
 - :func:`adjustments_chart` (Fig. 5.3): accumulated adjustment of each joint after each iteration.
 - :func:`iterations_chart`: FZMP episodes of the regular run and of each iteration.
 - :func:`curve_chart`: one joint's interpolated curve through a motion, its via points marked.
+- :func:`generations_chart`: the optimiser's cost per generation (best, median, best so far).
+- :func:`offsets_chart`: the optimiser's offset of each joint over time (adjustments.csv's
+  ``best_{joint}`` columns).
 """
 
 from __future__ import annotations
@@ -259,3 +262,37 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
                  (x, curve, vias, sel),
                  ({"label": "t [s]"}, _line(f"{joint} [rad]", "#1f77b4", 1.5),
                   _marks(f"{seq} via points", "#ff7f0e", 6.0), _marks("selected", "#e74c3c", 10.0)))
+
+
+COST_FLOOR = 1e-12
+"""A cost is drawn as log10(max(cost, COST_FLOOR)): a clean run's cost is its tie term alone
+(~1e-9), a fall's above 3 x the run's steps (``sim.correct.cost``)."""
+
+
+def generations_chart(generations: Sequence[Mapping], regular_cost: float | None = None) -> Chart:
+    """The optimiser's cost per generation, log10 (``Generation.to_dict()`` records, as in
+    generations.jsonl or result.json): the generation's best and median, the best so far, and the
+    regular run's cost as a flat line if given."""
+    if not generations:
+        raise ValueError("no generation yet")
+    x = np.array([g["generation"] for g in generations], dtype=float)
+    log = lambda key: np.log10(np.maximum([float(g[key]) for g in generations], COST_FLOOR))  # noqa: E731
+    data = [x, log("best_cost"), log("median_cost"), log("best_so_far")]
+    series = [{"label": "generation"}, {**_line("best (log10 cost)", "#1f77b4", 2.0), "points": {"show": True, "size": 5}},
+              _line("median", "#7f7f7f", 1.0), _line("best so far", "#000000", 1.0, (4, 3))]
+    if regular_cost is not None:
+        data.append(np.full(len(x), np.log10(max(float(regular_cost), COST_FLOOR))))
+        series.append(_line("regular run", "#e74c3c", 1.0, (2, 2)))
+    last = generations[-1]
+    return Chart(f"cost per generation ({last['runs']} runs; generation {int(x[-1])}'s best: "
+                 f"{last['fzmp_episodes']} FZMP episodes, fell {last['fell']})", tuple(data), tuple(series))
+
+
+def offsets_chart(columns: Mapping[str, list]) -> Chart:
+    """The optimiser's offsets [rad] over time from adjustments.csv (``best_{joint}`` columns)."""
+    names = [c for c in columns if c.startswith("best_")]
+    if not names:
+        raise ValueError("adjustments.csv has no best_ columns (not an optimiser's result)")
+    data = [_column(columns, "t")] + [_column(columns, n) for n in names]
+    series = [{"label": "t [s]"}] + [_line(n[5:], COLORS[k % len(COLORS)], 1.4) for k, n in enumerate(names)]
+    return Chart("offset curves the search kept [rad]", tuple(data), tuple(series))

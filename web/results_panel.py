@@ -21,9 +21,16 @@ def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
         lines = [head, "", "| | regular | actual |", "|---|---|---|"]
         lines += [f"| {label} | {_cell(regular, key)} | {_cell(actual, key)} |" for label, key in ROWS]
         its = result.get("iterations") or []
-        lines += ["", "iterations: " + (", ".join(f"{it.get('iteration', k + 1)}: {it.get('fzmp_episodes')}"
-                                                  + (" (fell)" if it.get("fell") else "")
-                                                  for k, it in enumerate(its)) or "none needed")]
+        if result.get("method") == "optimize":  # the optimiser's generations (sim.correct)
+            gens = result.get("generations") or []
+            added = result.get("added_joints") or []
+            lines += ["", f"optimize: {len(gens)} generations, {result.get('runs')} runs, joints "
+                          f"{', '.join(result.get('joints') or [])}" + (f" (added {', '.join(added)})" if added else "")
+                      + f"; {result.get('stop', '')}"]
+        else:
+            lines += ["", "iterations: " + (", ".join(f"{it.get('iteration', k + 1)}: {it.get('fzmp_episodes')}"
+                                                      + (" (fell)" if it.get("fell") else "")
+                                                      for k, it in enumerate(its)) or "none needed")]
     elif job.get("summary"):
         lines = [head, "", "| | run |", "|---|---|"]
         lines += [f"| {label} | {_cell(job['summary'], key)} |" for label, key in ROWS]

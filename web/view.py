@@ -46,6 +46,7 @@ from sim.robots import robot_spec
 from web import overlays as ov
 from web import plots
 from web.controls import SLOTS, TabControls, Tabs
+from web.optimize_panel import OptimizePanel
 from web.results_panel import ResultsPanel
 from web.scene import RobotScene
 from web.sweep_panel import SweepPanel
@@ -225,6 +226,8 @@ class View:
                 self.g_adjust_plot = gui.add_uplot(*empty, title="adjustments (run a pipeline)",
                                                    aspect=1.3, **opts)
                 self.g_iter_plot = gui.add_uplot(*empty, title="FZMP per iteration", aspect=1.5, **opts)
+            with tabs.add_tab("Per generation"):  # the optimiser's (method optimize)
+                self.optimize = OptimizePanel(gui, self.session, self._set_chart)
             with tabs.add_tab("Sweep"):
                 slots["Sweep"] = gui.add_folder(None)
                 self.sweeps = SweepPanel(gui, self.session)
@@ -408,6 +411,8 @@ class View:
             job = self.session.jobs.get(job_id)
             if job["kind"] == "sweep":
                 self.show_sweep(job)
+            elif job["kind"] in CORRECTING_KINDS and job["state"] == "running":
+                self.optimize.follow(job)  # the live cost per generation, if it optimises
             if job["state"] in TERMINAL_STATES:
                 with self._lock:
                     self._watched.pop(job_id, None)
@@ -489,12 +494,13 @@ class View:
                     joints = json.loads(path("result.json").read_text()).get("joints", joints)
                 self._set_chart(self.g_joint_plot,
                                 plots.joints_chart(read_arrays(path("regular.csv")), columns, joints))
+            result = json.loads(path("result.json").read_text()) if "result.json" in files else {}
+            if self.optimize.show(job, result):  # the optimiser's: generations, not iterations
+                return
             if "adjustments.csv" in files:
                 self._set_chart(self.g_adjust_plot, plots.adjustments_chart(read_arrays(path("adjustments.csv"))))
-            if "result.json" in files:
-                result = json.loads(path("result.json").read_text())
-                if "iterations" in result:
-                    self._set_chart(self.g_iter_plot, plots.iterations_chart(result))
+            if "iterations" in result:
+                self._set_chart(self.g_iter_plot, plots.iterations_chart(result))
         except (ValueError, KeyError, OSError, AppError) as exc:
             self._notify("Charts", f"{label}: {exc}", color="yellow")
 

@@ -22,6 +22,12 @@ LEGS = ("both", "swing", "stance")
 LEG_DOUBLE = ("drop", "keep")
 LEANS = ("off", "add", "only", "split", "auto")
 MAX_ITERATIONS = 50
+CORRECTORS = ("thesis", "optimize")
+"""The correctors (``sim.correct``): the thesis' Figure 4.5 loop, or a search over the whole motion."""
+CURVES = ("auto", "phase", "time")
+"""How the optimiser's offsets vary (``sim.correct.curves``): over the gait cycle, over time, or
+whichever fits the run (the cycle for a periodic walk, time around a push)."""
+MAX_BUDGET = 5000
 
 
 def _opt(default: Any, doc: str, **schema: Any) -> Any:
@@ -81,6 +87,33 @@ class CorrectionConfig:
                                   "(alpha scales the via-point corrections)", exclusiveMinimum=0, maximum=1)
     live: bool = _opt(False, "command each correction during the compensation run, as the thesis did")
 
+    # -- the corrector, and the settings of the second one (method "optimize", sim.correct) --
+    method: str = _opt("thesis", "the corrector: thesis (Figure 4.5's loop, the fields above) or "
+                                 "optimize (CMA-ES over offset curves of the whole motion, the fields "
+                                 "below)", enum=list(CORRECTORS))
+    budget: int = _opt(300, f"optimize: most runs of the search, probe and warm start included, "
+                            f"10..{MAX_BUDGET}", minimum=10, maximum=MAX_BUDGET)
+    population: int = _opt(0, "optimize: candidates per generation, one batch (0: CMA-ES's default, "
+                              "4 + 3 ln(parameters))", minimum=0, maximum=256)
+    curve: str = _opt("auto", "optimize: offsets periodic over the gait cycle (phase), over time "
+                              "(time), or auto (phase for a periodic walk, time around a push)",
+                      enum=list(CURVES))
+    knots: int = _opt(8, "optimize: cubic-spline knots of each joint's offset curve (plus a constant "
+                         "lean), 2..32", minimum=2, maximum=32)
+    step: float = _opt(0.0, "optimize: initial step of the search [rad] (0: each joint's from a "
+                            "sensitivity probe)", **_upto(0.5))
+    seed: int = _opt(0, "optimize: seed of the search's random numbers", minimum=0, maximum=2**31 - 1)
+    warm_start: bool = _opt(True, "optimize: start from the thesis loop's correction where it is better "
+                                  "than none")
+    add_joints: int = _opt(2, "optimize: joints of sim.suggest's ranking (with their left/right twins) "
+                              "the search may add when the given joints cannot do it (0: never), 0..6",
+                           minimum=0, maximum=6)
+    patience: int = _opt(4, "optimize: stop (or restart) after this many generations in which only the "
+                            "offset-size term improved, 1..50", minimum=1, maximum=50)
+    perturb: int = _opt(0, "optimize: also score every candidate under this many perturbed "
+                           "environments (head and side wind, slope), the worst counting, 0..4",
+                        minimum=0, maximum=4)
+
     def __post_init__(self) -> None:
         joints = self.joints
         if isinstance(joints, (str, bytes, Mapping)) or not hasattr(joints, "__iter__"):
@@ -110,9 +143,15 @@ class CorrectionConfig:
         choice(self.leg_double, LEG_DOUBLE, "leg_double")
         choice(self.lean, LEANS, "lean")
         flag(self.live, "live")
+        choice(self.method, CORRECTORS, "method")
+        choice(self.curve, CURVES, "curve")
+        flag(self.warm_start, "warm_start")
+        for name in ("budget", "population", "knots", "seed", "add_joints", "patience", "perturb"):
+            lim = CorrectionConfig.constraints()[name]
+            integer(getattr(self, name), name, lim["minimum"], lim["maximum"])
         limits = CorrectionConfig.constraints()
         for name in ("zeta", "damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon",
-                     "rollout_delta", "max_step", "max_dp"):
+                     "rollout_delta", "max_step", "max_dp", "step"):
             value, hi = non_negative(getattr(self, name), name), limits[name]["maximum"]
             open_low = "exclusiveMinimum" in limits[name]  # e.g. a finite difference's step
             if value > hi or (open_low and value == 0.0):

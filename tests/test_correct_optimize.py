@@ -1,0 +1,129 @@
+"""The second corrector (sim.correct, method "optimize") on a short real walk: it beats its
+regular run as the judge counts, its saved file replays its actual run exactly, and it runs
+wherever the thesis loop does (experiments, files, sweep cells)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from sim.correct import LocalRunner, correct, method_of
+from sim.correct.optimize import candidate_groups, probe_groups, twin
+from sim.counterbalance import CorrectionConfig, better
+from sim.motion import PlayItem, motion_to_bytes, read_motion
+from sim.runner import run
+from sim.spec import RunSpec
+
+SETTINGS = CorrectionConfig(joints=("back_1", "back_2"), method="optimize", budget=45, knots=3, iterations=1,
+                            patience=2, add_joints=0)
+
+
+@pytest.fixture(scope="module")
+def short_walk(motions_dir):
+    """walk.xml's first step, one left step and its last step: 5.5 s, 7 FZMP episodes."""
+    walk = read_motion(motions_dir / "walk.xml")
+    return replace(walk, play=(PlayItem("FIRST_STEP"), PlayItem("WALK_LEFT"), PlayItem("LAST_STEP")))
+
+
+@pytest.fixture(scope="module")
+def optimized(short_walk):
+    spec = RunSpec(motion="short", settings=SETTINGS)
+    journal = []
+    progress = []
+    res = correct(spec, short_walk, journal=journal.append, progress=lambda f, **k: progress.append((f, k)))
+    return spec, res, journal, progress
+
+
+def test_the_search_beats_the_regular_run_as_the_judge_counts(optimized):
+    spec, res, journal, progress = optimized
+    assert method_of(res) == "optimize" and res.regular.summary.fzmp_episodes == 7
+    limit = res.regular.summary.max_sole_tilt_deg + 0.05
+    assert better(res.actual.summary, res.regular.summary, tilt_limit=limit)
+    assert res.cost < res.regular_cost
+    assert res.runs <= SETTINGS.budget + 1  # the budget, and the actual run
+    assert res.generations and [g["generation"] for g in journal] == [g.index for g in res.generations]
+    best = [g.best_cost for g in res.generations]
+    assert all(g.best_cost <= g.median_cost for g in res.generations)
+    assert res.cost <= min(best) and res.generations[-1].best_so_far == pytest.approx(res.cost)
+    assert progress[0][0] == 0.0 and progress[-1][0] == 1.0
+    assert all(a[0] <= b[0] for a, b in zip(progress, progress[1:]))
+
+
+def test_the_saved_corrected_motion_replays_the_actual_run_exactly(optimized, tmp_path):
+    from app.result_files import write_result_files
+
+    spec, res, _, _ = optimized
+    files = write_result_files(res, tmp_path)
+    assert "generations.csv" in files and (tmp_path / "generations.csv").read_text().count("\n") == len(res.generations) + 1
+    again = run(read_motion(tmp_path / "corrected.xml"), spec.run_config())
+    assert again.summary == res.actual.summary
+    assert np.array_equal(again.trace.q_target, res.actual.trace.q_target)
+    assert np.array_equal(again.trace.q_actual, res.actual.trace.q_actual)
+    # the corrections are what corrected.xml adds to the motion, on the corrected joints only
+    assert res.corrections.offsets.shape == (len(res.trajectory.times), 2)
+    moved = np.abs(res.actual.trace.q_target - res.regular.trace.q_target).max(axis=0)
+    from sim.robots import robot_spec
+
+    index = robot_spec().index
+    assert set(np.flatnonzero(moved > 0)) <= {index["back_1"], index["back_2"]}
+    # the actual run is the best candidate's run: the search's own count of its episodes
+    assert res.generations[-1].best_so_far <= res.regular_cost
+
+
+def test_the_result_document_has_the_loops_keys_and_the_searchs(optimized):
+    _, res, _, _ = optimized
+    d = res.to_dict()
+    for key in ("joints", "regular", "iterations", "actual", "held_offset_rad"):
+        assert key in d
+    assert d["method"] == "optimize" and d["iterations"] == [] and d["added_joints"] == []
+    g = d["generations"][0]
+    for key in ("generation", "runs", "best_cost", "median_cost", "fzmp_episodes", "edge_time_s", "fell"):
+        assert key in g
+    assert d["curve"].startswith("time")  # FIRST_STEP, WALK_LEFT, LAST_STEP: no cycle repeats
+    assert set(d["initial_steps_rad"]) == {"back_1", "back_2"}
+    json.dumps(d, allow_nan=False) if all(np.isfinite(v) for v in (d["cost"], d["regular_cost"])) else None
+
+
+def test_an_experiment_job_and_a_sweep_cell_run_the_optimiser(short_walk, tmp_path):
+    from app.experiment_files import run_and_save
+    from sim.sweep import run_cell
+
+    spec = RunSpec(motion="short", settings=SETTINGS.with_changes({"budget": 20, "warm_start": False, "step": 0.01}))
+    exp = run_and_save(spec, short_walk, out_dir=tmp_path)
+    d = json.loads((tmp_path / "result.json").read_text())
+    assert d["method"] == "optimize" and d["runs"] == exp.result.runs and "generations" in d
+    for name in ("corrected.xml", "generations.csv", "cost.png", "offsets.png", "joints.png", "zmp.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    row = run_cell("experiment", spec.to_dict(), None, motion_to_bytes(short_walk).decode())
+    assert row["actual"] == exp.summary.to_dict() and row["iterations"] == len(d["generations"])
+
+
+def test_a_clean_regular_run_needs_no_search(motions_dir):
+    stand = read_motion(motions_dir / "stand.xml")
+    res = correct(RunSpec(motion="stand", settings=SETTINGS), stand)
+    assert res.runs == 2 and not res.generations and res.actual.summary == res.regular.summary
+    assert res.stop.startswith("the regular run is clean")
+
+
+def test_the_local_runner_and_the_plain_task_give_the_same_scores(short_walk):
+    from app.batch_runners import BackendRunner
+    from app.sweep_backends import LocalBackend
+    from sim.runner import RunConfig
+
+    items = [(short_walk, RunConfig()), (short_walk, RunConfig(environment=RunSpec("w").environment.with_changes(
+        {"wind": (-0.5, 0.0, 0.0)})))]
+    local = LocalRunner(threads=2).scores(items)
+    remote = BackendRunner(LocalBackend(workers=2, target="sim.correct.runners:score_item")).scores(items)
+    assert local == remote and local[0].summary != local[1].summary
+
+
+def test_joints_to_add_come_in_left_right_pairs():
+    assert twin("left_hip_3", "hoap2") == "right_hip_3" and twin("back_1", "hoap2") is None
+    ranked = ("right_ankle_1", "right_knee", "left_ankle_1", "back_1", "right_hip_3")
+    assert candidate_groups(ranked, "hoap2", ("back_1",), 3) == [
+        ("right_ankle_1", "left_ankle_1"), ("right_knee", "left_knee"), ("right_hip_3", "left_hip_3")]
+    groups = probe_groups(("back_1", "left_hip_3", "right_hip_3"), "qrio")
+    assert groups == [(("back_1",), ((1.0,),)), (("left_hip_3", "right_hip_3"), ((1.0, 1.0), (1.0, -1.0)))]
