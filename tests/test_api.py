@@ -282,10 +282,16 @@ def test_settings_get_put_and_refusals(client):
                         ({"joints": []}, "settings.joints"),
                         ({"interp": "spline"}, "settings.interp: unknown value 'spline'"),
                         ({"jacobian": "magic"}, "settings.jacobian"),
+                        ({"method": "guess"}, "settings.method: unknown value 'guess'"),
+                        ({"budget": 5}, "settings.budget: must be an integer 10..5000"),
+                        ({"curve": "spiral"}, "settings.curve"), ({"step": -0.1}, "settings.step"),
                         ({"gain": 1}, "body.gain")]:
         r = client.put("/api/settings", json=body)
         assert r.status_code == 422 and words in r.json()["detail"], (body, r.text)
     assert client.get("/api/settings").json()["alpha"] == 0.3
+    r = client.put("/api/settings", json={"method": "optimize", "budget": 120, "curve": "time", "knots": 6})
+    assert r.status_code == 200 and (r.json()["method"], r.json()["budget"], r.json()["curve"]) == ("optimize", 120, "time")
+    assert client.put("/api/settings", json={"method": "thesis"}).json()["budget"] == 120
 
 
 def test_environment_get_put_and_refusals(client):

@@ -46,6 +46,27 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert 0 < max(values) <= 0.5  # iteration 1 moved back_1, within its limits
 
 
+def test_a_pipeline_job_with_method_optimize_runs_the_search_and_journals_its_generations(client):
+    # the short walk of the test above; the search's settings as this job's overrides
+    overrides = {"method": "optimize", "budget": 30, "knots": 3, "step": 0.01, "warm_start": False,
+                 "add_joints": 0, "joints": ["back_1", "back_2"]}
+    r = client.post("/api/jobs", json={"kind": "pipeline", "motion": "short_walk", "settings": overrides})
+    assert r.status_code == 202, r.text
+    assert r.json()["settings"]["method"] == "optimize" and r.json()["settings"]["budget"] == 30
+    assert client.get("/api/settings").json()["method"] == "thesis"  # the session's is unchanged
+    job = wait_job(client, r.json()["id"], timeout=400)
+    assert job["state"] == "done", job
+    result = client.get(f"/api/jobs/{job['id']}/files/result.json").json()
+    assert result["method"] == "optimize" and result["iterations"] == [] and result["runs"] <= 31
+    assert result["actual"]["fzmp_episodes"] < result["regular"]["fzmp_episodes"]
+    for name in ("corrected.xml", "generations.csv", "generations.jsonl", "adjustments.csv"):
+        assert name in job["files"], job["files"]
+    journal = client.get(f"/api/jobs/{job['id']}/files/generations.jsonl").text.splitlines()
+    assert len(journal) == len(result["generations"]) >= 1
+    header = client.get(f"/api/jobs/{job['id']}/files/adjustments.csv").text.splitlines()[0].split(",")
+    assert header == ["t", "best_back_1", "best_back_2"]
+
+
 def test_an_experiment_job_runs_its_preset_and_keeps_its_files(client):
     r = client.post("/api/jobs", json={"kind": "experiment", "preset": "exp4"})
     assert r.status_code == 202, r.text

@@ -75,10 +75,6 @@ def test_offsets_are_added_at_the_via_points_within_the_joints_ranges(walk):
     values = curves.values(x)
     assert values[:, 1].max() == robot_spec().by_name["left_hip_3"].upper
     assert np.all(curves.requested(x)[:, 1] - curves.applied(x)[:, 1] >= 0.0)
-    # a fit gives back the curves it is given (the warm start's projection)
-    rng = np.random.default_rng(1)
-    y = rng.normal(0.0, 0.02, curves.size)
-    assert np.allclose(curves.requested(curves.fit(curves.requested(y))), curves.requested(y), atol=1e-12)
 
 
 def test_the_speed_limit_holds_every_interval_to_the_motor_or_the_motions_own_speed():

@@ -52,8 +52,10 @@ def test_the_search_beats_the_regular_run_as_the_judge_counts(optimized):
     assert all(a[0] <= b[0] for a, b in zip(progress, progress[1:]))
 
 
-def test_the_saved_corrected_motion_replays_the_actual_run_exactly(optimized, tmp_path):
+def test_the_saved_corrected_motion_replays_the_actual_run_exactly(optimized, short_walk, tmp_path):
     from app.result_files import write_result_files
+    from sim.counterbalance.shaping import motion_trajectory
+    from sim.robots import robot_spec
 
     spec, res, _, _ = optimized
     files = write_result_files(res, tmp_path)
@@ -62,15 +64,12 @@ def test_the_saved_corrected_motion_replays_the_actual_run_exactly(optimized, tm
     assert again.summary == res.actual.summary
     assert np.array_equal(again.trace.q_target, res.actual.trace.q_target)
     assert np.array_equal(again.trace.q_actual, res.actual.trace.q_actual)
-    # the corrections are what corrected.xml adds to the motion, on the corrected joints only
-    assert res.corrections.offsets.shape == (len(res.trajectory.times), 2)
-    moved = np.abs(res.actual.trace.q_target - res.regular.trace.q_target).max(axis=0)
-    from sim.robots import robot_spec
-
+    # the corrections are what corrected.xml adds to the motion at its via points
+    original, _ = motion_trajectory(short_walk)
     index = robot_spec().index
-    assert set(np.flatnonzero(moved > 0)) <= {index["back_1"], index["back_2"]}
-    # the actual run is the best candidate's run: the search's own count of its episodes
-    assert res.generations[-1].best_so_far <= res.regular_cost
+    cols = [index["back_1"], index["back_2"]]
+    assert np.array_equal(res.corrections.times, original.times)
+    assert np.allclose(res.corrections.offsets, res.trajectory.sample(original.times)[:, cols] - original.values[:, cols])
 
 
 def test_the_result_document_has_the_loops_keys_and_the_searchs(optimized):
@@ -84,7 +83,7 @@ def test_the_result_document_has_the_loops_keys_and_the_searchs(optimized):
         assert key in g
     assert d["curve"].startswith("time")  # FIRST_STEP, WALK_LEFT, LAST_STEP: no cycle repeats
     assert set(d["initial_steps_rad"]) == {"back_1", "back_2"}
-    json.dumps(d, allow_nan=False) if all(np.isfinite(v) for v in (d["cost"], d["regular_cost"])) else None
+    json.dumps(d, allow_nan=False)  # strict JSON: every number finite
 
 
 def test_an_experiment_job_and_a_sweep_cell_run_the_optimiser(short_walk, tmp_path):
@@ -99,6 +98,12 @@ def test_an_experiment_job_and_a_sweep_cell_run_the_optimiser(short_walk, tmp_pa
         assert (tmp_path / name).stat().st_size > 0
     row = run_cell("experiment", spec.to_dict(), None, motion_to_bytes(short_walk).decode())
     assert row["actual"] == exp.summary.to_dict() and row["iterations"] == len(d["generations"])
+    # without the warm start only the corrected joints' targets move
+    from sim.robots import robot_spec
+
+    index = robot_spec().index
+    moved = np.abs(exp.result.actual.trace.q_target - exp.result.regular.trace.q_target).max(axis=0)
+    assert set(np.flatnonzero(moved > 0)) == {index["back_1"], index["back_2"]}
 
 
 def test_a_clean_regular_run_needs_no_search(motions_dir):

@@ -94,7 +94,10 @@ def test_experiment_command_writes_its_files_and_json(tmp_path):
 def test_experiment_command_refuses_bad_input():
     for args, word in ((["experiment", "exp9"], "unknown experiment"),
                        (["experiment", "--motion", "motions/walk.xml"], "--joints"),
-                       (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode")):
+                       (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode"),
+                       (["experiment", "exp1", "--method", "guess"], "method: unknown value 'guess'"),
+                       (["experiment", "exp1", "--method", "optimize", "--set", "curve=spiral"], "curve"),
+                       (["experiment", "exp1", "--set", "knots"], "FIELD=VALUE")):
         proc = subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 

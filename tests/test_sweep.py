@@ -43,6 +43,9 @@ def test_the_grid_runs_in_order_and_a_sample_is_a_seeded_subset():
     joints = sw.Sweep("experiment", base, (sw.Axis("joints", (("back_1",), ("back_1", "back_2"))),),
                       motion_xml=HOLD).cells()
     assert [c.spec.settings.joints for c in joints] == [("back_1",), ("back_1", "back_2")]
+    methods = sw.Sweep("experiment", base, (sw.Axis("method", ("thesis", "optimize")),), motion_xml=HOLD).cells()
+    assert [c.spec.settings.method for c in methods] == ["thesis", "optimize"]
+    assert methods[0].key("experiment", HOLD) != methods[1].key("experiment", HOLD)
 
 
 def test_a_bad_sweep_names_its_field():

@@ -82,7 +82,8 @@ def test_bad_flags_exit_2_with_one_line():
     for args, why in ((["--slope", "0:1"], "slope: '0:1': a range is start:stop:count"),
                       (["--joints", "back_1;nose"], "nose"),
                       (["--motion", "nope.xml"], "nope.xml"),
-                      (["--gait", "legs=3"], "gait: unknown parameter 'legs'")):
+                      (["--gait", "legs=3"], "gait: unknown parameter 'legs'"),
+                      (["--method", "thesis,guess"], "method: unknown value 'guess'")):
         res = _sweep(*args)
         assert res.returncode == 2 and why in res.stderr and len(res.stderr.strip().splitlines()) == 1, (args, res.stderr)
 

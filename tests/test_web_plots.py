@@ -119,3 +119,20 @@ def test_the_three_zmps_and_their_gaps_to_the_cop():
     assert "ZMP worst 0.002" in gaps.title and "simplified worst 4.0" in gaps.title
     with pytest.raises(ValueError, match="axis"):
         plots.three_zmps_chart(cols, "z")
+
+
+def test_the_optimisers_cost_and_offset_charts():
+    gens = [{"generation": k, "runs": 10 * k, "best_cost": c, "median_cost": 10 * c, "best_so_far": min(c, 4.0),
+             "fzmp_episodes": e, "fell": False} for k, c, e in ((1, 4.0, 4), (2, 0.0, 0))]
+    chart = plots.generations_chart(gens, regular_cost=40.0)
+    x, best, median, so_far, regular = chart.data
+    assert x.tolist() == [1.0, 2.0] and best[0] == pytest.approx(np.log10(4.0))
+    assert best[1] == np.log10(plots.COST_FLOOR)  # a clean run's cost can be 0: drawn at the floor
+    assert regular.tolist() == [pytest.approx(np.log10(40.0))] * 2 and "20 runs" in chart.title
+    with pytest.raises(ValueError, match="no generation"):
+        plots.generations_chart([])
+    cols = {"t": [0.0, 0.01, 0.02], "best_back_1": [0.0, 0.01, 0.02], "best_left_hip_3": [0.0, -0.01, 0.0]}
+    offsets = plots.offsets_chart(cols)
+    assert [s["label"] for s in offsets.series] == ["t [s]", "back_1", "left_hip_3"]
+    with pytest.raises(ValueError, match="best_"):
+        plots.offsets_chart({"t": [0.0], "it1_back_1": [0.0]})

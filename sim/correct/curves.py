@@ -218,12 +218,6 @@ class OffsetCurves:
         values[:, self.columns] = self.values(x)
         return Trajectory(self.traj.times, values, method=self.traj.method)
 
-    def fit(self, offsets: np.ndarray) -> np.ndarray:
-        """The parameters whose curves are nearest (least squares over the via points) to
-        ``offsets`` (m, k) [rad]: a correction made another way, as a starting point."""
-        coef, *_ = np.linalg.lstsq(self.basis, np.asarray(offsets, dtype=float), rcond=None)
-        return coef.T.reshape(-1)
-
     def extend(self, x: np.ndarray, joints: Sequence[str]) -> tuple["OffsetCurves", np.ndarray]:
         """Curves over ``joints`` (a superset) and ``x`` with zero blocks for the new joints."""
         new = OffsetCurves(self.traj, joints, self.form, self.knots, self.robot)

@@ -8,8 +8,9 @@ runs as the judge ``better`` does (``sim.correct.cost``).
 
 1. regular run (the run the correction must beat; it streams to the monitor: the live ghost);
    a clean regular run (no fall, no episode, nothing on an edge) needs nothing.
-2. warm start: the thesis loop on the same settings, its correction fitted to the curves
-   (least squares), if ``warm_start``;
+2. warm start (``warm_start``): the thesis loop on the same settings; if its actual run costs less
+   than the regular one, the offsets are added to its corrected motion from then on (its actual
+   run is that motion's run);
 3. probe: per joint a constant lean of +-0.005, 0.02 and 0.08 rad, one batch: each joint's
    initial step is the largest lean that keeps the regular run's tier (no new fall, no new tilt
    over the limit), half of it; a joint that changes nothing the judge counts is of no use;
@@ -99,8 +100,8 @@ class OptimizeResult:
         stop: Why the search ended.
         form: The curves' form (``CurveForm.describe``).
         steps: Joint -> its initial step [rad].
-        warm: The thesis loop's warm start: its actual summary, iterations and the cost of its
-            fit to the curves, or None.
+        warm: The thesis loop's warm start: its actual summary, iterations, cost and whether the
+            offsets were added to its motion, or None.
         probe: Joint -> whether a probe lean changed what the judge counts.
     """
 
@@ -230,9 +231,15 @@ class _Search:
         self.motion, self.config, self.settings, self.runner = motion, config, settings, runs
         self.configs = perturbed(config, settings.perturb)
         self.traj, self.spans = motion_trajectory(motion, settings.interp)
+        self.original = self.traj
         self.used = 0
         self.cost: CostModel | None = None
         self.best: _Best | None = None
+
+    def rebase(self, motion: Motion) -> None:
+        """Add the offsets to ``motion`` (the thesis loop's corrected motion) from now on."""
+        self.motion = motion
+        self.traj, self.spans = motion_trajectory(motion, self.settings.interp)
 
     def candidate(self, curves: OffsetCurves, x: np.ndarray) -> tuple[Motion, float, float]:
         """The motion of parameters ``x`` (as its file plays) and the RMS of its applied and of its
@@ -323,15 +330,17 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
         x, cv, m = best.x, best.curves, best.motion
         if m is motion:  # nothing beat the regular run: no correction (the motion as its file plays)
             x = np.zeros(cv.size)
-            m, _ = as_played(cv.trajectory(x), search.spans, motion)
+            m, _ = as_played(OffsetCurves(search.original, cv.joints, cv.form, cv.knots, motion.robot).trajectory(x),
+                             motion_trajectory(motion, settings.interp)[1], motion)
         played, _ = motion_trajectory(m, settings.interp)
         actual = run(m, config, robot=robot, monitor=monitor)
         search.used += 1
-        offsets = played.sample(search.traj.times)[:, cv.columns] - search.traj.values[:, cv.columns]
+        original = search.original  # the offsets against the motion given (a warm start's included)
+        offsets = played.sample(original.times)[:, cv.columns] - original.values[:, cv.columns]
         progress(1.0, iteration=len(generations), fzmp_count=actual.summary.fzmp_episodes)
         return OptimizeResult(
             joints=cv.joints, regular=regular, actual=actual, trajectory=played, corrected=m,
-            corrections=Corrections(cv.joints, search.traj.times.copy(), offsets), settings=settings,
+            corrections=Corrections(cv.joints, original.times.copy(), offsets), settings=settings,
             generations=generations, added=found["added"], offsets=offsets, params=x, cost=float(best.cost),
             regular_cost=regular_cost, runs=search.used, stop=stop, form=cv.form.describe(),
             steps=found["steps"], warm=found["warm"], probe=found["probe"], wall_s=time.perf_counter() - started)
@@ -339,18 +348,21 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
     if clean(reg):
         return finish("the regular run is clean: nothing to correct")
 
-    # -- 2. warm start: the thesis loop's correction, fitted to the curves ----------------------
+    # -- 2. warm start: the thesis loop's corrected motion, if it is better, is what the offsets
+    #    are added to (its actual run is that motion's run: no run to repeat) -------------------
     if settings.warm_start:
         from sim.counterbalance import counterbalance
 
         thesis = counterbalance(motion, config, settings)
         search.used += 1 + len(thesis.iterations)
-        if thesis.iterations and any(it.accepted for it in thesis.iterations):
-            offsets = (thesis.trajectory.sample(search.traj.times)[:, curves.columns]
-                       - search.traj.values[:, curves.columns])
-            (warm_cost, _), = search.evaluate(curves, [np.clip(curves.fit(offsets), -BOUND, BOUND)])
-            found["warm"] = {"actual": thesis.actual.summary.to_dict(), "iterations": len(thesis.iterations),
-                             "fitted_cost": warm_cost}
+        thesis_cost = cost(score_of(thesis.actual, dt))
+        used = thesis_cost < regular_cost
+        found["warm"] = {"actual": thesis.actual.summary.to_dict(), "iterations": len(thesis.iterations),
+                         "cost": thesis_cost, "used": used}
+        if used:
+            search.rebase(thesis.corrected)
+            curves = OffsetCurves(search.traj, curves.joints, form, settings.knots, motion.robot)
+            search.best = _Best(thesis_cost, np.zeros(curves.size), curves, thesis.corrected, thesis.actual.summary)
         tell()
 
     # -- 3. probe ----------------------------------------------------------------------------------
