@@ -132,3 +132,16 @@ def test_joints_to_add_come_in_left_right_pairs():
         ("right_ankle_1", "left_ankle_1"), ("right_knee", "left_knee"), ("right_hip_3", "left_hip_3")]
     groups = probe_groups(("back_1", "left_hip_3", "right_hip_3"), "qrio")
     assert groups == [(("back_1",), ((1.0,),)), (("left_hip_3", "right_hip_3"), ((1.0, 1.0), (1.0, -1.0)))]
+
+
+def test_the_perturbed_environments_add_to_the_runs_own():
+    from sim.correct.optimize import perturbed
+    from sim.environment import Environment
+    from sim.runner import RunConfig
+
+    base = RunConfig(environment=Environment(wind=(-1.0, 0.0, 0.0), slope=0.01), interp="akima")
+    configs = perturbed(base, 3)
+    assert configs[0] is base and len(configs) == 4
+    assert [c.environment.wind for c in configs[1:]] == [(-1.3, 0.0, 0.0), (-1.0, 0.3, 0.0), (-1.0, 0.0, 0.0)]
+    assert [c.environment.slope for c in configs[1:]] == [0.01, 0.01, 0.015]
+    assert all(c.interp == "akima" for c in configs)

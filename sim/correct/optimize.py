@@ -39,7 +39,7 @@ from sim.correct.runners import BatchRunner, LocalRunner
 from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.loop import TILT_SLACK_DEG
 from sim.counterbalance.observer import Corrections
-from sim.counterbalance.shaping import as_played, motion_trajectory
+from sim.counterbalance.shaping import as_played, motion_trajectory, to_motion
 from sim.interpolate import Trajectory
 from sim.motion import Motion
 from sim.robot import Robot
@@ -242,10 +242,12 @@ class _Search:
         self.traj, self.spans = motion_trajectory(motion, self.settings.interp)
 
     def candidate(self, curves: OffsetCurves, x: np.ndarray) -> tuple[Motion, float, float]:
-        """The motion of parameters ``x`` (as its file plays) and the RMS of its applied and of its
-        clipped-off offsets [rad]."""
+        """The motion of parameters ``x`` and the RMS of its applied and of its clipped-off offsets
+        [rad]. The motion is its Figure 4.1 file's (``to_motion`` rounds the times as the file
+        does, and the file writes every value exactly), so corrected.xml replays its run; made
+        without writing and reading the file back (41 ms a candidate against 5 ms)."""
         applied = curves.applied(x)
-        motion, _ = as_played(curves.trajectory(x), self.spans, self.motion)
+        motion = to_motion(curves.trajectory(x), self.spans, self.motion)
         clipped = curves.requested(x) - applied
         return motion, float(np.sqrt(np.mean(applied ** 2))), float(np.sqrt(np.mean(clipped ** 2)))
 
