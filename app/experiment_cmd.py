@@ -81,12 +81,12 @@ def run(args: argparse.Namespace, usage_error) -> int:
                                 method=args.method).with_changes(_settings(args, usage_error))
     except ValueError as exc:
         raise usage_error(str(exc)) from None
-    runs = None
+    batches = None  # where the optimiser's populations run (None: this machine's threads)
     if args.backend == "ray":
         from app.batch_runners import RayRunner
 
         try:
-            runs = RayRunner(args.ray_address)
+            batches = RayRunner(args.ray_address)
         except RuntimeError as exc:
             raise usage_error(str(exc)) from None
     if args.motion:
@@ -129,7 +129,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
             print(f"\r{_name}: {fraction * 100:5.1f}%  iteration {iteration}  FZMP episodes {fzmp_count}   ",
                   end="", file=sys.stderr, flush=True)
 
-        exp = run_and_save(spec, motion, out_dir=out, progress=progress, runs=runs)
+        exp = run_and_save(spec, motion, out_dir=out, progress=progress, runs=batches)
         print(file=sys.stderr)
         results.append(exp.to_dict())
     if args.json:

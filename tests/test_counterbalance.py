@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from sim.counterbalance import CorrectionConfig, Corrections, counterbalance, le
 from sim.experiments import run_experiment
 from sim.interpolate import Trajectory
 from sim.joints import JOINT_INDEX, JOINT_NAMES
-from sim.motion import motion_to_bytes, parse_motion, read_motion
+from sim.motion import PlayItem, motion_to_bytes, parse_motion, read_motion, write_motion
 from sim.runner import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,6 +90,23 @@ def test_experiment_command_writes_its_files_and_json(tmp_path):
     assert not (out / "held_offsets.csv").exists()  # a held lean is in corrected.xml's START_POSE
     assert list(d["held_offset_rad"]) == ["back_1", "back_2"]
     read_motion(out / "corrected.xml")
+
+
+def test_experiment_command_runs_the_optimiser(tmp_path):
+    walk = read_motion(ROOT / "motions" / "walk.xml")
+    short = tmp_path / "short.xml"
+    write_motion(replace(walk, play=(PlayItem("FIRST_STEP"), PlayItem("WALK_LEFT"), PlayItem("LAST_STEP"))), short)
+    out = tmp_path / "opt"
+    proc = subprocess.run([sys.executable, "-m", "app", "experiment", "--motion", str(short), "--joints", "back_1,back_2",
+                           "--method", "optimize", "--budget", "20", "--set", "step=0.01", "--set", "warm_start=false",
+                           "--set", "knots=3", "--json", "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(proc.stdout)
+    assert d["method"] == "optimize" and d["spec"]["settings"]["knots"] == 3 and d["runs"] <= 21
+    assert d["actual"]["fzmp_episodes"] <= d["regular"]["fzmp_episodes"]
+    for name in ("corrected.xml", "generations.csv", "cost.png", "offsets.png", "result.json"):
+        assert (out / name).stat().st_size > 30, name
 
 
 def test_experiment_command_refuses_bad_input():
