@@ -10,7 +10,7 @@ runs as the judge ``better`` does (``sim.correct.cost``).
    a clean regular run (no fall, no episode, nothing on an edge) needs nothing.
 2. warm start (``warm_start``): the thesis loop on the same settings; if its actual run costs less
    than the regular one, the offsets are added to its corrected motion from then on (its actual
-   run is that motion's run);
+   run is that motion's run), and if that run is clean it is the result;
 3. probe: per joint a constant lean of +-0.005, 0.02 and 0.08 rad, one batch: each joint's
    initial step is the largest lean that keeps the regular run's tier (no new fall, no new tilt
    over the limit), half of it; a joint that changes nothing the judge counts is of no use;
@@ -366,6 +366,8 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
             curves = OffsetCurves(search.traj, curves.joints, form, settings.knots, motion.robot)
             search.best = _Best(thesis_cost, np.zeros(curves.size), curves, thesis.corrected, thesis.actual.summary)
         tell()
+        if used and clean(thesis.actual.summary):  # only the offsets' size could improve: done
+            return finish("clean: the thesis loop's correction (the warm start)")
 
     # -- 3. probe ----------------------------------------------------------------------------------
     def probe(cv: OffsetCurves, names, leans=PROBE_LEANS) -> dict[tuple[str, ...], float]:
