@@ -9,8 +9,9 @@ runs as the judge ``better`` does (``sim.correct.cost``).
 1. regular run (the run the correction must beat; it streams to the monitor: the live ghost);
    a clean regular run (no fall, no episode, nothing on an edge) needs nothing.
 2. warm start (``warm_start``): the thesis loop on the same settings; if its actual run costs less
-   than the regular one, the offsets are added to its corrected motion from then on (its actual
-   run is that motion's run), and if that run is clean it is the result;
+   than the regular one and does not fall, the offsets are added to its corrected motion from
+   then on (its actual run is that motion's run), and if that run is clean it is the result; if
+   it costs less but falls, it is only the candidate to beat;
 3. probe: per joint a constant lean of +-0.005, 0.02 and 0.08 rad, one batch: each joint's
    initial step is the largest lean that keeps the regular run's tier (no new fall, no new tilt
    over the limit), half of it; a joint that changes nothing the judge counts is of no use;
@@ -350,20 +351,23 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
     if clean(reg):
         return finish("the regular run is clean: nothing to correct")
 
-    # -- 2. warm start: the thesis loop's corrected motion, if it is better, is what the offsets
-    #    are added to (its actual run is that motion's run: no run to repeat) -------------------
+    # -- 2. warm start: the thesis loop's corrected motion. If it is better and does not fall, the
+    #    offsets are added to it (its actual run is that motion's run); if it is better but falls,
+    #    it is only a candidate to beat (a falling correction is no base: HOAP-2 exp3's held lean
+    #    left the search 9 episodes, where the motion itself gave 0) ---------------------------
     if settings.warm_start:
         from sim.counterbalance import counterbalance
 
         thesis = counterbalance(motion, config, settings)
         search.used += 1 + len(thesis.iterations)
         thesis_cost = cost(score_of(thesis.actual, dt))
-        used = thesis_cost < regular_cost
+        used = thesis_cost < regular_cost and not thesis.actual.summary.fell
         found["warm"] = {"actual": thesis.actual.summary.to_dict(), "iterations": len(thesis.iterations),
                          "cost": thesis_cost, "used": used}
         if used:
             search.rebase(thesis.corrected)
             curves = OffsetCurves(search.traj, curves.joints, form, settings.knots, motion.robot)
+        if thesis_cost < regular_cost:  # x = 0 of these curves: the search starts from their base
             search.best = _Best(thesis_cost, np.zeros(curves.size), curves, thesis.corrected, thesis.actual.summary)
         tell()
         if used and clean(thesis.actual.summary):  # only the offsets' size could improve: done
