@@ -52,7 +52,10 @@ PROBE_LEANS = (0.005, 0.02, 0.08, 0.25)
 CANDIDATE_LEANS = (0.02, 0.08, 0.25)
 """The leans tried on joints the search may add [rad] (a joint worth adding moves the robot)."""
 CANDIDATE_GROUPS = 5
-"""How many of ``sim.suggest``'s best-ranked joints (each with its twin) are probed as candidates."""
+"""How many of ``sim.suggest``'s best-ranked joints (each with its twin) are probed as candidates
+(fewer, but at least one, if the budget has no room for them)."""
+DEFAULT_STEP = 0.01
+"""[rad] the initial step of a joint the budget left no room to probe."""
 BOUND = 0.6
 """Every curve parameter stays within +-BOUND [rad] (the joints' ranges clip the sum anyway)."""
 MAX_POPULATION = 256
@@ -379,8 +382,9 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
         joint and its twin leant together, both the same way and opposite ways. Returns each
         group's best cost."""
         groups = probe_groups(names, motion.robot)
-        if settings.step > 0:
-            found["steps"].update({n: settings.step for n in names})
+        runs_needed = sum(len(p) for _, p in groups) * len(leans) * 2 * len(search.configs)
+        if settings.step > 0 or runs_needed > budget - search.used:  # asked for, or no room: no probe
+            found["steps"].update({n: settings.step or DEFAULT_STEP for n in names})
             return {g: math.inf for g, _ in groups}
         xs, index = [], []
         for group, patterns in groups:
@@ -416,7 +420,9 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
         their twins), the groups whose leans did best in a probe; None if none is left to add."""
         ranked = ranked_joints(motion, config, settings, cv.joints)
         search.used += 1  # sim.suggest plays the regular run
-        groups = candidate_groups(ranked, motion.robot, cv.joints, CANDIDATE_GROUPS)
+        per_group = 2 * 2 * len(CANDIDATE_LEANS) * len(search.configs)  # a pair: 2 patterns, +-
+        room = (budget - search.used) // per_group if settings.step == 0 else CANDIDATE_GROUPS
+        groups = candidate_groups(ranked, motion.robot, cv.joints, min(CANDIDATE_GROUPS, max(1, room)))
         if not groups:
             return None
         trial, _ = cv.extend(np.zeros(cv.size), cv.joints + tuple(n for g in groups for n in g))
