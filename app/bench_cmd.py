@@ -15,10 +15,11 @@ Measured in one process (the experiments in two worker processes), as ratios whe
 - ``run_memory_mb``: the peak of Python-tracked memory (numpy's included) during a regular run,
   of walk.xml (13.5 s: ``walk``) and of a 60 s stand (``long_60s``);
 - ``exp1_wall_s``, ``all_experiments_wall_s`` (exp1..exp4 on both cores);
-- ``optimize_runs_per_s``: runs a second of the optimiser (``--method optimize``) on exp1,
-  everything it plays counted (regular, warm start, probe, generations, actual), over its wall
-  time; ``optimize_wall_s`` that time; ``optimize_population_speedup``: one population (13
-  candidates of exp1's curves) on 2 threads against 1;
+- ``optimize_runs_per_s``: runs a second of the optimiser (``--method optimize``) on exp2 (the
+  preset the thesis loop leaves as it was, so the search runs), everything it plays counted
+  (regular, warm start, probe, generations, actual), over its wall time; ``optimize_wall_s``
+  that time; ``optimize_population_speedup``: one population (13 candidates of exp2's curves)
+  on 2 threads against 1;
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
@@ -145,7 +146,7 @@ def _optimize(quick: bool, robot: str | None) -> dict:
     from sim.experiments import preset
     from sim.motion import read_motion
 
-    p = preset("exp1", robot)
+    p = preset("exp2", robot)
     motion = _motion(quick, robot) if quick else read_motion(p.motion_path)
     spec = p.spec(CorrectionConfig(method="optimize", budget=20 if quick else 300))
     t0 = time.perf_counter()
