@@ -52,8 +52,9 @@ def _later_fall_always_wins() -> bool:
 def test_whenever_the_judge_prefers_a_run_it_costs_less(a, b, limit):
     model = CostModel(steps=STEPS, dt=DT, tilt_limit=limit, distance=0.5)
     sa, sb = a[0].summary, b[0].summary
-    if sa.fell and sb.fell and sa.steps != sb.steps and _later_fall_always_wins():
-        # the old rule: a later fall is better whatever its events; the cost is the Pareto rule's
+    if sa.fell and sb.fell and _later_fall_always_wins():
+        # the old rule ranks two falls by their steps alone, then as runs that stand (the tilt
+        # before the events); the cost follows the Pareto rule (no earlier, no more events)
         pareto = sa.steps >= sb.steps and sa.fzmp_episodes + sa.edge_events <= sb.fzmp_episodes + sb.edge_events
         if not pareto:
             return
