@@ -103,8 +103,9 @@ class CorrectionConfig:
     step: float = _opt(0.0, "optimize: initial step of the search [rad] (0: each joint's from a "
                             "sensitivity probe)", **_upto(0.5))
     seed: int = _opt(0, "optimize: seed of the search's random numbers", minimum=0, maximum=2**31 - 1)
-    warm_start: bool = _opt(True, "optimize: start from the thesis loop's correction where it is better "
-                                  "than none")
+    warm_start: bool = _opt(True, "optimize: run the thesis loop first; its correction, if better and "
+                                  "standing, is what the offsets are added to (and, if clean, the "
+                                  "result); if better but falling, the candidate to beat")
     add_joints: int = _opt(2, "optimize: joints of sim.suggest's ranking (with their left/right twins) "
                               "the search may add when the given joints cannot do it (0: never), 0..6",
                            minimum=0, maximum=6)
@@ -146,10 +147,9 @@ class CorrectionConfig:
         choice(self.method, CORRECTORS, "method")
         choice(self.curve, CURVES, "curve")
         flag(self.warm_start, "warm_start")
-        for name in ("budget", "population", "knots", "seed", "add_joints", "patience", "perturb"):
-            lim = CorrectionConfig.constraints()[name]
-            integer(getattr(self, name), name, lim["minimum"], lim["maximum"])
         limits = CorrectionConfig.constraints()
+        for name in ("budget", "population", "knots", "seed", "add_joints", "patience", "perturb"):
+            integer(getattr(self, name), name, limits[name]["minimum"], limits[name]["maximum"])
         for name in ("zeta", "damping", "sample_dt", "spacing", "lead", "width", "rollout_horizon",
                      "rollout_delta", "max_step", "max_dp", "step"):
             value, hi = non_negative(getattr(self, name), name), limits[name]["maximum"]
