@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from sim.counterbalance import CorrectionConfig, Corrections, counterbalance, le
 from sim.experiments import run_experiment
 from sim.interpolate import Trajectory
 from sim.joints import JOINT_INDEX, JOINT_NAMES
-from sim.motion import motion_to_bytes, parse_motion, read_motion
+from sim.motion import PlayItem, motion_to_bytes, parse_motion, read_motion, write_motion
 from sim.runner import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,10 +92,30 @@ def test_experiment_command_writes_its_files_and_json(tmp_path):
     read_motion(out / "corrected.xml")
 
 
+def test_experiment_command_runs_the_optimiser(tmp_path):
+    walk = read_motion(ROOT / "motions" / "walk.xml")
+    short = tmp_path / "short.xml"
+    write_motion(replace(walk, play=(PlayItem("FIRST_STEP"), PlayItem("WALK_LEFT"), PlayItem("LAST_STEP"))), short)
+    out = tmp_path / "opt"
+    proc = subprocess.run([sys.executable, "-m", "app", "experiment", "--motion", str(short), "--joints", "back_1,back_2",
+                           "--method", "optimize", "--budget", "20", "--set", "step=0.01", "--set", "warm_start=false",
+                           "--set", "knots=3", "--json", "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(proc.stdout)
+    assert d["method"] == "optimize" and d["spec"]["settings"]["knots"] == 3 and d["runs"] <= 21
+    assert d["actual"]["fzmp_episodes"] <= d["regular"]["fzmp_episodes"]
+    for name in ("corrected.xml", "generations.csv", "cost.png", "offsets.png", "result.json"):
+        assert (out / name).stat().st_size > 30, name
+
+
 def test_experiment_command_refuses_bad_input():
     for args, word in ((["experiment", "exp9"], "unknown experiment"),
                        (["experiment", "--motion", "motions/walk.xml"], "--joints"),
-                       (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode")):
+                       (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode"),
+                       (["experiment", "exp1", "--method", "guess"], "method: unknown value 'guess'"),
+                       (["experiment", "exp1", "--method", "optimize", "--set", "curve=spiral"], "curve"),
+                       (["experiment", "exp1", "--set", "knots"], "FIELD=VALUE")):
         proc = subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
@@ -278,7 +299,7 @@ def test_an_iteration_never_replays_a_motion_already_played():
 def test_the_experiment_line_names_the_held_lean_and_a_limit_that_cut_it():
     from app.experiment_cmd import _line
 
-    run = {"fzmp_episodes": 31, "fzmp_steps": 700, "fell": True}
+    run = {"fzmp_episodes": 31, "fzmp_steps": 700, "fell": True, "edge_time_s": 1.2, "max_sole_tilt_deg": 45.8}
     d = {"name": "exp3", "robot": "hoap2", "regular": run, "actual": run, "iterations": [{}], "wall_time_s": 1.0,
          "held_offset_rad": {"back_1": -0.017453},
          "held_clipped": {"back_1": {"requested_rad": -0.575, "held_rad": -0.017453, "limit_rad": -0.017453}}}
