@@ -151,6 +151,8 @@ def _experiment(args) -> float:
 
 def _optimize(quick: bool, robot: str | None) -> dict:
     """The optimiser's figures of the module docstring."""
+    import numpy as np
+
     from sim.correct import LocalRunner, correct
     from sim.counterbalance import CorrectionConfig
     from sim.correct.curves import OffsetCurves, choose_form
