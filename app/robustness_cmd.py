@@ -51,6 +51,8 @@ def add_parser(sub) -> None:
     p.add_argument("--against", metavar="FILE.json", help="compare with an earlier record: exit 1 naming every "
                                                           "case whose outcome got worse (a case that passed "
                                                           "must not start failing)")
+    p.add_argument("--compare", metavar="LABEL=FILE.json", action="append", default=[],
+                   help="with --doc: a column for another record (e.g. optimize=docs/robustness/optimize.json)")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
 
 
@@ -183,7 +185,14 @@ def run(args: argparse.Namespace, usage_error) -> int:
     if args.doc:
         from sim.files import atomic_write
 
-        text = markdown(rows, baseline, suite.name, " ".join(["counterbalance robustness"] + sys.argv[2:]))
+        compare = {}
+        for item in args.compare:
+            label, sep, path = item.partition("=")
+            if not sep:
+                raise usage_error(f"--compare {item!r}: give LABEL=FILE.json")
+            compare[label] = _baseline(Path(path))
+        text = markdown(rows, baseline, suite.name, " ".join(["counterbalance robustness"] + sys.argv[2:]),
+                        compare)
         atomic_write(Path(args.doc), text.encode(), mode=0o644)
         print(f"table: {args.doc}", file=sys.stderr)
     if args.record:
@@ -266,13 +275,18 @@ def _fig(r: dict, part: str) -> str:
             f"{r[f'{part}_max_sole_tilt_deg']:.2f} / {end}")
 
 
-def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: str) -> str:
-    """docs/robustness.md: the suite's table (regular, the baseline's corrected run, today's), the
-    counts of each outcome and of the falling walks each rescued."""
+def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: str,
+             compare: dict[str, dict[str, dict]] | None = None) -> str:
+    """docs/robustness.md: the suite's table (regular, the baseline's corrected run, today's, and
+    each compared record's), the counts of each outcome and of the falling walks each rescued."""
     from sim.robustness import outcome, summary_of
 
-    def base_row(r):
-        b = baseline.get(r["case"])
+    compare = compare or {}
+
+    def other(record: dict[str, dict], r: dict):
+        """A record's actual run of row ``r``'s case, as a row, and its outcome against today's
+        regular run (the physics of the regular runs is the same)."""
+        b = record.get(r["case"])
         regular = summary_of(json.loads(r.get("regular_summary") or "null"))
         if not b or b.get("actual") is None or regular is None:
             return None, ""
@@ -281,22 +295,31 @@ def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: s
 
     falling = [r for r in rows if r.get("regular_fell")]
     rescued_now = sum(1 for r in falling if r.get("actual_fell") is False)
+    rescued = {label: sum(1 for r in falling if (o := other(rec, r)[0]) is not None and not o["actual_fell"])
+               for label, rec in compare.items()}
+    met = {label: sum(1 for r in rows if other(rec, r)[1] == "met") for label, rec in compare.items()}
     rescued_base = 0
     lines = []
     for r in rows:
-        b, b_out = base_row(r)
+        b, b_out = other(baseline, r)
         if b is not None and r.get("regular_fell") and not b["actual_fell"]:
             rescued_base += 1
+        extra = ""
+        for rec in compare.values():
+            o, o_out = other(rec, r)
+            extra += f" {_fig(o, 'actual') if o else '-'} | **{o_out or '-'}** |"
         lines.append(f"| {r['case']} | {_fig(r, 'regular')} | {_fig(b, 'actual') if b else 'n/a'} | "
-                     f"{b_out or '-'} | {_fig(r, 'actual')} | **{r.get('outcome') or r.get('error')}** |")
-    with_base = [r for r in rows if base_row(r)[0] is not None]
+                     f"{b_out or '-'} | {_fig(r, 'actual')} | **{r.get('outcome') or r.get('error')}** |{extra}")
+    with_base = [r for r in rows if other(baseline, r)[0] is not None]
     both = sum(1 for r in with_base if r.get("regular_fell") and r.get("actual_fell") is False)
     counts = tally_outcomes(rows)
+    more = "".join(f" Rescued by {label}: **{rescued[label]}** of the {len(falling)}; met by {label}: "
+                   f"{met[label]} of {len(rows)}." for label in compare)
     head = [
         "# The robustness suite",
         "",
         f"Every disturbed walk of `sim/suites/{suite}` played as an experiment (regular run, the "
-        "counterbalance's iterations, actual run) on the default settings. Made by one command:",
+        "correction, actual run) on the default settings. Made by one command:",
         "",
         f"    {command}",
         "",
@@ -310,15 +333,17 @@ def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: s
         "The f962740 column is the thesis loop of commit f962740 (before the held lean's size was "
         "changed), run on the cases that commit can play (QRIO without pushes) by "
         "`python docs/robustness/at_commit.py f962740`, its corrected motions replayed here with "
-        "today's yardstick; n/a where it cannot run the case.",
+        "today's yardstick; n/a where it cannot run the case. \"now\" is the thesis loop today"
+        + ("; " + ", ".join(f"\"{label}\" the record {label}" for label in compare) if compare else "") + ".",
         "",
         f"Falling regular walks: {len(falling)} of {len(rows)}; rescued now: **{rescued_now}**; rescued by "
         f"f962740: **{rescued_base}** of the {sum(1 for r in with_base if r.get('regular_fell'))} it can run "
-        f"(now: {both} of those). "
+        f"(now: {both} of those).{more} "
         "Outcomes now: " + ", ".join(f"{k} {n}" for k, n in counts.items() if n) + ".",
         "",
-        "| case | regular | f962740 actual | f962740 | actual now | now |",
-        "|---|---|---|---|---|---|",
+        "| case | regular | f962740 actual | f962740 | actual now | now |"
+        + "".join(f" {label} actual | {label} |" for label in compare),
+        "|---|---|---|---|---|---|" + "---|---|" * len(compare),
     ]
     return "\n".join(head + lines) + "\n"
 
