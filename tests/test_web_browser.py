@@ -25,6 +25,9 @@ from playwright.sync_api import sync_playwright  # noqa: E402
 from tests.test_api_support import free_port  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+# The screenshots in docs/screenshots/ are re-made only when asked (COUNTERBALANCE_SCREENSHOTS=1):
+# a test run leaves the working tree as it found it.
+SAVE_SHOTS = os.environ.get("COUNTERBALANCE_SCREENSHOTS") == "1"
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -290,13 +293,11 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             shot = tmp_path / "view.png"
             page.screenshot(path=str(shot))
             assert shot.stat().st_size > 10_000
-            try:
+            if SAVE_SHOTS:
                 out = ROOT / "docs" / "screenshots"
                 out.mkdir(parents=True, exist_ok=True)
                 shutil.copy(shot, out / "view.png")
                 shutil.copy(tmp_path / "view_iterations.png", out / "view_iterations.png")
-            except OSError:
-                pass
         finally:
             browser.close()
 
@@ -332,10 +333,8 @@ def test_the_robot_selector_switches_the_scene_joints_and_jobs_to_hoap2(served, 
             shot = tmp_path / "view_hoap2.png"
             page.screenshot(path=str(shot))
             assert shot.stat().st_size > 10_000
-            try:
+            if SAVE_SHOTS:
                 shutil.copy(shot, ROOT / "docs" / "screenshots" / "view_hoap2.png")
-            except OSError:
-                pass
         finally:
             browser.close()
 
@@ -405,12 +404,10 @@ def test_one_tab_holds_control_the_others_watch_and_take_it_over(served, tmp_pat
             b.close()
             a.get_by_text("You have control (tab 1)").wait_for(timeout=ms)
             _wait(lambda: not _disabled(a, "Regular run"), SLOW_S, "Regular run enabled in tab 1 again")
-            try:
+            if SAVE_SHOTS:
                 out = ROOT / "docs" / "screenshots"
                 out.mkdir(parents=True, exist_ok=True)
                 shutil.copy(shot, out / "view_watcher.png")
-            except OSError:
-                pass
         finally:
             browser.close()
 
@@ -494,9 +491,7 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
             assert abs(centre[9.0] - centre[3.35]) > 20, centre
             shot = tmp_path / "view_push_ghost.png"
             shot.write_bytes(shots[3.35])
-            try:
+            if SAVE_SHOTS:
                 shutil.copy(shot, ROOT / "docs" / "screenshots" / "view_push_ghost.png")
-            except OSError:
-                pass
         finally:
             browser.close()
