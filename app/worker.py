@@ -336,6 +336,12 @@ class WorkerHandle:
     """
 
     def __init__(self) -> None:
+        # The worker never renders. Without a GL backend, MuJoCo's import in the new process
+        # starts no GLFW version probe (a `python -c` child): a worker killed while it imports
+        # left that probe to print a BrokenPipeError traceback on the server's stderr (1 run in
+        # 8 of tests/test_api_server.py's idle-worker kill on a busy machine). The spawned
+        # process takes the environment as it is at start; a user's MUJOCO_GL is kept.
+        os.environ.setdefault("MUJOCO_GL", "disable")
         ctx = mp.get_context("spawn")
         self.tasks = ctx.Queue()
         self.events = ctx.Queue()

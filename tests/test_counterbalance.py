@@ -339,3 +339,40 @@ def test_a_motion_with_stars_keeps_them_through_a_correction():
     (seq,) = out.sequences
     assert seq.values["neck"][:2] == (None, None) and seq.values["neck"][-1] == 0.3
     assert seq.values["back_1"][0] == pytest.approx(0.07)  # 0.05 on the line at 0.25 s, + 0.02
+
+
+def test_runs_in_the_air_are_played_one_at_a_time_and_each_as_it_plays_alone(monkeypatch, motions_dir):
+    """A run in the "aero" wind mode writes the model's opt.wind and opt.density while it plays
+    and restores them after; played side by side (the lean search), one run's restore switched the
+    air off under the other. play_all plays such runs one at a time."""
+    import threading
+
+    from sim.counterbalance import loop
+    from sim.environment import Environment
+
+    motion = read_motion(motions_dir / "sway.xml")
+    config = RunConfig(environment=Environment(wind=(0.0, -6.0, 0.0), wind_mode="aero"))
+    player = loop._Player(config, CorrectionConfig(joints=("back_1", "back_2")), None, motion.robot)
+    trajectory, _ = motion_trajectory(motion)
+    leant = lean(trajectory, ("back_1", "back_2"), np.array([0.05, 0.0]))
+    alone = [player.play(t, learn=False)[0].summary for t in (trajectory, leant)]
+
+    lock, active, peak = threading.Lock(), [0], [0]
+    real = loop.run
+
+    def counted(*args, **kwargs):
+        with lock:
+            active[0] += 1
+            peak[0] = max(peak[0], active[0])
+        try:
+            return real(*args, **kwargs)
+        finally:
+            with lock:
+                active[0] -= 1
+
+    monkeypatch.setattr(loop, "run", counted)
+    monkeypatch.setattr(loop, "default_threads", lambda: 2)
+    played = player.play_all([trajectory, leant], learn=False)
+    assert peak[0] == 1
+    assert [r.summary for r, _ in played] == alone
+    assert np.all(player.robot.model.opt.wind == 0.0)  # the air restored after the runs

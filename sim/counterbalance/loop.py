@@ -190,9 +190,13 @@ class _Player:
     def play_all(self, trajectories: list[Trajectory], *, learn: bool) -> list[tuple[RunResult, Observer]]:
         """:meth:`play` of each trajectory (open loop), side by side on the cores when nothing
         watches the runs: the results are those of playing them one by one (deterministic
-        physics; the runs only read the shared model)."""
+        physics; the runs only read the shared model). A run in the "aero" wind mode writes the
+        model's ``opt.wind`` and ``opt.density`` for its duration and restores them after, so
+        those runs are played one by one: side by side, one run's restore switched the air off
+        under another (the robustness suite's aero cases differed from run to run)."""
         threads = min(default_threads(), len(trajectories))
-        if self.monitor is not None or threads < 2:  # a monitor sees the runs in order
+        aero = self.config.wind_mode == "aero" and any(v != 0.0 for v in self.config.wind)
+        if self.monitor is not None or threads < 2 or aero:  # a monitor sees the runs in order
             return [self.play(t, learn=learn) for t in trajectories]
         with ThreadPoolExecutor(max_workers=threads) as pool:
             return list(pool.map(lambda t: self.play(t, learn=learn), trajectories))
