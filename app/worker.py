@@ -12,15 +12,15 @@ Messages (plain dicts, worker -> server, on the ``events`` queue):
   around each run of a pipeline, sent when the FZMP count changed or ``PROGRESS_MIN_INTERVAL_S``
   has passed since the last one;
 * ``{"type": "frame", "job": id, "seq": n, "run": k, "iteration": i, "step": s, "t": t, "q": [n],
-  "base": [7], "zmp": [x, y], "com": [x, y, z], "cop": [x, y], "zmp_simple": [x, y],
-  "fzmp": [x, y], "flag": b,
-  "polygon": [[x, y], ...], "flat_polygon": [[x, y], ...], "wind": [fx, fy, fz], "slope": s}``:
+  "base": [7], <the step's live columns>, "wind": [fx, fy, fz], "slope": s}``:
   the live state of the running simulation (``FrameEmitter``), at most ``FRAME_HZ`` a second of
   wall time plus the first step of every run; interleaved with the progress messages. ``seq``
   counts the job's frames from 0, ``run`` its runs from 0 (a counterbalance job makes several),
   ``iteration`` is the last one reported as progress; ``q`` holds the joint angles [rad] in
   the job's robot's joint-table order (``sim.robots``), ``base`` the waist's world position and
-  quaternion (w, x, y, z); the balance values are ground-frame (``sim.balance.BalanceRecord``), non-finite ones None;
+  quaternion (w, x, y, z); the live columns (``sim.record.COLUMNS``: "zmp": [x, y], "flag": b,
+  "polygon": [[x, y], ...], ...) are the step's row of the record (``sim.trace_io.row_json``),
+  ground-frame, non-finite values None;
 * a final ``{"type": "done" | "failed" | "cancelled", "job": id, ...}`` (done carries
   ``summary`` and ``files``; failed carries ``error``).
 
@@ -44,6 +44,8 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from sim.trace_io import row_json
 
 PROGRESS_MIN_INTERVAL_S = 0.02
 """Least wall time between two progress messages with the same FZMP count: the physics runs
@@ -172,12 +174,7 @@ class FrameEmitter:
         return {"type": "frame", "job": self.job_id, "seq": self.seq, "run": max(0, self.run),
                 "iteration": self._reporter.iteration if self._reporter is not None else 0,
                 "step": int(step), "t": _finite((t,))[0],
-                "q": _finite(qpos[self._qpos_index]), "base": _finite(qpos[:7]),
-                "zmp": _finite(record.zmp), "com": _finite(record.com), "cop": _finite(record.cop),
-                "zmp_simple": _finite(record.zmp_simple), "fzmp": _finite(record.fzmp), "flag": bool(record.flag), "edge": bool(record.edge),
-                "sole_tilt": _finite(record.sole_tilt),
-                "polygon": [_finite(p) for p in record.polygon],
-                "flat_polygon": [_finite(p) for p in record.flat_polygon],
+                "q": _finite(qpos[self._qpos_index]), "base": _finite(qpos[:7]), **row_json(record),
                 "wind": list(self._wind), "slope": self._slope}
 
 

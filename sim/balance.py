@@ -24,12 +24,7 @@ lies flat or two feet touch on two edges (a trailing heel coming up in double su
 fall), and the small rocking MuJoCo's soft contacts give a flat foot would otherwise jitter the
 FZMP by millimetres.
 
-Computed here to first order at the onset of rotation (the support foot's angular velocity is
-small then; the velocity-product terms of the rigid rotation are dropped): with the pivot c at the
-support foot's CoP, the whole robot's inertia I_c about c, the foot's horizontal angular
-acceleration alpha, and the ground wrench (N_c, F) of the actual motion,
-
-    N_flat = N_c - I_c alpha,   FZMP = c + (-N_flat_y, N_flat_x) / F_z.
+Computed to first order at the onset of rotation (``sim.fzmp.held_flat_point``).
 
 The FZMP flag fires when the FZMP is outside the polygon of the soles that should be flat
 (``sim.stance``: the full sole rectangles where the feet are, not just their touching corners) by
@@ -48,14 +43,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim import support
-from sim.zmp import Contacts, GroundFrame, MultibodyZmp, cross3, foot_contacts, ground_wrench
+from sim.engine.supports import EDGE_STEPS, SupportStage
+from sim.record import MAX_POINTS, Row, Trace
+from sim.fzmp import held_flat_point, spin_inertia
+from sim.zmp import Contacts, GroundFrame, MultibodyZmp, foot_contacts, ground_wrench
 
 NAN2 = (math.nan, math.nan)
 ALPHA_WINDOW = 5  # [steps] the support foot's angular acceleration is averaged over this many
-EDGE_STEPS = 5
-"""[steps] consecutive steps on an edge before the robot counts as rotating about it (5 ms at the
-1 ms step: the shortest edge event, ``sim.runner.EDGE_EVENT_S``)."""
+__all__ = ["ALPHA_WINDOW", "EDGE_STEPS", "BalanceConfig", "BalanceMeter", "held_flat_point", "spin_inertia"]
+
+# The per-step contact buffer's valid-slot rows, by contact count.
+_VALID = tuple(tuple(s < k for s in range(MAX_POINTS)) for k in range(MAX_POINTS + 1))
 
 
 @dataclass(frozen=True)
@@ -88,58 +86,23 @@ class BalanceConfig:
     line_tol: float = 0.001
 
 
-@dataclass(frozen=True)
-class BalanceRecord:
-    """Everything the balance measures give for one step, in the ground frame [m, N].
-
-    Attributes:
-        zmp: ZMP with all terms of Eqs. 2.11-2.15 (x, y).
-        zmp_simple: The thesis' simplified ZMP, Eq. 2.9-2.10 (no link inertia, no external force).
-        com: Centre of mass (x, y, z).
-        cop: Centre of pressure of the foot contact forces (nan without contact).
-        polygon: Support polygon: convex hull of the foot-ground contact points.
-        margin: Signed distance of the ZMP to ``polygon`` (positive inside).
-        flat_polygon: Hull of the soles that should be flat.
-        fzmp: The FZMP point (see the module docstring).
-        fzmp_margin: Signed distance of the FZMP to ``flat_polygon``.
-        flag: Whether this step is a fictitious-ZMP step.
-        correction: Shortest vector from the FZMP to ``flat_polygon`` (0 when inside).
-        foot_force: Normal force on the left and right foot.
-        edge: Whether the robot is on an edge: every bearing contact (``load_share``) lies within
-            ``line_tol`` of one line (or there is one), so the whole robot can rotate about it.
-        sole_tilt: Tilt of the left and right sole from the ground plane [deg].
-    """
-
-    zmp: tuple[float, float]
-    zmp_simple: tuple[float, float]
-    com: tuple[float, float, float]
-    cop: tuple[float, float]
-    polygon: tuple[tuple[float, float], ...]
-    margin: float
-    flat_polygon: tuple[tuple[float, float], ...]
-    fzmp: tuple[float, float]
-    fzmp_margin: float
-    flag: bool
-    correction: tuple[float, float]
-    foot_force: tuple[float, float]
-    edge: bool = False
-    sole_tilt: tuple[float, float] = (0.0, 0.0)
-
-
 class BalanceMeter:
-    """Per-step balance measures for one model and ground frame.
+    """The per-step engine's balance measures: one live state a call, into a row of a Trace.
 
     Args:
         model: The robot model (needs geoms ``floor``, ``left_sole``, ``right_sole``).
         frame: The ground plane's frame.
         config: FZMP flag settings.
 
-    HOT PATH: the runner calls :meth:`measure_fields` every 1 ms step. On the target machine
-    every small numpy call costs ~1-2 us and every MjData field access ~0.2-0.6 us, so the step
-    is a handful of numpy calls (the link sums come from MuJoCo's own Newton-Euler, see
-    :meth:`sim.zmp.MultibodyZmp.wrench_sums`) and plain float arithmetic on ``.tolist()``
-    results; the per-link numpy path (:meth:`sim.zmp.MultibodyZmp.body_state`) is the reference
-    the tests compare it with.
+    It reads the live ``MjData`` (the link sums from MuJoCo's own Newton-Euler,
+    :meth:`sim.zmp.MultibodyZmp.wrench_sums`; the contacts from ``data.contact``) into the
+    Trace's ZMP, CoM, CoP and foot forces, and leaves the polygons, the edge and the FZMP to the
+    compiled stage both engines share (``sim.engine.supports``).
+
+    HOT PATH: the runner calls :meth:`measure_into` every 1 ms step. Every small numpy call costs
+    ~1-2 us and every MjData field access ~0.2-0.6 us, so this is a handful of numpy calls and
+    plain float arithmetic on ``.tolist()`` results; the per-link numpy path
+    (:meth:`sim.zmp.MultibodyZmp.body_state`) is the reference the tests compare it with.
     """
 
     FEET = ("left", "right")
@@ -155,34 +118,24 @@ class BalanceMeter:
         self.foot_bodies = tuple(int(model.geom_bodyid[g]) for g in self.sole_geoms)
         half = model.geom_size[self.sole_geoms[0]]
         self.sole_half = (float(half[0]), float(half[1]))
-        # Per-model constants of the hot path.
         rot = frame.rotation
         self._level = bool(np.array_equal(rot, np.eye(3)))  # flat ground: no rotations at all
         self._rot = rot.tolist()  # rows: world axis k in ground coordinates is _rot[k]
         self._ground_normal = rot[:, 2].tolist()  # the ground's normal, world frame
-        # efc rows of a contact by its dimension: a pyramidal cone has 2 (dim - 1) edges (one
-        # row for a frictionless contact), an elliptic one has the normal force in its first row.
-        pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
-        self._efc_rows = [max(1, 2 * (dim - 1)) if pyramidal else 1 for dim in range(7)]
-        # Without explicit <pair>s a floor-sole contact's dimension is fixed by the geoms: the
-        # higher-priority geom's condim, or the larger of the two (MuJoCo's documented rule), so
-        # its rows are known and con.dim need not be read each step (~1 us).
-        self._foot_rows = None
-        if model.npair == 0:
-            dims = []
-            for g in self.sole_geoms:
-                p_floor, p_sole = model.geom_priority[self.floor], model.geom_priority[g]
-                c_floor, c_sole = int(model.geom_condim[self.floor]), int(model.geom_condim[g])
-                dims.append(max(c_floor, c_sole) if p_floor == p_sole else
-                            c_floor if p_floor > p_sole else c_sole)
-            self._foot_rows = tuple(self._efc_rows[d] for d in dims)
-        self._rect_is_hull = min(self.sole_half) > 1e-6  # a sole's 4 corners are their own hull
+        self._efc_rows, self._foot_rows = _efc_rows(model, self.floor, self.sole_geoms)
         # Foot index of each geom pair (-1: not a floor-sole contact), as nested lists.
         pair_foot = [[-1] * model.ngeom for _ in range(model.ngeom)]
         for k, g in enumerate(self.sole_geoms):
             pair_foot[self.floor][g] = pair_foot[g][self.floor] = k
         self._pair_foot = pair_foot
+        self._stage = SupportStage(self.config, self.foot_load_n, self.sole_half)
+        # one row of the stage's inputs: contacts, sole poses, the tipping anchor
+        self._pts, self._valid = np.zeros((1, MAX_POINTS, 2)), np.zeros((1, MAX_POINTS), dtype=bool)
+        self._pts_flat, self._bearing = self._pts.reshape(-1), np.zeros((1, MAX_POINTS), dtype=bool)
+        self._centre, self._yaw = np.zeros((1, 2, 2)), np.zeros((1, 2))
+        self._anchor = np.zeros(1, dtype=np.int64)
         self._data = None
+        self._trace = None
 
     def _bind(self, data: mujoco.MjData) -> None:
         """Cache flat views of ``data``'s fixed-size arrays (see MultibodyZmp._bind)."""
@@ -196,7 +149,14 @@ class BalanceMeter:
         self._sole_row = (0, 1) if self.sole_geoms[0] == lo else (1, 0)
         self._feet_cvel = [data.cvel[b] for b in self.foot_bodies]
         self._omega = deque(maxlen=ALPHA_WINDOW + 1)  # (time, (w_left, w_right)) of recent steps
-        self._edge_run = 0  # consecutive steps on an edge
+        self._stage.edge_run = 0  # consecutive steps on an edge
+
+    def _bind_trace(self, trace: Trace) -> None:
+        self._trace = trace
+        self._stage.bind(trace)
+        c = trace.columns
+        self._out = (c["zmp"], c["zmp_simple"], c["com"], c["cop"], c["foot_force"], c["sole_tilt"], c["fzmp"],
+                     c["flat"])
 
     def _remember_omega(self, data: mujoco.MjData) -> None:
         """Keep the feet's angular velocities of the last ALPHA_WINDOW steps (once per step)."""
@@ -219,17 +179,10 @@ class BalanceMeter:
         """The foot-ground contacts of the current step."""
         return foot_contacts(self.model, data, self.frame, self.floor, self.sole_geoms)
 
-    def sole_rectangle(self, data: mujoco.MjData, foot: int) -> tuple[tuple[float, float], ...]:
-        """The sole's full rectangle on the ground plane, where the foot is now."""
-        g = self.sole_geoms[foot]
-        centre = data.geom_xpos[g] @ self.frame.rotation
-        axis = data.geom_xmat[g].reshape(3, 3)[:, 0] @ self.frame.rotation
-        yaw = math.atan2(axis[1], axis[0])
-        return support.rectangle((float(centre[0]), float(centre[1])), yaw, *self.sole_half)
-
     def measure(self, data: mujoco.MjData, flat_feet: tuple[bool, bool] | None = None,
-                external: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> BalanceRecord:
-        """Balance measures of the step whose state ``data`` holds.
+                external: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> Row:
+        """Balance measures of the step whose state ``data`` holds, as the one row of a Trace of
+        its own (a run fills its trace with :meth:`measure_into` instead).
 
         Args:
             data: State after ``mj_step`` and ``mj_rnePostConstraint``.
@@ -237,32 +190,33 @@ class BalanceMeter:
             external: External wrenches on the robot, ground frame: (point, force) [m, N], or
                 (point, force, torque) with a couple [N m] besides the force at the point.
         """
-        return BalanceRecord(*self.measure_fields(data, flat_feet, external))
+        trace = Trace.allocate(1, 0, "")
+        if flat_feet is not None:
+            trace.flat[0] = flat_feet
+        self.measure_into(trace, 0, data, external, flat_from_load=flat_feet is None)
+        return trace.row(0)
 
-    def measure_fields(self, data: mujoco.MjData, flat_feet: tuple[bool, bool] | None = None,
-                       external: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> tuple:
-        """:meth:`measure` without building the record: its fields as a tuple, in order.
-
-        For the runner's loop (building the frozen dataclass costs ~1.5 us a step).
-        """
+    def measure_into(self, trace: Trace, i: int, data: mujoco.MjData,
+                     external: tuple[tuple, ...] = (), *, flat_from_load: bool = False) -> None:
+        """The balance measures of the state ``data`` holds into row ``i`` of ``trace``, whose
+        ``flat`` row says which soles should be flat (``flat_from_load``: the loaded feet, written
+        there). ``data`` and ``external`` as for :meth:`measure`."""
         if data is not self._data:
             self._bind(data)
+        if trace is not self._trace:
+            self._bind_trace(trace)
         self._remember_omega(data)
         if not self.zmp_model.single_tree:
-            return self._measure_per_link(data, flat_feet, external)
-        force, moment, simple, com = self.zmp_model.wrench_sums(data)
-        if not self._level:
-            force, moment, simple, com = (self._to_ground(v) for v in (force, moment, simple, com))
-        return self._finish(data, force, moment, simple, com, flat_feet, external)
-
-    def _measure_per_link(self, data, flat_feet, external) -> tuple:
-        """:meth:`measure_fields` from the per-link numpy path (models with several trees)."""
-        state = self.zmp_model.body_state(data, self.frame)
-        moment, force = ground_wrench(state)
-        simple, _ = ground_wrench(state, rotational=False)
-        com = (state.mass @ state.pos) / self.zmp_model.total_mass
-        return self._finish(data, force.tolist(), moment.tolist(), simple.tolist(), com.tolist(),
-                            flat_feet, external)
+            state = self.zmp_model.body_state(data, self.frame)
+            moment, force = ground_wrench(state)
+            simple, _ = ground_wrench(state, rotational=False)
+            com = (state.mass @ state.pos) / self.zmp_model.total_mass
+            sums = force.tolist(), moment.tolist(), simple.tolist(), com.tolist()
+        else:
+            sums = self.zmp_model.wrench_sums(data)
+            if not self._level:
+                sums = tuple(self._to_ground(v) for v in sums)
+        self._finish(i, data, *sums, external, flat_from_load)
 
     def _to_ground(self, v: list[float]) -> list[float]:
         """A world vector in ground coordinates (R^T v, as ``v @ rotation``), in floats."""
@@ -270,9 +224,9 @@ class BalanceMeter:
         x, y, z = v
         return [x * a0 + y * b0 + z * c0, x * a1 + y * b1 + z * c1, x * a2 + y * b2 + z * c2]
 
-    def _finish(self, data, force, moment, simple, com, flat_feet, external) -> tuple:
-        """Everything after the link sums (ground frame, float lists): ZMPs, contacts, polygons,
-        FZMP. Returns the fields of :class:`BalanceRecord` in order."""
+    def _finish(self, i, data, force, moment, simple, com, external, flat_from_load) -> None:
+        """Everything after the link sums (ground frame, float lists) into row ``i``: the ZMPs
+        and contacts here, the polygons, edge and FZMP in the shared stage."""
         f0, f1, f2 = force
         m0, m1, m2 = moment
         for item in external:  # Eqs. 2.14-2.15: the ground need not supply these
@@ -283,49 +237,23 @@ class BalanceMeter:
             m0, m1, m2 = m0 - (py * e2 - pz * e1), m1 - (pz * e0 - px * e2), m2 - (px * e1 - py * e0)
             if len(item) > 2:  # and a couple
                 m0, m1, m2 = m0 - float(item[2][0]), m1 - float(item[2][1]), m2 - float(item[2][2])
-        zmp = (-m1 / f2, m0 / f2) if f2 > 1e-6 else NAN2  # zmp_from_wrench, inline
+        zmp_, zmp_simple, com_, cop, foot_force, tilt, fzmp, flat = self._out
+        zmp_[i] = (-m1 / f2, m0 / f2) if f2 > 1e-6 else NAN2  # zmp_from_wrench, inline
         fz = force[2]
-        zmp_simple = (-simple[1] / fz, simple[0] / fz) if fz > 1e-6 else NAN2
-        com = (com[0], com[1], com[2])
-
-        by_foot, forces, cop, bearing = self._contact_pass(data)
-        polygon = support.convex_hull_of(by_foot[0] + by_foot[1])  # order-free: the hull sorts
-        margin = support.margin(zmp, polygon)[0] if zmp[0] == zmp[0] else -math.inf
-        if flat_feet is None:
-            flat_feet = (forces[0] > 0.0, forces[1] > 0.0)
+        zmp_simple[i] = (-simple[1] / fz, simple[0] / fz) if fz > 1e-6 else NAN2
+        com_[i] = com = (com[0], com[1], com[2])
+        forces, cop[i] = self._contact_pass(data)
+        foot_force[i] = forces
+        if flat_from_load:
+            flat[i] = (forces[0] > 0.0, forces[1] > 0.0)
+        stage, anchor = self._stage, self._anchor
+        stage.contacts(i, self._pts, self._valid, self._bearing, anchor)
+        if anchor[0] >= 0:  # rare: the anchor foot tips on an edge
+            fzmp[i] = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com, int(anchor[0]))
         mats = self._soles_xmat.tolist()  # both soles' orientations, read once a step
-        flat_polygon = self._flat_polygon(flat_feet, mats)
-        # what holds the robot: the hull of the bearing contacts (an area, an edge, a corner)
-        edge = bool(bearing) and support.on_line(bearing, self.config.line_tol)
-        self._edge_run = self._edge_run + 1 if edge else 0
-        # the robot rotates about an edge once it has stood on it for EDGE_STEPS steps: at a heel
-        # strike the bearing contacts are on a line for 1-4 ms while the impact rocks the foot
-        tipping = self._edge_run >= EDGE_STEPS
-        # The anchor: the more loaded of the feet that should be flat and carry load.
-        loaded_l = flat_feet[0] and forces[0] > self.foot_load_n
-        loaded_r = flat_feet[1] and forces[1] > self.foot_load_n
-        loaded = loaded_l or loaded_r
-        if loaded:
-            anchor = 0 if loaded_l and (not loaded_r or forces[0] >= forces[1]) else 1
-            if not tipping:
-                # The bearing contacts span an area (or have been on a line for less than
-                # EDGE_STEPS), so the robot is not rotating about an edge (in double support the
-                # two feet hold it even while one heel comes up): what
-                # cacc shows of the anchor's rotation is contact-solver rocking (measured up to
-                # 7 mm of FZMP jitter) or one foot rolling. Holding it flat takes nothing out.
-                fzmp = zmp
-            else:
-                fzmp = self._held_flat_point(data, (m0, m1, m2), (f0, f1, f2), com, anchor)
-        else:
-            fzmp = zmp if zmp[0] == zmp[0] else (com[0], com[1])
-        fzmp_margin, nearest = support.margin(fzmp, flat_polygon)
-        flag = (not loaded) or fzmp_margin < -self.config.tolerance
-        if nearest is not None and fzmp_margin < 0:
-            correction = (nearest[0] - fzmp[0], nearest[1] - fzmp[1])
-        else:
-            correction = (0.0, 0.0)
-        return (zmp, zmp_simple, com, cop, polygon, margin, flat_polygon, fzmp, fzmp_margin,
-                flag, correction, forces, edge, self._sole_tilts(mats))
+        tilt[i] = self._sole_tilts(mats)
+        self._sole_poses(flat[i].tolist(), mats)
+        stage.soles(i, self._centre, self._yaw)
 
     def _sole_tilts(self, mats: list[list[float]]) -> tuple[float, float]:
         """Each sole's tilt from the ground plane [deg] (the angle of its normal to the ground's),
@@ -338,18 +266,17 @@ class BalanceMeter:
             out.append(math.degrees(math.acos(max(-1.0, min(1.0, c)))))
         return (out[0], out[1])
 
-    def _contact_pass(self, data: mujoco.MjData) -> tuple[tuple, tuple, tuple]:
+    def _contact_pass(self, data: mujoco.MjData) -> tuple[tuple[float, float], tuple[float, float]]:
         """The floor-sole contacts, read as :func:`sim.zmp.foot_contacts` reads them (the normal
         force of a pyramidal contact is the sum of its pyramid edge forces), in one pass over
         plain lists: a numpy call per field and per sum would cost more than the whole loop.
 
-        Returns:
-            (by_foot, foot forces, cop, bearing): each foot's contact points (x, y) on the
-            ground plane [m], the total normal force on each foot [N], the centre of pressure
-            (nan without load), and the points of the contacts that bear load (``load_share``).
+        Returns (the total normal force on each foot [N], the centre of pressure (nan without
+        load)); the contact points on the ground plane [m], in contact order, and which of them
+        bear load (``load_share``) go into the stage's buffers (``_pts``, ``_valid``, ``_bearing``).
         """
-        by_foot = ([], [])
-        loads: list[tuple[float, float, float]] = []  # (x, y, normal force) of every contact
+        xy: list[float] = []  # x0, y0, x1, y1, ... of the floor-sole contacts
+        normals: list[float] = []
         force = [0.0, 0.0]
         total = sx = sy = 0.0
         con = data.contact  # every field access builds an array: read each once
@@ -360,7 +287,7 @@ class BalanceMeter:
             foot_rows = self._foot_rows
             if foot_rows is None:
                 rows = [self._efc_rows[dim] for dim in con.dim.tolist()]
-            else:  # -1: the contact's rows are its foot's, see __init__
+            else:  # -1: the contact's rows are its foot's, see _efc_rows
                 rows = itertools.repeat(-1)
             for (g1, g2), adr, (x, y, _), r in zip(con.geom.tolist(), con.efc_address.tolist(),
                                                    pos.tolist(), rows):
@@ -368,50 +295,42 @@ class BalanceMeter:
                 if k < 0 or adr < 0:
                     continue
                 n = sum(efc[adr:adr + (foot_rows[k] if r < 0 else r)])
-                by_foot[k].append((x, y))
-                loads.append((x, y, n))
+                xy += (x, y)
+                normals.append(n)
                 force[k] += n
                 total += n
                 sx += n * x
                 sy += n * y
-            # A nan or inf coordinate makes sx + sy non-finite; then look for it, as
-            # support.convex_hull would.
-            if not math.isfinite(sx + sy):
-                if not math.isfinite(sum([x + y for x, y in by_foot[0] + by_foot[1]])):
-                    raise ValueError("points must be finite (got nan or inf)")
-        cop = (sx / total, sy / total) if total > 1e-9 else NAN2
+            # A nan or inf coordinate makes sx + sy non-finite; then look for it.
+            if not math.isfinite(sx + sy) and not math.isfinite(sum(xy)):
+                raise ValueError("points must be finite (got nan or inf)")
+        k = len(normals)
+        if k > MAX_POINTS:
+            raise ValueError(f"the soles touched the floor at {k} points at t = {data.time:.3f} s; a step's "
+                             f"polygon keeps {MAX_POINTS}")
+        self._pts_flat[:2 * k] = xy
+        self._valid[0] = _VALID[k]
         least = self.config.load_share * total
-        bearing = [(x, y) for x, y, n in loads if n >= least] if total > 1e-9 else []
-        return by_foot, (force[0], force[1]), cop, bearing
+        self._bearing[0] = _VALID[0] if not total > 1e-9 else [n >= least for n in normals] + [False] * (MAX_POINTS - k)
+        return (force[0], force[1]), ((sx / total, sy / total) if total > 1e-9 else NAN2)
 
-    def _flat_polygon(self, flat_feet: tuple[bool, bool],
-                      mats: list[list[float]] | None = None) -> tuple[tuple[float, float], ...]:
-        """Hull of the full sole rectangles of the feet that should be flat, as
-        :meth:`sole_rectangle` gives them (from cached views: that method costs ~3 us a foot);
-        ``mats``: the soles' orientations if the step has read them already."""
-        if not (flat_feet[0] or flat_feet[1]):
-            return ()
+    def _sole_poses(self, flat: list[bool], mats: list[list[float]]) -> None:
+        """The centre on the ground plane and the heading [rad] of each sole that should be flat
+        into the stage's buffers, from cached views (``mats``: the soles' orientations)."""
+        if not (flat[0] or flat[1]):
+            return
         centres = self._soles_xpos.tolist()
-        if mats is None:
-            mats = self._soles_xmat.tolist()
-        corners = []
         for k in (0, 1):
-            if flat_feet[k]:
+            if flat[k]:
                 centre = centres[self._sole_row[k]]
                 m = mats[self._sole_row[k]]  # row-major 3x3: the sole's length axis is column 0
                 axis = [m[0], m[3], m[6]]
-                if not math.isfinite(sum(centre) + sum(axis)):  # as support.convex_hull refuses
+                if not math.isfinite(sum(centre) + sum(axis)):
                     raise ValueError("points must be finite (got nan or inf)")
                 if not self._level:
                     centre, axis = self._to_ground(centre), self._to_ground(axis)
-                yaw = math.atan2(axis[1], axis[0])
-                corners.extend(support.rectangle((centre[0], centre[1]), yaw, *self.sole_half))
-        if len(corners) == 4 and self._rect_is_hull:
-            # One sole: its corners, CCW, are the hull once started at the lowest (x, y) one
-            # (what convex_hull returns; ~0.5 us instead of ~2.5 us).
-            k = corners.index(min(corners))
-            return tuple(corners[k:] + corners[:k])
-        return support.convex_hull_of(corners)
+                self._centre[0, k] = (centre[0], centre[1])
+                self._yaw[0, k] = math.atan2(axis[1], axis[0])
 
     def _held_flat_point(self, data, moment, force, com, anchor: int) -> tuple[float, float]:
         """The FZMP: zero-moment point with the anchor foot's rotation taken out (first order),
@@ -431,54 +350,21 @@ class BalanceMeter:
         return spin_inertia(data.ximat[1:], self.zmp_model.inertia, self.frame.rotation)
 
 
-def spin_inertia(ximat: np.ndarray, inertia: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """(3, 3) sum of the links' own inertia tensors in the ground frame [kg m^2], from their
-    orientations ``ximat`` (nb, 9) and principal inertias ``inertia`` (nb, 3)."""
-    rmat = ximat.reshape(-1, 3, 3)
-    world = (rmat * inertia[:, None, :]) @ rmat.transpose(0, 2, 1)
-    return rot.T @ world.sum(axis=0) @ rot
+def _efc_rows(model: mujoco.MjModel, floor: int, soles: tuple[int, int]) -> tuple[list[int], tuple | None]:
+    """The efc rows of a contact by its dimension, and those of each sole's floor contact if they
+    are fixed (None: read ``con.dim`` each step).
 
-
-def held_flat_point(c, alpha, omega, centre, moment, force, rot, roll_stop_s, links, mass
-                    ) -> tuple[float, float]:
-    """The FZMP of a tipping anchor foot (module docstring), ground frame.
-
-    Args:
-        c: (3,) the pivot: the anchor foot's CoP on the plane [m].
-        alpha, omega: (3,) world-frame angular acceleration [rad/s^2] and velocity [rad/s] of the
-            anchor foot.
-        centre: (3,) its sole's centre, ground frame [m].
-        moment, force: (3,) the ground's wrench of the actual motion (about the origin) [N m, N].
-        rot: The ground frame's rotation.
-        roll_stop_s: ``BalanceConfig.roll_stop_s`` [s].
-        links: ``links()`` -> the links' CoMs (nb, 3) world [m] and their spin inertia (3, 3)
-            ground [kg m^2]; called only if the foot lifts its sole (it may cost a kinematics pass).
-        mass: (nb,) the links' masses [kg].
-    """
-    alpha = np.asarray(alpha) @ rot
-    alpha = np.array((alpha[0], alpha[1], 0.0))
-    omega = np.asarray(omega) @ rot
-    omega = np.array((omega[0], omega[1], 0.0))
-    # Only a rotation that lifts the sole off the ground is a tip: the sole's centre must
-    # accelerate away from the plane. A foot rocking back down onto its sole (or braking a
-    # rock) rotates the other way, and holding it flat would put the FZMP on the sole's own
-    # side, hundreds of millimetres off (measured on walk.xml before this check).
-    # A steady roll that lifts the sole is a tip as well (its acceleration may be nil): it
-    # counts as the acceleration that would stop it within roll_stop_s.
-    if float(cross3(omega, centre - c)[2]) > 0.0:
-        alpha = alpha + omega / roll_stop_s
-    if float(cross3(alpha, centre - c)[2]) <= 0.0:
-        return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
-    xipos, spin = links()
-    rho = xipos @ rot - c
-    # Whole-robot inertia about the pivot: sum of m (|rho|^2 E - rho rho^T) + link spin inertias.
-    mrr = (rho.T * mass) @ rho
-    inertia = np.trace(mrr) * np.eye(3) - mrr + spin
-    n_c = moment - cross3(c, force)
-    n_flat = n_c - inertia @ alpha
-    # First order: the normal force of the actual motion. (Dividing by the held-flat normal
-    # force instead sent the FZMP kilometres away whenever a jolt made it near zero.)
-    fz = float(force[2])
-    if not fz > 1e-6:
-        return (float(c[0]), float(c[1]))
-    return (float(c[0] - n_flat[1] / fz), float(c[1] + n_flat[0] / fz))
+    A pyramidal cone has 2 (dim - 1) edges (one row for a frictionless contact), an elliptic one
+    has the normal force in its first row. Without explicit <pair>s a floor-sole contact's
+    dimension is fixed by the geoms: the higher-priority geom's condim, or the larger of the two
+    (MuJoCo's documented rule), so its rows are known and con.dim need not be read (~1 us)."""
+    pyramidal = model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    efc_rows = [max(1, 2 * (dim - 1)) if pyramidal else 1 for dim in range(7)]
+    if model.npair:
+        return efc_rows, None
+    dims = []
+    for g in soles:
+        p_floor, p_sole = model.geom_priority[floor], model.geom_priority[g]
+        c_floor, c_sole = int(model.geom_condim[floor]), int(model.geom_condim[g])
+        dims.append(max(c_floor, c_sole) if p_floor == p_sole else c_floor if p_floor > p_sole else c_sole)
+    return efc_rows, tuple(efc_rows[d] for d in dims)

@@ -5,12 +5,13 @@
 prints, as JSON, microseconds per control step on ``motions/sway.xml``:
 
 - ``mj_step_us``: raw stepping of the run's targets (set ``ctrl``, ``mj_step``), nothing else;
-- ``measure_us``: ``BalanceMeter.measure`` (the record-returning call) on a settled state, and
-  ``measure_fields_us`` the runner's fast path (both without ``mj_rnePostConstraint``, ~1 us);
+- ``measure_us``: ``BalanceMeter.measure`` (one state into a one-step record of its own) on a
+  settled state, and ``measure_fields_us`` the runner's path, ``BalanceMeter.measure_into`` a row
+  of a run's record (both without ``mj_rnePostConstraint``, ~1 us);
 - ``run_step_us``: a whole ``sim.runner.run`` (settling and schedule included) over its recorded
   steps, on the engine it picks for an open-loop run (the rollout, ``sim.engine``);
   ``step_run_step_us`` the same forced onto the per-step loop; ``controller_run_step_us`` the
-  per-step loop with a pass-through controller (a closed loop: it gets a ``BalanceRecord`` every
+  per-step loop with a pass-through controller (a closed loop: it gets a ``sim.record.Row`` every
   step); ``monitor_run_step_us`` the plain run with a monitor that only checks the wall clock (as
   ``app.worker.FrameEmitter`` does when it sends no frame: the rollout engine calls it once a chunk);
 - ``regular_ratio`` = ``run_step_us / mj_step_us``; ``step_ratio``, ``controller_ratio`` and
@@ -32,6 +33,7 @@ import mujoco
 
 from sim.balance import BalanceMeter
 from sim.motion import read_motion
+from sim.record import Trace
 from sim.robot import Robot
 from sim.runner import RunConfig, motion_targets, run
 
@@ -94,13 +96,14 @@ def _measure_us(robot: Robot, q, calls: int) -> tuple[float, float]:
         mujoco.mj_step(model, data)
     mujoco.mj_rnePostConstraint(model, data)
     meter = BalanceMeter(model, robot.frame)
-    fast = getattr(meter, "measure_fields", meter.measure)
+    trace = Trace.allocate(calls, len(robot.qpos_index), robot.name)
+    trace.flat[:] = True
     out = []
-    for fn in (meter.measure, fast):
-        fn(data, (True, True))
+    for fn in (lambda i: meter.measure(data, (True, True)), lambda i: meter.measure_into(trace, i, data)):
+        fn(0)
         t0 = time.process_time()
-        for _ in range(calls):
-            fn(data, (True, True))
+        for i in range(calls):
+            fn(i)
         out.append((time.process_time() - t0) / calls * 1e6)
     return out[0], out[1]
 

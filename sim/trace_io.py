@@ -1,30 +1,72 @@
-"""Writing a run's per-step trace as CSV (one row per control step, SI units, ground frame)."""
+"""A run's record in files and messages, derived from ``sim.record.COLUMNS``: the trace file's cells
+(CSV, one row per control step, SI units, ground frame; Parquet), reading them back, a step of a
+read trace as column values (the view's replay), and a step as JSON (the worker's live frames).
+
+A column's cells are ``{prefix}_{part}`` (``zmp_x``, ``force_left``, ``target_back_1``), a number's
+its prefix alone (``margin``); a polygon's cells are its extent (``flat_xmin`` ... ``flat_ymax``,
+nan when empty; what a plot of Fig. 5.4 shades); a bool's cells are written 0/1.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
+import itertools
+import math
 import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from sim import files
+from sim.record import BY_NAME, COLUMNS, JOINTS, Column, Polygons, Row, Trace
 from sim.robots import robot_spec
-from sim.runner import Trace
+
+INT_COLUMNS = frozenset(name for c in COLUMNS if c.dtype is bool for name in c.cell_names())
+"""Cells written as integers (0/1)."""
+
+LIVE = tuple(c for c in COLUMNS if c.live)
+"""The columns a live frame carries (``sim.record.Column.live``)."""
 
 
 def trace_columns(robot: str | None = None) -> list[str]:
-    """Column names of :func:`write_trace_csv`, in order, for ``robot``'s joints (QRIO if None);
-    the joint columns name the robot's joints, so a trace says whose it is."""
-    names = robot_spec(robot).joint_names
-    cols = ["t", "zmp_x", "zmp_y", "zmp_simple_x", "zmp_simple_y", "com_x", "com_y", "com_z",
-            "cop_x", "cop_y", "margin", "fzmp_x", "fzmp_y", "fzmp_margin", "flag",
-            "correction_x", "correction_y", "force_left", "force_right", "flat_left", "flat_right",
-            "trunk_x", "trunk_y", "trunk_z", "base_x", "base_y", "base_z", "base_qw", "base_qx",
-            "base_qy", "base_qz", "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax",
-            "edge", "tilt_left", "tilt_right"]
-    cols += [f"target_{n}" for n in names] + [f"actual_{n}" for n in names]
-    return cols
+    """The trace file's cells, in order, for ``robot``'s joints (QRIO if None); the joint cells
+    name the robot's joints, so a trace says whose it is."""
+    joints = tuple(robot_spec(robot).joint_names)
+    return [name for c in COLUMNS for name in c.cell_names(joints)]
+
+
+def _extent(polygons: Polygons) -> np.ndarray:
+    """(n, 4): x min, x max, y min, y max [m] of each polygon (nan where it is empty)."""
+    inside = np.arange(polygons.coords.shape[1]) < polygons.count[:, None]
+    out = np.full((len(polygons), 4), np.nan)
+    has = polygons.count > 0
+    for k, axis in enumerate((0, 1)):
+        v = polygons.coords[has, :, axis]
+        out[has, 2 * k] = np.where(inside[has], v, np.inf).min(axis=1)
+        out[has, 2 * k + 1] = np.where(inside[has], v, -np.inf).max(axis=1)
+    return out
+
+
+def _cells_of(column: Column, values) -> np.ndarray:
+    """(n, k) the cells of one column's values (n, ...)."""
+    if column.polygon:
+        return _extent(values)
+    return np.asarray(values, dtype=float).reshape(len(values), -1)
+
+
+def cells(trace: Trace) -> dict[str, np.ndarray]:
+    """The trace's cells (``trace_columns``), each (n,) floats (bools as 0/1)."""
+    joints = tuple(robot_spec(trace.robot).joint_names)
+    out: dict[str, np.ndarray] = {}
+    for c in COLUMNS:
+        names = c.cell_names(joints)
+        if names:
+            block = _cells_of(c, trace.columns[c.name])
+            out.update(zip(names, block.T))
+    return out
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:
@@ -36,42 +78,232 @@ def atomic_write(path: str | os.PathLike, write) -> None:
 
 
 def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
-    """Write ``trace`` to ``path`` atomically (temp file in the same folder, then rename)."""
-
-    # The waist's world pose (position, quaternion w x y z), so a replay can pose the robot exactly.
-    base = trace.base if trace.base is not None else np.full((len(trace.t), 7), np.nan)
-
-    extent = _extents(trace.flat_polygon, len(trace.t))
-    n = len(trace.t)
-    edge = trace.edge if trace.edge is not None else np.zeros(n, dtype=bool)
-    tilt = trace.sole_tilt if trace.sole_tilt is not None else np.full((n, 2), np.nan)
+    """Write ``trace`` to ``path`` atomically (temp file in the same folder, then rename): its
+    cells to 6 significant digits, the 0/1 cells as integers."""
+    table = cells(trace)
+    names = list(table)
+    matrix = np.column_stack([table[n] for n in names]) if names else np.zeros((0, 0))
+    fmt = ["{:.0f}" if n in INT_COLUMNS else "{:.6g}" for n in names]
 
     def rows(fh) -> None:
         w = csv.writer(fh)
-        w.writerow(trace_columns(trace.robot))
-        for i in range(len(trace.t)):
-            row = [trace.t[i], *trace.zmp[i], *trace.zmp_simple[i], *trace.com[i], *trace.cop[i],
-                   trace.margin[i], *trace.fzmp[i], trace.fzmp_margin[i], int(trace.flag[i]),
-                   *trace.correction[i], *trace.foot_force[i], int(trace.flat[i, 0]),
-                   int(trace.flat[i, 1]), *trace.trunk[i], *base[i], *extent[i], int(edge[i]), *tilt[i]]
-            w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in map(_py, row)]
-                       + [f"{v:.6g}" for v in trace.q_target[i]] + [f"{v:.6g}" for v in trace.q_actual[i]])
+        w.writerow(names)
+        for row in matrix.tolist():
+            w.writerow([f.format(v) for f, v in zip(fmt, row)])
 
     atomic_write(path, rows)
 
 
-def _extents(polygons, n: int) -> np.ndarray:
-    """(n, 4): x min, x max, y min, y max [m] of each step's flat-sole polygon (nan if empty);
-    what a plot of Fig. 5.4 shades."""
-    out = np.full((n, 4), np.nan)
-    if polygons is None:
-        return out
-    for i, poly in enumerate(polygons[:n]):
-        if poly:
-            p = np.asarray(poly, dtype=float)
-            out[i] = (p[:, 0].min(), p[:, 0].max(), p[:, 1].min(), p[:, 1].max())
+def write_trace_parquet(trace: Trace, path: str | os.PathLike) -> None:
+    """Write ``trace``'s cells to a Parquet file at full precision (the 0/1 cells as booleans)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = cells(trace)
+    arrays = [pa.array(v.astype(bool) if k in INT_COLUMNS else v) for k, v in table.items()]
+    buf = io.BytesIO()
+    pq.write_table(pa.Table.from_arrays(arrays, names=list(table)).replace_schema_metadata(
+        {"robot": trace.robot}), buf)
+    files.atomic_write(path, buf.getvalue(), mode=0o644)
+
+
+def read_parquet(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A Parquet trace's cells, as :func:`read_arrays` gives a CSV's (floats, bools as 0/1)."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    return {name: table.column(name).to_numpy().astype(float) for name in table.column_names}
+
+
+# --- reading a trace file back -------------------------------------------------------------------
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan  # an empty cell (adjustments.csv after a run fell)
+
+
+CHUNK_ROWS = 500
+"""Rows parsed at a time by :func:`read_columns` (about 0.3 MB of a QRIO trace's text: each chunk
+is a few milliseconds of work in one call that holds the interpreter, so the event loop and
+other threads get it between chunks)."""
+
+
+def count_rows(path: str | os.PathLike[str]) -> int:
+    """Rows of a trace CSV after its header (its line count less one), read in 1 MB blocks."""
+    lines = 0
+    last = b"\n"
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 20):
+            lines += block.count(b"\n")
+            last = block[-1:]
+    if last != b"\n":
+        lines += 1  # a last line without its end
+    return max(0, lines - 1)
+
+
+def header(path: str | os.PathLike[str]) -> list[str]:
+    """A trace CSV's column names."""
+    with open(path, newline="") as handle:
+        return next(csv.reader(handle), [])
+
+
+def read_columns(path: str | os.PathLike[str], names: list[str], stride: int = 1) -> dict[str, np.ndarray]:
+    """Columns ``names`` (of :func:`header`) of every ``stride``-th row (0, stride, ...) as floats
+    (nan where a value is missing), parsed ``CHUNK_ROWS`` rows at a time with numpy's C reader:
+    memory is what is returned plus one chunk, never the whole table (a 120 s run's trace is
+    79 MB of floats), and a caller's other threads get the interpreter between chunks."""
+    columns = header(path)
+    index = [columns.index(n) for n in names]
+    parts: list[np.ndarray] = []
+    with open(path, newline="") as handle:
+        next(handle, None)
+        start = 0
+        while True:
+            lines = list(itertools.islice(handle, CHUNK_ROWS))
+            if not lines:
+                break
+            first = (-start) % stride  # the first row of this chunk on the global stride
+            keep = lines[first::stride]
+            start += len(lines)
+            if not keep:
+                continue
+            try:
+                table = np.loadtxt(keep, delimiter=",", dtype=float, ndmin=2, usecols=index)
+            except ValueError:  # empty cells: the csv module, cell by cell
+                rows = csv.reader(keep)
+                table = np.array([[_number(row[k]) for k in index] for row in rows], dtype=float)
+            parts.append(table.reshape(-1, len(index)))
+    table = np.concatenate(parts) if parts else np.zeros((0, len(index)))
+    return {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(names)}
+
+
+def read_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Column name -> values (n,) as floats, nan where a value is missing, in file order."""
+    names = header(path)
+    return read_columns(path, names) if names else {}
+
+
+def json_column(name: str, values: np.ndarray) -> list:
+    """A column as JSON-ready values: ints for the 0/1 columns, None for a missing value."""
+    if name in INT_COLUMNS:
+        return [None if not math.isfinite(v) else int(v) for v in values.tolist()]
+    out = values.tolist()
+    if not np.isfinite(values).all():
+        out = [v if math.isfinite(v) else None for v in out]
     return out
 
 
-def _py(v):
-    return v.item() if hasattr(v, "item") else v
+def read_trace(path: str | os.PathLike[str]) -> dict[str, list]:
+    """Column name -> values (floats; ints for the 0/1 columns; None for a missing or non-finite
+    value: JSON has no NaN), in file order."""
+    return {name: json_column(name, values) for name, values in read_arrays(Path(path)).items()}
+
+
+def column_array(columns: Mapping[str, Sequence], name: str, joints: tuple[str, ...] = ()) -> np.ndarray | None:
+    """Column ``name`` of a read trace (cell -> values, as :func:`read_arrays` or
+    :func:`read_trace` give them) as an (n, k) float array (n,) for a number; nan for a missing
+    value; None if the trace lacks one of its cells (``joints``: the robot's joint names, for
+    the joint columns)."""
+    c = BY_NAME[name]
+    names = c.cell_names(joints)
+    if not names or any(n not in columns for n in names):
+        return None
+
+    def arr(values) -> np.ndarray:
+        if isinstance(values, np.ndarray):
+            return values.astype(float, copy=False)
+        return np.array([math.nan if v is None else v for v in values], dtype=float)
+
+    out = np.stack([arr(columns[n]) for n in names], axis=1)
+    return out if c.shape else out[:, 0]
+
+
+def values_at(columns: Mapping[str, Sequence], i: int) -> dict[str, Any]:
+    """Step ``i`` of a read trace (cell -> values, as :func:`read_arrays` or :func:`read_trace`
+    give them) as column values, as a ``sim.record.Row`` reads them (floats, bools, tuples), for
+    the columns whose cells it has (not the polygons, whose file cells are only an extent, nor
+    the joint columns)."""
+    def get(name: str) -> float:
+        v = columns[name][i]
+        return math.nan if v is None else float(v)
+
+    out: dict[str, Any] = {}
+    for c in COLUMNS:
+        names = c.cell_names()
+        if c.polygon or c.parts == JOINTS or not names or any(n not in columns for n in names):
+            continue
+        if c.dtype is bool:
+            vals = tuple(bool(columns[n][i]) for n in names)
+        else:
+            vals = tuple(get(n) for n in names)
+        out[c.name] = vals if c.shape else vals[0]
+    return out
+
+
+# --- a step as JSON (live frames) ----------------------------------------------------------------
+
+
+def _finite(values) -> list:
+    return [v if math.isfinite(v) else None for v in map(float, values)]
+
+
+def _to_json(column: Column, value) -> Any:
+    if column.polygon:
+        return [_finite(p) for p in value]
+    if column.dtype is bool:
+        return [bool(v) for v in value] if column.shape else bool(value)
+    return _finite(value) if column.shape else _finite((value,))[0]
+
+
+def row_json(row: Row) -> dict[str, Any]:
+    """The live columns of a step as strict JSON values (non-finite numbers None, a polygon a
+    list of [x, y])."""
+    return {c.name: _to_json(c, getattr(row, c.name)) for c in LIVE}
+
+
+def frame_values(frame: Mapping[str, Any]) -> dict[str, Any]:
+    """The live columns a frame message (:func:`row_json`) carries, back as column values (None
+    is nan; a polygon a tuple of (x, y))."""
+    def num(v) -> float:
+        return math.nan if v is None else float(v)
+
+    out: dict[str, Any] = {}
+    for c in LIVE:
+        v = frame.get(c.name)
+        if v is None:
+            continue
+        if c.polygon:
+            out[c.name] = tuple((num(p[0]), num(p[1])) for p in v)
+        elif c.dtype is bool:
+            out[c.name] = tuple(bool(x) for x in v) if c.shape else bool(v)
+        else:
+            out[c.name] = tuple(num(x) for x in v) if c.shape else num(v)
+    return out
+
+
+LIVE_CELLS: tuple[str, ...] = ("t", *(name for c in LIVE for name in c.cell_names()))
+"""The cells of a live frame: its time and its live columns' cells (a polygon's: its extent)."""
+
+
+def live_cells(frame: Mapping[str, Any]) -> np.ndarray:
+    """(len(LIVE_CELLS),) a frame message's cells as floats, nan where it has none: the row a
+    live chart draws, as the trace file would have it."""
+    values = frame_values(frame)
+    t = frame.get("t")
+    out = [math.nan if t is None else float(t)]
+    for c in LIVE:
+        k = len(c.cell_names())
+        v = values.get(c.name)
+        if not k:
+            continue
+        if v is None:
+            out += [math.nan] * k
+        elif c.polygon:
+            xs, ys = [p[0] for p in v], [p[1] for p in v]
+            out += [min(xs), max(xs), min(ys), max(ys)] if v else [math.nan] * 4
+        else:
+            out += [float(x) for x in v] if c.shape else [float(v)]
+    return np.array(out)

@@ -110,7 +110,7 @@ def test_an_exp3_job_records_replays_and_reports_what_ran(client):
     assert result["spec"]["environment"] == job["environment"] and result["spec"]["settings"] == job["settings"]
     assert len(result["iterations"]) <= 4
     # and so does the replay the view draws (tilted ground, from the job's record)
-    from app.traces import read_trace
+    from sim.trace_io import read_trace
     from web.view import Replay
 
     path = client.app.state.session.storage.job_dir(job["id"]) / "trace.csv"

@@ -89,7 +89,7 @@ def test_correction_points_from_the_fzmp_to_the_flat_sole_polygon(robot):
     assert dp[0] < 0
     assert np.linalg.norm(dp) == pytest.approx(-rec.fzmp_margin, rel=1e-9)
     end = (rec.fzmp[0] + dp[0], rec.fzmp[1] + dp[1])
-    from sim import support
+    from tests import support_reference as support
     assert support.signed_distance(end, rec.flat_polygon) == pytest.approx(0.0, abs=1e-9)
 
 
@@ -167,7 +167,8 @@ def test_a_flat_footed_sway_has_no_edge_time_and_no_flag(motions_dir):
 
 @pytest.mark.parametrize("tilt_deg", [2.0, 5.0])
 def test_the_sole_tilt_matches_a_posed_tilt(robot, tilt_deg):
-    from sim.runner import Trace, max_loaded_tilt
+    from sim.record import Trace
+    from sim.summary import max_loaded_tilt
 
     # the whole robot rolled about x by tilt_deg, its right sole's outer edge touching the floor
     d = mujoco.MjData(robot.model)
@@ -184,12 +185,8 @@ def test_the_sole_tilt_matches_a_posed_tilt(robot, tilt_deg):
     rec = BalanceMeter(robot.model, robot.frame).measure(d, (True, True))
     assert rec.sole_tilt == pytest.approx((tilt_deg, tilt_deg), abs=0.1)
     assert max(rec.foot_force) > 1.25
-    n = 1
-    trace = Trace(t=np.zeros(n), q_target=np.zeros((n, 22)), q_actual=np.zeros((n, 22)), zmp=np.zeros((n, 2)),
-                  zmp_simple=np.zeros((n, 2)), com=np.zeros((n, 3)), cop=np.zeros((n, 2)), margin=np.zeros(n),
-                  fzmp=np.zeros((n, 2)), fzmp_margin=np.zeros(n), flag=np.zeros(n, bool),
-                  correction=np.zeros((n, 2)), foot_force=np.array([rec.foot_force]), flat=np.ones((n, 2), bool),
-                  trunk=np.zeros((n, 3)), polygon=[()], flat_polygon=[()], sole_tilt=np.array([rec.sole_tilt]))
+    trace = Trace.allocate(1, 22, "qrio")
+    trace.foot_force[0], trace.flat[0], trace.sole_tilt[0] = rec.foot_force, True, rec.sole_tilt
     assert max_loaded_tilt(trace, 1.25) == pytest.approx(tilt_deg, abs=0.1)
 
 

@@ -7,11 +7,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim import bench, support
+from sim import bench
 from sim.balance import BalanceMeter
 from sim.joints import JOINT_INDEX
+from sim.record import Trace
 from sim.robot import Robot, initial_pose
 from sim.zmp import MultibodyZmp, foot_contacts, ground_wrench
+from tests import support_reference as support
 
 KEYS = ["mj_step_us", "measure_us", "run_step_us", "regular_ratio"]
 
@@ -65,21 +67,28 @@ def test_contact_pass_reads_what_foot_contacts_reads(robot):
     meter = BalanceMeter(m, robot.frame)
     for d in _swaying_states(robot):
         ref = foot_contacts(m, d, robot.frame, meter.floor, meter.sole_geoms)
-        by_foot, forces, cop, bearing = meter._contact_pass(d)
+        forces, cop = meter._contact_pass(d)
         assert forces == pytest.approx((ref.foot_force(0), ref.foot_force(1)), abs=1e-12)
         assert cop == pytest.approx(ref.cop() or (math.nan, math.nan), abs=1e-12, nan_ok=True)
-        for k in (0, 1):
-            assert np.array_equal(np.array(by_foot[k]).reshape(-1, 2), ref.points[ref.foot == k])
-        assert len(by_foot[0]) + len(by_foot[1]) == len(ref.points)
+        k = int(meter._valid[0].sum())  # the stage's contact buffer: the points in contact order
+        assert k == len(ref.points) and meter._valid[0, :k].all()
+        assert np.array_equal(meter._pts[0, :k], ref.points)
+
+
+def _sole_rectangle(meter, d, foot):
+    """The sole's full rectangle on the ground plane, where the foot is now (the reference)."""
+    g = meter.sole_geoms[foot]
+    centre = d.geom_xpos[g] @ meter.frame.rotation
+    axis = d.geom_xmat[g].reshape(3, 3)[:, 0] @ meter.frame.rotation
+    return support.rectangle((float(centre[0]), float(centre[1])), math.atan2(axis[1], axis[0]), *meter.sole_half)
 
 
 def test_flat_polygon_equals_the_hull_of_the_sole_rectangles(robot):
     meter = BalanceMeter(robot.model, robot.frame)
     for d in _swaying_states(robot, steps=500):
-        meter.measure_fields(d, (True, True))  # binds the views
         for flat in ((True, True), (True, False), (False, True), (False, False)):
-            corners = [c for k in (0, 1) if flat[k] for c in meter.sole_rectangle(d, k)]
-            assert meter._flat_polygon(flat) == support.convex_hull(corners)
+            corners = [c for k in (0, 1) if flat[k] for c in _sole_rectangle(meter, d, k)]
+            assert meter.measure(d, flat).flat_polygon == support.convex_hull(corners)
 
 
 def test_spans_area_is_whether_the_hull_has_more_than_two_vertices():
@@ -96,12 +105,16 @@ def test_spans_area_is_whether_the_hull_has_more_than_two_vertices():
         assert support.spans_area(pts) == (len(support.convex_hull(pts)) > 2), pts
 
 
-def test_measure_returns_the_fields_of_measure_fields(robot):
-    meter = BalanceMeter(robot.model, robot.frame)
-    for d in _swaying_states(robot, steps=300):
-        rec = meter.measure(d, (True, True), ((d.xipos[robot.trunk].copy(), np.array([1.5, -0.5, 0.3])),))
-        fields = meter.measure_fields(d, (True, True), ((d.xipos[robot.trunk].copy(), (1.5, -0.5, 0.3)),))
-        assert tuple(getattr(rec, name) for name in rec.__dataclass_fields__) == fields
+def test_measure_gives_the_row_measure_into_writes_in_a_run(robot):
+    one, run = BalanceMeter(robot.model, robot.frame), BalanceMeter(robot.model, robot.frame)
+    states = 12
+    trace = Trace.allocate(states, 0, "qrio")
+    trace.flat[:] = True
+    for k, d in enumerate(_swaying_states(robot, steps=300)):
+        rec = one.measure(d, (True, True), ((d.xipos[robot.trunk].copy(), np.array([1.5, -0.5, 0.3])),))
+        run.measure_into(trace, k, d, ((d.xipos[robot.trunk].copy(), (1.5, -0.5, 0.3)),))
+        assert rec == trace.row(k)
+    assert k == states - 1
 
 
 def test_the_bearing_contacts_are_those_with_a_share_of_the_load(robot):
@@ -109,8 +122,9 @@ def test_the_bearing_contacts_are_those_with_a_share_of_the_load(robot):
     meter = BalanceMeter(m, robot.frame)
     for d in _swaying_states(robot, steps=500):
         ref = foot_contacts(m, d, robot.frame, meter.floor, meter.sole_geoms)
-        _, _, _, bearing = meter._contact_pass(d)
+        meter._contact_pass(d)
+        bearing = meter._pts[0][meter._valid[0] & meter._bearing[0]]
         total = float(ref.normal.sum()) if len(ref.points) else 0.0
         want = [tuple(p) for p, n in zip(ref.points.tolist(), ref.normal.tolist()) if n >= 0.01 * total] \
             if total > 1e-9 else []
-        assert np.allclose(np.array(bearing).reshape(-1, 2), np.array(want).reshape(-1, 2), atol=1e-12, rtol=0)
+        assert np.allclose(bearing.reshape(-1, 2), np.array(want).reshape(-1, 2), atol=1e-12, rtol=0)

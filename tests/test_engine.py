@@ -8,7 +8,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim import support
 from sim.engine import geometry
 from sim.engine.batch import run_batch
 from sim.engine.rollout import CHUNK_STEPS, chunks
@@ -16,6 +15,7 @@ from sim.environment import Environment, Push
 from sim.errors import Diverged
 from sim.motion import parse_motion, read_motion
 from sim.runner import RunConfig, run
+from tests import support_reference as support
 from tests.test_api_support import hold_motion
 
 CASES = {
@@ -163,7 +163,7 @@ def test_a_batch_gives_each_runs_own_result_whatever_the_threads(motions_dir):
 
 def test_a_push_moves_the_flying_robots_centre_of_mass_by_its_impulse(robot):
     """Free flight (the robot 1 m above the floor): only the push changes the horizontal momentum."""
-    from sim.runner import external_forces, push_steps
+    from sim.engine.forces import external_forces, push_steps
     from sim.sensors import SensorLayout
 
     model = robot.model

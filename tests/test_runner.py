@@ -1,14 +1,12 @@
 """Headless runs of the shipped motions on the real model."""
 
-from dataclasses import fields
-
 import numpy as np
 import pytest
 
-from sim.balance import BalanceRecord
 from sim.motion import Motion, PlayItem, Sequence, parse_motion, read_motion
 from sim.environment import Environment
-from sim.runner import RunConfig, _record, count_episodes, run
+from sim.record import COLUMNS, Row
+from sim.runner import RunConfig, count_episodes, run
 from tests.test_api_support import hold_motion
 
 from tests.test_api_support import SUMMARY_KEYS  # noqa: E402  (one list of the summary keys)
@@ -100,7 +98,7 @@ def test_a_monitor_sees_every_step_with_the_controllers_record_and_changes_nothi
     n = plain.summary.steps
     assert [s for s, *_ in seen] == list(range(n)) and [t for _, t, *_ in seen] == plain.trace.t.tolist()
     assert all(r is o for (_, _, r, _), o in zip(seen, observed))  # one record a step, shared
-    assert all(isinstance(r, BalanceRecord) for _, _, r, _ in seen)
+    assert all(isinstance(r, Row) for _, _, r, _ in seen)
     assert [r.zmp for _, _, r, _ in seen] == [tuple(z) for z in plain.trace.zmp.tolist()]
     assert [r.flat_polygon for _, _, r, _ in seen] == plain.trace.flat_polygon
     assert np.all(np.diff([d for *_, d in seen]) > 0)  # the live state, after each step
@@ -109,9 +107,13 @@ def test_a_monitor_sees_every_step_with_the_controllers_record_and_changes_nothi
         for name in ("q_actual", "zmp", "cop", "fzmp", "flag", "base"):
             a, b = getattr(other.trace, name), getattr(plain.trace, name)
             assert np.array_equal(a, b, equal_nan=a.dtype != bool)
-    # the fast record is the dataclass's own: same fields, same order, equal
-    values = tuple((k, k) for k in range(len(fields(BalanceRecord))))
-    assert _record(values) == BalanceRecord(*values) and repr(_record(values)) == repr(BalanceRecord(*values))
+    # each row is its step of the run's record: every column, as plain Python values
+    for step in (0, n // 2, n - 1):
+        r = seen[step][2]
+        assert r.index == step and r == watched.trace.row(step)
+        assert set(r.to_dict()) == {c.name for c in COLUMNS}
+        assert type(r.zmp) is tuple and type(r.zmp[0]) is float and type(r.flag) is bool
+        assert r.flat_polygon == tuple(map(tuple, watched.trace.flat_polygon[step]))
 
 
 def test_aero_wind_is_mujocos_fluid_model_and_the_zmp_accounts_for_it(motions_dir, robot):

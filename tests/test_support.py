@@ -1,4 +1,5 @@
-"""Tests of sim.support: support-polygon geometry on shapes with known answers + property tests."""
+"""The tests' reference geometry (tests/support_reference.py, what the compiled sim.engine.geometry
+is held to): shapes with known answers + property tests."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
-from sim import support
-from sim.support import (
+from tests import support_reference as support
+from tests.support_reference import (
     EPS,
     SupportPolygon,
     contains,

@@ -5,18 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.balance import BalanceRecord
+from sim.record import Row
 from sim.zmp import GroundFrame
 from web import overlays as ov
 
 SQUARE = ((0.05, 0.03), (-0.05, 0.03), (-0.05, -0.03), (0.05, -0.03))
 
 
-def record(flag: bool = False, zmp=(0.01, -0.02)) -> BalanceRecord:
-    return BalanceRecord(zmp=zmp, zmp_simple=zmp, com=(0.012, -0.018, 0.31), cop=(0.011, -0.019),
-                         polygon=SQUARE, margin=0.01, flat_polygon=SQUARE, fzmp=zmp,
-                         fzmp_margin=0.01, flag=flag, correction=(0.0, 0.0),
-                         foot_force=(30.0, 32.0))
+def record(flag: bool = False, zmp=(0.01, -0.02)) -> Row:
+    return Row.of(zmp=zmp, zmp_simple=zmp, com=(0.012, -0.018, 0.31), cop=(0.011, -0.019),
+                  polygon=SQUARE, margin=0.01, flat_polygon=SQUARE, fzmp=zmp,
+                  fzmp_margin=0.01, flag=flag, correction=(0.0, 0.0),
+                  foot_force=(30.0, 32.0))
 
 
 def test_support_polygon_is_a_closed_loop_through_every_corner():

@@ -1,6 +1,6 @@
 """Overlay geometry from a balance record or a trace row: pure functions, no viser, no browser.
 
-Everything a record gives is in the ground frame (``sim.balance.BalanceRecord``); the geometry
+Everything a record gives is in the ground frame (``sim.record.Row``); the geometry
 here is returned in the world frame (the ground frame rotated by ``rotation``, the columns of
 which are the plane's axes, as ``sim.zmp.GroundFrame.rotation``), lifted ``LIFT`` above the
 plane so that it is drawn over the floor. Colours are 0..255 RGB tuples.
@@ -22,6 +22,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from sim import trace_io
 
 PURPLE = (160, 32, 240)
 RED = (230, 0, 0)
@@ -212,7 +214,7 @@ def build_overlay(*, zmp: Sequence[float], com: Sequence[float], cop: Sequence[f
 def overlay_from_record(record, *, wind: Sequence[float] = (0.0, 0.0, 0.0),
                         trunk: Sequence[float] | None = None,
                         rotation: np.ndarray | None = None) -> Overlay:
-    """Overlays of a ``sim.balance.BalanceRecord``: the support polygon is ``record.polygon``
+    """Overlays of a step's ``sim.record.Row``: the support polygon is ``record.polygon``
     (the hull of the contact points), whose corners are also drawn as the contact points."""
     return build_overlay(zmp=record.zmp, com=record.com, cop=record.cop, fzmp=record.fzmp,
                          flag=record.flag, polygon=record.polygon, contacts=record.polygon,
@@ -220,16 +222,7 @@ def overlay_from_record(record, *, wind: Sequence[float] = (0.0, 0.0, 0.0),
 
 
 def trace_row(columns: dict[str, list], i: int) -> dict[str, object]:
-    """Step ``i`` of a trace read by ``app.traces.read_trace`` as the fields overlays need."""
-
-    def get(name: str) -> float:
-        v = columns[name][i]
-        return float("nan") if v is None else float(v)
-
-    simple = (get("zmp_simple_x"), get("zmp_simple_y")) if "zmp_simple_x" in columns else None
-    return {"t": get("t"), "zmp": (get("zmp_x"), get("zmp_y")), "zmp_simple": simple,
-            "com": (get("com_x"), get("com_y"), get("com_z")),
-            "cop": (get("cop_x"), get("cop_y")), "fzmp": (get("fzmp_x"), get("fzmp_y")),
-            "flag": bool(columns["flag"][i]),
-            "flat": (bool(columns["flat_left"][i]), bool(columns["flat_right"][i])),
-            "trunk": (get("trunk_x"), get("trunk_y"), get("trunk_z"))}
+    """Step ``i`` of a trace read by ``sim.trace_io.read_trace`` as column values
+    (``sim.trace_io.values_at``: "zmp" (x, y), "flag", "flat" (left, right), "trunk", ...);
+    ``zmp_simple`` None in a trace written before it was recorded."""
+    return {"zmp_simple": None, **trace_io.values_at(columns, i)}

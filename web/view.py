@@ -41,6 +41,7 @@ import viser
 from app import kinds
 from app.errors import AppError, Conflict
 from app.storage import TERMINAL_STATES
+from sim import trace_io
 from sim.errors import MotionError
 from sim.robots import robot_spec
 from web import overlays as ov
@@ -76,6 +77,8 @@ TRAIL_S = 2.0
 """Length of the ZMP trail drawn behind the current frame [s]."""
 LIVE_CHART_S = 0.5
 """Period of the live ZMP chart's refresh while a job streams [s]."""
+_ZMP_CELLS = [trace_io.LIVE_CELLS.index("zmp_x"), trace_io.LIVE_CELLS.index("zmp_y")]
+"""Where a live row (``sim.trace_io.live_cells``) has the ZMP, for the trail."""
 CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
 """Job kinds whose folder holds a corrected motion (corrected.xml) for the actual run."""
 
@@ -99,22 +102,16 @@ class Replay:
 
     def __init__(self, job: dict[str, Any], columns: dict[str, list]) -> None:
         self.robot = job.get("robot") or "qrio"
-        names = robot_spec(self.robot).joint_names
-
-        def arr(name: str) -> np.ndarray:
-            values = columns[name]
-            if isinstance(values, np.ndarray):
-                return values.astype(float, copy=False)
-            return np.array([np.nan if v is None else v for v in values], dtype=float)
-
         self.job = job
         self.columns = columns
-        self.t = arr("t")
-        self.q = np.stack([arr(f"actual_{n}") for n in names], axis=1)
-        self.trunk = np.stack([arr("trunk_x"), arr("trunk_y"), arr("trunk_z")], axis=1)
-        names = ("base_x", "base_y", "base_z", "base_qw", "base_qx", "base_qy", "base_qz")
-        self.base = np.stack([arr(n) for n in names], axis=1) if all(n in columns for n in names) else None
-        self.zmp = np.stack([arr("zmp_x"), arr("zmp_y")], axis=1)
+        column = trace_io.column_array
+        self.t = column(columns, "t")
+        self.q = column(columns, "q_actual", tuple(robot_spec(self.robot).joint_names))
+        if self.q is None:
+            raise ValueError(f"the trace has no joint angles of {self.robot}'s joints")
+        self.trunk = column(columns, "trunk")
+        self.base = column(columns, "base")  # None: a trace written before it was recorded
+        self.zmp = column(columns, "zmp")
         env = job.get("environment") or {}
         self.pushes = push_spans(env)
         self.wind = tuple(env.get("wind") or (0.0, 0.0, 0.0))
@@ -691,15 +688,8 @@ class View:
             live["rows"].clear()
         if frame.get("run") == 0 and frame.get("base") and None not in frame["base"]:
             live["first_run"].append((float(frame["t"]), frame["q"], frame["base"]))  # t increasing
-        nan2 = (np.nan, np.nan)
-        zmp = tuple(np.nan if v is None else v for v in (frame.get("zmp") or nan2))
-        com = tuple(np.nan if v is None else v for v in (frame.get("com") or (np.nan,) * 3))
-        fzmp = tuple(np.nan if v is None else v for v in (frame.get("fzmp") or nan2))
-        flat = frame.get("flat_polygon") or []
-        ext = ((min(p[0] for p in flat), max(p[0] for p in flat), min(p[1] for p in flat),
-                max(p[1] for p in flat)) if flat else (np.nan,) * 4)
-        live["rows"].append((float(frame["t"]), *zmp, *com[:2], *fzmp, bool(frame.get("flag")), *ext,
-                             bool(frame.get("edge"))))
+        values = trace_io.frame_values(frame)  # the step's live columns (sim.record.COLUMNS)
+        live["rows"].append(trace_io.live_cells(frame))
         with self._lock:
             if frame.get("job") != live.get("robot_job"):
                 live["robot_job"] = frame.get("job")
@@ -710,14 +700,15 @@ class View:
             self.scene.set_ghost(*self._live_ghost(frame))
             self.scene.set_pushes(acting(live.get("pushes") or [], float(frame["t"])))
             contacts, hull = self.scene.contacts()
-            polygon = [tuple(p) for p in frame.get("polygon") or []] or hull
+            polygon = list(values.get("polygon") or ()) or hull
             recent = itertools.takewhile(lambda r: r[0] >= frame["t"] - TRAIL_S, reversed(live["rows"]))
-            trail_xy = np.array([r[1:3] for r in recent][::-1], dtype=float).reshape(-1, 2)
-            simple = tuple(np.nan if v is None else v for v in (frame.get("zmp_simple") or nan2))
-            self._draw(trail_xy, zmp=zmp, com=com, cop=frame.get("cop"), fzmp=fzmp,
-                       flag=bool(frame.get("flag")), polygon=polygon, contacts=contacts,
-                       wind=tuple(frame.get("wind") or (0, 0, 0)),
-                       wind_mode=live.get("wind_mode", "force"), trunk=None, zmp_simple=simple)
+            trail_xy = np.array([r[_ZMP_CELLS] for r in recent][::-1], dtype=float).reshape(-1, 2)
+            nan2 = (np.nan, np.nan)
+            self._draw(trail_xy, zmp=values.get("zmp", nan2), com=values.get("com", (np.nan,) * 3),
+                       cop=values.get("cop"), fzmp=values.get("fzmp", nan2), flag=bool(values.get("flag")),
+                       polygon=polygon, contacts=contacts, wind=tuple(frame.get("wind") or (0, 0, 0)),
+                       wind_mode=live.get("wind_mode", "force"), trunk=None,
+                       zmp_simple=values.get("zmp_simple", nan2))
             self.live_frames += 1
             tilt = [v for v in (frame.get("sole_tilt") or []) if v is not None]
             self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
@@ -727,9 +718,7 @@ class View:
         now = time.monotonic()
         if now - live["drawn"] >= LIVE_CHART_S and len(live["rows"]) >= 2:
             live["drawn"] = now
-            cols = dict(zip(("t", "zmp_x", "zmp_y", "com_x", "com_y", "fzmp_x", "fzmp_y", "flag",
-                             "flat_xmin", "flat_xmax", "flat_ymin", "flat_ymax", "edge"),
-                            (list(c) for c in zip(*live["rows"]))))
+            cols = dict(zip(trace_io.LIVE_CELLS, np.array(live["rows"]).T))
             for handle, axis in ((self.g_zmp_x, "x"), (self.g_zmp_y, "y")):
                 chart = plots.zmp_chart(cols, axis, dt=0.0)
                 self._set_chart(handle, plots.Chart(f"live, job {frame.get('job')} run "

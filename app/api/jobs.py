@@ -20,8 +20,8 @@ from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
 from app.jsonsafe import finite
 from app.storage import FILE_NAME_REGEX, NAME_REGEX, TERMINAL_STATES
-from app.traces import count_rows, json_column, read_columns
-from app.traces import header as trace_header
+from sim.trace_io import count_rows, json_column, read_columns
+from sim.trace_io import header as trace_header
 
 api = router(prefix="/api/jobs", tags=["jobs"])
 

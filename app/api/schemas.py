@@ -13,7 +13,9 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from sim.counterbalance import CorrectionConfig
+from sim.record import Column
 from sim.runner import Summary
+from sim.trace_io import LIVE
 
 from app.storage import ACTIVE_STATES, TERMINAL_STATES
 
@@ -245,9 +247,7 @@ class TraceColumns(BaseModel):
     columns: dict[str, list[float | None]] = Field(description="column -> values (null: missing)")
 
 
-class Frame(BaseModel):
-    """The live state of a running job's simulation (``app.worker.FrameEmitter``)."""
-
+class _FrameHead(BaseModel):
     model_config = ConfigDict(extra="allow")
     type: Literal["frame"]
     job: int
@@ -255,9 +255,30 @@ class Frame(BaseModel):
     run: int
     iteration: int
     step: int
-    t: float | None
-    q: list[float | None]
-    base: list[float | None]
+    t: float | None = Field(description="the step's time [s]")
+    q: list[float | None] = Field(description="the joint angles after the step [rad], the robot's joint order")
+    base: list[float | None] = Field(description="the waist's position [m] and quaternion (w, x, y, z) after "
+                                                 "the step, world frame")
+
+
+def _column_field(c: Column) -> tuple[Any, Any]:
+    """A live column of the record (``sim.record.COLUMNS``) as a frame's field."""
+    if c.polygon:
+        kind: Any = list[list[float | None]]
+    elif c.dtype is bool:
+        kind = list[bool] if c.shape else bool
+    else:
+        kind = list[float | None] if c.shape else float | None
+    return kind, Field(description=f"{c.meaning} [{c.unit}]")
+
+
+Frame = create_model(
+    "Frame", __base__=_FrameHead,
+    __doc__="The live state of a running job's simulation (``app.worker.FrameEmitter``): the step's row "
+            "of the record, ground frame, non-finite values null.",
+    **{c.name: _column_field(c) for c in LIVE},
+    wind=(list[float | None], Field(description="the environment's wind [N] (aero: [m/s])")),
+    slope=(float, Field(description="the ground's slope [rad]")))
 
 
 def event_stream(events: list[str], *models: type[BaseModel]) -> dict[int | str, dict[str, Any]]:

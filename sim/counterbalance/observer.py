@@ -243,15 +243,6 @@ class FlaggedSteps:
     jacobians: np.ndarray | None  # (p, 2, k) [m/rad]
 
 
-@dataclass(frozen=True)
-class _Row:
-    """The fields of a ``sim.balance.BalanceRecord`` the observer reads, from a trace row."""
-
-    flag: bool
-    correction: tuple[float, float]
-    foot_force: tuple[float, float]
-
-
 class Observer:
     """A ``sim.runner.Controller`` for one run of the loop: stores (q_a, J) every ``sample_dt``
     (``learn``) and the flagged steps. With ``live`` it also commands each correction at the
@@ -361,9 +352,7 @@ class Observer:
             mujoco.mj_kinematics(model, d)
             mujoco.mj_comPos(model, d)
             d.qpos[:] = qpos[i + 1]
-            record = _Row(flag=bool(tr.flag[i]), correction=tuple(tr.correction[i].tolist()),
-                          foot_force=tuple(tr.foot_force[i].tolist()))
-            self.observe(i, float(tr.t[i]), record, d)
+            self.observe(i, float(tr.t[i]), tr.row(i), d)
 
     def flagged(self) -> FlaggedSteps:
         k, n = len(self.setup.joints), self.robot.qpos_index.size

@@ -1,17 +1,16 @@
-"""2D support-polygon geometry: convex hull of the foot contacts, stability margin, ZMP correction.
+"""The tests' reference for the support-polygon geometry: the pure-Python version of
+``sim.engine.geometry`` (convex hull of the foot contacts, stability margin, ZMP correction).
 
-All points are ``(x, y)`` in the ground plane, in [m], in whatever horizontal frame the caller
-uses (the sim uses the world frame). A *hull* is a tuple of such points as returned by
-:func:`convex_hull`: counter-clockwise, no repeated or collinear vertices, starting at the
-lowest-x (then lowest-y) vertex. Degenerate hulls are kept as they are: ``()`` (no contact),
-``(p,)`` (a point contact) and ``(a, b)`` (a line contact, e.g. a sole on its edge).
+Both engines use the compiled geometry (``sim.engine.geometry``, ``sim.engine.supports``); this is
+what it was ported from, operation for operation, kept to test it against (tests/test_engine.py)
+and tested itself on shapes with known answers (tests/test_support.py).
 
-HOT PATH: the simulation loop calls :func:`convex_hull` and :func:`margin` every 1 ms step.
-Measured on the target machine: Andrew's monotone chain on 8 points as Python tuples takes
-~5 us, ``scipy.spatial.ConvexHull`` ~30 us, and every small numpy call costs 1-20 us. So this
-module works on plain Python floats/tuples and the ``math`` module only, never numpy. Inputs
-that arrive as numpy arrays are converted once at the boundary with ``.tolist()``. Keep it
-that way: do not "vectorise" these functions.
+All points are ``(x, y)`` in the ground plane, in [m]. A *hull* is a tuple of such points as
+returned by :func:`convex_hull`: counter-clockwise, no repeated or collinear vertices, starting at
+the lowest-x (then lowest-y) vertex. Degenerate hulls are kept as they are: ``()`` (no contact),
+``(p,)`` (a point contact) and ``(a, b)`` (a line contact, e.g. a sole on its edge). It works on
+plain Python floats and tuples and the ``math`` module (measured: a monotone chain on 8 points as
+tuples ~5 us, ``scipy.spatial.ConvexHull`` ~30 us).
 """
 
 from __future__ import annotations
@@ -20,6 +19,8 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
+
+from sim.engine.geometry import EPS  # the compiled geometry's own tolerance
 
 __all__ = [
     "EPS",
@@ -42,9 +43,6 @@ __all__ = [
 Point = tuple[float, float]
 """A point ``(x, y)`` in the ground plane [m]."""
 
-EPS = 1e-12
-"""Geometric tolerance [m]: points closer than this are the same point, and a hull vertex closer
-than this to the segment between its two neighbours is collinear (dropped)."""
 
 _EPS2 = EPS * EPS
 
