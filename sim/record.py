@@ -44,7 +44,8 @@ class Column:
         cells: The prefix of its trace-file cells (``{cells}_{part}``, or ``cells`` alone for a
             number); None: not in the trace file. A polygon's cells are its extent.
         parts: The suffixes of its cells: one per vector entry, ``JOINTS`` for the joint names.
-        live: Sent in the live frames (the frame carries its own time, pose and base).
+        live: Its place in the worker's live frame message (1 first; 0: not sent; the frame
+            carries its own time, pose and base).
     """
 
     name: str
@@ -54,7 +55,7 @@ class Column:
     meaning: str
     cells: str | None = None
     parts: tuple[str, ...] | str = ()
-    live: bool = True
+    live: int = 0
 
     @property
     def polygon(self) -> bool:
@@ -69,20 +70,20 @@ class Column:
 
 
 COLUMNS: tuple[Column, ...] = (
-    Column("t", (), "s", float, "time of the step (its start)", "t", live=False),
-    Column("zmp", (2,), "m", float, "ZMP with every term of Eqs. 2.11-2.15", "zmp", _XY),
+    Column("t", (), "s", float, "time of the step (its start)", "t"),
+    Column("zmp", (2,), "m", float, "ZMP with every term of Eqs. 2.11-2.15", "zmp", _XY, live=1),
     Column("zmp_simple", (2,), "m", float, "the thesis' simplified ZMP, Eqs. 2.9-2.10 (no link inertia, "
-           "no external force)", "zmp_simple", _XY),
-    Column("com", (3,), "m", float, "centre of mass", "com", _XYZ),
+           "no external force)", "zmp_simple", _XY, live=4),
+    Column("com", (3,), "m", float, "centre of mass", "com", _XYZ, live=2),
     Column("cop", (2,), "m", float, "centre of pressure of the foot contact forces (nan without contact)",
-           "cop", _XY),
+           "cop", _XY, live=3),
     Column("margin", (), "m", float, "signed distance of the ZMP to polygon (positive inside; -inf: no "
            "contact)", "margin"),
-    Column("fzmp", (2,), "m", float, "the fictitious ZMP (sim.balance)", "fzmp", _XY),
+    Column("fzmp", (2,), "m", float, "the fictitious ZMP (sim.balance)", "fzmp", _XY, live=5),
     Column("fzmp_margin", (), "m", float, "signed distance of the FZMP to flat_polygon (-inf: no sole to be "
            "flat)", "fzmp_margin"),
     Column("flag", (), "-", bool, "a fictitious-ZMP step: the FZMP outside flat_polygon, or no flat foot "
-           "carries load", "flag"),
+           "carries load", "flag", live=6),
     Column("correction", (2,), "m", float, "shortest vector from the FZMP to flat_polygon (0 inside)",
            "correction", _XY),
     Column("foot_force", (2,), "N", float, "normal force on the left and right foot", "force", _LR),
@@ -90,16 +91,17 @@ COLUMNS: tuple[Column, ...] = (
     Column("trunk", (3,), "m", float, "the trunk's centre of mass (the robot description's trunk)", "trunk",
            _XYZ),
     Column("base", (7,), "m, -", float, "the waist's position and quaternion (w, x, y, z), world frame",
-           "base", ("x", "y", "z", "qw", "qx", "qy", "qz"), live=False),
+           "base", ("x", "y", "z", "qw", "qx", "qy", "qz")),
     Column("flat_polygon", POLYGON, "m", float, "hull of the full soles that should be flat (file: its "
-           "extent)", "flat", ("xmin", "xmax", "ymin", "ymax")),
-    Column("edge", (), "-", bool, "on an edge: every bearing contact within line_tol of one line", "edge"),
+           "extent)", "flat", ("xmin", "xmax", "ymin", "ymax"), live=10),
+    Column("edge", (), "-", bool, "on an edge: every bearing contact within line_tol of one line", "edge",
+           live=7),
     Column("sole_tilt", (2,), "deg", float, "tilt of the left and right sole from the ground plane", "tilt",
-           _LR),
-    Column("q_target", (JOINTS,), "rad", float, "the commanded joint angles", "target", JOINTS, live=False),
-    Column("q_actual", (JOINTS,), "rad", float, "the joint angles at the step's start", "actual", JOINTS,
-           live=False),
-    Column("polygon", POLYGON, "m", float, "support polygon: hull of the foot-ground contact points"),
+           _LR, live=8),
+    Column("q_target", (JOINTS,), "rad", float, "the commanded joint angles", "target", JOINTS),
+    Column("q_actual", (JOINTS,), "rad", float, "the joint angles at the step's start", "actual", JOINTS),
+    Column("polygon", POLYGON, "m", float, "support polygon: hull of the foot-ground contact points",
+           live=9),
 )
 
 BY_NAME = {c.name: c for c in COLUMNS}

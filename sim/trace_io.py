@@ -14,6 +14,8 @@ import io
 import itertools
 import math
 import os
+import threading
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -27,8 +29,8 @@ from sim.robots import robot_spec
 INT_COLUMNS = frozenset(name for c in COLUMNS if c.dtype is bool for name in c.cell_names())
 """Cells written as integers (0/1)."""
 
-LIVE = tuple(c for c in COLUMNS if c.live)
-"""The columns a live frame carries (``sim.record.Column.live``)."""
+LIVE = tuple(sorted((c for c in COLUMNS if c.live), key=lambda c: c.live))
+"""The columns a live frame carries, in its order (``sim.record.Column.live``)."""
 
 
 def trace_columns(robot: str | None = None) -> list[str]:
@@ -184,6 +186,31 @@ def read_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """Column name -> values (n,) as floats, nan where a value is missing, in file order."""
     names = header(path)
     return read_columns(path, names) if names else {}
+
+
+_CACHE: OrderedDict[tuple[str, int, int], dict[str, np.ndarray]] = OrderedDict()
+_CACHE_SIZE = 4
+_LOCK = threading.Lock()
+
+
+def cached_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """:func:`read_arrays`, the last few traces read cached (keyed by path, size and modification
+    time): the view reads the same trace again and again. The arrays are shared, so read-only."""
+    p = Path(path)
+    info = p.stat()
+    key = (str(p), info.st_mtime_ns, info.st_size)
+    with _LOCK:
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
+    data = read_arrays(p)
+    for column in data.values():
+        column.flags.writeable = False
+    with _LOCK:
+        _CACHE[key] = data
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return data
 
 
 def json_column(name: str, values: np.ndarray) -> list:

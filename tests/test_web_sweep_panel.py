@@ -139,7 +139,7 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
 
 
 def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
-    from app.traces import read_arrays
+    from sim.trace_io import cached_arrays as read_arrays
     from web.view import Replay
 
     view = live_view

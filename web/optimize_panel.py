@@ -71,7 +71,7 @@ class OptimizePanel:
         self._show(job, gens, result, force=True)
         files = job.get("files") or []
         if "adjustments.csv" in files:
-            from app.traces import read_arrays
+            from sim.trace_io import cached_arrays as read_arrays
 
             columns = read_arrays(self.session.storage.job_file(job["id"], "adjustments.csv", files))
             self._set_chart(self.g_offsets, plots.offsets_chart(columns))

@@ -105,7 +105,7 @@ def _bins(t: np.ndarray, dt: float) -> np.ndarray:
 
 def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
               dt: float = PLOT_DT) -> Chart:
-    """Fig. 5.4 along ``axis`` ("x" or "y") from a trace's columns (``app.traces.read_trace``).
+    """Fig. 5.4 along ``axis`` ("x" or "y") from a trace's columns (``sim.trace_io.read_trace``).
 
     Series [m]: ZMP, CoM, the flat-sole polygon's lower and upper extent, and the FZMP at the
     steps flagged fictitious (a bin is marked if any of its steps is, so no episode is lost)."""

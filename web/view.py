@@ -474,7 +474,7 @@ class View:
     def show_charts(self, job: dict[str, Any], columns: dict[str, list]) -> None:
         """Fill the charts from a finished job: its trace and, for a correcting job, its regular
         run, adjustments and result."""
-        from app.traces import read_arrays
+        from sim.trace_io import cached_arrays as read_arrays
 
         files = job.get("files") or []
         path = lambda name: self.session.storage.job_file(job["id"], name, files)  # noqa: E731
@@ -507,7 +507,7 @@ class View:
 
     def load_replay(self, job: dict[str, Any]) -> None:
         """Load a finished job's trace, show its first frame and fill the charts."""
-        from app.traces import read_arrays
+        from sim.trace_io import cached_arrays as read_arrays
 
         path = self.session.storage.job_file(job["id"], "trace.csv", job.get("files") or [])
         replay = Replay(job, read_arrays(path))
@@ -556,7 +556,7 @@ class View:
     def choose_ghost(self, choice: str, event=None) -> None:
         """Another run as the ghost: the job's regular run (``GHOST_REGULAR``), or an earlier job's
         trace ("job <id> (...)"). A choice that cannot be drawn is refused with a notification."""
-        from app.traces import read_arrays
+        from sim.trace_io import cached_arrays as read_arrays
 
         try:
             if choice == GHOST_REGULAR:
@@ -710,10 +710,10 @@ class View:
                        wind_mode=live.get("wind_mode", "force"), trunk=None,
                        zmp_simple=values.get("zmp_simple", nan2))
             self.live_frames += 1
-            tilt = [v for v in (frame.get("sole_tilt") or []) if v is not None]
+            tilt = [v for v in values.get("sole_tilt", ()) if v == v]  # nan: not sent
             self.g_replay_info.content = (f"**live**: job {frame.get('job')}, run {frame.get('run')}, "
                                           f"iteration {frame.get('iteration')}, t = {frame['t']:.2f} s"
-                                          + (" — **on an edge**" if frame.get("edge") else "")
+                                          + (" — **on an edge**" if values.get("edge") else "")
                                           + (f", sole tilt {max(tilt):.1f}°" if tilt else ""))
         now = time.monotonic()
         if now - live["drawn"] >= LIVE_CHART_S and len(live["rows"]) >= 2:
