@@ -8,7 +8,10 @@ contact), two (a line contact, a sole on its edge).
 The one implementation both engines use, per step and per block (``sim.engine.supports``).
 Why compiled: called from Python on tuples the same geometry cost ~25 us a step (the hull of 8
 contacts ~6 us, the line test ~9 us, the flat soles' polygon ~8 us); compiled it costs ~5 us
-with the call overhead, per step as per block row. The pure-Python version it was ported from
+with the call overhead, per step as per block row. Measured on the whole per-step engine
+(``python -m sim.bench 20``, two runs each, one core of a busy machine): ``step_run_step_us``
+86-104 us with the Python geometry (main 9ef074e), 65-66 us compiled; ``measure_fields_us``
+61-68 against 33-45 us. The pure-Python version it was ported from
 lives on as the tests' reference (``tests/support_reference.py``): the same operations in the
 same order, so the same doubles, but for the last digit of a distance to a one-point hull and
 of a width, where C's ``hypot`` and CPython's may differ (tests/test_engine.py compares them).
