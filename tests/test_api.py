@@ -17,7 +17,7 @@ from sim.motion import MAX_FILE_BYTES, parse_motion
 
 from app.main import create_app
 from app.history import History
-from tests.test_api_support import (read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
+from tests.test_api_support import (hold_motion, read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
                                     compact_motion_xml, hold_motion, repeated_motion_xml,
                                     starred_webots_motion, wait_for, wait_job, wait_running)
 
@@ -517,7 +517,10 @@ def test_a_job_plays_the_environment_overrides(client):
 
 
 def test_events_stream_progress_until_the_end(client):
-    r = client.post("/api/jobs", json={"kind": "regular", "motion": "short"})
+    # a 20 s hold: its run lasts several of the stream's 0.1 s polls on any machine (a 0.5 s one
+    # could end between two polls on a busy machine: only 0 and the end were seen)
+    assert client.put("/api/motions/hold20/xml", content=hold_motion(20.0)).status_code in (200, 201)
+    r = client.post("/api/jobs", json={"kind": "regular", "motion": "hold20"})
     job_id = r.json()["id"]
     events = read_events(client, f"/api/jobs/{job_id}/events")
     assert events[-1][0] == "end" and events[-1][1]["state"] == "done"
