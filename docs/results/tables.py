@@ -1,0 +1,70 @@
+"""The presets' tables of docs/results.md, read from the result.json files under docs/results/.
+
+    python docs/results/tables.py            # prints the markdown tables
+
+Each row: the regular run, the thesis' loop (``--method thesis``, files in docs/results[/hoap2]/)
+and the optimiser (``--method optimize``, docs/results/optimize/<robot>/), each as FZMP episodes /
+edge time [s] / largest loaded-sole tilt [deg], and the case's outcome by the robustness suite's
+rule (``sim.robustness.outcome``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))
+
+from sim.robustness import outcome, summary_of  # noqa: E402
+
+PRESETS = ("exp1", "exp2", "exp3", "exp4", "exp4-strong", "push-recovery")
+ROBOTS = {"qrio": HERE, "hoap2": HERE / "hoap2"}
+
+
+def _load(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _cell(s: dict) -> str:
+    text = f"{s['fzmp_episodes']} / {s['edge_time_s']:.3f} / {s['max_sole_tilt_deg']:.2f}"
+    return text + (" **fell**" if s["fell"] else "")
+
+
+def _thesis_detail(d: dict) -> str:
+    its = d.get("iterations") or []
+    lean = {k: v for k, v in (d.get("held_offset_rad") or {}).items() if abs(v) > 1e-9}
+    text = f"{len(its)} iteration{'' if len(its) == 1 else 's'}, {d['wall_time_s']:.0f} s"
+    if lean:
+        text += ", held " + ", ".join(f"{k} {v:+.3f}" for k, v in lean.items())
+    return text
+
+
+def _optimize_detail(d: dict) -> str:
+    text = f"{d.get('runs')} runs, {d['wall_time_s']:.0f} s, stop: {d.get('stop')}"
+    if d.get("added_joints"):
+        text += ", added " + ", ".join(d["added_joints"])
+    return text
+
+
+def table(robot: str) -> str:
+    rows = ["| preset | regular | thesis' loop | outcome | optimiser | outcome | thesis' loop ran | optimiser ran |",
+            "|---|---|---|---|---|---|---|---|"]
+    for name in PRESETS:
+        th = _load(ROBOTS[robot] / name / "result.json")
+        op = _load(HERE / "optimize" / robot / name / "result.json")
+        if th is None or op is None:
+            continue
+        reg = summary_of(th["regular"])
+        rows.append(" | ".join([
+            f"| {name}", _cell(th["regular"]),
+            _cell(th["actual"]), f"**{outcome(reg, summary_of(th['actual']))}**",
+            _cell(op["actual"]), f"**{outcome(reg, summary_of(op['actual']))}**",
+            _thesis_detail(th), _optimize_detail(op) + " |"]))
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    for robot in ROBOTS:
+        print(f"### {robot}\n\n{table(robot)}\n")
