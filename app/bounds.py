@@ -161,7 +161,8 @@ def _end(http: httpx.Client, job: int, timeout: float = 600) -> dict:
                  timeout, 0.1)
 
 
-def _children(pid: int) -> list[int]:
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc; the tests use it too)."""
     out = []
     for entry in filter(str.isdigit, os.listdir("/proc")):
         try:
@@ -257,7 +258,7 @@ def _sweep_running(http: httpx.Client) -> tuple[int, int, list[int]]:
     job = http.post("/api/jobs", json={"kind": "sweep", "motion": "hold60", "sweep": {"slope": [0.0, 0.01]}}).json()["id"]
     _wait(lambda: http.get(f"/api/jobs/{job}").json()["state"] == "running", 120)
     worker = http.get("/api/health").json()["worker"]["pid"]
-    cells = _wait(lambda: _children(worker), 120)
+    cells = _wait(lambda: children(worker), 120)
     time.sleep(1.0)  # the cells are well into their runs
     return job, worker, cells
 

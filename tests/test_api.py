@@ -17,7 +17,8 @@ from sim.motion import MAX_FILE_BYTES, parse_motion
 
 from app.main import create_app
 from app.history import History
-from tests.test_api_support import (hold_motion, read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
+from app.bounds import children
+from tests.test_api_support import (read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
                                     compact_motion_xml, hold_motion, repeated_motion_xml,
                                     starred_webots_motion, wait_for, wait_job, wait_running)
 
@@ -745,21 +746,6 @@ def test_a_sweep_of_a_million_cells_is_refused_by_its_size_alone(client):
     assert "10 x 10 x 10 x 10 x 10 x 10 = 1000000 cells; a job sweeps at most 100" in r.json()["detail"]
 
 
-def _children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    stat = fh.read()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(entry))
-    return out
-
-
 def test_a_cancel_reaches_a_running_sweep_cell_and_ends_its_processes(client):
     # each cell plays the 60 s hold: the job can only end this soon if the cancel stops a cell
     r = client.post("/api/jobs", json={"kind": "sweep", "motion": "long",
@@ -767,13 +753,13 @@ def test_a_cancel_reaches_a_running_sweep_cell_and_ends_its_processes(client):
     job_id = r.json()["id"]
     wait_running(client, job_id)
     health = client.get("/api/health").json()["worker"]
-    cells = wait_for(lambda: _children(health["pid"]))  # the sweep's cell processes
+    cells = wait_for(lambda: children(health["pid"]))  # the sweep's cell processes
     assert client.post(f"/api/jobs/{job_id}/cancel").status_code == 202
     job = wait_job(client, job_id, timeout=30)
     assert job["state"] == "cancelled" and job["error"] is None
     # the job's worker stopped it itself (it was not killed), and no cell process is left
     assert client.get("/api/health").json()["worker"] == health
-    wait_for(lambda: not any(os.path.exists(f"/proc/{pid}") and pid in _children(health["pid"])
+    wait_for(lambda: not any(os.path.exists(f"/proc/{pid}") and pid in children(health["pid"])
                              for pid in cells), timeout=10)
 
 

@@ -12,6 +12,7 @@ import time
 import httpx
 import pytest
 
+from app.bounds import children
 from tests.test_api_support import LONG, ROOT, SHORT, SUMMARY_KEYS, free_port, wait_job, wait_running
 
 
@@ -223,19 +224,6 @@ def test_a_client_that_leaves_mid_upload_costs_one_log_line(tmp_path):
     assert len(lines) == 1 and "the client disconnected before the body arrived" in lines[0], s.stderr
 
 
-def _children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (from /proc)."""
-    out = []
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open(f"/proc/{entry}/stat") as fh:
-                if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
-                    out.append(int(entry))
-        except OSError:
-            pass
-    return out
-
-
 def _sweep_cells(s: Server) -> tuple[int, list[int]]:
     """Queue a sweep of 60 s holds; (its worker's pid, its cell processes) once they run."""
     assert s.http.put("/api/motions/long/xml", content=LONG).status_code in (200, 201)
@@ -244,7 +232,7 @@ def _sweep_cells(s: Server) -> tuple[int, list[int]]:
     wait_running(s.http, job.json()["id"])
     worker = s.http.get("/api/health").json()["worker"]["pid"]
     deadline = time.monotonic() + 60
-    while not (cells := _children(worker)):
+    while not (cells := children(worker)):
         assert time.monotonic() < deadline, "no cell process started"
         time.sleep(0.05)
     return worker, cells
