@@ -154,8 +154,8 @@ def _optimize(quick: bool, robot: str | None) -> dict:
     import numpy as np
 
     from sim.correct import LocalRunner, correct
-    from sim.counterbalance import CorrectionConfig
     from sim.correct.curves import OffsetCurves, choose_form
+    from sim.counterbalance import CorrectionConfig
     from sim.counterbalance.shaping import as_played, motion_trajectory
     from sim.experiments import preset
     from sim.motion import read_motion
@@ -180,12 +180,11 @@ def _optimize(quick: bool, robot: str | None) -> dict:
 
 
 def _view_fps(frames: int) -> float:
+    import numpy as np
     import viser
 
     from web import overlays as ov
     from web.scene import RobotScene
-
-    import numpy as np
 
     with contextlib.redirect_stdout(sys.stderr):  # viser prints a banner; keep stdout JSON
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)

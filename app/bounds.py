@@ -302,7 +302,7 @@ def case_trace(http: httpx.Client, ctx: dict) -> dict:
         rss = _rss_peak_mb(ctx.get("pid"))
         answers: list = []
 
-        def one() -> None:
+        def one(answers: list = answers) -> None:
             with httpx.Client(base_url=ctx["url"], timeout=600) as c:
                 answers.append(_timed(lambda: c.get(f"/api/jobs/{job['id']}/trace")))
 

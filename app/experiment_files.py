@@ -7,12 +7,12 @@ import os
 from pathlib import Path
 
 from app.figures import save_figures
+from app.jsonsafe import dumps
 from app.result_files import write_result_files
 from sim.experiments import ExperimentResult, run_experiment
 from sim.motion import Motion
 from sim.spec import RunSpec
 from sim.trace_io import atomic_write
-from app.jsonsafe import dumps
 
 
 def write_outputs(exp: ExperimentResult, out: Path) -> None:

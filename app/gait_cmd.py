@@ -80,10 +80,9 @@ def command_line(params: GaitParams, out: str, robot: str | None = None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from app.cli import default_motion
     from sim.gait.generator import make_walk, walk_bytes
     from sim.motion import parse_motion
-
-    from app.cli import default_motion
 
     params = params_from_args(args)  # ValueError names the parameter
     out = Path(args.out) if args.out else default_motion(args.robot, "walk_tuned.xml")

@@ -13,8 +13,6 @@ from typing import Any
 
 from app.jsonsafe import dumps
 
-
-
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
     id        INTEGER PRIMARY KEY AUTOINCREMENT,

@@ -115,7 +115,8 @@ def _summary_of(stored: dict[str, Any] | None) -> dict[str, Any] | None:
     """A recorded summary with the keys a later version added at their defaults."""
     if stored is None:
         return None
-    from dataclasses import MISSING, fields as dc_fields
+    from dataclasses import MISSING
+    from dataclasses import fields as dc_fields
 
     from sim.runner import Summary
 

@@ -34,8 +34,8 @@ from pathlib import Path
 
 import httpx
 
-from app.latency import _free_port, _percentile
 from app.jsonsafe import dumps
+from app.latency import _free_port, _percentile
 
 ROOT = Path(__file__).resolve().parents[1]
 _RUN = re.compile(r'"run": (\d+)')

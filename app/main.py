@@ -22,12 +22,11 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from sim.motion import MAX_FILE_BYTES
-
 from app.api import health, jobs, motions, settings
 from app.jobs import DEFAULT_MAX_QUEUE, JobManager
 from app.session import Session
 from app.storage import DEFAULT_WORKSPACE, TEMPLATES_DIR, Storage
+from sim.motion import MAX_FILE_BYTES
 
 MAX_BODY_BYTES = MAX_FILE_BYTES
 """Largest request body accepted [bytes] (the motion reader's own limit)."""

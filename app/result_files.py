@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 import sim.counterbalance as cb
-from sim.robots import robot_spec
 from sim.motion import write_motion
+from sim.robots import robot_spec
 from sim.trace_io import atomic_write, write_trace_csv
 
 ADJUSTMENT_DT = 0.01

@@ -93,7 +93,6 @@ def execute(cases, out: Path, backend, definition: dict, *, log=sys.stderr) -> t
     """Run the cases not yet in ``out``'s journal; returns (rows in suite order, complete)."""
     from app.sweep_cmd import Tally
     from app.sweep_store import SweepStore
-
     from sim.robustness import outcome, summary_of
 
     store = SweepStore(out, definition)

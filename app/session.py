@@ -21,23 +21,22 @@ import threading
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
+from app import kinds
+from app.errors import InvalidInput, NotFound
+from app.jobs import JobManager, JobRequest
+from app.storage import Storage, check_name
 from sim.checks import SpecError
 from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment
 from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
 from sim.spec import RunSpec, check_joints
 
-from app import kinds
-from app.errors import InvalidInput, NotFound
-from app.jobs import JobManager, JobRequest
-from app.storage import Storage, check_name
-
 DEFAULT_MOTION = "stand"
 
 T = TypeVar("T", Environment, CorrectionConfig)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def body_names(robot: str = DEFAULT_ROBOT) -> tuple[str, ...]:
     """The robot model's bodies (what a push may name), read once per robot."""
     from sim.robot import Robot

@@ -45,14 +45,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sim import files
-from sim.errors import MotionError
-from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
-
 from app.errors import Conflict, InvalidInput, NotFound, TooLarge, WorkspaceBusy
 from app.history import History
 from app.jsonsafe import dumps
 from app.preconditions import check_preconditions, etag_of, etag_of_digest
+from sim import files
+from sim.errors import MotionError
+from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
 
 TEMPLATES_DIR = Path(__file__).resolve().parents[1] / "motions"
 """The shipped motions (templates), never written."""

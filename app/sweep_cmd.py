@@ -21,9 +21,9 @@ import argparse
 import hashlib
 import json
 import math
-import time
 import signal
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,7 +43,7 @@ def add_parser(sub) -> None:
     p.add_argument("--motion", metavar="FILE", help="the motion every cell plays (Figure 4.1 XML)")
     p.add_argument("--gait", metavar="K=V,...", help="generate the walk instead (sim.gait.plan.GaitParams fields); "
                                                     "its step length, period, sway, ZMP offset can be swept")
-    for flag, axis, typ in _SCALARS:
+    for flag, axis, _typ in _SCALARS:
         p.add_argument(flag, dest=axis, metavar="VALUES", help=f"{axis}: comma list or start:stop:count")
     p.add_argument("--wind-mode", choices=("force", "aero"), help="the wind's mode (default force)")
     p.add_argument("--joints", metavar="A,B;C", help="joint sets to correct, ';' between sets (default back_1,back_2)")
@@ -140,8 +140,8 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
             motion_xml = Path(motion_path).read_text(encoding="utf-8")
         except OSError as exc:
             raise usage_error(f"{motion_path}: {exc.strerror}") from None
-        from sim.motion import parse_motion
         from app.cli import _motion_name
+        from sim.motion import parse_motion
 
         name = _motion_name(motion_path)
         robot = parse_motion(motion_xml, source=motion_path).robot  # a bad file fails here, not in every cell

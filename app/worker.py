@@ -178,7 +178,7 @@ class FrameEmitter:
                 "wind": list(self._wind), "slope": self._slope}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _qpos_index(robot: str) -> tuple[int, ...]:
     """The joints' qpos addresses of ``robot`` (the same on every slope), loaded once per worker."""
     from sim.robot import Robot

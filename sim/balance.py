@@ -44,8 +44,8 @@ import mujoco
 import numpy as np
 
 from sim.engine.supports import EDGE_STEPS, SupportStage
-from sim.record import MAX_POINTS, Row, Trace
 from sim.fzmp import held_flat_point, spin_inertia
+from sim.record import MAX_POINTS, Row, Trace
 from sim.zmp import Contacts, GroundFrame, MultibodyZmp, foot_contacts, ground_wrench
 
 NAN2 = (math.nan, math.nan)

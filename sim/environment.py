@@ -60,7 +60,7 @@ class Push:
         return {"start_s": self.start_s, "body": self.body, "force": list(self.force), "duration_s": self.duration_s}
 
     @classmethod
-    def from_value(cls, value: Any, index: int) -> "Push":
+    def from_value(cls, value: Any, index: int) -> Push:
         """A Push from itself or a mapping of its fields (SpecError names ``pushes[index].field``)."""
         if isinstance(value, Push):
             return value

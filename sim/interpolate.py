@@ -247,7 +247,7 @@ class Trajectory:
         """(m, n) bool, False where a via point does not command a joint; None if all do (a copy)."""
         return None if self._mask is None else self._mask.copy()
 
-    def with_values(self, values: ArrayLike) -> "Trajectory":
+    def with_values(self, values: ArrayLike) -> Trajectory:
         """The same times, method, tension and ``commanded`` with new values (m, n) [rad]."""
         return Trajectory(self._t, values, self._method, tension=self._tension, commanded=self._mask)
 
@@ -367,7 +367,7 @@ class Trajectory:
         return out
 
     # ------------------------------------------------------------------ corrections
-    def adjust(self, tc: ArrayLike, dq: ArrayLike) -> "Trajectory":
+    def adjust(self, tc: ArrayLike, dq: ArrayLike) -> Trajectory:
         """Merge correction via points and re-initialise (Figure B.3); returns a new Trajectory.
 
         Args:

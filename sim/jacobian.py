@@ -73,7 +73,7 @@ class JacobianSetup:
     columns: np.ndarray
 
     @classmethod
-    def create(cls, model: mujoco.MjModel, joints, robot: str | RobotSpec | None = None) -> "JacobianSetup":
+    def create(cls, model: mujoco.MjModel, joints, robot: str | RobotSpec | None = None) -> JacobianSetup:
         """The setup of ``joints`` of ``robot`` (QRIO if None) on ``model`` (that robot's)."""
         spec = robot_spec(robot)
         joints = tuple(joints)

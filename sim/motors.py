@@ -30,9 +30,8 @@ more coarsely.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -88,7 +87,7 @@ class Servo:
         self.r = np.array(start, dtype=float)
 
     @classmethod
-    def of(cls, robot, start: np.ndarray, dt: float) -> "Servo":
+    def of(cls, robot, start: np.ndarray, dt: float) -> Servo:
         """The servo of ``robot`` (a ``sim.robots.RobotSpec``) from ``start`` (n,) [rad]."""
         return cls(robot.motor_array("p"), robot.motor_array("max_velocity"), start, dt)
 

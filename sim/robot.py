@@ -48,7 +48,7 @@ class Robot:
         return self.spec.name
 
     @classmethod
-    def load(cls, slope: float = 0.0, robot: str | RobotSpec | None = None) -> "Robot":
+    def load(cls, slope: float = 0.0, robot: str | RobotSpec | None = None) -> Robot:
         """Load ``robot``'s model (QRIO if None) on a plane descending by ``slope`` [rad] along +x."""
         desc = robot_spec(robot)
         frame = GroundFrame.from_slope(slope)

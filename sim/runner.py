@@ -13,9 +13,9 @@ own instability warning) raises :class:`Diverged`. The run is stepped by one of 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Protocol
 
 import mujoco
 import numpy as np

@@ -82,7 +82,7 @@ class SensorLayout:
     links: np.ndarray
 
     @classmethod
-    def of(cls, model: mujoco.MjModel) -> "SensorLayout":
+    def of(cls, model: mujoco.MjModel) -> SensorLayout:
         """The layout of ``model``'s sensors; raises ValueError if one the balance needs is missing."""
         columns = {}
         for i in range(model.nsensor):

@@ -192,7 +192,6 @@ def motion_of(cell: Cell, motion_xml: str):
 def _walk(gait_json: str, robot: str = "qrio"):
     from sim.gait.generator import make_walk
     from sim.gait.plan import GaitParams
-
     from sim.robots import robot_spec
 
     # the robot's own gait defaults (HOAP-2's foot spacing, CoM height, linear playback) under

@@ -41,7 +41,7 @@ class GroundFrame:
     slope: float = 0.0
 
     @classmethod
-    def from_slope(cls, slope: float) -> "GroundFrame":
+    def from_slope(cls, slope: float) -> GroundFrame:
         """A plane through the world origin that descends along +x by ``slope`` [rad]."""
         if not math.isfinite(slope) or abs(slope) >= 0.5:
             raise ValueError(f"slope must be a finite angle below 0.5 rad in magnitude, got {slope!r}")

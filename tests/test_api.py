@@ -13,14 +13,25 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
-from sim.motion import MAX_FILE_BYTES, parse_motion
-
-from app.main import create_app
-from app.history import History
 from app.bounds import children
-from tests.test_api_support import (read_events, LONG, QRIO_JOINTS, SHORT, SUMMARY_KEYS, TEMPLATES,
-                                    compact_motion_xml, hold_motion, repeated_motion_xml,
-                                    starred_webots_motion, wait_for, wait_job, wait_running)
+from app.history import History
+from app.main import create_app
+from sim.motion import MAX_FILE_BYTES, parse_motion
+from tests.test_api_support import (
+    LONG,
+    QRIO_JOINTS,
+    SHORT,
+    SUMMARY_KEYS,
+    TEMPLATES,
+    compact_motion_xml,
+    hold_motion,
+    read_events,
+    repeated_motion_xml,
+    starred_webots_motion,
+    wait_for,
+    wait_job,
+    wait_running,
+)
 
 
 def _digest(path) -> str:

@@ -142,7 +142,9 @@ def test_a_steady_roll_onto_the_toes_is_flagged_before_the_fall(robot):
     # foot hardly accelerates, so only its rolling counts.
     foot = robot.model.body("left_foot").id
 
-    def holding(t, d, state={"F": 0.0}):
+    state = {"F": 0.0}
+
+    def holding(t, d):
         if t < 1.0:
             state["F"] = 8.0 * t
         else:  # hold the toes' roll rate at 0.2 rad/s

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.correct.curves import (RAMP_S, CurveForm, OffsetCurves, basis, choose_form, gait_cycle, limit_speed,
-                                ramp)
+from sim.correct.curves import RAMP_S, CurveForm, OffsetCurves, basis, choose_form, gait_cycle, limit_speed, ramp
 from sim.counterbalance.shaping import motion_trajectory
 from sim.environment import Push
 from sim.motion import read_motion

@@ -13,15 +13,14 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
-from sim.motion import PlayItem, motion_to_bytes, read_motion
-
 from app.errors import NotFound
-from sim.spec import RunSpec
 from app.jobs import JobManager, JobRequest
 from app.main import create_app
 from app.storage import Storage
 from app.worker import FRAME_HZ
-from tests.test_api_support import read_events, LONG, SHORT, TEMPLATES, TERMINAL, wait_for, wait_job, wait_running
+from sim.motion import PlayItem, motion_to_bytes, read_motion
+from sim.spec import RunSpec
+from tests.test_api_support import LONG, SHORT, TEMPLATES, TERMINAL, read_events, wait_for, wait_job, wait_running
 
 
 @pytest.fixture(scope="module")

@@ -143,7 +143,7 @@ def test_simple_never_overshoots_segment_ends(via):
 
 def test_coefficients_only_for_simple(via):
     with pytest.raises(ValueError, match="simple"):
-        Trajectory(*via, "akima").coefficients
+        _ = Trajectory(*via, "akima").coefficients
 
 
 # ---------------------------------------------------------------- monotone vs overshoot

@@ -10,11 +10,10 @@ from dataclasses import dataclass
 import pytest
 
 import sim.runner
-from sim.engine.rollout import CHUNK_STEPS
-from sim.runner import Diverged, Summary
-
 from app import kinds
 from app.worker import FRAME_HZ, FrameEmitter, JobCancelled, Reporter, execute
+from sim.engine.rollout import CHUNK_STEPS
+from sim.runner import Diverged, Summary
 from tests.test_api_support import SHORT, SUMMARY_KEYS
 
 
@@ -146,8 +145,9 @@ def test_a_regular_job_sends_frames_of_the_live_state(tmp_path):
     # the same run made directly: a frame of step s holds the state after the step (the trace's
     # row s + 1, which it logs before stepping) and the balance measures of row s
     import numpy as np
-    from sim.motion import parse_motion
+
     from sim.environment import Environment
+    from sim.motion import parse_motion
     from sim.runner import RunConfig, run
     trace = run(parse_motion(SHORT), RunConfig(Environment(wind=(0.5, 0.0, 0.0)))).trace
     for f in frames[:-1]:

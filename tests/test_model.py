@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim.joints import JOINTS, JOINT_NAMES
+from sim.joints import JOINT_NAMES, JOINTS
 from sim.models import build_qrio
 from sim.robot import Robot, initial_pose
 

@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
-from sim.motion import Motion, PlayItem, Sequence, parse_motion, read_motion
 from sim.environment import Environment
+from sim.motion import Motion, Sequence, parse_motion, read_motion
 from sim.record import COLUMNS, Row
 from sim.runner import RunConfig, count_episodes, run
-from tests.test_api_support import hold_motion
-
-from tests.test_api_support import SUMMARY_KEYS  # noqa: E402  (one list of the summary keys)
+from tests.test_api_support import (
+    SUMMARY_KEYS,  # noqa: E402  (one list of the summary keys)
+    hold_motion,
+)
 
 
 def test_standing_5_s_no_fall_no_drift_zmp_under_com(motions_dir):

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from sim.counterbalance import CorrectionConfig
-from sim.environment import Environment
-
 from app.errors import InvalidInput, NotFound, QueueFull
 from app.jobs import JobManager
 from app.session import Session, updated
 from app.storage import Storage
+from sim.counterbalance import CorrectionConfig
+from sim.environment import Environment
 from tests.test_api_support import SHORT
 
 

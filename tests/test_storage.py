@@ -11,13 +11,12 @@ import time
 
 import pytest
 
-from sim.errors import MotionError
-from sim.motion import Motion, Sequence, motion_to_bytes, parse_motion
-
 from app.errors import Conflict, InvalidInput, NotFound, PreconditionFailed, TooLarge, WorkspaceBusy
 from app.history import History
 from app.preconditions import check_preconditions, etag_of
 from app.storage import Storage, atomic_write, check_file_name, check_name
+from sim.errors import MotionError
+from sim.motion import Motion, Sequence, motion_to_bytes, parse_motion
 from tests.test_api_support import ROOT, SHORT, TEMPLATES
 
 

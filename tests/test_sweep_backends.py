@@ -50,11 +50,9 @@ def test_ray_gives_the_local_results_and_reports_failures(tmp_path, ray_backend)
 
 # -- cells end with what runs them -------------------------------------------------------------------
 
-import os  # noqa: E402
 import signal  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from tests.test_api_support import wait_for  # noqa: E402

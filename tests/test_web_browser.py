@@ -46,14 +46,33 @@ busy one (CI beside other jobs, or this suite beside a CPU-bound process) a tab 
 SLOW_MS = SLOW_S * 1000
 
 
-def _wait(predicate, timeout: float, what: str, every: float = 0.2):
+def _wait(predicate, timeout: float, what: str, every: float = 0.2, why=None):
+    """``predicate()``'s first true value, asked every ``every`` s for up to ``timeout`` s; on
+    a timeout, an AssertionError naming ``what`` and, given ``why``, what ``why()`` says of the
+    state it was in."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()
         if value:
             return value
         time.sleep(every)
-    raise AssertionError(f"timed out waiting for {what}")
+    raise AssertionError(f"timed out waiting for {what}" + (f": {why()}" if why else ""))
+
+
+_LINES_JS = """words => [...document.querySelectorAll('p')].map(e => e.textContent)
+  .filter(t => words.some(w => t.includes(w))).slice(0, 12)"""
+
+
+def _tab_state(http, tabs, job_id: int) -> str:
+    """What the server and each tab say, for a failed wait on a job's frames in ``tabs``."""
+    job = http.get(f"/api/jobs/{job_id}").json()
+    lines = [f"job {job_id} {job.get('state')} progress {job.get('progress')}",
+             f"frame {http.get(f'/api/jobs/{job_id}/frame').status_code}"]
+    for i, tab in enumerate(tabs, 1):
+        lines.append(f"tab {i}: seen {tab.evaluate('window.__seen')!r}, hidden "
+                     f"{tab.evaluate('document.hidden')}, lines "
+                     f"{tab.evaluate(_LINES_JS, ['live', 'job', 'error', 'control', 'Watching'])}")
+    return "; ".join(lines)
 
 
 @pytest.fixture()
@@ -248,7 +267,8 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             # while it runs, the view shows the frames it streams, in every open tab
             seen = _wait(lambda: [t.evaluate("window.__seen") for t in (page, other)]
                          if all(t.evaluate("window.__seen") for t in (page, other)) else None,
-                         SLOW_S, "live frames in both tabs")
+                         SLOW_S, "live frames in both tabs",
+                         why=lambda: _tab_state(http, (page, other), job["id"]))
             assert all(line.startswith(f"live: job {job['id']}, run ") for line in seen), seen
             live = http.get(f"/api/jobs/{job['id']}/frame")
             done = _job_end(http, job["id"], SLOW_S)
@@ -477,7 +497,7 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
                 if t < 9:  # the push acts at its time ...
                     note.first.wait_for(timeout=SLOW_MS)
                 else:  # ... and not after it
-                    _wait(lambda: note.count() == 0, SLOW_S, "the push to stop acting")
+                    _wait(lambda note=note: note.count() == 0, SLOW_S, "the push to stop acting")
                 shots[t] = _steady_shot(page, box)
                 _tick(page, "Ghost")  # off: the view changes where the ghost was (it is drawn)
                 off = _steady_shot(page, box, unlike=shots[t], pixels=200)

@@ -3,7 +3,6 @@ session's environment (checked there), the list and the replay's timeline show t
 
 from __future__ import annotations
 
-
 from tests.test_web_view import USER
 from web.push_panel import NEW, push_label, timeline_marks
 

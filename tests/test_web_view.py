@@ -11,8 +11,7 @@ import pytest
 
 from sim.motion import read_motion
 from sim.runner import RunConfig, run
-from sim.trace_io import write_trace_csv
-from sim.trace_io import read_trace
+from sim.trace_io import read_trace, write_trace_csv
 from web.controls import Tabs
 from web.view import Replay
 

@@ -8,7 +8,7 @@ import pytest
 
 from sim.joints import JOINT_INDEX
 from sim.robot import initial_pose
-from sim.zmp import GroundFrame, MultibodyZmp, center_of_mass, foot_contacts, ground_wrench, zmp, zmp_from_wrench
+from sim.zmp import GroundFrame, MultibodyZmp, center_of_mass, foot_contacts, zmp, zmp_from_wrench
 
 G = 9.81
 

@@ -17,13 +17,13 @@ from collections.abc import Hashable, Iterator
 from typing import Any
 
 from app import kinds
+from app.errors import AppError
 from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
 from sim.counterbalance.config import CORRECTORS
 from sim.environment import WIND_MODES, Environment
+from sim.errors import MotionError
 from sim.interpolate import METHODS
 from sim.robots import ROBOT_NAMES, robot_spec
-from app.errors import AppError
-from sim.errors import MotionError
 from web.editor import ViaPointEditor
 from web.motion_files import FORMATS, motion_download, store_upload
 from web.push_panel import PushControls, timeline_marks

@@ -111,7 +111,7 @@ class Listener:
                 while not self._stop.is_set():
                     try:
                         msg = await asyncio.wait_for(conn.recv(), 0.2)
-                    except asyncio.TimeoutError:
+                    except TimeoutError:
                         continue
                     self.counts.append(scene_frames(msg))
 

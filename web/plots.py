@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.robots import robot_spec
 from sim.motion import Motion
+from sim.robots import robot_spec
 
 PLOT_DT = 0.01
 """Sampling period of the time charts [s]: 10 ms keeps a 12 s walk at ~1200 points a series."""

@@ -2,22 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Coroutine
 from typing import Annotated, Any
 
-import math
-
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.exceptions import RequestValidationError
-from starlette.exceptions import HTTPException as StarletteHTTPException
 from fastapi.routing import APIRoute
 from pydantic import BaseModel
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from sim.errors import MotionError
-
-from app.errors import (AppError, Conflict, InvalidInput, NotFound, PreconditionFailed, QueueFull,
-                        TooLarge)
+from app.errors import AppError, Conflict, InvalidInput, NotFound, PreconditionFailed, QueueFull, TooLarge
 from app.session import Session
+from sim.errors import MotionError
 
 STATUS: tuple[tuple[type[Exception], int], ...] = (
     (NotFound, 404),

@@ -217,7 +217,7 @@ async def frames(job_id: JobId, session: SessionDep, request: Request) -> Stream
                     last_sent = time.monotonic()
                 try:
                     await asyncio.wait_for(wake.wait(), timeout=FRAME_IDLE_S)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     pass
                 if await request.is_disconnected():
                     return

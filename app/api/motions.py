@@ -12,13 +12,12 @@ from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
 from app.api.deps import SessionDep, router
-from sim.interpolate import METHODS
-from sim.robots import ROBOT_NAMES
-
 from app.api.schemas import Deleted, MotionData, errors
 from app.errors import InvalidInput
 from app.motion_json import motion_from_data, motion_to_data
 from app.storage import NAME_PATTERN, NAME_REGEX, StoredMotion, check_name
+from sim.interpolate import METHODS
+from sim.robots import ROBOT_NAMES
 
 api = router(prefix="/api/motions", tags=["motions"])
 LOG = logging.getLogger("counterbalance.api")

@@ -12,12 +12,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
+from app.storage import ACTIVE_STATES, TERMINAL_STATES
 from sim.counterbalance import CorrectionConfig
 from sim.record import Column
 from sim.runner import Summary
 from sim.trace_io import LIVE
-
-from app.storage import ACTIVE_STATES, TERMINAL_STATES
 
 # -- errors --------------------------------------------------------------------------------------
 

@@ -11,15 +11,13 @@ from typing import Any
 from fastapi import Request, Response
 from pydantic import BaseModel, Field, field_validator
 
-from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
-
-from sim.robots import ROBOT_NAMES, robot_spec
-
-from app.storage import NAME_REGEX
 from app.api.deps import SessionDep, given_fields, router
 from app.api.schemas import STRICT as _STRICT
 from app.api.schemas import Environment, RobotState, SessionState, Settings, SettingsBody, errors
 from app.errors import InvalidInput, NotFound
+from app.storage import NAME_REGEX
+from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
+from sim.robots import ROBOT_NAMES, robot_spec
 
 api = router(prefix="/api", tags=["session"])
 

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from sim.counterbalance import CounterbalanceResult, counterbalance
-from sim.counterbalance.config import CORRECTORS
 from sim.correct.optimize import Generation, OptimizeResult, optimize
 from sim.correct.runners import BatchRunner, LocalRunner
+from sim.counterbalance import CounterbalanceResult, counterbalance
+from sim.counterbalance.config import CORRECTORS
 from sim.motion import Motion
 from sim.spec import RunSpec
 

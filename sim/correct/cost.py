@@ -55,7 +55,7 @@ class Score:
         return {"summary": self.summary.to_dict(), "excursion": self.excursion}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Score":
+    def from_dict(cls, d: dict) -> Score:
         return cls(Summary(**d["summary"]), float(d["excursion"]))
 
 

@@ -216,7 +216,7 @@ class OffsetCurves:
         values[:, self.columns] = self.values(x)
         return Trajectory(self.traj.times, values, method=self.traj.method)
 
-    def extend(self, x: np.ndarray, joints: Sequence[str]) -> tuple["OffsetCurves", np.ndarray]:
+    def extend(self, x: np.ndarray, joints: Sequence[str]) -> tuple[OffsetCurves, np.ndarray]:
         """Curves over ``joints`` (a superset) and ``x`` with zero blocks for the new joints."""
         new = OffsetCurves(self.traj, joints, self.form, self.knots, self.robot)
         carried = self.carry(x, new)
@@ -224,7 +224,7 @@ class OffsetCurves:
             raise ValueError(f"joints {list(joints)} do not hold every joint of {list(self.joints)}")
         return new, carried
 
-    def carry(self, x: np.ndarray, other: "OffsetCurves") -> np.ndarray | None:
+    def carry(self, x: np.ndarray, other: OffsetCurves) -> np.ndarray | None:
         """``x`` as parameters of ``other`` (same form and knots): each joint's block where
         ``other`` has the joint, zeros for its other joints; None if ``x`` moves a joint that
         ``other`` does not have (then no parameters of ``other`` make the same motion)."""

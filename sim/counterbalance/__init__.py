@@ -8,8 +8,7 @@ measurements behind them are in docs/results.md.
 
 import importlib
 
-from sim.counterbalance.config import (INVERSES, JACOBIAN_MODES, LEANS, LEGS, MAX_ITERATIONS,
-                                       CorrectionConfig)
+from sim.counterbalance.config import INVERSES, JACOBIAN_MODES, LEANS, LEGS, MAX_ITERATIONS, CorrectionConfig
 
 # The loop, observer and shaping (MuJoCo, the engines) load on first use: the settings alone are
 # what the command line's help and a run specification need.

@@ -10,8 +10,8 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from sim.counterbalance.config import CorrectionConfig
-from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
 from sim.engine.rollout import STATE
+from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
 from sim.motors import Servo
 from sim.robot import Robot
 from sim.sensors import CONTACT_SLOTS, SensorLayout, has_balance_sensors

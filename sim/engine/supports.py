@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from sim.engine.geometry import lowest_first, hull, margin, on_line
+from sim.engine.geometry import hull, lowest_first, margin, on_line
 from sim.record import MAX_POINTS, Trace
 
 EDGE_STEPS = 5

@@ -14,7 +14,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-
 GAIT_INTERPS = ("simple", "linear")
 """The interpolations a generated walk may be written for."""
 

@@ -78,18 +78,18 @@ Modules (everything public is re-exported here; import from ``sim.motion``):
 from sim.motion.errors import MotionError
 from sim.motion.model import JointPose, JointValues, Keyframes, Motion, PlayItem, Sequence, Span
 from sim.motion.validation import MAX_DURATION_S, MAX_PLAYED_POINTS, TIME_TYPES, validate
+from sim.motion.webots import (
+    parse_webots_motion,
+    read_webots_motion,
+    webots_motion_bytes,
+    write_webots_motion,
+)
 from sim.motion.xml_io import (
     MAX_FILE_BYTES,
     motion_to_bytes,
     parse_motion,
     read_motion,
     write_motion,
-)
-from sim.motion.webots import (
-    parse_webots_motion,
-    read_webots_motion,
-    webots_motion_bytes,
-    write_webots_motion,
 )
 
 __all__ = [

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.motion.errors import _error, _quote, _unknown_joint
+from sim.robots import DEFAULT_ROBOT, robot_spec
 
 
 class _ByJoint(Mapping[str, Any]):
@@ -310,7 +310,7 @@ class Motion:
         exactly, for any initial pose ``q0``.
         """
         t_end = 0.0
-        for _seq, _r, _t0, t_end in self._timeline():
+        for _seq, _r, _t0, t_end in self._timeline():  # noqa: B007  (the last one's end)
             pass
         return t_end
 

@@ -6,9 +6,9 @@ import math
 import re
 from collections.abc import Mapping
 
-from sim.robots import RobotSpec, robot_spec
 from sim.motion.errors import _error, _quote, _unknown_joint
 from sim.motion.model import Motion, PlayItem, Sequence, _interval_times, _known_ids
+from sim.robots import RobotSpec, robot_spec
 
 MAX_PLAYED_POINTS = 200_000
 """Largest number of via points a motion may play, repeats included. This bounds the memory that

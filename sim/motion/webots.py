@@ -95,8 +95,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from sim.files import atomic_write
 from sim.errors import ExportTooLarge
+from sim.files import atomic_write
 from sim.motion.errors import _error, _quote
 from sim.motion.model import Motion, Sequence
 from sim.motion.validation import MAX_DURATION_S

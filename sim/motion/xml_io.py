@@ -15,7 +15,6 @@ from typing import Any
 from lxml import etree
 
 from sim.files import atomic_write
-from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, RobotSpec, robot_spec
 from sim.motion.errors import _at_line, _error, _quote, _unknown_joint
 from sim.motion.model import Motion, PlayItem, Sequence, _interval_times
 from sim.motion.validation import (
@@ -27,6 +26,7 @@ from sim.motion.validation import (
     _check_start_joint,
     _check_times,
 )
+from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, RobotSpec, robot_spec
 
 MAX_FILE_BYTES = 2_000_000
 """Largest motion input accepted [bytes], checked before any parsing."""
