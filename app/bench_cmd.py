@@ -33,9 +33,10 @@ Measured in one process (the experiments in two worker processes), as ratios whe
   and ``GET /api/jobs`` (a history of 100 jobs) for 30 s, beside the events and frames clients
   (``p50_ms``, ``p99_ms``, ``max_ms``, ``errors``, ``served_share`` of the 500 requests a second
   offered, ``p99_ms_by_route``, ``frames_per_s``). Target: p99 <= 100 ms, >= 95 % served.
+- ``robot``: the robot all of it ran on (``--robot``, QRIO by default).
 
-``--quick`` shortens everything (a 2-step walk, one iteration, fewer frames and requests) for the
-test that checks every key is printed; its figures are not the benchmark's.
+``--quick`` shortens everything (a 2-step walk, one iteration, fewer frames and requests): a
+smoke run whose figures are not the benchmark's. ``measure`` times, ``figures`` assembles.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -237,8 +238,62 @@ def _api_view_load(quick: bool) -> dict:
                                 "frames_per_s")}
 
 
-def measure(quick: bool = False, robot_name: str | None = None) -> dict:
-    """All the figures of the module docstring, on ``robot_name``'s walk (QRIO if None)."""
+@dataclass(frozen=True)
+class Timings:
+    """What ``measure`` timed, before it is turned into figures (``figures``).
+
+    Wall times in seconds; ``steps`` the physics steps of one raw stepping (settling included).
+    """
+
+    robot: str
+    steps: int
+    raw_s: float
+    """Raw stepping of the walk's targets on the project's model (fastest of 2-3)."""
+    bare_s: float
+    """The same on the model less its sensors."""
+    regular_s: float
+    """A regular run of the walk (fastest of 3)."""
+    learning_s: dict[str, float]
+    """A learning run, per way of obtaining J ("analytic", "rollout")."""
+    batch_speedup: float
+    batch_steps_per_s: float
+    memory_mb: dict[str, float]
+    """Peak Python-tracked memory of a run ("walk", "long_60s") [MB]."""
+    exp1_s: float
+    all_experiments_s: float
+    optimize: dict[str, float]
+    """``_optimize``'s figures, as they come."""
+    view_fps: float
+    api_p99_ms: float
+    api_load: dict
+    api_view_load: dict
+
+
+def figures(t: Timings) -> dict:
+    """The benchmark's figures (the module docstring's keys, in its order) from ``t``: rates and
+    ratios rounded for printing."""
+    return {
+        "mj_step_per_s": round(t.steps / t.raw_s),
+        "mj_step_bare_per_s": round(t.steps / t.bare_s),
+        "regular_ratio": round(t.regular_s / t.raw_s, 2),
+        "regular_ratio_bare": round(t.regular_s / t.bare_s, 2),
+        "learning_ratio": {k: round(v / t.raw_s, 2) for k, v in t.learning_s.items()},
+        "batch_speedup": round(t.batch_speedup, 2),
+        "batch_steps_per_s": round(t.batch_steps_per_s),
+        "run_memory_mb": {k: round(v, 1) for k, v in t.memory_mb.items()},
+        "exp1_wall_s": round(t.exp1_s, 2),
+        "all_experiments_wall_s": round(t.all_experiments_s, 2),
+        **t.optimize,
+        "view_fps": round(t.view_fps, 1),
+        "api_p99_ms": round(t.api_p99_ms, 2),
+        "api_load": t.api_load,
+        "api_view_load": t.api_view_load,
+        "robot": t.robot,
+    }
+
+
+def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
+    """Time everything of the module docstring, on ``robot_name``'s walk (QRIO if None)."""
     from sim.counterbalance import CorrectionConfig, learn
     from sim.robot import Robot
     from sim.robots import robot_spec
@@ -259,17 +314,16 @@ def measure(quick: bool = False, robot_name: str | None = None) -> dict:
         t0 = time.perf_counter()
         run(motion, config, robot=robot)
         regular.append(time.perf_counter() - t0)
-    regular = min(regular)
     learning = {}
     for source in ("analytic", "rollout"):
         t0 = time.perf_counter()
         learn(motion, config, CorrectionConfig(joints=learn_joints, jacobian=f"table-{source}"))
-        learning[source] = round((time.perf_counter() - t0) / raw, 2)
+        learning[source] = time.perf_counter() - t0
     speedup, batch_rate = _batch(motion, quick)
     from sim.motion import parse_motion
 
     stand = parse_motion(_hold_xml(1.0 if quick else 60.0), source="stand", robot=desc.name)
-    memory = {"walk": round(_peak_mb(motion), 1), "long_60s": round(_peak_mb(stand), 1)}
+    memory = {"walk": _peak_mb(motion), "long_60s": _peak_mb(stand)}
     iterations = 1 if quick else 5
     names = ("exp1", "exp2", "exp3", "exp4")
     exp1 = _experiment(("exp1", iterations, desc.name))
@@ -277,25 +331,12 @@ def measure(quick: bool = False, robot_name: str | None = None) -> dict:
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_experiment, [(n, iterations, desc.name) for n in names]))
     all_wall = time.perf_counter() - t0
-    optimized = _optimize(quick, desc.name)
-    return {
-        "mj_step_per_s": round((len(q) + settle) / raw),
-        "mj_step_bare_per_s": round((len(q) + settle) / bare),
-        "regular_ratio": round(regular / raw, 2),
-        "regular_ratio_bare": round(regular / bare, 2),
-        "learning_ratio": learning,
-        "batch_speedup": round(speedup, 2),
-        "batch_steps_per_s": round(batch_rate),
-        "run_memory_mb": memory,
-        "exp1_wall_s": round(exp1, 2),
-        "all_experiments_wall_s": round(all_wall, 2),
-        **optimized,
-        "view_fps": round(_view_fps(60 if quick else 600), 1),
-        "api_p99_ms": round(_api_p99(20 if quick else 200), 2),
-        "api_load": _api_load(quick),
-        "api_view_load": _api_view_load(quick),
-        "robot": desc.name,
-    }
+    return Timings(
+        robot=desc.name, steps=len(q) + settle, raw_s=raw, bare_s=bare, regular_s=min(regular),
+        learning_s=learning, batch_speedup=speedup, batch_steps_per_s=batch_rate, memory_mb=memory,
+        exp1_s=exp1, all_experiments_s=all_wall, optimize=_optimize(quick, desc.name),
+        view_fps=_view_fps(60 if quick else 600), api_p99_ms=_api_p99(20 if quick else 200),
+        api_load=_api_load(quick), api_view_load=_api_view_load(quick))
 
 
 def _hold_xml(seconds: float) -> str:
@@ -308,10 +349,10 @@ def _hold_xml(seconds: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    figures = measure(quick=args.quick, robot_name=args.robot)
+    out = figures(measure(quick=args.quick, robot_name=args.robot))
     if args.json:
-        print(dumps(figures, indent=2))
+        print(dumps(out, indent=2))
     else:
-        for key, value in figures.items():
+        for key, value in out.items():
             print(f"{key:<24} {value}")
     return 0
