@@ -38,7 +38,9 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -51,6 +53,9 @@ from sim.zmp import Contacts, GroundFrame, MultibodyZmp, foot_contacts, ground_w
 NAN2 = (math.nan, math.nan)
 ALPHA_WINDOW = 5  # [steps] the support foot's angular acceleration is averaged over this many
 __all__ = ["ALPHA_WINDOW", "EDGE_STEPS", "BalanceConfig", "BalanceMeter", "held_flat_point", "spin_inertia"]
+
+_Sums = tuple[list[float], list[float], list[float], list[float]]
+"""The link sums of Eq. 2.13 (force, moment, simplified, CoM) as float lists."""
 
 # The per-step contact buffer's valid-slot rows, by contact count.
 _VALID = tuple(tuple(s < k for s in range(MAX_POINTS)) for k in range(MAX_POINTS + 1))
@@ -135,7 +140,7 @@ class BalanceMeter:
         self._centre, self._yaw = np.zeros((1, 2, 2)), np.zeros((1, 2))
         self._anchor = np.zeros(1, dtype=np.int64)
         self._data = None
-        self._trace = None
+        self._trace: Trace | None = None
 
     def _bind(self, data: mujoco.MjData) -> None:
         """Cache flat views of ``data``'s fixed-size arrays (see MultibodyZmp._bind)."""
@@ -148,7 +153,8 @@ class BalanceMeter:
         self._soles_xmat = data.geom_xmat[rows]
         self._sole_row = (0, 1) if self.sole_geoms[0] == lo else (1, 0)
         self._feet_cvel = [data.cvel[b] for b in self.foot_bodies]
-        self._omega = deque(maxlen=ALPHA_WINDOW + 1)  # (time, (w_left, w_right)) of recent steps
+        # (time, (w_left, w_right)) of recent steps
+        self._omega: deque[tuple[float, tuple[list[float], list[float]]]] = deque(maxlen=ALPHA_WINDOW + 1)
         self._stage.edge_run = 0  # consecutive steps on an edge
 
     def _bind_trace(self, trace: Trace) -> None:
@@ -211,11 +217,11 @@ class BalanceMeter:
             moment, force = ground_wrench(state)
             simple, _ = ground_wrench(state, rotational=False)
             com = (state.mass @ state.pos) / self.zmp_model.total_mass
-            sums = force.tolist(), moment.tolist(), simple.tolist(), com.tolist()
+            sums: _Sums = force.tolist(), moment.tolist(), simple.tolist(), com.tolist()
         else:
             sums = self.zmp_model.wrench_sums(data)
             if not self._level:
-                sums = tuple(self._to_ground(v) for v in sums)
+                sums = cast(_Sums, tuple(self._to_ground(v) for v in sums))
         self._finish(i, data, *sums, external, flat_from_load)
 
     def _to_ground(self, v: list[float]) -> list[float]:
@@ -285,6 +291,7 @@ class BalanceMeter:
             efc = data.efc_force.tolist()
             pair_foot = self._pair_foot
             foot_rows = self._foot_rows
+            rows: Iterable[int]
             if foot_rows is None:
                 rows = [self._efc_rows[dim] for dim in con.dim.tolist()]
             else:  # -1: the contact's rows are its foot's, see _efc_rows
@@ -294,7 +301,7 @@ class BalanceMeter:
                 k = pair_foot[g1][g2]
                 if k < 0 or adr < 0:
                     continue
-                n = sum(efc[adr:adr + (foot_rows[k] if r < 0 else r)])
+                n = sum(efc[adr:adr + (foot_rows[k] if r < 0 else r)])  # type: ignore[index]  # r < 0: foot_rows set
                 xy += (x, y)
                 normals.append(n)
                 force[k] += n
@@ -338,6 +345,7 @@ class BalanceMeter:
         is tipping, so this reads the contacts again with the per-field numpy reader."""
         con = self.contacts(data)
         pivot = con.cop(con.foot == anchor)  # the anchor foot's centre of pressure
+        assert pivot is not None  # the anchor foot carries more than foot_load_n (SupportStage)
         c = np.array((pivot[0], pivot[1], 0.0))
         rot = self.frame.rotation
         centre = data.geom_xpos[self.sole_geoms[anchor]] @ rot

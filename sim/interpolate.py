@@ -323,6 +323,7 @@ class Trajectory:
 
     def _eval_linear(self, x: np.ndarray, der: int) -> np.ndarray:
         """Webots' rule (the module docstring) at times ``x`` (k,) [s]; (k, n)."""
+        assert self._linear is not None  # called only for method "linear", which sets it
         ok, hold, end, slope = self._linear
         t, q = self._t, self._q
         m = len(t)

@@ -29,7 +29,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from sim.checks import SpecError
 from sim.counterbalance import CorrectionConfig
@@ -246,6 +246,10 @@ def outcome(regular: Summary, actual: Summary) -> str:
     return "unchanged"
 
 
+@overload
+def summary_of(d: None) -> None: ...
+@overload
+def summary_of(d: Mapping[str, Any]) -> Summary: ...
 def summary_of(d: Mapping[str, Any] | None) -> Summary | None:
     """A Summary from its ``to_dict()`` (None stays None; unknown keys are ignored)."""
     if d is None:

@@ -147,14 +147,14 @@ Progress = Callable[[float, int], None]
 """``progress(fraction, episodes)``: share of the run's steps done and FZMP episodes so far."""
 
 
-def run(motion: Motion, config: RunConfig | None = None, *, controller: Controller | None = None,
+def run(motion: Motion | None, config: RunConfig | None = None, *, controller: Controller | None = None,
         robot: Robot | None = None, targets: tuple[np.ndarray, np.ndarray] | None = None,
         monitor: Monitor | None = None, progress: Progress | None = None,
         engine: str = "auto", snapshots: Iterable[int] = ()) -> RunResult:
     """Play ``motion`` on the robot and record every step.
 
     Args:
-        motion: The motion to play.
+        motion: The motion to play (None: play ``targets`` on ``robot``, both given).
         config: Environment and run settings (None: the defaults, with the interpolation the
             motion records, else ``simple``).
         controller: Optional hook that changes the commanded pose step by step (closed loop:
@@ -175,7 +175,10 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
     robot = _robot_for(motion, config, robot)
     model = robot.model
     dt = float(model.opt.timestep)
-    t, q_t = targets if targets is not None else motion_targets(motion, config, dt)
+    if targets is None:
+        assert motion is not None, "a run without a motion plays the given targets"
+        targets = motion_targets(motion, config, dt)
+    t, q_t = targets
     servo = servo_of(robot, q_t[0], dt)
     flat = flat_schedule(model, q_t, robot.qpos_index, robot.sole_sites)
     data = mujoco.MjData(model)
@@ -205,10 +208,12 @@ def run(motion: Motion, config: RunConfig | None = None, *, controller: Controll
                      states=played.states)
 
 
-def _robot_for(motion: Motion, config: RunConfig, robot: Robot | None) -> Robot:
+def _robot_for(motion: Motion | None, config: RunConfig, robot: Robot | None) -> Robot:
     """The robot a run plays ``motion`` on: ``robot`` (checked against the motion and the
     slope), else loaded."""
-    robot = robot or Robot.load(config.slope, motion.robot)
+    if robot is None:
+        assert motion is not None, "a run without a motion is given its robot"
+        robot = Robot.load(config.slope, motion.robot)
     if motion is not None and robot.name != motion.robot:
         raise ValueError(f"the motion is for robot {motion.robot}, the loaded robot is {robot.name}")
     if abs(robot.frame.slope - config.slope) > 1e-12:

@@ -31,7 +31,7 @@ def flat_schedule(model: mujoco.MjModel, targets: np.ndarray, qpos_index: np.nda
     Returns:
         (steps, 2) bool: whether the left and right foot should be flat at each step.
     """
-    steps = targets.shape[0]
+    steps: int = targets.shape[0]
     data = mujoco.MjData(model)
     rows = np.arange(0, steps, max(1, int(stride)))
     flat = np.ones((len(rows), 2), dtype=bool)

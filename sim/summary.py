@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -140,14 +141,14 @@ def summarize(trace: Trace, fell: bool, dt: float, robot: Robot | None = None,
     if settle_fell:
         notes["outcome"] = ("the robot fell while holding the start pose for the settle before the motion; "
                             "the motion never started")
-    speed = {}
+    speed: dict[str, Any] = {}  # the peak_speed_* fields
     if robot is not None and steps:
         peak = speed_peak(trace.t, trace.q_target, robot.spec.joint_names, robot.spec.motor_array("max_velocity"))
         speed = dict(peak_speed_rad_s=peak.speed_rad_s, peak_speed_joint=peak.joint, peak_speed_t_s=peak.t_s,
                      over_speed_joints=peak.over_joints)
     flagged = int(np.count_nonzero(trace.flag))
     events, edge_time = edge_events(trace.edge, dt)
-    gait = {}
+    gait: dict[str, Any] = {}  # the gait figures' fields
     if robot is not None:
         fig = gait_figures(robot.model, trace, robot.qpos_index, robot.sole_sites, robot.frame.rotation, dt,
                            feet=feet)

@@ -18,13 +18,16 @@ import threading
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 
 from sim import files
 from sim.record import BY_NAME, COLUMNS, JOINTS, Column, Polygons, Row, Trace
 from sim.robots import robot_spec
+
+Columns: TypeAlias = Mapping[str, Sequence[Any] | np.ndarray]
+"""A read trace: cell -> its values, lists (:func:`read_trace`) or arrays (:func:`read_arrays`)."""
 
 INT_COLUMNS = frozenset(name for c in COLUMNS if c.dtype is bool for name in c.cell_names())
 """Cells written as integers (0/1)."""
@@ -229,7 +232,7 @@ def read_trace(path: str | os.PathLike[str]) -> dict[str, list]:
     return {name: json_column(name, values) for name, values in read_arrays(Path(path)).items()}
 
 
-def column_array(columns: Mapping[str, Sequence], name: str, joints: tuple[str, ...] = ()) -> np.ndarray | None:
+def column_array(columns: Columns, name: str, joints: tuple[str, ...] = ()) -> np.ndarray | None:
     """Column ``name`` of a read trace (cell -> values, as :func:`read_arrays` or
     :func:`read_trace` give them) as an (n, k) float array (n,) for a number; nan for a missing
     value; None if the trace lacks one of its cells (``joints``: the robot's joint names, for
@@ -248,7 +251,7 @@ def column_array(columns: Mapping[str, Sequence], name: str, joints: tuple[str, 
     return out if c.shape else out[:, 0]
 
 
-def values_at(columns: Mapping[str, Sequence], i: int) -> dict[str, Any]:
+def values_at(columns: Columns, i: int) -> dict[str, Any]:
     """Step ``i`` of a read trace (cell -> values, as :func:`read_arrays` or :func:`read_trace`
     give them) as column values, as a ``sim.record.Row`` reads them (floats, bools, tuples), for
     the columns whose cells it has (not the polygons, whose file cells are only an extent, nor
@@ -262,6 +265,7 @@ def values_at(columns: Mapping[str, Sequence], i: int) -> dict[str, Any]:
         names = c.cell_names()
         if c.polygon or c.parts == JOINTS or not names or any(n not in columns for n in names):
             continue
+        vals: tuple[bool, ...] | tuple[float, ...]
         if c.dtype is bool:
             vals = tuple(bool(columns[n][i]) for n in names)
         else:

@@ -16,6 +16,7 @@ file replays the actual run exactly), ``trajectory``, ``corrections``, ``joints`
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TypeAlias
 
 from sim.correct.optimize import Generation, OptimizeResult, optimize
 from sim.correct.runners import BatchRunner, LocalRunner
@@ -24,7 +25,7 @@ from sim.counterbalance.config import CORRECTORS
 from sim.motion import Motion
 from sim.spec import RunSpec
 
-CorrectionResult = CounterbalanceResult | OptimizeResult
+CorrectionResult: TypeAlias = CounterbalanceResult | OptimizeResult
 
 __all__ = ["CORRECTORS", "BatchRunner", "CorrectionResult", "Generation", "LocalRunner", "OptimizeResult",
            "correct", "method_of"]

@@ -85,6 +85,7 @@ class CurveForm:
     def describe(self) -> str:
         if self.kind == "phase":
             c = self.cycle
+            assert c is not None  # a phase form has its cycle (choose_form)
             return f"phase: periodic over the {c.period:g} s cycle {'+'.join(c.seqs)} from {c.start:g} s"
         a, b = self.window
         return f"time: {'local to' if self.local else 'over'} {a:g}..{b:g} s"
@@ -126,6 +127,7 @@ def _shapes(t: np.ndarray, form: CurveForm, knots: int) -> np.ndarray:
     eye = np.eye(knots)
     if form.kind == "phase":
         c = form.cycle
+        assert c is not None  # a phase form has its cycle (choose_form)
         u = np.mod((t - c.start) / c.period, 1.0)
         x = np.arange(knots + 1) / knots
         for k in range(knots):

@@ -31,6 +31,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -198,12 +199,13 @@ def ranked_joints(motion: Motion, config: RunConfig, settings: CorrectionConfig,
 def candidate_groups(ranked, robot: str, have, count: int) -> list[tuple[str, ...]]:
     """The first ``count`` groups of ``ranked`` joints: each with its twin (unless it has one
     in ``have``), in rank order, none twice."""
-    out, seen = [], set(have)
+    out: list[tuple[str, ...]] = []
+    seen = set(have)
     for name in ranked:
         if name in seen:
             continue
         other = twin(name, robot)
-        group = (name, other) if other and other not in seen else (name,)
+        group: tuple[str, ...] = (name, other) if other and other not in seen else (name,)
         out.append(group)
         seen.update(group)
         if len(out) >= count:
@@ -260,6 +262,7 @@ class _Search:
         of the environment that costs most. Keeps the best."""
         made = [self.candidate(curves, x) for x in xs]
         items = [(m, c) for m, _, _ in made for c in self.configs]
+        assert self.cost is not None  # set (optimize) before the first batch
         scores = self.runner.scores(items)
         self.used += len(items)
         out = []
@@ -313,9 +316,10 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
     search = _Search(motion, config, settings, runs)
     budget = settings.budget
     generations: list[Generation] = []
-    found = dict(warm=None, steps={}, probe={}, added=())
+    found: dict[str, Any] = dict(warm=None, steps={}, probe={}, added=())
 
     def tell() -> None:
+        assert search.best is not None  # the regular run's, from before the first batch
         progress(min(1.0, search.used / budget), iteration=len(generations),
                  fzmp_count=search.best.summary.fzmp_episodes)
 
@@ -333,6 +337,7 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
 
     def finish(stop: str) -> OptimizeResult:
         best = search.best
+        assert best is not None  # the regular run's at least
         x, cv, m = best.x, best.curves, best.motion
         if m is motion:  # nothing beat the regular run: no correction (the motion as its file plays)
             x = np.zeros(cv.size)
@@ -429,7 +434,7 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
         before = search.best
         best = probe(trial, [n for g in groups for n in g], CANDIDATE_LEANS)
         new: list[str] = []
-        for group in sorted(best, key=best.get):
+        for group in sorted(best, key=best.__getitem__):
             if len(new) + len(group) <= settings.add_joints or not new:
                 new.extend(group[:settings.add_joints - len(new)] if len(group) > settings.add_joints else group)
             if len(new) >= settings.add_joints:
@@ -440,6 +445,7 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
                 found["steps"].pop(name, None)
         found["added"] = tuple(found["added"]) + tuple(new)
         wider, _ = cv.extend(np.zeros(cv.size), cv.joints + tuple(new))
+        assert search.best is not None  # the regular run's at least
         if search.best.curves is trial:  # a probe is the best: on the joints kept, if it can be
             x = trial.carry(search.best.x, wider)
             search.best = before if x is None else _Best(search.best.cost, x, wider, search.best.motion,
@@ -456,7 +462,9 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
     restart, popsize, stop = 0, settings.population, "budget"
     while True:
         best = search.best
+        assert best is not None  # the regular run's at least
         x0 = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
+        assert x0 is not None  # curves only widen: the best's joints are all among them
         lam = min(MAX_POPULATION, popsize or int(4 + 3 * math.log(curves.size)))
         stds = np.repeat([found["steps"][n] for n in curves.joints], curves.knots + 1)
         es = cma.CMAEvolutionStrategy(np.clip(x0, -BOUND, BOUND), 1.0, {
@@ -513,12 +521,13 @@ def _least(model: CostModel, counts: float) -> float:
 def probe_groups(names, robot: str) -> list[tuple[tuple[str, ...], tuple[tuple[float, ...], ...]]]:
     """The probe's groups of ``names``: a joint alone (lean it + and -), or a joint with its twin
     (lean both the same way, and opposite ways)."""
-    out, seen = [], set()
+    out: list[tuple[tuple[str, ...], tuple[tuple[float, ...], ...]]] = []
+    seen: set[str] = set()
     for name in names:
         if name in seen:
             continue
         other = twin(name, robot)
-        if other in names and other not in seen:
+        if other is not None and other in names and other not in seen:
             out.append(((name, other), ((1.0, 1.0), (1.0, -1.0))))
             seen.update((name, other))
         else:

@@ -190,6 +190,7 @@ class JacobianSource:
     def _cops(self, sd: np.ndarray) -> np.ndarray:
         """(..., 2) the CoP of the foot contacts in recorded sensor rows (..., nsensordata)."""
         lay = self.layout
+        assert lay is not None  # the states are a rollout-engine run's, which needs the balance sensors
         shape = sd.shape[:-1]
         flat = sd.reshape(-1, sd.shape[-1])
         num = np.zeros((len(flat), 2))
@@ -207,6 +208,7 @@ class JacobianSource:
 
     def _mean_cop(self, step: int, data: mujoco.MjData, joint: int | None) -> np.ndarray:
         m, d = self.model, self.scratch
+        assert d is not None  # made for the source "rollout", the only one that rolls out
         mujoco.mj_copyData(d, m, data)
         acc = np.zeros(2)
         count = 0
@@ -293,6 +295,7 @@ class Observer:
                min(record.foot_force) > BOTH_LOADED_N, online)
         self._rows.append(row)
         if self.live:
+            assert online is not None or self.table is not None  # table modes are given the table (loop)
             j = online if online is not None else self.table.lookup(q)
             raw = _dq(j, row, self, self.alpha)
             self.pending = np.clip(raw, -self.cfg.max_step, self.cfg.max_step)
@@ -322,7 +325,8 @@ class Observer:
         qpos[n] = result.end_qpos
         source = self.source
         if jacobians is not None:
-            self.source = lambda step, record, data: jacobians[step]
+            # the replay's J in place of the source's (restored below): the same call, not a JacobianSource
+            self.source = lambda step, record, data: jacobians[step]  # type: ignore[assignment]
         try:
             self._replay_steps(self.replay_steps(result), qpos, tr, d)
         finally:
@@ -380,7 +384,10 @@ class Observer:
             return np.array(self._live_dq).reshape(-1, k)
         out = np.zeros((len(self._rows), k))
         for i, row in enumerate(self._rows):
-            j = row[6] if row[6] is not None else table.lookup(row[1])
+            j = row[6]
+            if j is None:  # a table mode: J from the table
+                assert table is not None, "a table mode's corrections need its table"
+                j = table.lookup(row[1])
             out[i] = _dq(j, row, self, alpha)
         return out
 

@@ -76,6 +76,8 @@ def play(config, robot: Robot, monitor, progress, t: np.ndarray, q_t: np.ndarray
     if end is not None and run.n:
         end(run.n - 1, float(t[run.n - 1]), trace.row(run.n - 1), scratch)
     n = run.n
+    # set by the first block: sim.runner.run reads q_t[0] before, so there is a step and a block
+    assert run.end_qpos is not None
     return Played(trace=finish(trace, n, run.qpos, robot.qpos_index), fell=run.fell, settle_fell=settle_fell,
                   end_qpos=run.end_qpos.copy(), foot_load_n=meter.foot_load_n, engine="rollout",
                   feet=run.feet[:n], states={k: v for k, v in states.items() if k < n})
@@ -94,7 +96,8 @@ class _Blocks:
         steps = len(trace)
         self.qpos = np.zeros((steps, model.nq))
         self.feet = np.zeros((steps, 2, 3))
-        self.n, self.fell, self.end_qpos = 0, False, None
+        self.n, self.fell = 0, False
+        self.end_qpos: np.ndarray | None = None
 
     def block(self, part: Chunk) -> bool:
         """Measure one block and keep its steps up to a fall; whether the robot fell in it."""

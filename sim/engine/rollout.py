@@ -11,7 +11,7 @@ checked for that and for non-finite numbers, raising :class:`sim.errors.Diverged
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import mujoco
@@ -60,7 +60,7 @@ def state_of(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
 
 
 def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
-           xfrc: np.ndarray | None = None, chunk: int = CHUNK_STEPS,
+           xfrc: Callable[[int, int], np.ndarray] | None = None, chunk: int = CHUNK_STEPS,
            scratch: mujoco.MjData | None = None, times: np.ndarray | None = None,
            stops: Iterable[int] = ()) -> Iterator[Chunk]:
     """Step ``model`` from ``data``'s state with the controls ``ctrl``, one chunk at a time.

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -83,7 +84,7 @@ class _Loop:
         the air's wrench, each push at its body's centre of mass (as xfrc_applied acts)."""
         rot = self.rot
         if self.has_wind:
-            out = ((trunk, self.wind_g),)
+            out: tuple[tuple[Any, ...], ...] = ((trunk, self.wind_g),)
         elif self.aero:
             out = _fluid_wrench(self.fluid, self.root_pos, self.root_mat, rot)
         else:

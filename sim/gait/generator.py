@@ -60,9 +60,9 @@ def _rest_geometry(robot: Robot, q0: np.ndarray) -> tuple[float, float, float]:
 
 def make_walk(params: GaitParams, robot: str | None = None) -> Walk:
     """Generate the walk of ``params`` for ``robot`` (QRIO if None; deterministic)."""
-    robot = Robot.load(0.0, robot)
-    q0 = robot.spec.pose()
-    sole_x, com_x0, com_z0 = _rest_geometry(robot, q0)
+    loaded = Robot.load(0.0, robot)
+    q0 = loaded.spec.pose()
+    sole_x, com_x0, com_z0 = _rest_geometry(loaded, q0)
     plan = plan_walk(params)
     shift = np.array([sole_x, 0.0, 0.0])
     left, right = plan.left + shift, plan.right + shift
@@ -76,8 +76,9 @@ def make_walk(params: GaitParams, robot: str | None = None) -> Walk:
     else:
         com_xy = static_com(zref, params.dt)
     com = np.column_stack((com_xy, _com_height(plan, com_z0, z_c)))
-    ik = solve_plan(robot, q0, left, right, com, torso=params.torso, max_step=max_step(robot.spec, params.dt, params.interp))
-    motion = _to_motion(plan, ik.q, params, robot.spec.joint_names, robot.name)
+    ik = solve_plan(loaded, q0, left, right, com, torso=params.torso,
+                    max_step=max_step(loaded.spec, params.dt, params.interp))
+    motion = _to_motion(plan, ik.q, params, loaded.spec.joint_names, loaded.name)
     return Walk(motion=motion, plan=plan, com=com, q=ik.q, ik_error=ik.max_error)
 
 

@@ -101,7 +101,7 @@ class WholeBodyIk:
         self.posture.set_target(self.config.q.copy())
         self.pelvis.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
         self.trunk.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.identity(), np.zeros(3)))
-        self.limits = [mink.ConfigurationLimit(model)]
+        self.limits: list[mink.Limit] = [mink.ConfigurationLimit(model)]
         self.step_limit = None
         if max_step is not None:
             self.step_limit = StepLimit(model, robot.dof_index, robot.qpos_index, max_step)

@@ -54,6 +54,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -104,11 +105,11 @@ class Inertial:
     """Mass [kg], centre of mass [m] and inertia about it (Ixx Iyy Izz Ixy Ixz Iyz) [kg m^2]."""
 
     mass: float
-    com: tuple[float, float, float]
-    inertia: tuple[float, float, float, float, float, float]
+    com: tuple[float, ...]  # (3,)
+    inertia: tuple[float, ...]  # (6,)
 
 
-def _diag(values) -> tuple[float, float, float, float, float, float]:
+def _diag(values) -> tuple[float, ...]:
     return (*values, 0.0, 0.0, 0.0)
 
 
@@ -134,7 +135,7 @@ def _matrix(i6) -> np.ndarray:
 def combine(parts: Sequence[Inertial]) -> Inertial:
     """One rigid body of ``parts`` (all in the same frame): the parallel-axis theorem."""
     mass = sum(p.mass for p in parts)
-    com = sum(p.mass * np.array(p.com) for p in parts) / mass
+    com = cast(np.ndarray, sum(p.mass * np.array(p.com) for p in parts)) / mass  # sum: 0 + the arrays
     total = np.zeros((3, 3))
     for p in parts:
         d = np.array(p.com) - com

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -110,7 +110,7 @@ class Sequence:
     id: str
     comment: str
     times: tuple[float, ...]
-    values: Mapping[str, tuple[float, ...]]
+    values: Mapping[str, tuple[float | None, ...]]
     time_type: str = "explicit"
     intervals: tuple[float, ...] | None = None
 
@@ -126,15 +126,15 @@ class Sequence:
 
     @classmethod
     def explicit(
-        cls, id: str, times: Iterable[float], values: Mapping[str, Iterable[float]],
+        cls, id: str, times: Iterable[float], values: Mapping[str, Iterable[float | None]],
         comment: str = "",
     ) -> Sequence:
         """SEQ with an explicit TIME_DEF: ``times`` [s] from the SEQ start, shape (k,)."""
-        return cls(id, comment, tuple(times), values, "explicit", None)
+        return cls(id, comment, tuple(times), JointValues(values), "explicit", None)
 
     @classmethod
     def interval(
-        cls, id: str, intervals: Iterable[float], values: Mapping[str, Iterable[float]],
+        cls, id: str, intervals: Iterable[float], values: Mapping[str, Iterable[float | None]],
         comment: str = "",
     ) -> Sequence:
         """SEQ with an interval TIME_DEF: one period d [s] or k durations [s]."""
@@ -222,6 +222,7 @@ class Keyframes:
     @property
     def uncommanded(self) -> bool:
         """Whether any via point has a ``*``."""
+        assert self.commanded is not None  # __post_init__ sets it (all True when None on input)
         return not bool(self.commanded.all())
 
     def trajectory(self, method: str = "simple", **kwargs: Any):
@@ -260,7 +261,7 @@ class Motion:
     sequences: tuple[Sequence, ...]
     play: tuple[PlayItem, ...] | None = None
     source: str = field(default="<motion>", compare=False, repr=False)
-    start_pose: Mapping[str, float] | None = field(default=None, kw_only=True)
+    start_pose: Mapping[str, float | None] | None = field(default=None, kw_only=True)
     robot: str = field(default=DEFAULT_ROBOT, kw_only=True)
     interp: str | None = field(default=None, kw_only=True)
 
@@ -496,10 +497,13 @@ def _seq_arrays(seq: Sequence) -> tuple[np.ndarray, np.ndarray | None]:
     return block, star
 
 
+_V = TypeVar("_V", float, float | None)
+
+
 def _replaced(
-    items: tuple[float, ...], index: int, new: object, what: str, source: str, seq: str,
+    items: tuple[_V, ...], index: int, new: object, what: str, source: str, seq: str,
     joint: str | None,
-) -> tuple[float, ...]:
+) -> tuple[_V | float, ...]:
     """``items`` with ``items[index]`` set to ``float(new)``, or a MotionError if not a number."""
     try:
         number = float(new)  # type: ignore[arg-type]

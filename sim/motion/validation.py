@@ -72,7 +72,7 @@ def _check_define(joints: tuple[str, ...], robot: RobotSpec, source: str) -> Non
 
 
 def _check_start_pose(
-    pose: Mapping[str, float] | None, define: frozenset[str], robot: RobotSpec,
+    pose: Mapping[str, float | None] | None, define: frozenset[str], robot: RobotSpec,
     source: str,
 ) -> None:
     """START_POSE (if any): each joint DEFINEd, with a finite value within its limits."""
@@ -165,7 +165,7 @@ def _check_intervals(seq: Sequence, source: str) -> None:
 
 
 def _check_joint_values(
-    seq_id: str, name: str, values: tuple[float, ...], k: int, define: frozenset[str],
+    seq_id: str, name: str, values: tuple[float | None, ...], k: int, define: frozenset[str],
     robot: RobotSpec, source: str,
 ) -> None:
     """One JOINT of a SEQ: DEFINEd, k values, each finite and within the robot's limits

@@ -92,6 +92,7 @@ import math
 import os
 import re
 from collections.abc import Mapping
+from collections.abc import Sequence as Seq
 
 import numpy as np
 
@@ -401,7 +402,7 @@ def _merge_duplicates(
 
 def _motion(
     poses: list[tuple[int, int, list[float | None]]], joints: list[str], spec: RobotSpec,
-    source: str, merged: list[str] = (),
+    source: str, merged: Seq[str] = (),
 ) -> Motion:
     """Poses -> Motion: the first pose is the START_POSE (held from t = 0 if it is later, as
     Webots holds it), the later ones (and a later first one) one SEQ; ``*`` is kept."""
@@ -501,6 +502,7 @@ def webots_motion_bytes(motion: Motion, *, interp: str | None = None,
     ms = _whole_milliseconds(motion, keyframes.times.tolist())
     columns = [spec.index[j] for j in joints]
     if method == "linear":
+        assert keyframes.commanded is not None  # Keyframes.__post_init__ sets it
         q, commanded = keyframes.q[:, columns], keyframes.commanded[:, columns]
     else:
         ms, q = _sampled(keyframes.trajectory(method), ms, tolerance)

@@ -10,7 +10,7 @@ import os
 import re
 import stat
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, Literal, overload
 
 from lxml import etree
 
@@ -198,9 +198,17 @@ def _uint(text: str) -> int | None:
         return None
 
 
+@overload
+def _parse_floats(
+    text: str, what: str, source: str, line: int | None, *, star: Literal[False] = ..., **where: Any,
+) -> tuple[float, ...]: ...
+@overload
+def _parse_floats(
+    text: str, what: str, source: str, line: int | None, *, star: Literal[True], **where: Any,
+) -> tuple[float | None, ...]: ...
 def _parse_floats(
     text: str, what: str, source: str, line: int | None, *, star: bool = False, **where: Any,
-) -> tuple[float, ...]:
+) -> tuple[float | None, ...]:
     """Whitespace-separated decimal numbers (and, with ``star``, ``*`` tokens, read as None: not
     commanded). Non-numeric and non-finite tokens are errors."""
     out: list[float | None] = []
@@ -284,14 +292,14 @@ def _read_define(el: etree._Element, robot: RobotSpec, source: str) -> dict[int,
 
 def _read_start_pose(
     el: etree._Element, numbers: dict[int, str], robot: RobotSpec, source: str,
-) -> dict[str, float]:
+) -> dict[str, float | None]:
     """START_POSE -> {joint name: value [rad]}, in file order, each JOINT checked with its line.
 
     A JOINT id may be a DEFINE name or number; each joint appears at most once, with one value.
     """
     _attrs(el, (), (), source, part="START_POSE")
     define = frozenset(numbers.values())
-    pose: dict[str, float] = {}
+    pose: dict[str, float | None] = {}
     lines: dict[str, int | None] = {}
     for joint_el in _children(el, ("JOINT",), source, part="START_POSE"):
         line = joint_el.sourceline
@@ -336,7 +344,7 @@ def _read_seq(el: etree._Element, numbers: dict[int, str], robot: RobotSpec, ids
     seq_id, comment = attrs["id"], attrs.get("comment", "")
     with _at_line(el.sourceline):
         _check_seq_header(seq_id, comment, ids, source)
-    joints: dict[str, tuple[float, ...]] = {}
+    joints: dict[str, tuple[float | None, ...]] = {}
     lines: dict[str, int | None] = {}
     time_el: etree._Element | None = None
     for child in _children(el, ("JOINT", "TIME_DEF"), source, seq=seq_id):
@@ -368,7 +376,7 @@ def _read_seq(el: etree._Element, numbers: dict[int, str], robot: RobotSpec, ids
 
 def _build_sequence(
     seq_id: str, comment: str, time_type: str, numbers: tuple[float, ...],
-    joints: dict[str, tuple[float, ...]],
+    joints: dict[str, tuple[float | None, ...]],
 ) -> Sequence:
     """Resolve TIME_DEF numbers to times. For one interval value, the first JOINT gives k."""
     if time_type == "explicit":
@@ -379,7 +387,7 @@ def _build_sequence(
 
 def _read_joint(
     el: etree._Element, numbers: dict[int, str], robot: RobotSpec, seq_id: str, source: str,
-) -> tuple[str, tuple[float, ...]]:
+) -> tuple[str, tuple[float | None, ...]]:
     """One JOINT -> (joint name, values [rad]). The id may be a DEFINE name or number."""
     attrs = _attrs(el, ("id",), (), source, seq=seq_id)
     name = _resolve_joint_id(attrs["id"].strip(), numbers, robot, seq_id, source, el.sourceline)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,7 @@ class RobotSpec:
     trunk: str = "body"
     base: str = "waist"
     roles: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
-    gait: Mapping[str, object] = field(default_factory=dict)
+    gait: Mapping[str, Any] = field(default_factory=dict)
     webots_motors: Mapping[str, str] = field(default_factory=dict)
     walk_files: str = ""
     motors: Mapping[str, Motor] = field(default_factory=dict)
