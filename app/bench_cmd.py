@@ -254,12 +254,12 @@ def measure(quick: bool = False, robot_name: str | None = None) -> dict:
     _, q = motion_targets(motion, config, dt)
     raw = min(_raw_seconds(robot, q, settle) for _ in range(2 if quick else 3))
     bare = min(_bare_raw_seconds(q, settle, robot_name) for _ in range(2 if quick else 3))
-    regular = []
+    regular_s = []
     for _ in range(3):
         t0 = time.perf_counter()
         run(motion, config, robot=robot)
-        regular.append(time.perf_counter() - t0)
-    regular = min(regular)
+        regular_s.append(time.perf_counter() - t0)
+    regular = min(regular_s)
     learning = {}
     for source in ("analytic", "rollout"):
         t0 = time.perf_counter()

@@ -328,7 +328,7 @@ def case_trace(http: httpx.Client, ctx: dict) -> dict:
 
 
 def case_small(http: httpx.Client, ctx: dict) -> dict:
-    out = {}
+    out: dict = {}
     xml = repeated_motion_xml(500, 20)  # 1.1 MB as a .motion (every motor): under the limit
     big = repeated_motion_xml(500, 200)
     r = http.put("/api/motions/exported/xml", content=big)
@@ -390,6 +390,7 @@ def main(argv: list[str] | None = None) -> int:
         ctx.update(proc=proc, pid=proc.pid, workspace=workspace.name, case="start", log=[])
 
         def read_log() -> None:  # each line of the server's log, with the case it came during
+            assert proc.stderr is not None  # a pipe (Popen above)
             for line in proc.stderr:
                 if line.strip():
                     ctx["log"].append(f"[{ctx['case']}] {line.rstrip()}")
@@ -408,16 +409,16 @@ def main(argv: list[str] | None = None) -> int:
                 results[name] = globals()[f"case_{name}"](http, ctx)
     finally:
         ctx["health"].close()
-        proc = ctx.get("proc")
-        if proc is not None:
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGTERM)
-                proc.wait(60)
+        server = ctx.get("proc")  # the Popen above, if it started one
+        if server is not None:
+            if server.poll() is None:
+                server.send_signal(signal.SIGTERM)
+                server.wait(60)
             reader.join(10)
             lines = ctx["log"]
             results["server_log"] = {"lines": len(lines), "tracebacks": sum("Traceback" in x for x in lines),
                                      "first_lines": lines[:8]}
-            proc.stderr.close()
+            server.stderr.close()
         if workspace is not None:
             workspace.cleanup()
     print(json.dumps(results, indent=1))

@@ -10,6 +10,7 @@ import math
 import signal
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from app import bench_cmd, convert_cmd, experiment_cmd, gait_cmd, retention, robustness_cmd, suggest_cmd, sweep_cmd
 from app.jsonsafe import dumps
@@ -29,7 +30,7 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, not argparse's usage block
+    def error(self, message: str) -> NoReturn:  # one line, not argparse's usage block
         raise UsageError(message)
 
 

@@ -120,6 +120,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         raise usage_error("--push goes with --motion (a preset plays its own environment)")
     else:
         table = presets(args.robot)
+        names: tuple[str, ...]
         if args.name == "all":
             names = CHAPTER5
         elif args.name in table:

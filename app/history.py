@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import builtins
 import json
 import sqlite3
 import threading
@@ -68,6 +69,7 @@ class History:
                 "INSERT INTO jobs (kind, motion, preset, request, state, created) "
                 "VALUES (?, ?, ?, ?, 'queued', ?)",
                 (kind, motion, preset, dumps(request), time.time()))
+            assert cur.lastrowid is not None  # set by the INSERT
             return int(cur.lastrowid)
 
     def update(self, job_id: int, **fields: Any) -> None:
@@ -96,20 +98,21 @@ class History:
                                     "LIMIT ? OFFSET ?", (int(limit), int(offset))).fetchall()
         return [_row(r) for r in rows]
 
-    def ids(self, *, limit: int = 100, offset: int = 0) -> list[int]:
+    # builtins.list in the annotations below: in the class, ``list`` is the method above
+    def ids(self, *, limit: int = 100, offset: int = 0) -> builtins.list[int]:
         """The ids of :meth:`list`'s rows, newest first (nothing else read)."""
         with self._lock:
             rows = self._db.execute("SELECT id FROM jobs ORDER BY id DESC LIMIT ? OFFSET ?",
                                     (int(limit), int(offset))).fetchall()
         return [int(r[0]) for r in rows]
 
-    def ids_and_states(self) -> list[tuple[int, str, str, float | None]]:
+    def ids_and_states(self) -> builtins.list[tuple[int, str, str, float | None]]:
         """(id, kind, state, finished) of every job, oldest first."""
         with self._lock:
             rows = self._db.execute("SELECT id, kind, state, finished FROM jobs ORDER BY id").fetchall()
         return [(int(r[0]), r[1], r[2], r[3]) for r in rows]
 
-    def get_many(self, ids: list[int]) -> list[dict[str, Any]]:
+    def get_many(self, ids: builtins.list[int]) -> builtins.list[dict[str, Any]]:
         """The rows of ``ids`` that exist (in no particular order)."""
         out: list[dict[str, Any]] = []
         for start in range(0, len(ids), 500):  # SQLite's host-parameter limit

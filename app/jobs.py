@@ -21,6 +21,7 @@ is kept in memory while the job runs and written when it ends.
 
 from __future__ import annotations
 
+import builtins
 import logging
 import os
 import shutil
@@ -167,7 +168,7 @@ class JobManager:
         self._running: Job | None = None
         self._cond = threading.Condition()
         self._closing = False
-        self._frame_listeners: dict[int, set[Callable[[], None]]] = {}
+        self._frame_listeners: dict[int, set[Callable[[], object]]] = {}
         self._thread: threading.Thread | None = None
         self.worker_restarts = 0
         self._revision = 0  # bumped by every change a listing shows (a job's version, a new job)
@@ -248,7 +249,7 @@ class JobManager:
         self.get(job_id)  # NotFound for an unknown id
         return None
 
-    def listen_frames(self, job_id: int, callback: Callable[[], None]) -> Callable[[], None]:
+    def listen_frames(self, job_id: int, callback: Callable[[], object]) -> Callable[[], None]:
         """Call ``callback()`` (from the dispatcher thread; it must be quick and must not block)
         after each new frame of job ``job_id`` and when the job ends. Returns the function that
         stops it."""
@@ -381,7 +382,8 @@ class JobManager:
         except OSError as exc:  # a full or failing disk must not stop the jobs
             LOG.warning("retention: %s", exc)
 
-    def _files_removed(self, job_id: int, left: list[str]) -> None:
+    # builtins.list: in the class, ``list`` is the method (JobManager.list)
+    def _files_removed(self, job_id: int, left: builtins.list[str]) -> None:
         with self._cond:
             job = self._jobs.get(job_id)
             if job is not None:
@@ -474,7 +476,7 @@ class JobManager:
                 return True
             return False
 
-    def _promote(self, job: Job, names: list[str]) -> None:
+    def _promote(self, job: Job, names: builtins.list[str]) -> None:
         """Move a finished job's files from its staging folder into its folder."""
         folder = self.storage.job_dir(job.id)
         staging = folder / STAGING

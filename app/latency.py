@@ -87,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--no-view", "--api-port",
                                  str(port), "--workspace", workspace], cwd=ROOT,
                                 stdout=subprocess.PIPE, text=True)
+        assert proc.stdout is not None  # a pipe (Popen above)
         try:
             if not proc.stdout.readline():
                 return 1

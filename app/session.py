@@ -224,11 +224,11 @@ class Session:
                 raise InvalidInput(f"motion: an experiment job plays its preset's motion "
                                    f"({PRESETS[preset].motion}); leave motion out", field="motion")
             chosen = PRESETS[preset]
-            base = chosen.spec(self._settings)
-            spec = _spec(motion=base.motion, preset=preset, robot=self._robot,
-                         environment=check_pushes(updated(base.environment, environment, "environment"),
+            preset_spec = chosen.spec(self._settings)
+            spec = _spec(motion=preset_spec.motion, preset=preset, robot=self._robot,
+                         environment=check_pushes(updated(preset_spec.environment, environment, "environment"),
                                                   self._robot),
-                         settings=updated(base.settings, settings, "settings"))
+                         settings=updated(preset_spec.settings, settings, "settings"))
             return spec, chosen.motion_path.read_bytes()
         if preset is not None:
             raise InvalidInput(f"preset: only experiment jobs take a preset, not {kind} jobs",

@@ -248,7 +248,7 @@ class Storage:
             except MotionError as exc:
                 # the file exists but cannot be served: its ETag still names it, so that a
                 # client can overwrite or delete it with If-Match (``app.api.deps`` sends it)
-                exc.etag = _file_etag(path)
+                exc.etag = _file_etag(path)  # type: ignore[attr-defined]  # a dynamic attribute deps reads
                 raise
             return StoredMotion(name, origin, has_template, motion, raw, etag_of(raw))
         raise NotFound(f"motion {name!r} not found")

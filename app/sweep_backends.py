@@ -89,7 +89,7 @@ def serve(target: str) -> None:
             return
         key, args = msg
         try:
-            reply = (key, _call(target, args), None)
+            reply: tuple[Any, Any, str | None] = (key, _call(target, args), None)
         except Exception as exc:  # reported as the cell's failure, the worker goes on
             last = traceback.format_exception_only(type(exc), exc)[-1].strip()
             reply = (key, None, last)
@@ -116,6 +116,7 @@ class _Worker:
         self.task: Task | None = None
 
     def fileno(self) -> int:
+        assert self.proc.stdout is not None  # a pipe (Popen above)
         return self.proc.stdout.fileno()
 
     def stop(self) -> None:
@@ -129,6 +130,7 @@ class _Worker:
             except (OSError, ValueError):
                 pass
         for stream in (self.proc.stdin, self.proc.stdout):
+            assert stream is not None  # pipes (Popen above)
             try:
                 stream.close()
             except (OSError, ValueError):

@@ -26,6 +26,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from app.jsonsafe import dumps
 from sim import sweep as sw
@@ -169,9 +170,10 @@ def _gait(text, usage_error) -> dict:
     from sim.gait.plan import GaitParams
 
     pairs = text if isinstance(text, dict) else dict(
-        (kv.split("=", 1) if "=" in kv else (kv, "")) for kv in str(text).split(",") if kv.strip())
+        (kv.split("=", 1) if "=" in kv else (kv, ""))  # type: ignore[misc]  # a [key, value] list
+        for kv in str(text).split(",") if kv.strip())
     fields = asdict(GaitParams())
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in pairs.items():
         k = k.strip()
         if k not in fields:

@@ -15,7 +15,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app import kinds
 from app.api.deps import SessionDep, given_fields, router
-from app.api.schemas import Frame, Job, TraceColumns, errors, event_stream
+from app.api.schemas import LEFT_OUT, Frame, Job, TraceColumns, errors, event_stream
 from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
 from app.jsonsafe import finite
@@ -73,10 +73,10 @@ class JobBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
     kind: str = Field(description=f"one of {', '.join(kinds.KINDS)}",
                       json_schema_extra={"enum": list(kinds.KINDS)})
-    motion: str = Field(None, description="motion name; the session's motion if omitted (an "
+    motion: str = Field(LEFT_OUT, description="motion name; the session's motion if omitted (an "
                         "experiment plays its preset's: leave it out)",
                         json_schema_extra={"pattern": NAME_REGEX})
-    preset: str = Field(None, description="experiment preset (experiment jobs only)",
+    preset: str = Field(LEFT_OUT, description="experiment preset (experiment jobs only)",
                         json_schema_extra={"enum": list(kinds.presets())})
     environment: EnvironmentBody | None = Field(None, description="overrides for this job only")
     settings: SettingsBody | None = Field(None, description="overrides for this job only")

@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
 from app.api.deps import SessionDep, router
-from app.api.schemas import Deleted, MotionData, errors
+from app.api.schemas import LEFT_OUT, Deleted, MotionData, errors
 from app.errors import InvalidInput
 from app.motion_json import motion_from_data, motion_to_data
 from app.storage import NAME_PATTERN, NAME_REGEX, StoredMotion, check_name
@@ -72,8 +72,8 @@ class MotionBody(BaseModel):
 
 class PointBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
-    value: float = Field(None, description="new joint value [rad] (left out: kept)")
-    time: float = Field(None, description="new via-point time from the SEQ start [s] (left out: kept)")
+    value: float = Field(LEFT_OUT, description="new joint value [rad] (left out: kept)")
+    time: float = Field(LEFT_OUT, description="new via-point time from the SEQ start [s] (left out: kept)")
     uncommanded: bool = Field(False, description="make the joint's value at this via point a '*' "
                               "(not commanded there, as in Webots; not with value)")
 
@@ -204,7 +204,7 @@ def get_xml(name: Name, session: SessionDep) -> Response:
          openapi_extra={"requestBody": {"required": True,
                                         "content": {"application/xml": {"schema": {"type": "string"}}}}})
 async def put_xml(name: Name, request: Request, session: SessionDep, response: Response,
-                  if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
+                  if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any] | Response:
     check_name(name)
     raw = await _body(request, f"PUT /api/motions/{name}/xml")
     if raw is None:
@@ -246,7 +246,7 @@ async def put_webots(name: Name, request: Request, session: SessionDep, response
                      robot: Annotated[str | None, Query(description="the robot (default: the one whose "
                                                         "motor names the header uses)",
                                                         json_schema_extra={"enum": list(ROBOT_NAMES)})] = None,
-                     if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
+                     if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any] | Response:
     from sim.motion.webots import parse_webots_motion
 
     check_name(name)

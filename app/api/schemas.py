@@ -8,7 +8,7 @@ without enforcing them in pydantic, so that sim's own validation answers with it
 from __future__ import annotations
 
 from dataclasses import fields
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
@@ -60,6 +60,10 @@ def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
 _PY_TYPES = {tuple: list[str], float: float, int: int, str: str, bool: bool}
 STRICT = ConfigDict(extra="forbid", strict=True)
 """Request bodies: no unknown field, no boolean for a number."""
+LEFT_OUT: Any = None
+"""The default of a request body's field that is not nullable: None when the field is left out
+(pydantic does not validate defaults), while a null sent is refused. Typed Any for the checker:
+the field's annotation is what a client may send, not None."""
 
 
 def _settings_model(body: bool) -> type[BaseModel]:
@@ -82,8 +86,12 @@ def _settings_model(body: bool) -> type[BaseModel]:
                         **spec)
 
 
-Settings = _settings_model(body=False)
-SettingsBody = _settings_model(body=True)
+if TYPE_CHECKING:  # models made at import (create_model): to the checker, pydantic models
+    Settings: TypeAlias = BaseModel
+    SettingsBody: TypeAlias = BaseModel
+else:
+    Settings = _settings_model(body=False)
+    SettingsBody = _settings_model(body=True)
 
 
 class PushState(BaseModel):
@@ -108,7 +116,7 @@ class SessionState(BaseModel):
     robot: str = Field(description="the robot of the session's motion (see /api/robots)")
     motion: str
     environment: Environment
-    settings: Settings  # type: ignore[valid-type]
+    settings: Settings
 
 
 class JointState(BaseModel):
@@ -210,10 +218,10 @@ class Progress(BaseModel):
 
 _SUMMARY_TYPES = {"int": int, "float": float, "bool": bool, "str": str, "float | None": float | None,
                   "dict": dict[str, str]}
+_SUMMARY_FIELDS: dict[str, Any] = {f.name: (f.type if isinstance(f.type, type) else _SUMMARY_TYPES[str(f.type)], ...)
+                                   for f in fields(Summary)}
 RunSummary = create_model("RunSummary", __doc__="A run's summary (the keys of counterbalance run --json; "
-                          "a value that has none is null, with the reason in notes).",
-                          **{f.name: (f.type if isinstance(f.type, type) else _SUMMARY_TYPES[str(f.type)], ...)
-                             for f in fields(Summary)})
+                          "a value that has none is null, with the reason in notes).", **_SUMMARY_FIELDS)
 
 
 class Job(BaseModel):
@@ -232,7 +240,7 @@ class Job(BaseModel):
     error: str | None
     files: list[str]
     environment: Environment | None
-    settings: Settings | None  # type: ignore[valid-type]
+    settings: Settings | None
     created: float
     started: float | None
     finished: float | None
@@ -271,11 +279,12 @@ def _column_field(c: Column) -> tuple[Any, Any]:
     return kind, Field(description=f"{c.meaning} [{c.unit}]")
 
 
+_LIVE_FIELDS: dict[str, Any] = {c.name: _column_field(c) for c in LIVE}
 Frame = create_model(
     "Frame", __base__=_FrameHead,
     __doc__="The live state of a running job's simulation (``app.worker.FrameEmitter``): the step's row "
             "of the record, ground frame, non-finite values null.",
-    **{c.name: _column_field(c) for c in LIVE},
+    **_LIVE_FIELDS,
     wind=(list[float | None], Field(description="the environment's wind [N] (aero: [m/s])")),
     slope=(float, Field(description="the ground's slope [rad]")))
 

@@ -12,8 +12,8 @@ from fastapi import Request, Response
 from pydantic import BaseModel, Field, field_validator
 
 from app.api.deps import SessionDep, given_fields, router
+from app.api.schemas import LEFT_OUT, Environment, RobotState, SessionState, Settings, SettingsBody, errors
 from app.api.schemas import STRICT as _STRICT
-from app.api.schemas import Environment, RobotState, SessionState, Settings, SettingsBody, errors
 from app.errors import InvalidInput, NotFound
 from app.storage import NAME_REGEX
 from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
@@ -42,15 +42,15 @@ class EnvironmentBody(BaseModel):
 
     model_config = _STRICT
     wind: list[float] = Field(
-        None, description="wind (x, y, z), world frame: a force on the trunk [N] in 'force' mode, "
+        LEFT_OUT, description="wind (x, y, z), world frame: a force on the trunk [N] in 'force' mode, "
         "the air's velocity [m/s] in 'aero' mode",
         json_schema_extra={"minItems": 3, "maxItems": 3,
                            "items": {"type": "number", "minimum": -MAX_WIND, "maximum": MAX_WIND}})
-    wind_mode: str = Field(None, description=f"one of {', '.join(WIND_MODES)}",
+    wind_mode: str = Field(LEFT_OUT, description=f"one of {', '.join(WIND_MODES)}",
                            json_schema_extra={"enum": list(WIND_MODES)})
-    slope: float = Field(None, description="ground slope [rad], downhill positive along +x",
+    slope: float = Field(LEFT_OUT, description="ground slope [rad], downhill positive along +x",
                          json_schema_extra={"minimum": -MAX_SLOPE_RAD, "maximum": MAX_SLOPE_RAD})
-    pushes: list[PushBody] = Field(None, description="scheduled pushes (replaces the list)",
+    pushes: list[PushBody] = Field(LEFT_OUT, description="scheduled pushes (replaces the list)",
                                    json_schema_extra={"maxItems": MAX_PUSHES})
 
     @field_validator("pushes", mode="before")
@@ -67,9 +67,9 @@ class SessionBody(BaseModel):
     motion is loaded; the corrected joints become its torso's if they are not its joints)."""
 
     model_config = _STRICT
-    motion: str = Field(None, description="the motion the session works on",
+    motion: str = Field(LEFT_OUT, description="the motion the session works on",
                         json_schema_extra={"pattern": NAME_REGEX})
-    robot: str = Field(None, description="switch to this robot (see /api/robots)",
+    robot: str = Field(LEFT_OUT, description="switch to this robot (see /api/robots)",
                        json_schema_extra={"enum": list(ROBOT_NAMES)})
 
 
