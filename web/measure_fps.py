@@ -104,9 +104,10 @@ class Listener:
 
         import viser
         import websockets
+        from websockets.typing import Subprotocol
 
         async def go() -> None:
-            async with websockets.connect(self.url, subprotocols=[f"viser-v{viser.__version__}"],
+            async with websockets.connect(self.url, subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
                                           max_size=None) as conn:
                 while not self._stop.is_set():
                     try:
@@ -233,6 +234,7 @@ def main() -> int:
         proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--api-port", str(api),
                                  "--view-port", str(view), "--workspace", ws], cwd=ROOT,
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        assert proc.stdout is not None  # a pipe (Popen above)
         try:
             seen = 0
             while seen < 2:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any, TypeAlias, TypeGuard
 
 import numpy as np
 
@@ -49,21 +50,25 @@ WIND_MAX_M = 0.4
 """Longest wind arrow drawn [m] (a larger force is drawn at this length)."""
 
 
+Point: TypeAlias = Sequence[float] | np.ndarray
+"""A point or vector given as numbers: a sequence or an array."""
+
+
 def _world(points_g: np.ndarray, rotation: np.ndarray | None) -> np.ndarray:
     p = np.asarray(points_g, dtype=float)
     return p if rotation is None else p @ np.asarray(rotation, dtype=float).T
 
 
-def _ground3(xy: Sequence[float], z: float = LIFT) -> np.ndarray:
+def _ground3(xy: Point, z: float = LIFT) -> np.ndarray:
     return np.array([float(xy[0]), float(xy[1]), z])
 
 
-def finite_xy(xy: Sequence[float] | None) -> bool:
+def finite_xy(xy: Point | None) -> TypeGuard[Point]:
     return xy is not None and len(xy) >= 2 and all(
         v is not None and math.isfinite(float(v)) for v in xy[:2])
 
 
-def crosshair(center_xy: Sequence[float], *, half: float = CROSS_HALF,
+def crosshair(center_xy: Point, *, half: float = CROSS_HALF,
               rotation: np.ndarray | None = None) -> np.ndarray:
     """(2, 2, 3) two segments (along x and along y of the ground) crossing at ``center_xy``."""
     c = _ground3(center_xy)
@@ -89,7 +94,7 @@ def loop_segments(loop: np.ndarray) -> np.ndarray:
     return np.stack([loop[:-1], loop[1:]], axis=1)
 
 
-def wind_arrow(origin: Sequence[float], force: Sequence[float], *,
+def wind_arrow(origin: Point, force: Point, *,
                m_per_n: float = WIND_M_PER_N, max_len: float = WIND_MAX_M) -> np.ndarray | None:
     """(2, 3) start and end of the wind arrow (world frame), or None when there is no wind.
 
@@ -221,7 +226,7 @@ def overlay_from_record(record, *, wind: Sequence[float] = (0.0, 0.0, 0.0),
                          wind=wind, trunk=trunk, zmp_simple=record.zmp_simple, rotation=rotation)
 
 
-def trace_row(columns: dict[str, list], i: int) -> dict[str, object]:
+def trace_row(columns: trace_io.Columns, i: int) -> dict[str, Any]:
     """Step ``i`` of a trace read by ``sim.trace_io.read_trace`` as column values
     (``sim.trace_io.values_at``: "zmp" (x, y), "flag", "flat" (left, right), "trunk", ...);
     ``zmp_simple`` None in a trace written before it was recorded."""

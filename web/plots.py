@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import trace_io
 from sim.motion import Motion
 from sim.robots import robot_spec
 
@@ -88,7 +89,7 @@ def _marks(label: str, color: str, size: float = 5.0) -> dict:
             "points": {"show": True, "size": size, "stroke": color, "fill": color}}
 
 
-def _column(columns: Mapping[str, list], name: str) -> np.ndarray:
+def _column(columns: trace_io.Columns, name: str) -> np.ndarray:
     values = columns[name]
     if isinstance(values, np.ndarray):
         return values.astype(float, copy=False)
@@ -103,7 +104,7 @@ def _bins(t: np.ndarray, dt: float) -> np.ndarray:
     return np.arange(0, len(t), stride)
 
 
-def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
+def zmp_chart(columns: trace_io.Columns, axis: str, title: str | None = None,
               dt: float = PLOT_DT) -> Chart:
     """Fig. 5.4 along ``axis`` ("x" or "y") from a trace's columns (``sim.trace_io.read_trace``).
 
@@ -138,7 +139,7 @@ def zmp_chart(columns: Mapping[str, list], axis: str, title: str | None = None,
     return Chart(title or f"ZMP {axis} over time ({n_ep} FZMP episodes)", tuple(data), tuple(series))
 
 
-def three_zmps_chart(columns: Mapping[str, list], axis: str, dt: float = PLOT_DT) -> tuple[Chart, Chart]:
+def three_zmps_chart(columns: trace_io.Columns, axis: str, dt: float = PLOT_DT) -> tuple[Chart, Chart]:
     """The thesis' section 2.2 argument made visible, along ``axis``: the ZMP with every term of
     Eq. 2.13, the centre of pressure of the contact forces and the simplified ZMP of Eqs.
     2.9-2.10 (no link inertia, no external force) as three lines [m], and their gaps to the CoP
@@ -166,7 +167,7 @@ def three_zmps_chart(columns: Mapping[str, list], axis: str, dt: float = PLOT_DT
     return points, gaps
 
 
-def joints_chart(regular: Mapping[str, list], corrected: Mapping[str, list],
+def joints_chart(regular: trace_io.Columns, corrected: trace_io.Columns,
                  joints: Sequence[str], dt: float = PLOT_DT) -> Chart:
     """Fig. 5.2: each joint's target [rad], regular run (dashed) vs corrected run, on the regular
     run's time grid (a corrected run that fell ends early: nan after)."""
@@ -189,7 +190,7 @@ def joints_chart(regular: Mapping[str, list], corrected: Mapping[str, list],
     return Chart("corrected joints: regular vs corrected [rad] (Fig. 5.2)", tuple(data), tuple(series))
 
 
-def adjustments_chart(columns: Mapping[str, list]) -> Chart:
+def adjustments_chart(columns: trace_io.Columns) -> Chart:
     """Fig. 5.3 from ``adjustments.csv`` (``app.result_files``): one series per iteration and
     joint; a colour per joint, the last iteration solid, the earlier ones dashed."""
     names = [c for c in columns if c != "t"]
@@ -238,7 +239,7 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
     grid = np.arange(0.0, float(keys.times[-1]) + dt / 2, dt)
     chosen: list[float] = []
     row = 1  # keyframe 0 is the initial pose
-    points = []
+    points: list[int] = []
     for span in keys.spans:
         n = motion.sequence(span.seq).n_points
         if span.seq == seq:
@@ -253,6 +254,7 @@ def curve_chart(motion: Motion, seq: str, joint: str, index: int | None = None,
     vias = np.full(len(x), np.nan)
     sel = np.full(len(x), np.nan)
     if len(rows):
+        assert keys.commanded is not None  # Keyframes.__post_init__ sets it
         at = np.searchsorted(x, marks_t)
         vias[at] = np.where(keys.commanded[rows, k], keys.q[rows, k], np.nan)  # a '*' is no mark
         for tc in chosen:
@@ -288,7 +290,7 @@ def generations_chart(generations: Sequence[Mapping], regular_cost: float | None
                  f"{last['fzmp_episodes']} FZMP episodes, fell {last['fell']})", tuple(data), tuple(series))
 
 
-def offsets_chart(columns: Mapping[str, list]) -> Chart:
+def offsets_chart(columns: trace_io.Columns) -> Chart:
     """The optimiser's offsets [rad] over time from adjustments.csv (``best_{joint}`` columns)."""
     names = [c for c in columns if c.startswith("best_")]
     if not names:

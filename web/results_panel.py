@@ -15,8 +15,9 @@ ROWS = (("FZMP episodes", "fzmp_episodes"), ("flagged steps", "fzmp_steps"), ("e
 
 def outcome_text(summary: dict[str, Any]) -> str:
     """A run's outcome in words: completed, fell, or fell in the settle (the motion never started)."""
-    return {"fell_in_settle": "fell in the settle, before the motion started",
-            "fell": "fell", "completed": "completed"}.get(summary.get("outcome"), str(summary.get("outcome", "?")))
+    words: dict[Any, str] = {"fell_in_settle": "fell in the settle, before the motion started",
+                             "fell": "fell", "completed": "completed"}
+    return words.get(summary.get("outcome"), str(summary.get("outcome", "?")))
 
 
 def speed_text(summary: dict[str, Any]) -> str:
@@ -35,6 +36,7 @@ def table(job: dict[str, Any], result: dict[str, Any] | None) -> str:
     regular = (result or {}).get("regular")
     actual = (result or {}).get("actual")
     if isinstance(regular, dict) and isinstance(actual, dict):
+        assert result is not None  # they are its
         lines = [head, "", "| | regular | actual |", "|---|---|---|"]
         lines += [f"| {label} | {_cell(regular, key)} | {_cell(actual, key)} |" for label, key in ROWS]
         its = result.get("iterations") or []

@@ -16,6 +16,7 @@ hull (the flat soles' rectangles when none is that close).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -23,6 +24,9 @@ import viser
 
 from sim.robot import Robot
 from web import overlays as ov
+
+if TYPE_CHECKING:
+    from mjviser import ViserMujocoScene
 
 CONTACT_TOL = 0.005
 """Height above the plane [m] below which a sole corner counts as a contact point."""
@@ -43,7 +47,7 @@ class RobotScene:
 
     def __init__(self, server: viser.ViserServer, slope: float = 0.0, robot: str | None = None) -> None:
         self.server = server
-        self.mj = None
+        self.mj: ViserMujocoScene | None = None
         self._load(Robot.load(slope, robot))
         self.updates = 0
         """Scene updates sent (one ``server.atomic()`` block each)."""
@@ -129,8 +133,7 @@ class RobotScene:
     def _initial(self) -> np.ndarray:
         return self.robot.spec.pose()
 
-    def pose(self, q: Sequence[float], trunk: Sequence[float] | None = None,
-             base: Sequence[float] | None = None) -> None:
+    def pose(self, q: ov.Point, trunk: ov.Point | None = None, base: ov.Point | None = None) -> None:
         """Pose the model's data (not yet shown): joints ``q`` (n,), and the waist at ``base``
         (7,: world position and quaternion) when the trace has it, else the trunk CoM at
         ``trunk`` (ground frame) with the waist upright."""
@@ -145,7 +148,7 @@ class RobotScene:
             self.data.qpos[:3] += target - self.data.xipos[self.robot.trunk]
             mujoco.mj_kinematics(self.robot.model, self.data)
 
-    def ghost_segments(self, q: Sequence[float], base: Sequence[float]) -> np.ndarray:
+    def ghost_segments(self, q: ov.Point, base: ov.Point) -> np.ndarray:
         """(k, 2, 3) the ghost's stick figure for joints ``q`` (n,) and waist ``base`` (7,),
         world frame [m]: each link's origin joined to its parent's, each sole's outline."""
         model, d = self.robot.model, self.ghost_data
@@ -176,9 +179,13 @@ class RobotScene:
         """The pushes acting now (shown with the next ``show``); empty: none."""
         self._push = self.push_arrows(pushes)
 
-    def set_ghost(self, q: Sequence[float] | None, base: Sequence[float] | None = None) -> None:
+    def set_ghost(self, q: ov.Point | None, base: ov.Point | None = None) -> None:
         """Pose the ghost (shown with the next ``show``), or hide it (``q`` None)."""
-        self._ghost = None if q is None else self.ghost_segments(q, base)
+        if q is None:
+            self._ghost = None
+        else:
+            assert base is not None, "a ghost is posed with its waist (base)"
+            self._ghost = self.ghost_segments(q, base)
 
     def contacts(self, flat: Sequence[bool] = (True, True)) -> tuple[list, list]:
         """(contact points, support polygon) of the posed data, ground frame (x, y)."""
@@ -199,6 +206,7 @@ class RobotScene:
 
     def show(self, overlay: ov.Overlay | None, trail: np.ndarray | None = None) -> None:
         """Send the posed robot and ``overlay`` to every client in one atomic update."""
+        assert self.mj is not None  # _load (__init__) made it
         with self.server.atomic():
             self.mj.update_from_mjdata(self.data)
             if overlay is not None:

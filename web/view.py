@@ -33,7 +33,7 @@ import json
 import threading
 import time
 from collections.abc import Callable, Hashable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import viser
@@ -100,18 +100,23 @@ def acting(pushes, t: float) -> list:
 class Replay:
     """A finished job's trace as arrays, for posing frames."""
 
-    def __init__(self, job: dict[str, Any], columns: dict[str, list]) -> None:
+    def __init__(self, job: dict[str, Any], columns: trace_io.Columns) -> None:
         self.robot = job.get("robot") or "qrio"
         self.job = job
         self.columns = columns
         column = trace_io.column_array
-        self.t = column(columns, "t")
-        self.q = column(columns, "q_actual", tuple(robot_spec(self.robot).joint_names))
-        if self.q is None:
+        t = column(columns, "t")
+        assert t is not None  # every trace has its times (sim.record.COLUMNS)
+        self.t = t
+        q = column(columns, "q_actual", tuple(robot_spec(self.robot).joint_names))
+        if q is None:
             raise ValueError(f"the trace has no joint angles of {self.robot}'s joints")
+        self.q = q
         self.trunk = column(columns, "trunk")
         self.base = column(columns, "base")  # None: a trace written before it was recorded
-        self.zmp = column(columns, "zmp")
+        zmp = column(columns, "zmp")
+        assert zmp is not None  # every trace has the ZMP (sim.record.COLUMNS)
+        self.zmp = zmp
         env = job.get("environment") or {}
         self.pushes = push_spans(env)
         self.wind = tuple(env.get("wind") or (0.0, 0.0, 0.0))
@@ -172,7 +177,10 @@ class View:
         self._sync_from_session(force=True)
         self.server.initial_camera.position = CAMERA_POSITION
         self.server.initial_camera.look_at = CAMERA_LOOK_AT
-        self.server.on_client_connect(lambda client: self.open_tab(client.gui, client.client_id))
+        def connect(client: viser.ClientHandle) -> None:
+            self.open_tab(client.gui, client.client_id)
+
+        self.server.on_client_connect(connect)
         self.server.on_client_disconnect(lambda client: self.close_tab(client.client_id))
         self._threads = [threading.Thread(target=self._poll_loop, name="view-poll", daemon=True),
                          threading.Thread(target=self._frame_loop, name="view-frames", daemon=True)]
@@ -208,8 +216,8 @@ class View:
             self.g_rate = gui.add_markdown("")
         with gui.add_folder("Plots"):
             tabs = gui.add_tab_group()
-            empty = ((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}))
-            opts = {"scales": plots.SCALES}
+            empty: tuple[Any, Any] = ((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}))
+            opts: dict[str, Any] = {"scales": plots.SCALES}
             with tabs.add_tab("ZMP"):
                 self.g_zmp_x = gui.add_uplot(*empty, title="ZMP x (run a job)", aspect=1.5, **opts)
                 self.g_zmp_y = gui.add_uplot(*empty, title="ZMP y (run a job)", aspect=1.5, **opts)
@@ -232,7 +240,8 @@ class View:
         assert tuple(slots) == SLOTS
         return slots
 
-    def _notify(self, title: str, body: str, event=None, color: str | None = None) -> None:
+    def _notify(self, title: str, body: str, event=None,
+                color: Literal["green", "yellow", "red"] | None = None) -> None:
         clients = [event.client] if event is not None and event.client is not None else \
             list(self.server.get_clients().values())
         for client in clients:
@@ -418,7 +427,8 @@ class View:
                 shown = job
         if shown is not None:
             p = shown["progress"]
-            self.progress.value = 100.0 * float(p.get("fraction", 0.0))
+            # (type: ignore: viser's value has a setter, defined apart from its getter: mypy misses it)
+            self.progress.value = 100.0 * float(p.get("fraction", 0.0))  # type: ignore[misc]
             self.status.content = (f"**{shown['kind']} job {shown['id']}**: {shown['state']}, "
                                    f"iteration {p.get('iteration', 0)}, FZMP {p.get('fzmp_count', 0)}")
 
@@ -428,7 +438,8 @@ class View:
         self._each_tab(lambda tab: tab.sweep.show_cells(self.sweeps.layout))
 
     def _job_ended(self, job: dict[str, Any]) -> None:
-        self.progress.value = 100.0 if job["state"] == "done" else 0.0
+        # (type: ignore: viser's value has a setter, defined apart from its getter: mypy misses it)
+        self.progress.value = 100.0 if job["state"] == "done" else 0.0  # type: ignore[misc]
         summary = job.get("summary") or {}
         if job["state"] == "done":
             body = (f"FZMP episodes {summary.get('fzmp_episodes', '?')}, on an edge "
@@ -471,7 +482,7 @@ class View:
         handle.scales = scales
         handle.data = data
 
-    def show_charts(self, job: dict[str, Any], columns: dict[str, list]) -> None:
+    def show_charts(self, job: dict[str, Any], columns: trace_io.Columns) -> None:
         """Fill the charts from a finished job: its trace and, for a correcting job, its regular
         run, adjustments and result."""
         from sim.trace_io import cached_arrays as read_arrays
