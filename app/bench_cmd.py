@@ -309,7 +309,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
     _, q = motion_targets(motion, config, dt)
     raw = min(_raw_seconds(robot, q, settle) for _ in range(2 if quick else 3))
     bare = min(_bare_raw_seconds(q, settle, robot_name) for _ in range(2 if quick else 3))
-    regular = []
+    regular: list[float] = []
     for _ in range(3):
         t0 = time.perf_counter()
         run(motion, config, robot=robot)
