@@ -63,7 +63,7 @@ _VALID = tuple(tuple(s < k for s in range(MAX_POINTS)) for k in range(MAX_POINTS
 
 @dataclass(frozen=True)
 class BalanceConfig:
-    """Settings of the FZMP flag and of the edge measure (README, "The fictitious ZMP").
+    """Settings of the FZMP flag and of the edge measure (docs/concepts/yardstick.md, "The rules").
 
     Attributes:
         tolerance: Distance [m] the FZMP must be outside the flat-sole polygon to count. It keeps

@@ -80,7 +80,7 @@ def test_on_the_flat_footed_sway_the_zmp_is_the_centre_of_pressure(runs):
     """Both soles flat on the ground all the time: the ZMP (all terms of Eqs. 2.11-2.15) and the
     centre of pressure of the normal contact forces (the trace's ``cop``) differ only by the
     moment of the friction forces, which act at contact points a fraction of a millimetre below
-    the sole plane (README). Measured on this file: 0.0004 mm median, 0.0041 mm worst (QRIO's
+    the sole plane (docs/concepts/yardstick.md). Measured on this file: 0.0004 mm median, 0.0041 mm worst (QRIO's
     sway 0.002 / 0.017 mm, its walk 0.02 / 0.12 mm). The bounds, 0.01 mm median and 0.05 mm
     worst, leave more than 10x over the measurement and stay under QRIO's walk worst."""
     _, result = runs["sway"]

@@ -69,29 +69,40 @@ def _tab_state(http, tabs, job_id: int) -> str:
     lines = [f"job {job_id} {job.get('state')} progress {job.get('progress')}",
              f"frame {http.get(f'/api/jobs/{job_id}/frame').status_code}"]
     for i, tab in enumerate(tabs, 1):
-        lines.append(f"tab {i}: seen {tab.evaluate('window.__seen')!r}, hidden "
+        lines.append(f"tab {i}: {tab.ws_received[0]} websocket messages received in all, "
+                     f"seen {tab.evaluate('window.__seen')!r}, errors shown "
+                     f"{tab.evaluate('window.__errors')!r}, hidden "
                      f"{tab.evaluate('document.hidden')}, lines "
                      f"{tab.evaluate(_LINES_JS, ['live', 'job', 'error', 'control', 'Watching'])}")
+    server_err = getattr(http, "server_err", None)
+    if server_err is not None:
+        lines.append(f"server stderr: {server_err.read_text()[-2000:]!r}")
     return "; ".join(lines)
 
 
 @pytest.fixture()
 def served(tmp_path):
     api, view = free_port(), free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "app", "serve", "--api-port", str(api), "--view-port", str(view),
-         "--workspace", str(tmp_path / "ws")],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = []
+    # the server's output goes to files, not pipes: a pipe nobody reads fills up and blocks the
+    # thread that writes next (the view's frames, say)
+    out, err = tmp_path / "server.out", tmp_path / "server.err"
+    with out.open("w") as out_fh, err.open("w") as err_fh:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app", "serve", "--api-port", str(api), "--view-port", str(view),
+             "--workspace", str(tmp_path / "ws")],
+            cwd=ROOT, stdout=out_fh, stderr=err_fh, text=True)
     try:
-        while len([x for x in lines if x.startswith("counterbalance ")]) < 2:
-            line = proc.stdout.readline()
-            assert line, proc.stderr.read()
-            lines.append(line.strip())
-        urls = [x for x in lines if x.startswith("counterbalance ")]
+        def announced() -> list[str]:
+            if proc.poll() is not None:
+                pytest.fail(f"the server ended (status {proc.returncode}): {err.read_text()}")
+            urls = [x for x in out.read_text().splitlines() if x.startswith("counterbalance ")]
+            return urls if len(urls) >= 2 else []
+
+        urls = _wait(announced, SLOW_S, "the server's two URLs", every=0.1)
         assert any(f":{view}" in x and "view" in x for x in urls), urls
         assert any(f":{api}" in x and "API" in x for x in urls), urls
         http = httpx.Client(base_url=f"http://127.0.0.1:{api}", timeout=10)
+        http.server_err = err  # for the diagnostics of a failed wait
         yield http, f"http://127.0.0.1:{view}/"
         http.close()
     finally:
@@ -131,7 +142,10 @@ _SEEN_JS = """prefix => { window.__seen = null;
                        if (p && !window.__seen) window.__seen = p.textContent; };
   window.__observer = new MutationObserver(look);  // kept: an observer nobody holds may be collected
   window.__observer.observe(document.body, {subtree: true, childList: true, characterData: true});
-  window.__poll = setInterval(look, 50); look(); }"""
+  window.__errors = window.__errors || [];
+  const errors = () => { for (const p of document.querySelectorAll('p')) {
+    const t = p.textContent; if (t.includes('error') && !window.__errors.includes(t)) window.__errors.push(t); } };
+  window.__poll = setInterval(() => { look(); errors(); }, 50); look(); }"""
 
 
 def _watch_for(page, prefix: str) -> None:
@@ -147,6 +161,12 @@ def _new_page(browser, **viewport):
     """A new page whose every locator action waits up to ``SLOW_S`` for its element."""
     page = browser.new_page(viewport=viewport or {"width": 1280, "height": 900})
     page.set_default_timeout(SLOW_MS)
+    received = page.ws_received = [0]  # websocket messages from the view, for a failed wait's report
+
+    def count(ws) -> None:
+        ws.on("framereceived", lambda _payload: received.__setitem__(0, received[0] + 1))
+
+    page.on("websocket", count)
     return page
 
 

@@ -13,7 +13,7 @@ from sim.motion import read_motion
 from sim.runner import RunConfig, run
 from sim.trace_io import read_trace, write_trace_csv
 from web.controls import Tabs
-from web.view import Replay
+from web.view import FRAME_S, Replay, frame_pause
 
 USER = SimpleNamespace(client=object())  # an event from a browser (not our own assignment)
 
@@ -144,3 +144,12 @@ def test_a_run_that_fell_in_the_settle_or_outran_its_motors_is_named_so():
     assert speed_text(summary) == "12.50 rad/s, left_knee at 2.020 s (**2 joint(s) over their motors' limit**)"
     text = table({"id": 3, "kind": "regular", "motion": "m", "summary": summary}, None)
     assert "| outcome | fell in the settle, before the motion started |" in text
+
+
+def test_the_frame_loop_pauses_the_rest_of_the_period_and_never_less_than_a_frame_took():
+    # viser sends nothing while a thread is inside an atomic block: a slow frame is followed by
+    # a pause as long as itself, so the sender gets half the time (web.view.frame_pause)
+    assert frame_pause(0.004) == pytest.approx(FRAME_S - 0.004)
+    assert frame_pause(FRAME_S / 2) == pytest.approx(FRAME_S / 2)
+    assert frame_pause(0.05) == pytest.approx(0.05)
+    assert frame_pause(0.05) > FRAME_S - 0.05  # where the old pause was none

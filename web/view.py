@@ -73,6 +73,7 @@ def framing(target) -> tuple[np.ndarray, np.ndarray]:
     return t + np.array(CAMERA_POSITION) - np.array(CAMERA_LOOK_AT) + offset, t + offset
 POLL_S = 0.25
 FRAME_S = 1.0 / 60.0
+"""The frame loop's period when a frame takes less [s]: at most 60 scene updates a second."""
 TRAIL_S = 2.0
 """Length of the ZMP trail drawn behind the current frame [s]."""
 LIVE_CHART_S = 0.5
@@ -771,7 +772,23 @@ class View:
             except Exception as exc:  # keep streaming; show what went wrong
                 self.status.content = f"**view error (frames):** {type(exc).__name__}: {exc}"
             spent = time.monotonic() - now
-            self._stop.wait(max(0.0, FRAME_S - spent))
+            self._stop.wait(frame_pause(spent))
+
+
+def frame_pause(spent: float) -> float:
+    """How long the frame loop waits after a frame that took ``spent`` s [s]: the rest of the
+    frame period, and never less than the frame took.
+
+    viser sends nothing while any thread is inside a ``server.atomic()`` block, and each frame
+    is one. A loop that starts the next frame as soon as one ends (a frame longer than
+    ``FRAME_S``: a busy machine) leaves the sender almost no moment to run in. Measured by
+    ``python -m web.atomic_probe`` with viser 1.1.1 beside two CPU-bound processes (6 s, one
+    client): 20 ms blocks back to back let 9-37 websocket messages out for 285-303 updates,
+    50 ms blocks 4 for 119; with a pause as long as the block, 144 for 138 and 60 for 59 (the
+    client's first messages included). The likely cause of the browser test's rare failure in
+    which neither tab showed one live frame of a whole job. So a slow machine gets fewer frames
+    a second, and each of them is sent."""
+    return max(FRAME_S - spent, spent)
 
 
 def start_view(session, host: str = "127.0.0.1", port: int = 8080,

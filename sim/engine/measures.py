@@ -39,7 +39,7 @@ class ArrayMeter:
             is its centre of mass.
         forces: ``forces(start, n)`` -> (n, nbody, 3) the world-frame external forces [N] on each
             body's centre of mass in steps start .. start + n - 1 (a force-mode wind, pushes;
-            ``sim.engine.world.external_forces``); None: none.
+            ``sim.engine.forces.external_forces``); None: none.
     """
 
     def __init__(self, model: mujoco.MjModel, frame: GroundFrame, config: BalanceConfig | None,

@@ -6,7 +6,7 @@ checks that the committed file is exactly what this generator produces.
 Sources (all in ``cyberbotics/webots``; data collected in ``/work/shared/notes/hoap2.md``):
 ``projects/robots/fujitsu/hoap2/protos/Hoap2.proto`` [P] (Pascal Cominoli's model, the one the
 thesis used) for every joint axis, anchor, limit, mass, centre of mass, inertia and box below;
-``docs/reference/motor.md`` for its servo (``sim.motors``). Units m, kg, kg m^2, rad; x forward, y left, z up.
+``docs/reference/motor.md`` (in cyberbotics/webots) for its servo (``sim.motors``). Units m, kg, kg m^2, rad; x forward, y left, z up.
 
 The joint table (names, order, limits) is ``sim.robots.hoap2.JOINTS``. Axes, anchors and zero
 pose are [P]'s, so a joint angle means the same as on the Webots motor of the same joint: legs

@@ -77,7 +77,7 @@ for _side, _s in (("left", 1.0), ("right", -1.0)):
 INITIAL_POSE: dict[str, float] = {k: v * _RAD_PER_DEG for k, v in _INITIAL_POSE_DEG.items()}
 
 # Motors: every RotationalMotor of the proto has maxVelocity 5 rad/s and maxTorque 9 N m and no
-# controlPID, so Webots' default P = 10 /s (docs/reference/motor.md); kv is the MuJoCo servo's
+# controlPID, so Webots' default P = 10 /s (cyberbotics/webots docs/reference/motor.md); kv is the MuJoCo servo's
 # (build_hoap2.SERVO_KV).
 MOTOR = Motor(p=10.0, max_velocity=5.0, max_torque=9.0, kv=build_hoap2.SERVO_KV)
 MOTORS: dict[str, Motor] = {j.name: MOTOR for j in JOINTS}

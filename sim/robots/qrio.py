@@ -17,7 +17,7 @@ INITIAL_POSE: dict[str, float] = {
 }
 
 # Motors. The thesis ran this robot on Webots servos and gives no servo data; Webots' default
-# maxVelocity is 10 rad/s (docs/reference/motor.md), the limit taken here. P and kv are the
+# maxVelocity is 10 rad/s (Webots' docs/reference/motor.md, cyberbotics/webots), the limit taken here. P and kv are the
 # servo the reproduction was tuned on (build_qrio: kp 300 = P kv, kv 3, so P = kp / kv = 100 /s,
 # a 10 ms lag) and +-8 N m its torque limit: where the targets never outrun 10 rad/s (by more
 # than maxVelocity / P = 0.1 rad of lag) the servo is commanded exactly its targets, as before.
