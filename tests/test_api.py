@@ -332,6 +332,7 @@ def test_a_webots_put_whose_xml_is_over_the_limit_is_413(client):
     _unchanged(client, "p", None)
 
 
+@pytest.mark.slow
 def test_an_edit_that_grows_a_motion_over_the_limit_is_413_and_changes_nothing(client):
     up = client.put("/api/motions/compact/xml", content=compact_motion_xml(25_000))  # 1.27 MB as sent
     assert up.status_code == 201, up.text
@@ -712,6 +713,7 @@ def test_the_openapi_document_describes_the_answers(client):
     assert job_body["preset"]["enum"] == ["exp1", "exp2", "exp3", "exp4", "exp4-strong", "push-recovery"]
 
 
+@pytest.mark.slow
 def test_a_sweep_job_runs_its_grid_and_keeps_the_sweeps_files(client):
     before = client.get("/api/session").json()["motion"]
     client.put("/api/session", json={"motion": "sway"})

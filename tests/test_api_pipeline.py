@@ -46,6 +46,7 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert 0 < max(values) <= 0.5  # iteration 1 moved back_1, within its limits
 
 
+@pytest.mark.slow
 def test_a_pipeline_job_with_method_optimize_runs_the_search_and_journals_its_generations(client):
     # the short walk of the test above; the search's settings as this job's overrides
     overrides = {"method": "optimize", "budget": 30, "knots": 3, "step": 0.01, "warm_start": False,
@@ -67,6 +68,7 @@ def test_a_pipeline_job_with_method_optimize_runs_the_search_and_journals_its_ge
     assert header == ["t", "best_back_1", "best_back_2"]
 
 
+@pytest.mark.slow
 def test_an_experiment_job_runs_its_preset_and_keeps_its_files(client):
     r = client.post("/api/jobs", json={"kind": "experiment", "preset": "exp4"})
     assert r.status_code == 202, r.text
@@ -88,6 +90,7 @@ def test_the_other_counterbalance_kinds_run_through_the_api(client, kind):
     assert list(job["summary"]) == SUMMARY_KEYS and job["summary"]["fell"] is False
 
 
+@pytest.mark.slow
 def test_an_exp3_job_records_replays_and_reports_what_ran(client):
     # the session's own environment and joints are not what exp3 plays: the preset's are
     assert client.put("/api/environment", json={"slope": 0.0, "wind": [0.0, 0.0, 0.0]}).status_code == 200

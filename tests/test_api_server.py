@@ -155,6 +155,7 @@ def _wait_gone(pid: int, timeout: float) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_the_worker_of_a_killed_server_stops_and_leaves_no_output(tmp_path):
     s = Server(tmp_path)
     try:
@@ -184,6 +185,7 @@ def test_the_worker_of_a_killed_server_stops_and_leaves_no_output(tmp_path):
         assert again.stop(), again.stderr
 
 
+@pytest.mark.slow
 def test_a_job_submitted_as_the_idle_worker_dies_still_runs(tmp_path):
     server = Server(tmp_path)
     try:
@@ -238,6 +240,7 @@ def _sweep_cells(s: Server) -> tuple[int, list[int]]:
     return worker, cells
 
 
+@pytest.mark.slow
 def test_a_sweeps_cells_end_with_a_killed_worker_and_with_a_stopped_server(tmp_path):
     s = Server(tmp_path)
     try:

@@ -94,6 +94,7 @@ def test_a_motion_faster_than_the_motors_is_reported_by_run(tmp_path):
     assert "left_elbow at 0.0" in note[0] and "at 10.00 rad/s" in note[0], out.stderr  # 1 rad in 0.1 s
 
 
+@pytest.mark.slow
 def test_json_outputs_are_strict(tmp_path):
     """Every --json and JSON file: no NaN or Infinity; a value that has none is null."""
     out = _cli("experiment", "--motion", "motions/hoap2/stand.xml", "--joints", "back_1", "--iterations", "1",

@@ -47,6 +47,7 @@ def _later_fall_always_wins() -> bool:
     return better(later_more, earlier_fewer)
 
 
+@pytest.mark.slow
 @settings(max_examples=3000, deadline=None)
 @given(runs(), runs(), st.sampled_from((1.4, math.inf)))
 def test_whenever_the_judge_prefers_a_run_it_costs_less(a, b, limit):

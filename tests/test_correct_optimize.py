@@ -37,6 +37,7 @@ def optimized(short_walk):
     return spec, res, journal, progress
 
 
+@pytest.mark.slow
 def test_the_search_beats_the_regular_run_as_the_judge_counts(optimized):
     spec, res, journal, progress = optimized
     assert method_of(res) == "optimize" and res.regular.summary.fzmp_episodes >= 5
@@ -86,6 +87,7 @@ def test_the_result_document_has_the_loops_keys_and_the_searchs(optimized):
     json.dumps(d, allow_nan=False)  # strict JSON: every number finite
 
 
+@pytest.mark.slow
 def test_an_experiment_job_and_a_sweep_cell_run_the_optimiser(short_walk, tmp_path):
     from app.experiment_files import run_and_save
     from sim.sweep import run_cell

@@ -76,6 +76,7 @@ def test_bad_settings_are_refused():
             CorrectionConfig(**bad)
 
 
+@pytest.mark.slow
 def test_experiment_command_writes_its_files_and_json(tmp_path):
     out = tmp_path / "exp"
     proc = subprocess.run([sys.executable, "-m", "app", "experiment", "exp1", "--iterations", "1", "--json",
@@ -92,6 +93,7 @@ def test_experiment_command_writes_its_files_and_json(tmp_path):
     read_motion(out / "corrected.xml")
 
 
+@pytest.mark.slow
 def test_experiment_command_runs_the_optimiser(tmp_path):
     walk = read_motion(ROOT / "motions" / "walk.xml")
     short = tmp_path / "short.xml"
@@ -109,6 +111,7 @@ def test_experiment_command_runs_the_optimiser(tmp_path):
         assert (out / name).stat().st_size > 30, name
 
 
+@pytest.mark.slow
 def test_experiment_command_refuses_bad_input():
     for args, word in ((["experiment", "exp9"], "unknown experiment"),
                        (["experiment", "--motion", "motions/walk.xml"], "--joints"),
@@ -341,6 +344,7 @@ def test_a_motion_with_stars_keeps_them_through_a_correction():
     assert seq.values["back_1"][0] == pytest.approx(0.07)  # 0.05 on the line at 0.25 s, + 0.02
 
 
+@pytest.mark.slow
 def test_runs_in_the_air_are_played_one_at_a_time_and_each_as_it_plays_alone(monkeypatch, motions_dir):
     """A run in the "aero" wind mode writes the model's opt.wind and opt.density while it plays
     and restores them after; played side by side (the lean search), one run's restore switched the

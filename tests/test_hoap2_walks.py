@@ -51,6 +51,7 @@ def test_hoap2_walk_has_balance_faults_the_tuned_walk_far_fewer(runs):
     assert tuned.fzmp_episodes <= walk.fzmp_episodes / 3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["walk_tuned.xml", "walk.xml"])
 def test_hoap2_walks_carry_the_command_that_regenerates_them_byte_for_byte(name, hoap2_dir, tmp_path):
     from app.cli import main

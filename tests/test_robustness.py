@@ -105,6 +105,7 @@ def test_the_loop_rescues_the_fast_subset(suite, name):
     assert outcome(regular, actual) in GOOD
 
 
+@pytest.mark.slow
 def test_the_command_runs_cases_resumes_and_writes_the_table(tmp_path):
     out, doc = tmp_path / "rob", tmp_path / "robustness.md"
     rec = tmp_path / "now.json"

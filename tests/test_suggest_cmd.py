@@ -7,9 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_on_exp3_the_top_suggestion_is_within_the_top_three_measured():
     out = subprocess.run([sys.executable, "-m", "app", "suggest", "motions/walk.xml", "--slope", "0.063",
                           "--verify", "3", "--json"], cwd=ROOT, capture_output=True, text=True, timeout=600)

@@ -39,6 +39,7 @@ def ray_backend():
     b._ray.shutdown()
 
 
+@pytest.mark.slow
 def test_ray_gives_the_local_results_and_reports_failures(tmp_path, ray_backend):
     (tmp_path / "l").mkdir()
     (tmp_path / "r").mkdir()

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 
 from tests.test_api_support import hold_motion
 
@@ -29,6 +30,7 @@ def _journal(folder: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
 
 
+@pytest.mark.slow
 def test_a_sweep_stopped_halfway_resumes_without_running_its_done_cells_again(tmp_path):
     motion = tmp_path / "hold.xml"
     motion.write_text(hold_motion(6.0))
@@ -67,6 +69,7 @@ def test_a_sweep_stopped_halfway_resumes_without_running_its_done_cells_again(tm
     assert other.returncode == 2 and "holds another sweep" in other.stderr
 
 
+@pytest.mark.slow
 def test_a_failing_cell_is_reported_and_the_sweep_finishes(tmp_path):
     out = tmp_path / "sweep"
     res = _sweep("--gait", "steps=4", "--step-length", "0.04,0.5", "--kind", "regular", "--out", str(out))
@@ -89,6 +92,7 @@ def test_bad_flags_exit_2_with_one_line():
         assert res.returncode == 2 and why in res.stderr and len(res.stderr.strip().splitlines()) == 1, (args, res.stderr)
 
 
+@pytest.mark.slow
 def test_the_ray_backend_gives_the_local_rows(tmp_path):
     motion = tmp_path / "hold.xml"
     motion.write_text(hold_motion(1.0))

@@ -42,6 +42,7 @@ def _wait(view, kind, timeout=240):
     raise AssertionError(f"no {kind} job ended in {timeout} s")
 
 
+@pytest.mark.slow
 def test_a_sweep_fills_its_map_and_a_cell_click_queues_that_cells_run(live_view):
     view, panel, tab = live_view, live_view.sweeps, live_view.controls.sweep
     view.session.load_motion("sway")
@@ -100,6 +101,7 @@ def test_suggest_joints_ticks_the_best_set(live_view):
     assert np.isfinite(result["ranking"][0]["score"])
 
 
+@pytest.mark.slow
 def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live_view):
     from web.results_panel import table
 
@@ -138,6 +140,7 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
     assert parse_motion(sent[0][1], source="corrected.xml").sequences
 
 
+@pytest.mark.slow
 def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
     from sim.trace_io import cached_arrays as read_arrays
     from web.view import Replay
