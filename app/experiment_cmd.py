@@ -8,6 +8,7 @@ from pathlib import Path
 
 from app.jsonsafe import dumps
 from sim.counterbalance import JACOBIAN_MODES
+from sim.robots import DEFAULT_ROBOT
 
 
 def add_parser(sub, finite) -> None:
@@ -58,7 +59,7 @@ def _settings(args: argparse.Namespace, usage_error) -> dict:
 
 def _line(d: dict) -> str:
     reg, act = d["regular"], d["actual"]
-    robot = "" if d.get("robot", "qrio") == "qrio" else f" ({d['robot']})"
+    robot = "" if d.get("robot", DEFAULT_ROBOT) == DEFAULT_ROBOT else f" ({d['robot']})"
     steps = (f"{len(d['generations'])} generations, {d['runs']} runs" if "generations" in d
              else f"{len(d['iterations'])} iterations")
     added = f", joints added {','.join(d['added_joints'])}" if d.get("added_joints") else ""

@@ -35,6 +35,7 @@ from typing import Any
 from app.errors import Conflict, NotFound, QueueFull
 from app.storage import ACTIVE_STATES, TERMINAL_STATES, Storage, atomic_write
 from app.worker import STAGING, WorkerHandle
+from sim.robots import DEFAULT_ROBOT
 from sim.spec import RunSpec
 
 LOG = logging.getLogger("counterbalance.jobs")
@@ -86,7 +87,7 @@ class Job:
 
     def snapshot(self) -> dict[str, Any]:
         return {"id": self.id, "kind": self.kind, "motion": self.motion, "preset": self.preset,
-                "robot": self.request.get("robot") or "qrio", "state": self.state,
+                "robot": self.request.get("robot") or DEFAULT_ROBOT, "state": self.state,
                 "progress": dict(self.progress), "summary": self.summary,
                 "error": self.error, "files": list(self.files),
                 "environment": self.request.get("environment"),
@@ -135,7 +136,7 @@ def _snapshot_of_row(row: dict[str, Any]) -> dict[str, Any]:
     request = row.get("request") or {}
     environment, settings = _current(request)
     return {"id": row["id"], "kind": row["kind"], "motion": row["motion"], "preset": row["preset"],
-            "robot": request.get("robot") or "qrio", "state": row["state"],
+            "robot": request.get("robot") or DEFAULT_ROBOT, "state": row["state"],
             "progress": row.get("progress") or {"fraction": 0.0, "iteration": 0, "fzmp_count": 0},
             "summary": _summary_of(row.get("summary")), "error": row.get("error"),
             "files": row.get("files") or [], "environment": environment, "settings": settings,

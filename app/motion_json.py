@@ -29,6 +29,7 @@ from typing import Any
 
 from sim.errors import MotionError
 from sim.motion import Motion, PlayItem, Sequence
+from sim.robots import DEFAULT_ROBOT
 
 
 def motion_to_data(motion: Motion) -> dict[str, Any]:
@@ -95,5 +96,5 @@ def motion_from_data(data: Mapping[str, Any], *, source: str) -> Motion:
     start = data.get("start_pose")
     start = {joint: v + 0.0 if isinstance(v, float) else v for joint, v in start.items()} if start else start
     return Motion(tuple(data["joints"]), tuple(sequences), items, source=source,
-                  start_pose=dict(start) if start else None, robot=data.get("robot") or "qrio",
+                  start_pose=dict(start) if start else None, robot=data.get("robot") or DEFAULT_ROBOT,
                   interp=data.get("interp"))

@@ -30,6 +30,7 @@ from typing import Any
 
 from app.jsonsafe import dumps
 from sim import sweep as sw
+from sim.robots import DEFAULT_ROBOT
 
 # swept flag -> (axis, type)
 _SCALARS = (("--slope", "slope", float), ("--wind", "wind_x", float), ("--wind-y", "wind_y", float),
@@ -131,7 +132,7 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
     gait = None
     motion_xml = ""
     name = "walk"
-    robot = "qrio"
+    robot = DEFAULT_ROBOT
     if gait_text is not None:
         gait = _gait(gait_text, usage_error)
         name = "gait"

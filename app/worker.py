@@ -45,6 +45,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from sim.robots import DEFAULT_ROBOT
 from sim.trace_io import row_json
 
 PROGRESS_MIN_INTERVAL_S = 0.02
@@ -190,7 +191,7 @@ def frame_emitter(spec: Any, report: Reporter) -> FrameEmitter:
     """The ``FrameEmitter`` of a job: its recorded environment (a preset's own, resolved when the
     job was submitted) and the robot's joint addresses."""
     env = spec.environment
-    return FrameEmitter(report.emit, report.job_id, _qpos_index(getattr(spec, "robot", "qrio")),
+    return FrameEmitter(report.emit, report.job_id, _qpos_index(getattr(spec, "robot", DEFAULT_ROBOT)),
                         wind=env.wind, slope=env.slope, reporter=report)
 
 

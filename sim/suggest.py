@@ -30,7 +30,7 @@ from sim.counterbalance.observer import BOTH_LOADED_N
 from sim.jacobian import JacobianSetup, analytic_jacobian
 from sim.motion import Motion
 from sim.robot import Robot
-from sim.robots import robot_spec
+from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.runner import RunConfig, RunResult, run
 
 HEAD = ("neck", "neck_tilt")
@@ -57,7 +57,7 @@ class Demand:
     both_loaded: np.ndarray
     loaded: np.ndarray
     run: RunResult
-    robot: str = "qrio"
+    robot: str = DEFAULT_ROBOT
 
 
 @dataclass(frozen=True)

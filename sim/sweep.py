@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from sim.checks import SpecError
+from sim.robots import DEFAULT_ROBOT
 from sim.spec import RunSpec
 
 KINDS = ("regular", "experiment")
@@ -189,7 +190,7 @@ def motion_of(cell: Cell, motion_xml: str):
     return _walk(json.dumps(cell.gait, sort_keys=True), cell.spec.robot)
 
 
-def _walk(gait_json: str, robot: str = "qrio"):
+def _walk(gait_json: str, robot: str = DEFAULT_ROBOT):
     from sim.gait.generator import make_walk
     from sim.gait.plan import GaitParams
     from sim.robots import robot_spec

@@ -119,3 +119,49 @@ def test_a_trace_names_its_robots_joints(tmp_path):
     header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
     assert "actual_left_hand_1" in header and "actual_back_2" not in header
     assert sum(c.startswith("actual_") for c in header) == 25
+
+
+# Where a robot's name may still be written outside sim/robots, and why (issue 23's step 3 moves
+# the first two into the robots' packages). Anything else takes sim.robots.DEFAULT_ROBOT or the
+# name the run specification carries.
+NAMED_ROBOTS_ALLOWED = {
+    "sim/experiments.py": "the presets of each robot",
+    "sim/models/build_hoap2.py": "HOAP-2's model generator names its document",
+    "app/bench_cmd.py": "the benchmark's learning joints are QRIO's by name",
+    "app/bounds.py": "the API probe switches the session between the two robots",
+}
+
+
+def _robot_names_written(path: Path) -> list[int]:
+    """Lines of ``path`` with a string literal that is exactly a robot's name."""
+    import ast
+    import io
+    import tokenize
+
+    from sim.robots import ROBOT_NAMES
+
+    lines = []
+    for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
+        if tok.type == tokenize.STRING:
+            try:
+                value = ast.literal_eval(tok.string)
+            except (ValueError, SyntaxError):  # an f-string part
+                continue
+            if value in ROBOT_NAMES:
+                lines.append(tok.start[0])
+    return lines
+
+
+def test_no_robot_is_named_in_code_outside_sim_robots_but_where_listed():
+    root = Path(__file__).resolve().parents[1]
+    found = {}
+    for package in ("sim", "app", "web"):
+        for path in sorted((root / package).rglob("*.py")):
+            rel = path.relative_to(root).as_posix()
+            if rel.startswith("sim/robots/") or rel in NAMED_ROBOTS_ALLOWED:
+                continue
+            if lines := _robot_names_written(path):
+                found[rel] = lines
+    assert not found, f"robot names written outside sim/robots (use sim.robots.DEFAULT_ROBOT or the spec's robot): {found}"
+    for rel in NAMED_ROBOTS_ALLOWED:  # the list shrinks as the names go
+        assert _robot_names_written(root / rel), f"{rel} names no robot any more: take it off the list"

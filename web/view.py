@@ -43,7 +43,7 @@ from app.errors import AppError, Conflict
 from app.storage import TERMINAL_STATES
 from sim import trace_io
 from sim.errors import MotionError
-from sim.robots import robot_spec
+from sim.robots import DEFAULT_ROBOT, robot_spec
 from web import overlays as ov
 from web import plots
 from web.controls import SLOTS, TabControls, Tabs
@@ -102,7 +102,7 @@ class Replay:
     """A finished job's trace as arrays, for posing frames."""
 
     def __init__(self, job: dict[str, Any], columns: trace_io.Columns) -> None:
-        self.robot = job.get("robot") or "qrio"
+        self.robot = job.get("robot") or DEFAULT_ROBOT
         self.job = job
         self.columns = columns
         column = trace_io.column_array
@@ -533,7 +533,7 @@ class View:
             self._ghost_regular = ghost
             earlier = [f"job {j['id']} ({j['kind']}, {j['motion']})" for j in self.session.jobs.list(limit=50)
                        if j["state"] == "done" and j["id"] != job["id"] and "trace.csv" in (j.get("files") or [])
-                       and j.get("robot", "qrio") == replay.robot]
+                       and j.get("robot", DEFAULT_ROBOT) == replay.robot]
             self.ghost_options, self.ghost_choice = (GHOST_REGULAR, *earlier), GHOST_REGULAR
             self.scene.set_robot(replay.robot)
             self.scene.set_slope(replay.slope)
@@ -672,7 +672,7 @@ class View:
 
     def _job_robot(self, job_id: Any) -> str:
         try:
-            return self.session.jobs.get(int(job_id)).get("robot") or "qrio"
+            return self.session.jobs.get(int(job_id)).get("robot") or DEFAULT_ROBOT
         except (AppError, TypeError, ValueError):
             return self.scene.robot_name
 
