@@ -55,6 +55,9 @@ FRAME_HZ = 60
 """Most frame messages a second of wall time (the first step of each run is always sent)."""
 PARENT_CHECK_S = 0.25
 """How often the worker looks whether the server that started it is still there [s]."""
+FEEDER_JOIN_S = 1.0
+"""Longest wait for a queue's feeder thread to end when the handle is spent [s]. It ends at
+once: the worker is gone, so what is left to write fails rather than waits."""
 STAGING = ".run"
 """The job's files are written into ``jobs/<id>/.run/``; the server moves them into ``jobs/<id>/``
 when it records the job as done, so a job the server gave up (it crashed) leaves no file that
@@ -405,8 +408,17 @@ class WorkerHandle:
                 self.process.join(1.0)
         self.exitcode = self.process.exitcode
         for q in (self.tasks, self.events):
-            q.cancel_join_thread()
+            q.cancel_join_thread()  # no unbounded wait on data the dead worker will never read
             q.close()
+            # ... but a bounded one for the queue's feeder thread (``Queue._thread``, started by a
+            # put): it holds two of the queue's semaphores, and were it the last holder, their
+            # clean-up (unlink, then tell the resource tracker) would run in that daemon thread,
+            # possibly as the server exits: unlinked, never unregistered, the tracker then warns
+            # of "1 leaked semaphore" and fails to unlink it (a server test, 1 run in 6 on a busy
+            # machine). Joined here, they are released by whoever drops the handle.
+            feeder = getattr(q, "_thread", None)
+            if feeder is not None:
+                feeder.join(FEEDER_JOIN_S)
         if self.exitcode is not None:
             self.process.close()
         self._spent = True

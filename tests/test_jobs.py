@@ -255,3 +255,18 @@ def test_the_last_step_of_a_run_always_gets_a_frame(tmp_path):
     result = run(parse_motion(SHORT), RunConfig(Environment()), monitor=emitter)
     steps = [m["step"] for m in sent if m["type"] == "frame"]
     assert steps == [0, result.summary.steps - 1]
+
+
+def test_a_spent_worker_handle_leaves_no_queue_feeder_thread_holding_its_semaphores():
+    # a feeder thread that outlived the handle would release the queue's semaphores itself,
+    # maybe as the server exits: unlinked but never unregistered (the resource tracker's
+    # "leaked semaphore" warning at a server's shutdown)
+    from app.worker import WorkerHandle
+
+    handle = WorkerHandle()
+    handle.submit({"job_id": 0, "kind": "none"})  # a put: the tasks queue starts its feeder thread
+    feeder = handle.tasks._thread
+    assert feeder is not None and feeder.is_alive()
+    handle.kill()
+    assert not feeder.is_alive()
+    assert not handle.alive() and handle.exitcode is not None
