@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from app import extras
 from app.jsonsafe import dumps
 from sim.counterbalance import JACOBIAN_MODES
 from sim.robots import DEFAULT_ROBOT
@@ -133,6 +134,8 @@ def run(args: argparse.Namespace, usage_error) -> int:
         except ValueError as exc:
             raise usage_error(str(exc)) from None
     results = []
+    if args.out and not extras.has(extras.FIGURES):
+        print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)
     for spec, motion in runs:
         name = spec.preset or spec.motion
         out = Path(args.out) / name if args.out and len(runs) > 1 else (Path(args.out) if args.out else None)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from app.figures import save_figures
+from app import extras
 from app.jsonsafe import dumps
 from app.result_files import write_result_files
 from sim.experiments import ExperimentResult, run_experiment
@@ -18,11 +18,15 @@ from sim.trace_io import atomic_write
 def write_outputs(exp: ExperimentResult, out: Path) -> None:
     """corrected.xml (MG'), corrections.csv (the corrections alone), regular.csv and actual.csv
     (per step), adjustments.csv, joints.png, adjustments.png, zmp.png and result.json; for the
-    optimiser's result generations.csv, and cost.png and offsets.png for adjustments.png."""
+    optimiser's result generations.csv, and cost.png and offsets.png for adjustments.png. The
+    PNGs need the figures extra (``app.extras``)."""
     out.mkdir(parents=True, exist_ok=True)
     exp.out_dir = out
     write_result_files(exp.result, out)
-    save_figures(exp, out)
+    if extras.has(extras.FIGURES):  # app.figures imports matplotlib
+        from app.figures import save_figures
+
+        save_figures(exp, out)
     atomic_write(out / "result.json", lambda fh: fh.write(dumps(exp.to_dict(), indent=2)))
 
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from app import extras
 from app.jsonsafe import dumps
 from sim import sweep as sw
 from sim.robots import DEFAULT_ROBOT
@@ -302,11 +303,16 @@ def run(args: argparse.Namespace, usage_error) -> int:
         signal.signal(signal.SIGTERM, previous)
     failed = sum(r["status"] == "failed" for r in rows)
     if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
-        from app.sweep_figures import robustness_map
+        if extras.has(extras.FIGURES):
+            from app.sweep_figures import robustness_map
 
-        png = Path(opt["map"]) if opt["map"] else out / "map.png"
-        robustness_map(sweep, rows, png)
-        print(f"map: {png}", file=sys.stderr)
+            png = Path(opt["map"]) if opt["map"] else out / "map.png"
+            robustness_map(sweep, rows, png)
+            print(f"map: {png}", file=sys.stderr)
+        else:
+            print(extras.skipped(extras.FIGURES, "map.png"), file=sys.stderr)
+    if rows and not extras.has(extras.PARQUET):
+        print(extras.skipped(extras.PARQUET, "results.parquet"), file=sys.stderr)
     if args.json:
         print(dumps(rows, indent=2))
     else:

@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from app import extras
 from app.jsonsafe import dumps
 from sim.files import atomic_write
 
@@ -76,7 +77,10 @@ class SweepStore:
         atomic_write(path, buf.getvalue().encode(), mode=0o644)
         return path
 
-    def write_parquet(self, rows: Sequence[Mapping[str, Any]]) -> Path:
+    def write_parquet(self, rows: Sequence[Mapping[str, Any]]) -> Path | None:
+        """results.parquet, or None without the parquet extra (``app.extras``)."""
+        if not extras.has(extras.PARQUET):
+            return None
         import pyarrow as pa
         import pyarrow.parquet as pq
 

@@ -99,10 +99,20 @@ def write_trace_csv(trace: Trace, path: str | os.PathLike) -> None:
     atomic_write(path, rows)
 
 
+def _pyarrow():
+    """(pyarrow, pyarrow.parquet), or an ImportError that says how to install them."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ImportError("Parquet needs pyarrow: pip install -e '.[parquet]'") from None
+    return pa, pq
+
+
 def write_trace_parquet(trace: Trace, path: str | os.PathLike) -> None:
-    """Write ``trace``'s cells to a Parquet file at full precision (the 0/1 cells as booleans)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    """Write ``trace``'s cells to a Parquet file at full precision (the 0/1 cells as booleans).
+    Needs pyarrow (the parquet extra)."""
+    pa, pq = _pyarrow()
 
     table = cells(trace)
     arrays = [pa.array(v.astype(bool) if k in INT_COLUMNS else v) for k, v in table.items()]
@@ -114,7 +124,7 @@ def write_trace_parquet(trace: Trace, path: str | os.PathLike) -> None:
 
 def read_parquet(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """A Parquet trace's cells, as :func:`read_arrays` gives a CSV's (floats, bools as 0/1)."""
-    import pyarrow.parquet as pq
+    _, pq = _pyarrow()
 
     table = pq.read_table(path)
     return {name: table.column(name).to_numpy().astype(float) for name in table.column_names}
