@@ -16,9 +16,18 @@ PARQUET = ("pyarrow", "parquet")
 """(module, extra) of a sweep's results.parquet."""
 
 
+def missing(modules) -> str | None:
+    """The first of ``modules`` (top-level names, as their PyPI packages are named) that is not
+    installed, or None."""
+    for name in modules:
+        if find_spec(name) is None:
+            return name
+    return None
+
+
 def has(extra: tuple[str, str]) -> bool:
     """Whether ``extra``'s module can be imported (``FIGURES``, ``PARQUET``)."""
-    return find_spec(extra[0]) is not None
+    return missing((extra[0],)) is None
 
 
 def skipped(extra: tuple[str, str], what: str) -> str:

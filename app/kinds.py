@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app import extras
 from sim.motion import Motion
 from sim.runner import Monitor, Summary, Trace
 from sim.spec import RunSpec
@@ -186,7 +185,7 @@ def run_sweep(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
                              should_stop=ctx.should_stop)
     if not complete:
         ctx.progress(len(rows) / len(cells))  # raises JobCancelled: the job was stopped
-    if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows and extras.has(extras.FIGURES):
+    if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
         from app.sweep_figures import robustness_map
 
         robustness_map(sweep, rows, ctx.out_dir / "map.png")

@@ -303,11 +303,10 @@ def run(args: argparse.Namespace, usage_error) -> int:
         signal.signal(signal.SIGTERM, previous)
     failed = sum(r["status"] == "failed" for r in rows)
     if len([a for a in sweep.axes if len(a.values) > 1]) in (1, 2) and rows:
-        if extras.has(extras.FIGURES):
-            from app.sweep_figures import robustness_map
+        from app.sweep_figures import robustness_map
 
-            png = Path(opt["map"]) if opt["map"] else out / "map.png"
-            robustness_map(sweep, rows, png)
+        png = Path(opt["map"]) if opt["map"] else out / "map.png"
+        if robustness_map(sweep, rows, png) is not None:
             print(f"map: {png}", file=sys.stderr)
         else:
             print(extras.skipped(extras.FIGURES, "map.png"), file=sys.stderr)

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from app import extras
 from sim import sweep as sw
 
 
@@ -26,7 +27,10 @@ def survived(values: Sequence[float], fell: np.ndarray) -> float | None:
 
 
 def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> Any:
-    """Write the sweep's map to ``path`` (a file name, or a binary file object); returns it."""
+    """Write the sweep's map to ``path`` (a file name, or a binary file object); returns it, or
+    None without the figures extra (``app.extras``)."""
+    if not extras.has(extras.FIGURES):
+        return None
     import matplotlib
 
     matplotlib.use("Agg")

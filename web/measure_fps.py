@@ -23,7 +23,6 @@ first holds control, the others watch) and reports what each receives and shows.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import socket
 import subprocess
 import sys
@@ -32,6 +31,8 @@ import time
 from pathlib import Path
 
 import httpx
+
+from app.extras import missing as missing_package  # the bench extra's packages, checked first
 
 ROOT = Path(__file__).resolve().parents[1]
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
@@ -46,15 +47,6 @@ BENCH_INSTALL = "pip install -e '.[bench]'"
 STREAM_SETTINGS = {"iterations": 5, "live": True}
 """The streaming job's settings: live corrections run the compensation runs step by step, so the
 job streams for its whole length (open-loop runs on mujoco.rollout end within a second or two)."""
-
-
-def missing_package(modules) -> str | None:
-    """The first of ``modules`` (top-level names, as their PyPI packages are named) that is not
-    installed, or None."""
-    for name in modules:
-        if importlib.util.find_spec(name) is None:
-            return name
-    return None
 
 
 def _free_port() -> int:

@@ -62,12 +62,12 @@ class SweepPanel:
         self.g_info.content = (f"**sweep job {job['id']}** ({job['state']}): {len(rows)} of "
                                f"{int(np.prod(sweep.shape))} cells, {sum(r['status'] == 'failed' for r in rows)} failed")
         varied = [a for a in sweep.axes if len(a.values) > 1]
-        if rows and len(varied) in (1, 2) and not extras.has(extras.FIGURES):
-            self.g_info.content += f" (the map needs matplotlib: pip install -e '.[{extras.FIGURES[1]}]')"
-        elif rows and len(varied) in (1, 2):
+        if rows and len(varied) in (1, 2):
             buf = io.BytesIO()
-            robustness_map(sweep, rows, buf)
-            self.g_map.image = _decode(buf.getvalue())
+            if robustness_map(sweep, rows, buf) is not None:
+                self.g_map.image = _decode(buf.getvalue())
+            else:
+                self.g_info.content += f" (the map needs matplotlib: pip install -e '.[{extras.FIGURES[1]}]')"
         self._cells(sweep, rows)
 
     def _read(self, job: dict[str, Any]) -> tuple[list[dict], dict | None]:
