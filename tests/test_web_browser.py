@@ -31,7 +31,11 @@ SAVE_SHOTS = os.environ.get("COUNTERBALANCE_SCREENSHOTS") == "1"
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        "--no-first-run"]
+        "--no-first-run",
+        # every tab is served, not only the one in front (as web.measure_fps): a page in the
+        # background is otherwise throttled and stops reading its websocket
+        "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
+        "--disable-backgrounding-occluded-windows"]
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow,
               pytest.mark.skipif(not os.path.exists(CHROMIUM),
@@ -71,8 +75,7 @@ def _tab_state(http, tabs, job_id: int) -> str:
              f"frame {http.get(f'/api/jobs/{job_id}/frame').status_code}"]
     for i, tab in enumerate(tabs, 1):
         lines.append(f"tab {i}: {tab.ws_received[0]} websocket messages received in all, "
-                     f"seen {tab.evaluate('window.__seen')!r}, errors shown "
-                     f"{tab.evaluate('window.__errors')!r}, hidden "
+                     f"live lines received {tab.evaluate('window.__live.slice(-3)')!r}, hidden "
                      f"{tab.evaluate('document.hidden')}, lines "
                      f"{tab.evaluate(_LINES_JS, ['live', 'job', 'error', 'control', 'Watching'])}")
     server_err = getattr(http, "server_err", None)
@@ -138,21 +141,26 @@ def _tick(page, label: str) -> None:
     assert page.evaluate(_TICK_JS, label), f"no checkbox row {label!r}"
 
 
-_SEEN_JS = """prefix => { window.__seen = null;
-  const look = () => { const p = [...document.querySelectorAll('p')].find(e => e.textContent.startsWith(prefix));
-                       if (p && !window.__seen) window.__seen = p.textContent; };
-  window.__observer = new MutationObserver(look);  // kept: an observer nobody holds may be collected
-  window.__observer.observe(document.body, {subtree: true, childList: true, characterData: true});
-  window.__errors = window.__errors || [];
-  const errors = () => { for (const p of document.querySelectorAll('p')) {
-    const t = p.textContent; if (t.includes('error') && !window.__errors.includes(t)) window.__errors.push(t); } };
-  window.__poll = setInterval(() => { look(); errors(); }, 50); look(); }"""
-
-
-def _watch_for(page, prefix: str) -> None:
-    """From now on, remember the first paragraph ``page`` shows that starts with ``prefix``
-    (``window.__seen``): a line shown briefly is caught in every tab, whichever is read first."""
-    page.evaluate(_SEEN_JS, prefix)
+_LIVE_JS = """() => {
+  // viser's websocket lives in a worker, which hands each decoded batch of messages to the page:
+  // keep every live line (web.view.View.show_live) the page was given, as it arrives.
+  const Native = window.Worker;
+  window.__live = [];
+  window.Worker = function (...args) {
+    const worker = new Native(...args);
+    worker.addEventListener("message", event => {
+      const data = event.data;
+      if (!data || data.type !== "message_batch") return;
+      for (const m of data.messages) {
+        const text = m && m.updates && m.updates._markdown;  // a markdown handle's content
+        if (typeof text === "string" && text.startsWith("**live**: job ")) window.__live.push(text);
+      }
+    });
+    return worker;
+  };
+  window.Worker.prototype = Native.prototype;
+}"""
+"""An init script: ``window.__live`` holds the live lines a page received, in order."""
 
 
 _TWO_FRAMES_JS = "() => new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))"
@@ -162,6 +170,7 @@ def _new_page(browser, **viewport):
     """A new page whose every locator action waits up to ``SLOW_S`` for its element."""
     page = browser.new_page(viewport=viewport or {"width": 1280, "height": 900})
     page.set_default_timeout(SLOW_MS)
+    page.add_init_script(f"({_LIVE_JS})()")
     received = page.ws_received = [0]  # websocket messages from the view, for a failed wait's report
 
     def count(ws) -> None:
@@ -282,15 +291,19 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             other.get_by_text("Apply via point").wait_for(timeout=SLOW_MS)
             other.get_by_text("Watching — tab 1 has control").wait_for(timeout=SLOW_MS)  # set up in full
             other.evaluate(_TWO_FRAMES_JS)  # its first frames drawn before the job (as above)
-            for tab in (page, other):
-                _watch_for(tab, "live: job")
             job = _job_from_click(page, http, "Compensation iterations", "compensate")
-            # while it runs, the view shows the frames it streams, in every open tab
-            seen = _wait(lambda: [t.evaluate("window.__seen") for t in (page, other)]
-                         if all(t.evaluate("window.__seen") for t in (page, other)) else None,
-                         SLOW_S, "live frames in both tabs",
+            # while it runs, the view sends the frames it streams to every open tab: each page is
+            # handed the live lines. (What the page draws of them is not asserted: the client applies
+            # messages once per animation frame, and with software WebGL a frame can outlast this
+            # 6 s job, so its live lines and its end came in one batch and the DOM never held a live
+            # line: 2 CI runs in about 10, both tabs, on a quiet machine. Nor Playwright's websocket
+            # events: its sync API delivers them only inside its own calls, and it missed a tab's.)
+            mine = f"**live**: job {job['id']}, run "
+            seen = _wait(lambda: all(t.evaluate("p => window.__live.some(x => x.startsWith(p))", mine)
+                                     for t in (page, other)),
+                         SLOW_S, "live frames sent to both tabs",
                          why=lambda: _tab_state(http, (page, other), job["id"]))
-            assert all(line.startswith(f"live: job {job['id']}, run ") for line in seen), seen
+            assert seen
             live = http.get(f"/api/jobs/{job['id']}/frame")
             done = _job_end(http, job["id"], SLOW_S)
             assert done["state"] == "done", done
