@@ -785,9 +785,8 @@ def frame_pause(spent: float) -> float:
     ``python -m web.atomic_probe`` with viser 1.1.1 beside two CPU-bound processes (6 s, one
     client): 20 ms blocks back to back let 9-37 websocket messages out for 285-303 updates,
     50 ms blocks 4 for 119; with a pause as long as the block, 144 for 138 and 60 for 59 (the
-    client's first messages included). The likely cause of the browser test's rare failure in
-    which neither tab showed one live frame of a whole job. So a slow machine gets fewer frames
-    a second, and each of them is sent."""
+    client's first messages included). So a slow machine gets fewer frames a second, and each
+    of them is sent."""
     return max(FRAME_S - spent, spent)
 
 
