@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from app import extras
 from app.jsonsafe import dumps
@@ -25,8 +26,9 @@ def add_parser(sub, finite) -> None:
     p.add_argument("--budget", type=int, help="optimize: most runs of the search (default 300)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="any other correction setting (GET /api/settings), e.g. --set curve=time; repeatable")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="optimize: where each population runs (local threads, or Ray: --ray-address)")
+    p.add_argument("--backend", choices=("local", "processes", "ray"), default="local",
+                   help="optimize: where each population runs (local threads; local worker processes, "
+                        "kept for the whole search: faster on several cores; or Ray: --ray-address)")
     p.add_argument("--ray-address", default="auto", help="optimize --backend ray: the cluster ('auto': here)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--out", metavar="DIR", help="write the corrected motion, corrections, CSVs and figures here")
@@ -78,7 +80,6 @@ def _line(d: dict) -> str:
 
 
 def run(args: argparse.Namespace, usage_error) -> int:
-    from app.experiment_files import run_and_save
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
     from sim.experiments import CHAPTER5, presets
@@ -92,8 +93,12 @@ def run(args: argparse.Namespace, usage_error) -> int:
                                 method=args.method).with_changes(_settings(args, usage_error))
     except ValueError as exc:
         raise usage_error(str(exc)) from None
-    batches = None  # where the optimiser's populations run (None: this machine's threads)
-    if args.backend == "ray":
+    batches: Any = None  # where the optimiser's populations run (None: this machine's threads)
+    from app.batch_runners import ProcessRunner
+
+    if args.backend == "processes":
+        batches = ProcessRunner()  # its workers start with the first population
+    elif args.backend == "ray":
         from app.batch_runners import RayRunner
 
         try:
@@ -133,9 +138,27 @@ def run(args: argparse.Namespace, usage_error) -> int:
             runs = [(table[n].spec(base), read_motion(table[n].motion_path)) for n in names]
         except ValueError as exc:
             raise usage_error(str(exc)) from None
-    results = []
+    results: list[dict] = []
     if args.out and not extras.has(extras.FIGURES):
         print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)
+    try:
+        _run_all(runs, args, batches, results)
+    finally:
+        if isinstance(batches, ProcessRunner):
+            batches.close()
+    if args.json:
+        print(dumps(results[0] if len(results) == 1 else results, indent=2))
+    else:
+        for d in results:
+            print(_line(d))
+    return 0
+
+
+def _run_all(runs, args, batches, results: list) -> None:
+    """Play each (spec, motion) of ``runs``, saving it as ``args.out`` says; its result appended
+    to ``results``."""
+    from app.experiment_files import run_and_save
+
     for spec, motion in runs:
         name = spec.preset or spec.motion
         out = Path(args.out) / name if args.out and len(runs) > 1 else (Path(args.out) if args.out else None)
@@ -147,9 +170,3 @@ def run(args: argparse.Namespace, usage_error) -> int:
         exp = run_and_save(spec, motion, out_dir=out, progress=progress, runs=batches)
         print(file=sys.stderr)
         results.append(exp.to_dict())
-    if args.json:
-        print(dumps(results[0] if len(results) == 1 else results, indent=2))
-    else:
-        for d in results:
-            print(_line(d))
-    return 0

@@ -200,12 +200,17 @@ class LocalBackend:
             ``cell_memory`` bytes, ``memory_workers``).
         target: ``module:function`` each task calls (``sim.sweep:run_cell``).
         cell_memory: The most memory one task takes [bytes] (``cell_bytes``); None: not known.
+        keep: Keep the worker processes from one map to the next (a process's start, its imports
+            and compiled kernels loaded, costs about a second: more than an optimiser's run);
+            ``close()`` ends them.
     """
 
     name = "local"
 
     def __init__(self, workers: int | None = None, target: str = "sim.sweep:run_cell", *,
-                 cell_memory: int | None = None) -> None:
+                 cell_memory: int | None = None, keep: bool = False) -> None:
+        self.keep = keep
+        self._pool: list[_Worker] = []  # with ``keep``: the idle workers between maps
         if workers:
             self.workers = max(1, int(workers))
         elif cell_memory:
@@ -217,7 +222,11 @@ class LocalBackend:
     def map(self, tasks: Sequence[Task], on_result: OnResult, should_stop: ShouldStop | None = None) -> bool:
         pending = list(tasks)[::-1]  # popped from the end: in order
         tries: dict[str, int] = {}
-        workers = [_Worker(self.target) for _ in range(min(self.workers, len(pending)))]
+        if self.keep:  # the workers of the last map, and more if this one has work for them
+            workers = self._pool
+            workers.extend(_Worker(self.target) for _ in range(min(self.workers, len(pending)) - len(workers)))
+        else:
+            workers = [_Worker(self.target) for _ in range(min(self.workers, len(pending)))]
         try:
             while pending or any(w.task is not None for w in workers):
                 if should_stop is not None and should_stop():
@@ -250,8 +259,15 @@ class LocalBackend:
                     on_result(key, result, error)
             return True
         finally:
-            for w in workers:
-                w.stop()
+            for w in [w for w in workers if not self.keep or w.task is not None]:
+                w.stop()  # kept workers stay unless stopped mid-task (should_stop, an error)
+            workers[:] = [w for w in workers if w.task is None] if self.keep else []
+
+    def close(self) -> None:
+        """End the workers kept between maps (``keep``)."""
+        pool, self._pool = self._pool, []
+        for w in pool:
+            w.stop()
 
 
 class RayBackend:

@@ -12,7 +12,8 @@ from app.bench_cmd import Timings, figures
 
 KEYS = ["mj_step_per_s", "mj_step_bare_per_s", "regular_ratio", "regular_ratio_bare", "learning_ratio",
         "batch_speedup", "batch_steps_per_s", "run_memory_mb", "exp1_wall_s", "all_experiments_wall_s",
-        "optimize_runs_per_s", "optimize_wall_s", "optimize_population_speedup", "view_fps", "api_p99_ms",
+        "optimize_runs_per_s", "optimize_wall_s", "optimize_population_speedup",
+        "optimize_population_speedup_processes", "view_fps", "api_p99_ms",
         "api_load", "api_view_load", "robot"]
 
 
@@ -20,7 +21,8 @@ def _timings(**changes) -> Timings:
     t = Timings(robot="qrio", steps=15_000, raw_s=1.5, bare_s=1.2, regular_s=2.25,
                 learning_s={"analytic": 9.0, "rollout": 30.0}, batch_speedup=1.834, batch_steps_per_s=41234.6,
                 memory_mb={"walk": 12.34, "long_60s": 40.06}, exp1_s=20.123, all_experiments_s=61.005,
-                optimize={"optimize_runs_per_s": 2.5, "optimize_wall_s": 80.0, "optimize_population_speedup": 1.3},
+                optimize={"optimize_runs_per_s": 2.5, "optimize_wall_s": 80.0, "optimize_population_speedup": 1.3,
+                          "optimize_population_speedup_processes": 1.7},
                 view_fps=512.34, api_p99_ms=3.456, api_load={"p99_ms": 9.0}, api_view_load={"served_share": 1.0})
     return Timings(**{**t.__dict__, **changes})
 

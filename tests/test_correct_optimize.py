@@ -127,6 +127,42 @@ def test_the_local_runner_and_the_plain_task_give_the_same_scores(short_walk):
     assert local == remote and local[0].summary != local[1].summary
 
 
+def test_kept_worker_processes_give_the_local_scores(short_walk):
+    from app.batch_runners import ProcessRunner
+    from sim.runner import RunConfig
+
+    items = [(short_walk, RunConfig()), (short_walk, RunConfig(environment=RunSpec("w").environment.with_changes(
+        {"wind": (-0.5, 0.0, 0.0)})))]
+    local = LocalRunner(threads=1).scores(items)
+    with ProcessRunner(2) as runner:
+        assert runner.scores(items) == local and runner.scores(items[::-1]) == local[::-1]
+        procs = [w.proc for w in runner.backend._pool]
+        assert len(procs) == 2
+    assert all(p.poll() is not None for p in procs)  # ended with the block
+    assert local[0].summary != local[1].summary
+
+
+@pytest.mark.slow
+def test_the_command_line_searches_the_same_on_worker_processes(optimized, short_walk, tmp_path):
+    """`experiment --method optimize --backend processes`: the populations on kept worker
+    processes; the search, its runs and its result are the threads' (the fixture's) exactly."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    spec, res, _, _ = optimized
+    path = tmp_path / "short.xml"
+    path.write_bytes(motion_to_bytes(short_walk))
+    sets = [x for f in ("budget", "knots", "iterations", "patience", "add_joints")
+            for x in ("--set", f"{f}={getattr(SETTINGS, f)}")]
+    out = subprocess.run([sys.executable, "-m", "app", "experiment", "--motion", str(path), "--joints", "back_1,back_2",
+                          "--method", "optimize", "--backend", "processes", *sets, "--json"],
+                         cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["runs"] == res.runs and d["actual"] == res.actual.summary.to_dict()
+
+
 def test_joints_to_add_come_in_left_right_pairs():
     assert twin("left_hip_3", "hoap2") == "right_hip_3" and twin("back_1", "hoap2") is None
     ranked = ("right_ankle_1", "right_knee", "left_ankle_1", "back_1", "right_hip_3")

@@ -27,6 +27,23 @@ def test_local_reports_an_exception_retries_a_crash_once_and_goes_on(tmp_path):
     assert (tmp_path / "5.calls").read_text().count("call") == 2
 
 
+def test_kept_workers_serve_the_next_map_and_end_on_close(tmp_path):
+    b = LocalBackend(workers=2, target=TARGET, keep=True)
+    first = _collect(b, tmp_path, (1, 2, 4))
+    pids = sorted(w.proc.pid for w in b._pool)
+    second = _collect(b, tmp_path, (6, 7))
+    assert first == {"k1": (2, None), "k2": (4, None), "k4": (8, None)} and second == {"k6": (12, None), "k7": (14, None)}
+    assert len(pids) == 2 and sorted(w.proc.pid for w in b._pool) == pids  # the same two processes
+    procs = [w.proc for w in b._pool]
+    b.close()
+    assert b._pool == [] and all(p.poll() is not None for p in procs)
+    # a worker that crashed is replaced, and the map goes on with the replacement kept
+    out = _collect(b, tmp_path, (5, 8))
+    assert out["k8"] == (16, None) and out["k5"][1] == "the worker died twice (exit code 7)"
+    assert len(b._pool) == 2 and all(w.proc.poll() is None for w in b._pool)
+    b.close()
+
+
 def test_an_unknown_backend_is_refused():
     with pytest.raises(ValueError, match="unknown backend 'slurm'"):
         backend("slurm")

@@ -62,6 +62,16 @@ def score_item(motion_xml: str, robot: str, run_config: dict) -> dict:
                     else 0.001).to_dict()
 
 
+def score_run(motion: Motion, config: RunConfig) -> dict:
+    """One run from the objects themselves (a local worker process's task: they arrive pickled,
+    which costs less than writing and parsing the motion's XML) -> ``Score.to_dict()``."""
+    from sim.runner import run
+
+    result = run(motion, config)
+    return score_of(result, float(result.trace.t[1] - result.trace.t[0]) if len(result.trace.t) > 1
+                    else 0.001).to_dict()
+
+
 def plain_config(config: RunConfig) -> dict:
     """``config`` as the plain data :func:`score_item` takes (the balance settings are the
     defaults on every worker: RunConfig's own)."""
