@@ -15,6 +15,7 @@ import itertools
 import math
 import os
 import threading
+import time
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -140,10 +141,13 @@ def _number(text: str) -> float:
         return math.nan  # an empty cell (adjustments.csv after a run fell)
 
 
-CHUNK_ROWS = 500
-"""Rows parsed at a time by :func:`read_columns` (about 0.3 MB of a QRIO trace's text: each chunk
-is a few milliseconds of work in one call that holds the interpreter, so the event loop and
-other threads get it between chunks)."""
+CHUNK_ROWS = 100
+"""Rows parsed at a time by :func:`read_columns` (about 70 kB of a QRIO trace's text, 1.7 ms of
+work in one call that holds the interpreter; the reader hands it over after each chunk). The
+view reads each ended job's traces in the server's process: with 500-row chunks (8.6 ms) and no
+hand-over, 50 pollers of the session and the jobs list waited up to 200-250 ms at p99 behind it
+(`python -m app.load --routes session,jobs --job experiment`; 7 ms without the view), 31-106 ms
+with these."""
 
 
 def count_rows(path: str | os.PathLike[str]) -> int:
@@ -191,6 +195,7 @@ def read_columns(path: str | os.PathLike[str], names: list[str], stride: int = 1
                 rows = csv.reader(keep)
                 table = np.array([[_number(row[k]) for k in index] for row in rows], dtype=float)
             parts.append(table.reshape(-1, len(index)))
+            time.sleep(0)  # hand the interpreter over now, not when the next chunk's call ends
     table = np.concatenate(parts) if parts else np.zeros((0, len(index)))
     return {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(names)}
 
