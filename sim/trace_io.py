@@ -147,7 +147,7 @@ work in one call that holds the interpreter; the reader hands it over after each
 view reads each ended job's traces in the server's process: with 500-row chunks (8.6 ms) and no
 hand-over, 50 pollers of the session and the jobs list waited up to 200-250 ms at p99 behind it
 (`python -m app.load --routes session,jobs --job experiment`; 7 ms without the view), 31-106 ms
-with these."""
+with these, 28-86 ms with the view's 2 ms pause (``web.view.READ_PAUSE_S``)."""
 
 
 def count_rows(path: str | os.PathLike[str]) -> int:
@@ -169,11 +169,14 @@ def header(path: str | os.PathLike[str]) -> list[str]:
         return next(csv.reader(handle), [])
 
 
-def read_columns(path: str | os.PathLike[str], names: list[str], stride: int = 1) -> dict[str, np.ndarray]:
+def read_columns(path: str | os.PathLike[str], names: list[str], stride: int = 1, *,
+                 pause_s: float = 0.0) -> dict[str, np.ndarray]:
     """Columns ``names`` (of :func:`header`) of every ``stride``-th row (0, stride, ...) as floats
     (nan where a value is missing), parsed ``CHUNK_ROWS`` rows at a time with numpy's C reader:
     memory is what is returned plus one chunk, never the whole table (a 120 s run's trace is
-    79 MB of floats), and a caller's other threads get the interpreter between chunks."""
+    79 MB of floats), and a caller's other threads get the interpreter between chunks: the
+    reader sleeps ``pause_s`` [s] after each (0: only a hand-over), so a reader beside a busy
+    event loop can leave it most of the interpreter."""
     columns = header(path)
     index = [columns.index(n) for n in names]
     parts: list[np.ndarray] = []
@@ -195,15 +198,16 @@ def read_columns(path: str | os.PathLike[str], names: list[str], stride: int = 1
                 rows = csv.reader(keep)
                 table = np.array([[_number(row[k]) for k in index] for row in rows], dtype=float)
             parts.append(table.reshape(-1, len(index)))
-            time.sleep(0)  # hand the interpreter over now, not when the next chunk's call ends
+            time.sleep(pause_s)  # hand the interpreter over now, not when the next chunk's call ends
     table = np.concatenate(parts) if parts else np.zeros((0, len(index)))
     return {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(names)}
 
 
-def read_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """Column name -> values (n,) as floats, nan where a value is missing, in file order."""
+def read_arrays(path: str | os.PathLike[str], *, pause_s: float = 0.0) -> dict[str, np.ndarray]:
+    """Column name -> values (n,) as floats, nan where a value is missing, in file order
+    (``pause_s``: :func:`read_columns`')."""
     names = header(path)
-    return read_columns(path, names) if names else {}
+    return read_columns(path, names, pause_s=pause_s) if names else {}
 
 
 _CACHE: OrderedDict[tuple[str, int, int], dict[str, np.ndarray]] = OrderedDict()
@@ -211,7 +215,7 @@ _CACHE_SIZE = 4
 _LOCK = threading.Lock()
 
 
-def cached_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+def cached_arrays(path: str | os.PathLike[str], *, pause_s: float = 0.0) -> dict[str, np.ndarray]:
     """:func:`read_arrays`, the last few traces read cached (keyed by path, size and modification
     time): the view reads the same trace again and again. The arrays are shared, so read-only."""
     p = Path(path)
@@ -221,7 +225,7 @@ def cached_arrays(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         if key in _CACHE:
             _CACHE.move_to_end(key)
             return _CACHE[key]
-    data = read_arrays(p)
+    data = read_arrays(p, pause_s=pause_s)
     for column in data.values():
         column.flags.writeable = False
     with _LOCK:

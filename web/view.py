@@ -486,7 +486,6 @@ class View:
     def show_charts(self, job: dict[str, Any], columns: trace_io.Columns) -> None:
         """Fill the charts from a finished job: its trace and, for a correcting job, its regular
         run, adjustments and result."""
-        from sim.trace_io import cached_arrays as read_arrays
 
         files = job.get("files") or []
         path = lambda name: self.session.storage.job_file(job["id"], name, files)  # noqa: E731
@@ -504,12 +503,12 @@ class View:
                 if "result.json" in files:
                     joints = json.loads(path("result.json").read_text()).get("joints", joints)
                 self._set_chart(self.g_joint_plot,
-                                plots.joints_chart(read_arrays(path("regular.csv")), columns, joints))
+                                plots.joints_chart(_read_trace(path("regular.csv")), columns, joints))
             result = json.loads(path("result.json").read_text()) if "result.json" in files else {}
             if self.optimize.show(job, result):  # the optimiser's: generations, not iterations
                 return
             if "adjustments.csv" in files:
-                self._set_chart(self.g_adjust_plot, plots.adjustments_chart(read_arrays(path("adjustments.csv"))))
+                self._set_chart(self.g_adjust_plot, plots.adjustments_chart(_read_trace(path("adjustments.csv"))))
             if "iterations" in result:
                 self._set_chart(self.g_iter_plot, plots.iterations_chart(result))
         except (ValueError, KeyError, OSError, AppError) as exc:
@@ -519,14 +518,13 @@ class View:
 
     def load_replay(self, job: dict[str, Any]) -> None:
         """Load a finished job's trace, show its first frame and fill the charts."""
-        from sim.trace_io import cached_arrays as read_arrays
 
         path = self.session.storage.job_file(job["id"], "trace.csv", job.get("files") or [])
-        replay = Replay(job, read_arrays(path))
+        replay = Replay(job, _read_trace(path))
         files = job.get("files") or []
         ghost = None
         if "regular.csv" in files:  # a correcting job: its regular run is the default ghost
-            ghost = Replay(job, read_arrays(self.session.storage.job_file(job["id"], "regular.csv", files)))
+            ghost = Replay(job, _read_trace(self.session.storage.job_file(job["id"], "regular.csv", files)))
         with self._lock:
             self.replay = replay
             self.ghost = ghost
@@ -568,14 +566,13 @@ class View:
     def choose_ghost(self, choice: str, event=None) -> None:
         """Another run as the ghost: the job's regular run (``GHOST_REGULAR``), or an earlier job's
         trace ("job <id> (...)"). A choice that cannot be drawn is refused with a notification."""
-        from sim.trace_io import cached_arrays as read_arrays
 
         try:
             if choice == GHOST_REGULAR:
                 ghost = self._ghost_regular
             else:
                 job = self.session.jobs.get(int(choice.split()[1]))
-                ghost = Replay(job, read_arrays(self.session.storage.job_file(job["id"], "trace.csv", job["files"])))
+                ghost = Replay(job, _read_trace(self.session.storage.job_file(job["id"], "trace.csv", job["files"])))
             if ghost is not None and self.replay is not None and ghost.robot != self.replay.robot:
                 raise ValueError(f"it ran on {ghost.robot}, the replay on {self.replay.robot}: "
                                  "a ghost must be the same robot")
@@ -773,6 +770,22 @@ class View:
                 self.status.content = f"**view error (frames):** {type(exc).__name__}: {exc}"
             spent = time.monotonic() - now
             self._stop.wait(frame_pause(spent))
+
+
+READ_PAUSE_S = 0.002
+"""The pause after each chunk of a trace the view parses [s] (``sim.trace_io.read_columns``):
+the view reads each ended job's traces in the server's process, and the API's event loop takes
+the interpreter several times a request. With a mere hand-over, 50 pollers of the session and
+the jobs list waited 31-106 ms at p99 while experiments ran (``python -m app.load --routes
+session,jobs --job experiment``), with this pause 28-86 ms; a trace of walk.xml loads in 0.59 s
+instead of 0.27 s."""
+
+
+def _read_trace(path) -> dict[str, np.ndarray]:
+    """A job's trace CSV as columns, cached, read leaving the API's event loop room."""
+    from sim.trace_io import cached_arrays
+
+    return cached_arrays(path, pause_s=READ_PAUSE_S)
 
 
 def frame_pause(spent: float) -> float:
