@@ -18,6 +18,12 @@ from sim.motion import Motion
 from sim.runner import RunConfig
 
 
+def _score(result) -> Score:
+    """A run's score, with its trace's step [s] (1 ms for a trace of one row)."""
+    t = result.trace.t
+    return score_of(result, float(t[1] - t[0]) if len(t) > 1 else 0.001)
+
+
 class BatchRunner(Protocol):
     """Plays a batch of runs and scores them."""
 
@@ -39,8 +45,7 @@ class LocalRunner:
         out: list[Score | None] = [None] * len(items)
 
         def done(k, result):  # keep only the score: a trace is ~20 MB
-            out[k] = score_of(result, float(result.trace.t[1] - result.trace.t[0]) if len(result.trace.t) > 1
-                              else 0.001)
+            out[k] = _score(result)
             result.trace = None
 
         run_batch(items, threads=self.threads, done=done)
@@ -58,8 +63,7 @@ def score_item(motion_xml: str, robot: str, run_config: dict) -> dict:
     fields = dict(run_config)
     fields["environment"] = Environment.from_dict(fields.get("environment", {}))
     result = run(motion, RunConfig(**fields))
-    return score_of(result, float(result.trace.t[1] - result.trace.t[0]) if len(result.trace.t) > 1
-                    else 0.001).to_dict()
+    return _score(result).to_dict()
 
 
 def score_run(motion: Motion, config: RunConfig) -> dict:
@@ -68,8 +72,7 @@ def score_run(motion: Motion, config: RunConfig) -> dict:
     from sim.runner import run
 
     result = run(motion, config)
-    return score_of(result, float(result.trace.t[1] - result.trace.t[0]) if len(result.trace.t) > 1
-                    else 0.001).to_dict()
+    return _score(result).to_dict()
 
 
 def plain_config(config: RunConfig) -> dict:
