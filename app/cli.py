@@ -21,7 +21,6 @@ from sim.interpolate import METHODS
 # the top (no MuJoCo, scipy or the engines): the help answers at once, and a subcommand loads the
 # rest when it runs (tests/test_cli.py checks).
 
-MOTIONS_DIR = Path(__file__).resolve().parents[1] / "motions"
 DEFAULT_MOTION = "walk.xml"
 
 
@@ -239,10 +238,10 @@ def add_robot_argument(parser) -> None:
 
 
 def default_motion(robot: str | None, name: str = DEFAULT_MOTION) -> Path:
-    """The shipped motion ``name`` of ``robot`` (QRIO if None): ``motions/[robot dir/]name``."""
+    """The shipped motion ``name`` of ``robot`` (QRIO if None): in ``RobotSpec.motions``."""
     from sim.robots import robot_spec
 
-    return MOTIONS_DIR / robot_spec(robot).walk_files / name
+    return robot_spec(robot).motions / name
 
 
 def add_push_argument(parser) -> None:

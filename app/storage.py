@@ -74,11 +74,13 @@ ACTIVE_STATES = ("queued", "running")
 # Names and atomic files
 
 
-def robot_folders() -> dict[str, str]:
-    """Robot -> the folder of ``motions/`` holding its shipped motions (robots with one)."""
+def robot_folders() -> dict[str, str | Path]:
+    """Robot -> the folder of the templates holding its shipped motions (robots with one), or
+    the absolute directory of a robot that ships its own (``RobotSpec.motions_dir``)."""
     from sim.robots import ROBOT_NAMES, robot_spec
 
-    return {r: robot_spec(r).walk_files for r in ROBOT_NAMES if robot_spec(r).walk_files}
+    specs = [robot_spec(r) for r in ROBOT_NAMES]
+    return {s.name: s.motions_dir or s.walk_files for s in specs if s.motions_dir or s.walk_files}
 
 
 def check_name(name: object, *, field: str = "name", what: str = "motion name") -> str:

@@ -9,7 +9,8 @@ push-recovery  beyond the thesis: walk_tuned.xml with a scheduled push on the tr
              regular run falls to (the weakest push that fells it at that time and duration,
              found by a scan: docs/results.md), torso joints
 
-Each robot has its own presets playing the same roles (``PRESETS_BY_ROBOT``): HOAP-2 has one
+Each robot has its own presets playing the same roles (``PRESETS_BY_ROBOT``), from its
+description's roles and disturbances (``RobotSpec.roles``, ``RobotSpec.presets``): HOAP-2 has one
 torso joint (back_1, the waist pitch) and its hip rolls are hip_2; its motions are under
 ``motions/hoap2/``.
 """
@@ -22,15 +23,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sim.counterbalance import CorrectionConfig
-from sim.environment import Environment, Push
+from sim.environment import Environment
 from sim.motion import Motion, read_motion
-from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, robot_spec
+from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, PresetDisturbances, robot_spec
 from sim.spec import RunSpec
 
 if TYPE_CHECKING:
     from sim.correct import CorrectionResult
 
-MOTIONS = Path(__file__).resolve().parents[1] / "motions"
 CHAPTER5 = ("exp1", "exp2", "exp3", "exp4")
 
 
@@ -48,7 +48,7 @@ class Preset:
 
     @property
     def motion_path(self) -> Path:
-        return MOTIONS / robot_spec(self.robot).walk_files / self.motion
+        return robot_spec(self.robot).motions / self.motion
 
     def spec(self, base: CorrectionConfig | None = None) -> RunSpec:
         """The run specification of this preset: its motion, environment and joints, the
@@ -61,50 +61,40 @@ class Preset:
                        settings=settings, preset=self.name, robot=self.robot)
 
 
-def _roles(robot: str, wind: float, strong: float, thesis_wind: str, push: Push) -> dict[str, Preset]:
-    """The chapter 5 presets on ``robot``, from the joints its description gives each role."""
+def _roles(robot: str, d: PresetDisturbances) -> dict[str, Preset]:
+    """The chapter 5 presets on ``robot``, from the joints its description gives each role and
+    the disturbances its description gives them (``RobotSpec.presets``, ``d``)."""
     spec = robot_spec(robot)
     torso, hips = spec.role("torso"), spec.role("torso_pitch") + spec.role("hip_rolls")
     return {p.name: p for p in (
         Preset("exp1", "walk.xml", torso, thesis="about 15 -> 3-4", robot=robot),
         Preset("exp2", "walk.xml", hips, thesis="about 10 -> 5", robot=robot),
         Preset("exp3", "walk.xml", torso, Environment(slope=0.063), thesis="52 -> 33", robot=robot),
-        Preset("exp4", "walk_tuned.xml", torso, Environment(wind=(-wind, 0.0, 0.0)),
+        Preset("exp4", "walk_tuned.xml", torso, Environment(wind=(-d.wind, 0.0, 0.0)),
                thesis="27 -> 4-5", robot=robot),
-        Preset("exp4-strong", "walk_tuned.xml", torso, Environment(wind=(-strong, 0.0, 0.0)),
-               thesis=thesis_wind, robot=robot),
-        Preset("push-recovery", "walk_tuned.xml", torso, Environment(pushes=(push,)),
+        Preset("exp4-strong", "walk_tuned.xml", torso, Environment(wind=(-d.strong_wind, 0.0, 0.0)),
+               thesis=d.strong_thesis, robot=robot),
+        Preset("push-recovery", "walk_tuned.xml", torso, Environment(pushes=(d.push,)),
                thesis="(beyond the thesis)", robot=robot),
     )}
 
 
 PRESETS_BY_ROBOT: dict[str, dict[str, Preset]] = {
-    # QRIO: the thesis' 0.2 N, and 2.2 N, a head wind that gives walk_tuned.xml at least as many
-    # episodes as walk.xml has; a 5.94 N forward push for 0.2 s in the second step's single
-    # support (the weakest that fells walk_tuned.xml then).
-    "qrio": _roles("qrio", 0.2, 2.2, "27 -> 4-5 (at 0.2 N)",
-                   Push(start_s=3.3, body="body", force=(5.94, 0.0, 0.0), duration_s=0.2)),
-    # HOAP-2: the thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first
-    # FZMP episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md).
-    # Its push: 14.81 N backwards for 0.2 s in the second step (1.2 x 12.34 N, the weakest that
-    # fells it then on the Webots-like servo, bisected 2026-12-18; before the servo it was 11.63 N,
-    # which the walk now takes; its waist leans forward only, so a backward push is the one it can
-    # answer).
-    "hoap2": _roles("hoap2", 0.2, 6.5, "27 -> 4-5 (at 0.2 N)",
-                    Push(start_s=3.28, body="body", force=(-14.81, 0.0, 0.0), duration_s=0.2)),
-}
+    r: _roles(r, d) for r in ROBOT_NAMES if (d := robot_spec(r).presets) is not None}
+"""Robot -> its presets by name: every robot whose description gives its presets' disturbances."""
 
 
-PRESETS: dict[str, Preset] = PRESETS_BY_ROBOT["qrio"]
+PRESETS: dict[str, Preset] = PRESETS_BY_ROBOT[DEFAULT_ROBOT]
 """QRIO's presets (the thesis' robot)."""
 
 
 def presets(robot: str | None = None) -> dict[str, Preset]:
-    """The presets of ``robot`` (QRIO if None), by name."""
+    """The presets of ``robot`` (QRIO if None), by name (none for a robot whose description
+    gives no presets)."""
     robot = robot or DEFAULT_ROBOT
-    if robot not in PRESETS_BY_ROBOT:
+    if robot not in ROBOT_NAMES:
         raise ValueError(f"unknown robot {robot!r}; robots are {', '.join(ROBOT_NAMES)}")
-    return PRESETS_BY_ROBOT[robot]
+    return PRESETS_BY_ROBOT.get(robot, {})
 
 
 def preset(name: str, robot: str | None = None) -> Preset:

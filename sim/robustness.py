@@ -36,13 +36,13 @@ from sim.counterbalance import CorrectionConfig
 from sim.counterbalance.loop import TILT_SLACK_DEG, better
 from sim.environment import Environment, Push
 from sim.motion import read_motion
-from sim.robots import DEFAULT_ROBOT, robot_spec
+from sim.robots import DEFAULT_ROBOT, REPO_MOTIONS, robot_spec
 from sim.runner import Summary
 from sim.spec import RunSpec
 
 SUITE = Path(__file__).resolve().parent / "suites" / "robustness.toml"
 """The shipped suite."""
-MOTIONS = Path(__file__).resolve().parents[1] / "motions"
+MOTIONS = REPO_MOTIONS
 
 OUTCOMES = ("met", "rescued", "improved", "clean", "unchanged", "fell")
 GOOD = ("met", "rescued", "improved", "clean")
@@ -61,7 +61,8 @@ class Case:
         name: Unique, e.g. "qrio side wind +1.2 N".
         group: The group it came from.
         spec: What it runs (robot, motion name, environment, settings).
-        motion: The shipped motion file it plays, relative to ``motions/`` (None: ``gait``).
+        motion: The shipped motion file it plays, relative to ``motions/`` (absolute for a robot
+            shipping its motions elsewhere; None: ``gait``).
         gait: GaitParams fields of a generated walk (None: ``motion``).
         disturbance: One line saying what disturbs it.
     """
@@ -144,7 +145,7 @@ def _expand(group: Mapping[str, Any], base: Mapping[str, Any], where: str) -> li
         joints or desc.role("torso"))
     # played with the interpolation the walk records (HOAP-2's: linear, as Webots plays them)
     if motion is not None:
-        path = MOTIONS / desc.walk_files / motion
+        path = desc.motions / motion
         recorded = read_motion(path).interp if path.is_file() else None
     else:
         recorded = {**desc.gait, **dict(gait or {})}.get("interp")
@@ -183,12 +184,21 @@ def _expand(group: Mapping[str, Any], base: Mapping[str, Any], where: str) -> li
             raise SpecError(f"{name}: {exc}", field=exc.field) from None
         motion_name = Path(motion).stem if motion else "gait"
         spec = RunSpec(motion=motion_name, environment=environment, settings=settings, robot=robot)
-        rel = f"{desc.walk_files}/{motion}".lstrip("/") if motion else None
+        rel = _relative(desc.motions / motion) if motion else None
         if rel is not None and not (MOTIONS / rel).is_file():
-            raise SpecError(f"{name}: no motion file motions/{rel}", field="motion")
+            raise SpecError(f"{name}: no motion file {_shown(rel)}", field="motion")
         out.append(Case(name=f"{name} {label}".strip(), group=name, spec=spec, motion=rel, gait=g,
                         disturbance=label or "none"))
     return out
+
+
+def _relative(path: Path) -> str:
+    """A motion file as a case names it: relative to ``motions/``, or absolute (a robot's own)."""
+    return path.relative_to(MOTIONS).as_posix() if path.is_relative_to(MOTIONS) else str(path)
+
+
+def _shown(rel: str) -> str:
+    return rel if Path(rel).is_absolute() else f"motions/{rel}"
 
 
 def _push(value: Any, where: str) -> Push:

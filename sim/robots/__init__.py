@@ -3,147 +3,83 @@
 A :class:`RobotSpec` holds everything that differs from one humanoid to another: its joint table
 (names, limb groups, limits, order), its model file and the generator that writes it, the initial
 pose, the bodies the runner needs by name, the joints that play the experiments' roles, gait
-defaults and the map to Webots' motor names. Code in ``sim/`` takes a robot's name (a motion
-carries it, ``Motion.robot``) and reads the rest from here; ``"qrio"`` is the default.
+defaults, its presets' disturbances, where its motions are and the map to Webots' motor names.
+Code in ``sim/`` takes a robot's name (a motion carries it, ``Motion.robot``) and reads the rest
+from here; ``"qrio"`` is the default.
 
-Each description lives in its own module (``sim.robots.qrio``, ``sim.robots.hoap2``), imported on
-first use.
+The built-in robots are packages of this one (``sim.robots.qrio``, ``sim.robots.hoap2``), imported
+on first use. Others are registered from outside the tree, read once when this module is
+imported (so ``ROBOT_NAMES`` is fixed, and worker processes, which inherit the environment, see
+the same robots): every module named by the entry-point group ``counterbalance.robots`` and by
+the environment variable ``COUNTERBALANCE_ROBOTS`` (comma-separated module names), each defining
+``ROBOT: RobotSpec`` (docs/how-to/add-a-robot.md).
 """
 
 from __future__ import annotations
 
 import functools
 import importlib
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from functools import cached_property
-from pathlib import Path
-from types import MappingProxyType
-from typing import Any
+import importlib.metadata
+import os
 
-import numpy as np
+from sim.errors import SimError
+from sim.robots.description import REPO_MOTIONS, PresetDisturbances, RobotSpec
 
-from sim.joints import JointSpec
-from sim.motors import Motor
+__all__ = ["DEFAULT_ROBOT", "ENTRY_POINT_GROUP", "ENV_VAR", "REPO_MOTIONS", "ROBOT_NAMES",
+           "PresetDisturbances", "RobotRegistrationError", "RobotSpec", "all_joint_names", "robot_spec"]
 
 DEFAULT_ROBOT = "qrio"
-_MODULES = {"qrio": "sim.robots.qrio", "hoap2": "sim.robots.hoap2"}
-ROBOT_NAMES: tuple[str, ...] = tuple(_MODULES)
+ENV_VAR = "COUNTERBALANCE_ROBOTS"
+"""Comma-separated importable modules, each defining ``ROBOT: RobotSpec``."""
+ENTRY_POINT_GROUP = "counterbalance.robots"
+"""Entry points naming such modules (an installed package's robots)."""
+
+_BUILT_IN = {"qrio": "sim.robots.qrio", "hoap2": "sim.robots.hoap2"}
 
 
-@dataclass(frozen=True)
-class RobotSpec:
-    """One humanoid.
+class RobotRegistrationError(SimError, ImportError):
+    """A robot registered from outside the tree could not be: the message names its module."""
 
-    Attributes:
-        name: Short name used in files, specs and the API (``"qrio"``, ``"hoap2"``).
-        title: Human-readable name for the view and reports.
-        joints: The joint table, in the order of every (n,) joint array of this robot.
-        groups: Limb groups in display order (each ``JointSpec.group`` is one of them).
-        limits_source: Where the limits come from, for error messages (``"Table 3.3"``).
-        model_path: The MJCF file (written by ``build_mjcf``).
-        build_mjcf: The generator: returns the MJCF text ``model_path`` must hold.
-        initial_pose: Joint -> angle [rad] of the pose every run starts from (others 0).
-        timestep: Physics step of the model [s].
-        trunk: Body where wind acts (the upper body).
-        base: The free-floating base body (the fall test watches it).
-        roles: Experiment roles -> joints: ``"torso"`` (exp1), ``"torso_pitch"`` and
-            ``"hip_rolls"`` (exp2), ``"head"`` (never suggested for correction).
-        gait: Overrides of ``sim.gait.plan.GaitParams`` defaults for this robot.
-        webots_motors: Joint -> Webots motor name (the ``.motion`` format's columns).
-        walk_files: Directory under ``motions/`` of this robot's shipped motions ("" = top level).
-        motors: Joint -> its motor (``sim.motors.Motor``: Webots' P, maxVelocity, maxTorque and
-            the MuJoCo servo's kv), every joint; the model's actuators and the runs' servo
-            references are made from them.
-        motors_source: Where the motor data come from, for reports.
-    """
 
-    name: str
-    title: str
-    joints: tuple[JointSpec, ...]
-    groups: tuple[str, ...]
-    limits_source: str
-    model_path: Path
-    build_mjcf: Callable[[], str]
-    initial_pose: Mapping[str, float]
-    timestep: float = 0.001
-    trunk: str = "body"
-    base: str = "waist"
-    roles: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
-    gait: Mapping[str, Any] = field(default_factory=dict)
-    webots_motors: Mapping[str, str] = field(default_factory=dict)
-    walk_files: str = ""
-    motors: Mapping[str, Motor] = field(default_factory=dict)
-    motors_source: str = ""
+def _registered_modules() -> list[tuple[str, str]]:
+    """(module, where it was named) of every external robot: entry points, then the variable."""
+    found = [(ep.value, f"entry point {ep.name!r}")
+             for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)]
+    found += [(m.strip(), ENV_VAR) for m in os.environ.get(ENV_VAR, "").split(",") if m.strip()]
+    return found
 
-    def __post_init__(self) -> None:
-        names = [j.name for j in self.joints]
-        if len(set(names)) != len(names):
-            raise ValueError(f"robot {self.name}: duplicate joint names")
-        if set(self.motors) != set(names):
-            missing = sorted(set(names) - set(self.motors))
-            raise ValueError(f"robot {self.name}: motors must name every joint (missing {missing[:3]}, "
-                             f"unknown {sorted(set(self.motors) - set(names))[:3]})")
-        for mapping in ("initial_pose", "webots_motors"):
-            unknown = set(getattr(self, mapping)) - set(names)
-            if unknown:
-                raise ValueError(f"robot {self.name}: {mapping} names unknown joints {sorted(unknown)}")
-        for role, joints in self.roles.items():
-            if set(joints) - set(names):
-                raise ValueError(f"robot {self.name}: role {role} names unknown joints")
-        object.__setattr__(self, "initial_pose", MappingProxyType(dict(self.initial_pose)))
-        object.__setattr__(self, "roles", MappingProxyType(dict(self.roles)))
-        object.__setattr__(self, "gait", MappingProxyType(dict(self.gait)))
-        object.__setattr__(self, "webots_motors", MappingProxyType(dict(self.webots_motors)))
-        object.__setattr__(self, "motors", MappingProxyType(dict(self.motors)))
 
-    @cached_property
-    def joint_names(self) -> tuple[str, ...]:
-        return tuple(j.name for j in self.joints)
+def _load_external(module: str, where: str) -> RobotSpec:
+    """The ``ROBOT`` of ``module`` (an entry point's ``module:attribute`` names it instead)."""
+    name, _, attribute = module.partition(":")
+    try:
+        loaded = importlib.import_module(name)
+    except Exception as exc:  # any failure of the robot's own code: one line naming it
+        raise RobotRegistrationError(f"robot module {name!r} (from {where}) failed to import: "
+                                     f"{type(exc).__name__}: {exc}") from exc
+    robot = getattr(loaded, attribute or "ROBOT", None)
+    if not isinstance(robot, RobotSpec):
+        raise RobotRegistrationError(f"robot module {name!r} (from {where}) defines no "
+                                     f"{attribute or 'ROBOT'}: RobotSpec")
+    return robot
 
-    @cached_property
-    def index(self) -> Mapping[str, int]:
-        """Joint name -> column in this robot's (n,) joint arrays."""
-        return MappingProxyType({n: i for i, n in enumerate(self.joint_names)})
 
-    @cached_property
-    def by_name(self) -> Mapping[str, JointSpec]:
-        return MappingProxyType({j.name: j for j in self.joints})
+def _discover() -> dict[str, RobotSpec]:
+    """The external robots by name; RobotRegistrationError for a clash with another robot."""
+    external: dict[str, RobotSpec] = {}
+    for module, where in _registered_modules():
+        robot = _load_external(module, where)
+        if robot.name in _BUILT_IN or robot.name in external:
+            if external.get(robot.name) is robot:  # named twice (entry point and variable)
+                continue
+            raise RobotRegistrationError(f"robot module {module!r} (from {where}) defines robot "
+                                         f"{robot.name!r}, a name another robot has")
+        external[robot.name] = robot
+    return external
 
-    @property
-    def n_joints(self) -> int:
-        return len(self.joints)
 
-    @cached_property
-    def lower(self) -> np.ndarray:
-        """(n,) lower limits [rad], joint-table order (read-only)."""
-        a = np.array([j.lower for j in self.joints])
-        a.setflags(write=False)
-        return a
-
-    @cached_property
-    def upper(self) -> np.ndarray:
-        """(n,) upper limits [rad], joint-table order (read-only)."""
-        a = np.array([j.upper for j in self.joints])
-        a.setflags(write=False)
-        return a
-
-    def motor_array(self, attribute: str) -> np.ndarray:
-        """(n,) one motor attribute (``p``, ``max_velocity``, ``max_torque``, ``kv``, ``kp``,
-        ``band``) of every joint, joint-table order (read-only)."""
-        a = np.array([getattr(self.motors[n], attribute) for n in self.joint_names], dtype=float)
-        a.setflags(write=False)
-        return a
-
-    def pose(self) -> np.ndarray:
-        """(n,) the initial pose in joint-table order [rad]."""
-        return np.array([self.initial_pose.get(n, 0.0) for n in self.joint_names])
-
-    def role(self, name: str) -> tuple[str, ...]:
-        """The joints playing experiment role ``name``."""
-        if name not in self.roles:
-            raise ValueError(f"robot {self.name} has no joints for the role {name!r}")
-        return self.roles[name]
+_EXTERNAL: dict[str, RobotSpec] = _discover()
+ROBOT_NAMES: tuple[str, ...] = tuple(_BUILT_IN) + tuple(_EXTERNAL)
 
 
 def robot_spec(name: str | RobotSpec | None = None) -> RobotSpec:
@@ -155,9 +91,11 @@ def robot_spec(name: str | RobotSpec | None = None) -> RobotSpec:
     if isinstance(name, RobotSpec):
         return name
     name = DEFAULT_ROBOT if name is None else name
-    if not isinstance(name, str) or name not in _MODULES:
+    if not isinstance(name, str) or name not in ROBOT_NAMES:
         raise ValueError(f"unknown robot {name!r}; robots are {', '.join(ROBOT_NAMES)}")
-    return importlib.import_module(_MODULES[name]).ROBOT
+    if name in _EXTERNAL:
+        return _EXTERNAL[name]
+    return importlib.import_module(_BUILT_IN[name]).ROBOT
 
 
 @functools.cache

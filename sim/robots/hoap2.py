@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 
+from sim.environment import Push
 from sim.joints import JointSpec
 from sim.models import build_hoap2
 from sim.motors import Motor
-from sim.robots import RobotSpec
+from sim.robots import PresetDisturbances, RobotSpec
 
 # --- Data (sim.models.build_hoap2.build_mjcf imports it when called, not at import time) ---
 
@@ -101,6 +102,14 @@ ROBOT = RobotSpec(
     gait={"foot_y": 0.039, "step_length": 0.10, "step_period": 1.0, "com_height": 0.25, "interp": "linear"},
     webots_motors=WEBOTS_MOTORS,
     walk_files="hoap2",
+    # The thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first FZMP
+    # episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md). Its push:
+    # 14.81 N backwards for 0.2 s in the second step (1.2 x 12.34 N, the weakest that fells it
+    # then on the Webots-like servo, bisected 2026-12-18; before the servo it was 11.63 N, which
+    # the walk now takes; its waist leans forward only, so a backward push is the one it can
+    # answer).
+    presets=PresetDisturbances(0.2, 6.5, "27 -> 4-5 (at 0.2 N)",
+                               Push(start_s=3.28, body="body", force=(-14.81, 0.0, 0.0), duration_s=0.2)),
     motors=MOTORS,
     motors_source="Hoap2.proto: maxVelocity 5 rad/s, maxTorque 9 N m, no controlPID (P = 10 /s)",
 )

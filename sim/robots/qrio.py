@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from sim.environment import Push
 from sim.joints import GROUPS, JOINTS
 from sim.models import build_qrio
 from sim.motors import Motor
-from sim.robots import RobotSpec
+from sim.robots import PresetDisturbances, RobotSpec
 
 # The fixed initial pose every run starts from [rad]: a slight crouch (hip_2 = a, knee = 2a,
 # ankle_1 = a keeps trunk and soles level) so the knees are not at their straight singularity,
@@ -40,5 +41,10 @@ ROBOT = RobotSpec(
     # No Webots model of this robot exists: its .motion columns are the joint names themselves.
     webots_motors={j.name: j.name for j in JOINTS},
     motors=MOTORS,
+    # The thesis' 0.2 N, and 2.2 N, a head wind that gives walk_tuned.xml at least as many
+    # episodes as walk.xml has; a 5.94 N forward push for 0.2 s in the second step's single
+    # support (the weakest that fells walk_tuned.xml then).
+    presets=PresetDisturbances(0.2, 2.2, "27 -> 4-5 (at 0.2 N)",
+                               Push(start_s=3.3, body="body", force=(5.94, 0.0, 0.0), duration_s=0.2)),
     motors_source="Webots' default maxVelocity 10 rad/s; the model's servo (kp 300, kv 3, 8 N m)",
 )
