@@ -50,7 +50,8 @@ def test_a_description_is_consistent_with_its_model(robot):
     assert all(lo <= spec.pose()[k] <= hi for k, (lo, hi) in enumerate(zip(spec.lower, spec.upper)))
     for role in ("torso", "torso_pitch", "hip_rolls", "head"):
         assert set(spec.role(role)) <= set(spec.joint_names)
-    assert presets(robot)["exp2"].joints == spec.role("torso_pitch") + spec.role("hip_rolls")
+    if spec.presets is not None:  # a robot may have no presets (tests/data/toyrobot)
+        assert presets(robot)["exp2"].joints == spec.role("torso_pitch") + spec.role("hip_rolls")
 
 
 def test_a_motion_names_its_robot_in_global_def_and_qrio_files_stay_plain():

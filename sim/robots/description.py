@@ -58,8 +58,7 @@ class RobotSpec:
             ``"hip_rolls"`` (exp2), ``"head"`` (never suggested for correction).
         gait: Overrides of ``sim.gait.plan.GaitParams`` defaults for this robot.
         webots_motors: Joint -> Webots motor name (the ``.motion`` format's columns).
-        walk_files: Directory under ``motions/`` of this robot's shipped motions ("" = top level),
-            and the prefix of their names in the API (``hoap2_walk``) for a robot other than QRIO.
+        walk_files: Directory under ``motions/`` of this robot's shipped motions ("" = top level).
         motions_dir: Where its shipped motions are, an absolute path (a robot outside the tree
             ships its own); None: the repository's ``motions/<walk_files>`` (``motions``).
         presets: The disturbances of its experiment presets (None: it has no presets).
