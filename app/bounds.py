@@ -44,7 +44,7 @@ QRIO_JOINTS = ("back_1", "back_2", "left_hip_1", "left_hip_2", "left_hip_3", "le
                "left_ankle_2", "right_hip_1", "right_hip_2", "right_hip_3", "right_knee", "right_ankle_1",
                "right_ankle_2", "left_shoulder_1", "left_shoulder_2", "left_elbow", "right_shoulder_1",
                "right_shoulder_2", "right_elbow", "neck", "neck_tilt")
-"""QRIO's joints, in its table's order (``sim.joints``)."""
+"""QRIO's joints, in its table's order (``sim.robots.qrio.table``)."""
 
 
 def compact_motion_xml(points: int, *, dt: float = 0.0005) -> bytes:

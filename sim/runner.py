@@ -1,6 +1,6 @@
 """Headless runs: play a motion on the robot and record the balance measures of every step.
 
-Timing: the physics step is 1 ms (``sim.models.build_qrio.TIMESTEP``) and the control period is
+Timing: the physics step is 1 ms (``sim.robots.qrio.builder.TIMESTEP``) and the control period is
 one physics step: the servo targets are set and every balance measure is taken at each step.
 A run starts from ``sim.robot.INITIAL_POSE`` with the soles on the ground, holds it for
 ``settle_s`` (not recorded) so the contacts settle, then plays the motion from t = 0.

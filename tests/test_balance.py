@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from sim.balance import BalanceConfig, BalanceMeter
-from sim.joints import JOINT_INDEX
 from sim.robot import initial_pose
+from sim.robots.qrio.table import JOINT_INDEX
 
 
 def _settled(robot):

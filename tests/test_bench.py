@@ -9,9 +9,9 @@ import pytest
 
 from sim import bench
 from sim.balance import BalanceMeter
-from sim.joints import JOINT_INDEX
 from sim.record import Trace
 from sim.robot import Robot, initial_pose
+from sim.robots.qrio.table import JOINT_INDEX
 from sim.zmp import MultibodyZmp, foot_contacts, ground_wrench
 from tests import support_reference as support
 

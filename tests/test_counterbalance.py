@@ -12,8 +12,8 @@ import pytest
 from sim.counterbalance import CorrectionConfig, Corrections, counterbalance, lean, merge, motion_trajectory
 from sim.experiments import run_experiment
 from sim.interpolate import Trajectory
-from sim.joints import JOINT_INDEX, JOINT_NAMES
 from sim.motion import PlayItem, motion_to_bytes, parse_motion, read_motion, write_motion
+from sim.robots.qrio.table import JOINT_INDEX, JOINT_NAMES
 from sim.runner import RunConfig
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim.models import build_hoap2
 from sim.robots import robot_spec
-from sim.robots.hoap2 import INITIAL_POSE, JOINTS, ROBOT, WEBOTS_MOTORS
+from sim.robots.hoap2 import INITIAL_POSE, ROBOT, builder
+from sim.robots.hoap2.table import JOINTS, WEBOTS_MOTORS
 
-# The note's joint table, typed in again [deg] so a slip in sim/robots/hoap2.py cannot pass unseen.
+# The note's joint table, typed in again [deg] so a slip in sim/robots/hoap2/table.py cannot pass unseen.
 # (lower, upper, world axis at the zero pose); the right side's axes are written as the left's in
 # the proto; its yaw, hip roll and shoulder-2 limits mirror.
 X, Y, Z = (1, 0, 0), (0, 1, 0), (0, 0, 1)
@@ -46,7 +46,7 @@ NAMES = [j.name for j in JOINTS]
 
 @pytest.fixture(scope="module")
 def model() -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_path(str(build_hoap2.MODEL_PATH))
+    return mujoco.MjModel.from_xml_path(str(builder.MODEL_PATH))
 
 
 def _qadr(m):
@@ -74,14 +74,14 @@ def _place_initial(m, d) -> np.ndarray:
 
 
 def test_generator_reproduces_committed_file():
-    text = build_hoap2.build_mjcf()
-    assert build_hoap2.MODEL_PATH.read_text() == text
+    text = builder.build_mjcf()
+    assert builder.MODEL_PATH.read_text() == text
     assert mujoco.MjModel.from_xml_string(text).nu == 25
 
 
 def test_robot_spec_is_registered_and_maps_the_webots_motors():
     assert robot_spec("hoap2") is ROBOT
-    assert ROBOT.model_path == build_hoap2.MODEL_PATH and ROBOT.timestep == build_hoap2.TIMESTEP == 0.001
+    assert ROBOT.model_path == builder.MODEL_PATH and ROBOT.timestep == builder.TIMESTEP == 0.001
     assert WEBOTS_MOTORS["left_hip_3"] == "lleg_joint_3" and WEBOTS_MOTORS["left_hip_2"] == "lleg_joint_2"
     assert WEBOTS_MOTORS["right_ankle_2"] == "rleg_joint_6" and WEBOTS_MOTORS["right_hand_1"] == "rarm_joint_5"
     assert WEBOTS_MOTORS["back_1"] == "body_joint_1" and WEBOTS_MOTORS["neck_tilt"] == "head_joint_2"
@@ -128,9 +128,9 @@ def test_total_and_limb_masses_equal_the_note(model):
 
 
 def test_sole_plate_merge_by_parallel_axis():
-    a = build_hoap2.Inertial(1.0, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))
-    b = build_hoap2.Inertial(1.0, (2.0, 0.0, 0.0), (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))
-    c = build_hoap2.combine([a, b])
+    a = builder.Inertial(1.0, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))
+    b = builder.Inertial(1.0, (2.0, 0.0, 0.0), (1.0, 1.0, 1.0, 0.0, 0.0, 0.0))
+    c = builder.combine([a, b])
     assert c.mass == 2.0 and c.com == pytest.approx((1.0, 0.0, 0.0))
     assert c.inertia == pytest.approx((2.0, 4.0, 4.0, 0.0, 0.0, 0.0))  # 2 x (1 + 1 kg x 1 m^2) about y, z
 

@@ -4,11 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim.joints import JOINT_NAMES, JOINTS
-from sim.models import build_qrio
 from sim.robot import Robot, initial_pose
+from sim.robots.qrio import builder, table
+from sim.robots.qrio.table import JOINT_NAMES, JOINTS
 
-# Table 3.3, typed in again from the thesis so a slip in sim/joints.py cannot pass unseen.
+# Table 3.3, typed in again from the thesis so a slip in sim/robots/qrio/table.py cannot pass unseen.
 TABLE_3_3 = {
     "back_1": (-1.0, 2.0), "back_2": (-0.5, 0.5),
     "left_hip_1": (-1.4, 1.7), "left_hip_2": (-0.9, 1.6), "left_hip_3": (-0.5, 1.0),
@@ -48,11 +48,11 @@ def test_free_base_and_one_servo_per_joint(robot):
         band = 0.1  # maxVelocity / P = 10 / 100: the servo reference's reach beyond the range
         assert (lo + band, hi - band) == pytest.approx(TABLE_3_3[name])
         assert tuple(m.jnt_range[m.joint(name).id]) == pytest.approx(TABLE_3_3[name])
-        assert m.actuator_forcerange[k] == pytest.approx((-build_qrio.TORQUE_LIMIT, build_qrio.TORQUE_LIMIT))
+        assert m.actuator_forcerange[k] == pytest.approx((-table.TORQUE_LIMIT, table.TORQUE_LIMIT))
 
 
 def test_generator_reproduces_committed_file():
-    assert build_qrio.MODEL_PATH.read_text() == build_qrio.build_mjcf()
+    assert builder.MODEL_PATH.read_text() == builder.build_mjcf()
 
 
 def test_robot_stands_0_58_m_tall_with_four_contacts_per_sole(robot):

@@ -14,7 +14,6 @@ import pytest
 
 import sim.motion as motion_mod
 from sim.errors import MotionError
-from sim.joints import BY_NAME, JOINT_INDEX, JOINT_NAMES
 from sim.motion import (
     MAX_FILE_BYTES,
     Motion,
@@ -27,6 +26,7 @@ from sim.motion import (
     validate,
     write_motion,
 )
+from sim.robots.qrio.table import BY_NAME, JOINT_INDEX, JOINT_NAMES
 
 DATA = Path(__file__).parent / "data" / "motion"
 N = len(JOINT_NAMES)

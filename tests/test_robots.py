@@ -122,11 +122,9 @@ def test_a_trace_names_its_robots_joints(tmp_path):
     assert sum(c.startswith("actual_") for c in header) == 25
 
 
-# Where a robot's name may still be written outside sim/robots, and why (issue 23's step 3 moves
-# the first into the robots' packages). Anything else takes sim.robots.DEFAULT_ROBOT or the
+# Where a robot's name may still be written outside sim/robots, and why. Anything else takes sim.robots.DEFAULT_ROBOT or the
 # name the run specification carries.
 NAMED_ROBOTS_ALLOWED = {
-    "sim/models/build_hoap2.py": "HOAP-2's model generator names its document",
     "app/bench_cmd.py": "the benchmark's learning joints are QRIO's by name",
     "app/bounds.py": "the API probe switches the session between the two robots",
 }

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from sim.joints import JOINT_INDEX
 from sim.robot import initial_pose
+from sim.robots.qrio.table import JOINT_INDEX
 from sim.stance import flat_schedule
 
 

@@ -7,8 +7,8 @@ import pytest
 
 from sim import suggest as sg
 from sim.environment import Environment
-from sim.joints import JOINT_NAMES
 from sim.motion import read_motion
+from sim.robots.qrio.table import JOINT_NAMES
 from sim.runner import RunConfig
 
 
@@ -35,7 +35,7 @@ def test_a_set_that_spans_the_corrections_within_the_clip_delivers_them_all():
 def test_joint_limits_and_the_loops_leg_masks_bound_the_score():
     # back_1 at its upper limit can only move down: a correction asking up gets nothing
     q = np.zeros((1, 22))
-    from sim.joints import BY_NAME
+    from sim.robots.qrio.table import BY_NAME
 
     q[0, JOINT_NAMES.index("back_1")] = BY_NAME["back_1"].upper
     assert sg.score(("back_1",), _demand({"back_1": (1.0, 0.0)}, [(0.01, 0.0)], q=q), 0.05).score == 0.0

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from sim.interpolate import Trajectory
-from sim.joints import JOINT_INDEX
 from sim.motion import read_motion
 from sim.robot import initial_pose
+from sim.robots.qrio.table import JOINT_INDEX
 from web import plots
 
 

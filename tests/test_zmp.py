@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim.joints import JOINT_INDEX
 from sim.robot import initial_pose
+from sim.robots.qrio.table import JOINT_INDEX
 from sim.zmp import GroundFrame, MultibodyZmp, center_of_mass, foot_contacts, zmp, zmp_from_wrench
 
 G = 9.81

@@ -2,7 +2,8 @@
 format, the document's head (compiler, integrator, servo defaults, the sole class, the floor)
 and its tail (one position servo per joint, the balance sensors).
 
-The generators (``build_qrio``, ``build_hoap2``) write the bodies between the two.
+The generators (each robot's ``builder``: ``sim.robots.qrio.builder``, ``sim.robots.hoap2.builder``)
+write the bodies between the two; both use ``box_inertia`` and ``LIMB_RGBA``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,20 @@ from sim.motors import Motor
 def fmt(values) -> str:
     """Numbers as MJCF attribute text: 6 significant digits, zero as "0" (a stable output)."""
     return " ".join(f"{v:.6g}" if v != 0 else "0" for v in values)
+
+
+def box_inertia(mass: float, size: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Principal inertia [kg m^2] of a solid box of full edge lengths ``size`` [m]."""
+    x, y, z = size
+    return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)
+
+
+LIMB_RGBA = {
+    "left_leg": "0.30 0.50 0.85 1", "right_leg": "0.85 0.45 0.30 1",
+    "left_arm": "0.45 0.70 0.95 1", "right_arm": "0.95 0.70 0.45 1",
+}
+"""Visual colour of each limb (left blue, right orange; arms lighter than legs): a leg is told
+from an arm, and left from right, at a glance. The torso and head stay light grey."""
 
 
 class Writer:

@@ -1,9 +1,9 @@
-"""Generate ``qrio.xml``, the MJCF of the thesis' QRIO-like humanoid (section 3.4).
+"""Generate ``model.xml``, the MJCF of the thesis' QRIO-like humanoid (section 3.4).
 
-Run ``python -m sim.models.build_qrio`` to rewrite the file; ``tests/test_model.py`` checks that
+Run ``python -m sim.robots.qrio`` to rewrite the file; ``tests/test_model.py`` checks that
 the committed file is exactly what this generator produces.
 
-Sources: joint names and limits from Table 3.3 (``sim.joints``), masses from Table 3.1, link
+Sources: joint names and limits from Table 3.3 (``sim.robots.qrio.table``), masses from Table 3.1, link
 lengths from Table 3.2. Figure 3.4, which placed the lengths on the body, is missing from the text,
 so each length is read as follows (x forward, y left, z up, all in metres):
 
@@ -44,11 +44,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.joints import BY_NAME, JOINTS
-from sim.models.mjcf import Writer, close_document, open_document
+from sim.models.mjcf import LIMB_RGBA, Writer, box_inertia, close_document, open_document
 from sim.models.mjcf import fmt as _fmt
+from sim.robots.qrio.table import BY_NAME, JOINTS, MOTORS
 
-MODEL_PATH = Path(__file__).with_name("qrio.xml")
+MODEL_PATH = Path(__file__).with_name("model.xml")
 
 # Table 3.2 [m]
 L = {
@@ -66,19 +66,7 @@ SOLE_LENGTH = 0.10  # [m] foot box, x
 SOLE_WIDTH = 0.06  # [m] foot box, y
 SOLE_THICKNESS = 0.02  # [m]
 
-# Servo (the motor data are ``sim.robots.qrio.MOTOR``; its kp and kv are these). Static loads on
-# this 6.4 kg robot peak near 3 N m (ankle pitch with the ZMP 5 cm from the ankle: 62.5 N x
-# 0.05 m; stance hip roll in single support: 5.5 kg x g x 0.048 m = 2.6 N m). kp = 300 N m/rad
-# keeps that load's error near 0.01 rad: at kp = 100 the stance hip roll sagged 0.04 rad in
-# single support, which dropped the swing foot 8-10 mm and made it strike early. The 8 N m limit
-# leaves 2.5x headroom for dynamics, as a small hobby-class servo would. kv = 3 N m s/rad (a
-# 10 ms lag, kv/kp: P = 100 /s) damps a swinging leg (about 0.03 kg m^2 with armature,
-# 2 sqrt(kp I) = 6) at half of critical and overdamps the light arms; implicitfast integrates
-# both stably at 1 ms. Armature 0.005 kg m^2 is a geared rotor's reflected inertia (1e-7 kg m^2 x
-# 220^2); damping 0.05 N m s/rad is gear-train friction.
-KP = 300.0
-KV = 3.0
-TORQUE_LIMIT = 8.0
+# The servo's kp, kv and torque limit, and why these: sim.robots.qrio.table.
 ARMATURE = 0.005
 DAMPING = 0.05
 
@@ -92,20 +80,6 @@ class Hinge:
     name: str
     axis: tuple[float, float, float]
     pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-def box_inertia(mass: float, size: tuple[float, float, float]) -> tuple[float, float, float]:
-    """Principal inertia [kg m^2] of a solid box of full edge lengths ``size`` [m]."""
-    x, y, z = size
-    return (mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12)
-
-
-LIMB_RGBA = {
-    "left_leg": "0.30 0.50 0.85 1", "right_leg": "0.85 0.45 0.30 1",
-    "left_arm": "0.45 0.70 0.95 1", "right_arm": "0.95 0.70 0.45 1",
-}
-"""Visual colour of each limb (left blue, right orange; arms lighter than legs): a leg is told
-from an arm, and left from right, at a glance. The torso and head stay light grey."""
 
 
 def _body_open(w: Writer, name: str, pos, mass: float, com, size, hinges=(), rgba="0.85 0.85 0.88 1"):
@@ -166,11 +140,8 @@ def standing_height() -> float:
 
 def build_mjcf() -> str:
     """Return the MJCF text of the robot on a ground plane (the floor geom is named ``floor``)."""
-    # Imported here, not at the top: sim.robots.qrio imports this module.
-    from sim.robots.qrio import MOTORS
-
     w = Writer()
-    open_document(w, "qrio_like", "sim/models/build_qrio.py", timestep=TIMESTEP, armature=ARMATURE,
+    open_document(w, "qrio_like", "sim/robots/qrio/builder.py", timestep=TIMESTEP, armature=ARMATURE,
                   damping=DAMPING)
     _body_open(w, "waist", (0, 0, standing_height()), MASS["waist"], (0, 0, 0), (0.08, 0.12, 0.04))
     w.add('<freejoint name="root"/>')

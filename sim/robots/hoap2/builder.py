@@ -1,6 +1,6 @@
-"""Generate ``hoap2.xml``, the MJCF of Fujitsu's HOAP-2 humanoid (thesis Appendix A).
+"""Generate ``model.xml``, the MJCF of Fujitsu's HOAP-2 humanoid (thesis Appendix A).
 
-Run ``python -m sim.models.build_hoap2`` to rewrite the file; ``tests/test_hoap2_model.py``
+Run ``python -m sim.robots.hoap2`` to rewrite the file; ``tests/test_hoap2_model.py``
 checks that the committed file is exactly what this generator produces.
 
 Sources (all in ``cyberbotics/webots``; data collected in ``/work/shared/notes/hoap2.md``):
@@ -8,7 +8,7 @@ Sources (all in ``cyberbotics/webots``; data collected in ``/work/shared/notes/h
 thesis used) for every joint axis, anchor, limit, mass, centre of mass, inertia and box below;
 ``docs/reference/motor.md`` (in cyberbotics/webots) for its servo (``sim.motors``). Units m, kg, kg m^2, rad; x forward, y left, z up.
 
-The joint table (names, order, limits) is ``sim.robots.hoap2.JOINTS``. Axes, anchors and zero
+The joint table (names, order, limits) is ``sim.robots.hoap2.table.JOINTS``. Axes, anchors and zero
 pose are [P]'s, so a joint angle means the same as on the Webots motor of the same joint: legs
 straight, arms straight forward and horizontal. Signs (positive direction): back_1 bends the
 torso forward; hip_3 (pitch) swings the leg back; hip_2 (roll) moves the foot toward +y on
@@ -17,7 +17,7 @@ shoulder_1 lowers the forward arm (+90 deg = hanging); shoulder_2 turns it towar
 on the left); elbow bends at negative angles; neck turns left; neck_tilt looks down. The right
 side's axes are written exactly as the left's in [P] (not mirrored); its anchors mirror y, and
 the limits of hip yaw, hip roll and shoulder 2 mirror. Joint names are [P]'s DEF names without
-``_0`` (thesis Table A.2's); the Webots motors are ``sim.robots.hoap2.WEBOTS_MOTORS``.
+``_0`` (thesis Table A.2's); the Webots motors are ``sim.robots.hoap2.table.WEBOTS_MOTORS``.
 
 One change of structure: [P]'s root is the torso and the pelvis hangs from it by body_joint_1
 (axis 0 -1 0, anchor at the torso origin). Here the pelvis is the free base (``waist``) and the
@@ -58,26 +58,14 @@ from typing import cast
 
 import numpy as np
 
-from sim.models.build_qrio import LIMB_RGBA, box_inertia
-from sim.models.mjcf import Writer, close_document, open_document
+from sim.models.mjcf import LIMB_RGBA, Writer, box_inertia, close_document, open_document
 from sim.models.mjcf import fmt as _fmt
+from sim.robots.hoap2.table import JOINTS, MOTORS
 
-MODEL_PATH = Path(__file__).with_name("hoap2.xml")
+MODEL_PATH = Path(__file__).with_name("model.xml")
 TIMESTEP = 0.001  # [s] physics step; the runner's control period is one step
 
-# Servo: [P]'s motors as Webots drives them (``sim.robots.hoap2.MOTOR``, ``sim.motors``): speed
-# = P x error with Webots' default P = 10 /s, capped at maxVelocity 5 rad/s, up to maxTorque
-# 9 N m; in MuJoCo a position servo kp = P kv behind the reference of ``sim.motors.Servo``. kv
-# must make the velocity loop stiff; it also sets the static sag, load / kp. Measured in single
-# support (standing on the right leg in the initial crouch, hip and ankle rolls at +-0.261 rad,
-# CoM over the stance sole, left foot lifted 16 mm, targets held, error after 2 s; stance loads:
-# hip roll 2.8 N m, knee 1.5 N m) with the old target-following servo:
-#   kp =  50, kv =  5 (the note's kp = 10 kv): hip roll 0.058 rad, knee 0.030, swing foot -6.7 mm
-#   kp = 100, kv = 10:                         hip roll 0.028 rad, knee 0.015, swing foot -3.1 mm
-#   kp = 300, kv =  3 (or 30):                 hip roll 0.0093 rad, knee 0.0049, swing foot -0.8 mm
-#   kp = 600, kv =  6:                         hip roll 0.0046 rad, knee 0.0024, swing foot -0.2 mm
-# SERVO_KV below and its step-response measurements: docs/webots.md.
-SERVO_KV = 30.0  # [N m s/rad]; kp = 10 x 30 = 300 N m/rad
+# The servo's kp and kv: sim.robots.hoap2.table (SERVO_KV, MOTOR).
 ARMATURE = 0.005
 DAMPING = 0.05
 # Armature 0.005 kg m^2 is a geared rotor's reflected inertia (no HOAP-2 gear data: the note's
@@ -290,11 +278,8 @@ def standing_height() -> float:
 
 def build_mjcf() -> str:
     """Return the MJCF text of the robot on a ground plane (the floor geom is named ``floor``)."""
-    # Imported here, not at the top: sim.robots.hoap2 imports this module.
-    from sim.robots.hoap2 import JOINTS, MOTORS
-
     w = _Writer(JOINTS)
-    open_document(w, "hoap2", "sim/models/build_hoap2.py", timestep=TIMESTEP, armature=ARMATURE,
+    open_document(w, "hoap2", "sim/robots/hoap2/builder.py", timestep=TIMESTEP, armature=ARMATURE,
                   damping=DAMPING)
     w.body("waist", (0, 0, standing_height()), PELVIS, None, [
         _box("waist_vis", (-0.034, 0, 0), (0.037, 0.1335, 0.0465), GREY),

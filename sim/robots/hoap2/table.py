@@ -1,24 +1,13 @@
-"""Fujitsu HOAP-2 (thesis Appendix A): 25 joints, 7.160 kg, 0.50 m, as the Webots model has it.
+"""HOAP-2's joint table (thesis Table A.2's names; the Webots proto's limits, order and motors).
 
-Joint names are thesis Table A.2's, which are the DEF names of the Webots proto
-(``cyberbotics/webots`` ``projects/robots/fujitsu/hoap2/protos/Hoap2.proto``) without ``_0``.
-Limits, axes, zero pose and signs are the proto's, so an angle means the same here as on a
-Webots motor (``WEBOTS_MOTORS``). The MJCF is written by ``sim.models.build_hoap2``.
+The data the model generator (``sim.robots.hoap2.builder``) and the description
+(``sim.robots.hoap2``) both read, so neither imports the other.
 """
 
 from __future__ import annotations
 
-import math
-
-from sim.environment import Push
 from sim.joints import JointSpec
-from sim.models import build_hoap2
 from sim.motors import Motor
-from sim.robots import PresetDisturbances, RobotSpec
-
-# --- Data (sim.models.build_hoap2.build_mjcf imports it when called, not at import time) ---
-
-_RAD_PER_DEG = math.pi / 180
 
 # Limits [rad] exactly as the proto's RotationalMotor min/maxPosition (the thesis' degree table
 # rounded to 4-6 digits). Right side: the yaw, hip roll and shoulder-2 limits mirror, the rest
@@ -64,52 +53,22 @@ for _side, _w in (("left", "l"), ("right", "r")):
         f"{_side}_hand_1": f"{_w}arm_joint_5",
     })
 
-# The start pose of the shipped Webots walk [deg]: a crouch with hip pitch -20, knee +40 and
-# ankle pitch -20 (their sum is 0, so the soles stay parallel to the level pelvis), arms hanging
-# (shoulder pitch +90 from the arms-forward zero), 10 deg outward (shoulder 2: + on the left,
-# - on the right), arm yaw -10 / +10 and the elbows bent 25 deg forward. Joints not listed are 0.
-_INITIAL_POSE_DEG: dict[str, float] = {}
-for _side, _s in (("left", 1.0), ("right", -1.0)):
-    _INITIAL_POSE_DEG.update({
-        f"{_side}_hip_3": -20.0, f"{_side}_knee": 40.0, f"{_side}_ankle_1": -20.0,
-        f"{_side}_shoulder_1": 90.0, f"{_side}_shoulder_2": 10.0 * _s,
-        f"{_side}_shoulder_3": -10.0 * _s, f"{_side}_elbow": -25.0,
-    })
-INITIAL_POSE: dict[str, float] = {k: v * _RAD_PER_DEG for k, v in _INITIAL_POSE_DEG.items()}
+# Servo: [P]'s motors as Webots drives them (``MOTOR`` below, ``sim.motors``): speed
+# = P x error with Webots' default P = 10 /s, capped at maxVelocity 5 rad/s, up to maxTorque
+# 9 N m; in MuJoCo a position servo kp = P kv behind the reference of ``sim.motors.Servo``. kv
+# must make the velocity loop stiff; it also sets the static sag, load / kp. Measured in single
+# support (standing on the right leg in the initial crouch, hip and ankle rolls at +-0.261 rad,
+# CoM over the stance sole, left foot lifted 16 mm, targets held, error after 2 s; stance loads:
+# hip roll 2.8 N m, knee 1.5 N m) with the old target-following servo:
+#   kp =  50, kv =  5 (the note's kp = 10 kv): hip roll 0.058 rad, knee 0.030, swing foot -6.7 mm
+#   kp = 100, kv = 10:                         hip roll 0.028 rad, knee 0.015, swing foot -3.1 mm
+#   kp = 300, kv =  3 (or 30):                 hip roll 0.0093 rad, knee 0.0049, swing foot -0.8 mm
+#   kp = 600, kv =  6:                         hip roll 0.0046 rad, knee 0.0024, swing foot -0.2 mm
+# SERVO_KV below and its step-response measurements: docs/webots.md.
+SERVO_KV = 30.0  # [N m s/rad]; kp = 10 x 30 = 300 N m/rad
 
 # Motors: every RotationalMotor of the proto has maxVelocity 5 rad/s and maxTorque 9 N m and no
 # controlPID, so Webots' default P = 10 /s (cyberbotics/webots docs/reference/motor.md); kv is the MuJoCo servo's
-# (build_hoap2.SERVO_KV).
-MOTOR = Motor(p=10.0, max_velocity=5.0, max_torque=9.0, kv=build_hoap2.SERVO_KV)
+# (SERVO_KV above).
+MOTOR = Motor(p=10.0, max_velocity=5.0, max_torque=9.0, kv=SERVO_KV)
 MOTORS: dict[str, Motor] = {j.name: MOTOR for j in JOINTS}
-
-# --- The description ---
-
-ROBOT = RobotSpec(
-    name="hoap2",
-    title="Fujitsu HOAP-2 (thesis Appendix A)",
-    joints=JOINTS,
-    groups=("torso", "left_leg", "right_leg", "left_arm", "right_arm", "head"),
-    limits_source="the Webots HOAP-2 model",
-    model_path=build_hoap2.MODEL_PATH,
-    build_mjcf=build_hoap2.build_mjcf,
-    initial_pose=INITIAL_POSE,
-    timestep=build_hoap2.TIMESTEP,
-    roles={"torso": ("back_1",), "torso_pitch": ("back_1",),
-           "hip_rolls": ("left_hip_2", "right_hip_2"), "head": ("neck", "neck_tilt")},
-    # linear: the walks play as Webots plays them (and their knee swing fits the 5 rad/s motors:
-    # under the simple cubic's 1.5x peak it would not, docs/webots.md)
-    gait={"foot_y": 0.039, "step_length": 0.10, "step_period": 1.0, "com_height": 0.25, "interp": "linear"},
-    webots_motors=WEBOTS_MOTORS,
-    walk_files="hoap2",
-    # The thesis' 0.2 N, and 6.5 N, the wind that matters on its tuned walk: its first FZMP
-    # episode comes at 6 N, 38 of them at 6.5 N, a fall at 7.5 N (docs/results.md). Its push:
-    # 14.81 N backwards for 0.2 s in the second step (1.2 x 12.34 N, the weakest that fells it
-    # then on the Webots-like servo, bisected 2026-12-18; before the servo it was 11.63 N, which
-    # the walk now takes; its waist leans forward only, so a backward push is the one it can
-    # answer).
-    presets=PresetDisturbances(0.2, 6.5, "27 -> 4-5 (at 0.2 N)",
-                               Push(start_s=3.28, body="body", force=(-14.81, 0.0, 0.0), duration_s=0.2)),
-    motors=MOTORS,
-    motors_source="Hoap2.proto: maxVelocity 5 rad/s, maxTorque 9 N m, no controlPID (P = 10 /s)",
-)

@@ -1,12 +1,15 @@
-"""The thesis' QRIO-like humanoid (chapter 3): 22 joints of Table 3.3, 6.373 kg, 0.58 m."""
+"""The thesis' QRIO-like humanoid (chapter 3): 22 joints of Table 3.3, 6.373 kg, 0.58 m.
+
+Its joint table and motors are ``sim.robots.qrio.table``, its MJCF generator
+``sim.robots.qrio.builder`` (which writes ``model.xml``); this module is its description.
+"""
 
 from __future__ import annotations
 
 from sim.environment import Push
-from sim.joints import GROUPS, JOINTS
-from sim.models import build_qrio
-from sim.motors import Motor
-from sim.robots import PresetDisturbances, RobotSpec
+from sim.robots.description import PresetDisturbances, RobotSpec
+from sim.robots.qrio import builder
+from sim.robots.qrio.table import GROUPS, JOINTS, MOTORS
 
 # The fixed initial pose every run starts from [rad]: a slight crouch (hip_2 = a, knee = 2a,
 # ankle_1 = a keeps trunk and soles level) so the knees are not at their straight singularity,
@@ -17,25 +20,16 @@ INITIAL_POSE: dict[str, float] = {
     "left_elbow": 0.3, "right_elbow": 0.3,
 }
 
-# Motors. The thesis ran this robot on Webots servos and gives no servo data; Webots' default
-# maxVelocity is 10 rad/s (Webots' docs/reference/motor.md, cyberbotics/webots), the limit taken here. P and kv are the
-# servo the reproduction was tuned on (build_qrio: kp 300 = P kv, kv 3, so P = kp / kv = 100 /s,
-# a 10 ms lag) and +-8 N m its torque limit: where the targets never outrun 10 rad/s (by more
-# than maxVelocity / P = 0.1 rad of lag) the servo is commanded exactly its targets, as before.
-MOTOR = Motor(p=build_qrio.KP / build_qrio.KV, max_velocity=10.0, max_torque=build_qrio.TORQUE_LIMIT,
-              kv=build_qrio.KV)
-MOTORS: dict[str, Motor] = {j.name: MOTOR for j in JOINTS}
-
 ROBOT = RobotSpec(
     name="qrio",
     title="QRIO-like (thesis chapter 3)",
     joints=JOINTS,
     groups=GROUPS,
     limits_source="Table 3.3",
-    model_path=build_qrio.MODEL_PATH,
-    build_mjcf=build_qrio.build_mjcf,
+    model_path=builder.MODEL_PATH,
+    build_mjcf=builder.build_mjcf,
     initial_pose=INITIAL_POSE,
-    timestep=build_qrio.TIMESTEP,
+    timestep=builder.TIMESTEP,
     roles={"torso": ("back_1", "back_2"), "torso_pitch": ("back_1",),
            "hip_rolls": ("left_hip_3", "right_hip_3"), "head": ("neck", "neck_tilt")},
     # No Webots model of this robot exists: its .motion columns are the joint names themselves.
