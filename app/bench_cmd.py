@@ -59,7 +59,6 @@ if TYPE_CHECKING:  # mujoco and numpy are imported where they are used: `counter
     import numpy as np  # loads this module
 
 ROOT = Path(__file__).resolve().parents[1]
-LEARN_JOINTS = ("back_1", "back_2", "left_hip_3")
 
 
 def add_parser(sub) -> None:
@@ -312,7 +311,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
     config = RunConfig()
     robot = Robot.load(0.0, robot_name)
     desc = robot_spec(robot_name)
-    learn_joints = LEARN_JOINTS if desc.name == "qrio" else desc.role("torso") + desc.role("hip_rolls")[:1]
+    learn_joints = desc.role("torso") + desc.role("hip_rolls")[:1]  # QRIO: back_1, back_2, left_hip_3
     dt = float(robot.model.opt.timestep)
     settle = int(round(config.settle_s / dt))
     _, q = motion_targets(motion, config, dt)
@@ -331,7 +330,9 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
     speedup, batch_rate = _batch(motion, quick)
     from sim.motion import parse_motion
 
-    stand = parse_motion(_hold_xml(1.0 if quick else 60.0), source="stand", robot=desc.name)
+    torso = desc.role("torso")[0]
+    stand = parse_motion(_hold_xml(1.0 if quick else 60.0, torso, float(desc.pose()[desc.index[torso]])),
+                         source="stand", robot=desc.name)
     memory = {"walk": _peak_mb(motion), "long_60s": _peak_mb(stand)}
     iterations = 1 if quick else 5
     names = ("exp1", "exp2", "exp3", "exp4")
@@ -348,11 +349,12 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
         api_load=_api_load(quick), api_view_load=_api_view_load(quick))
 
 
-def _hold_xml(seconds: float) -> str:
-    """A Figure 4.1 motion that holds the initial pose for ``seconds`` (two via points)."""
+def _hold_xml(seconds: float, joint: str, angle: float) -> str:
+    """A Figure 4.1 motion that holds the initial pose for ``seconds`` (two via points of
+    ``joint`` at its initial ``angle`` [rad])."""
     return ('<?xml version="1.0" encoding="UTF-8"?>\n<GLOBAL_DEF><DEFINE>'
-            '<JOINT_DEF number="0"> back_1 </JOINT_DEF></DEFINE><MOTION_DEF>'
-            f'<SEQ id="HOLD" comment="hold"><JOINT id="back_1"> 0 0 </JOINT>'
+            f'<JOINT_DEF number="0"> {joint} </JOINT_DEF></DEFINE><MOTION_DEF>'
+            f'<SEQ id="HOLD" comment="hold"><JOINT id="{joint}"> {angle!r} {angle!r} </JOINT>'
             f'<TIME_DEF type="explicit"> {seconds / 2!r} {seconds!r} </TIME_DEF></SEQ>'
             '</MOTION_DEF></GLOBAL_DEF>\n')
 

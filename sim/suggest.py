@@ -33,9 +33,6 @@ from sim.robot import Robot
 from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.runner import RunConfig, RunResult, run
 
-HEAD = ("neck", "neck_tilt")
-"""QRIO's head joints (a robot's own are its ``role("head")``)."""
-
 
 @dataclass(frozen=True)
 class Demand:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from sim.checks import SpecError
 from sim.errors import MotionError
 from sim.experiments import preset, presets
 from sim.motion import Motion, Sequence, motion_to_bytes, parse_motion, read_motion
-from sim.robots import ROBOT_NAMES, robot_spec
+from sim.robots import ROBOT_NAMES, all_joint_names, robot_spec
 from sim.spec import RunSpec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,21 +123,28 @@ def test_a_trace_names_its_robots_joints(tmp_path):
     assert sum(c.startswith("actual_") for c in header) == 25
 
 
-# Where a robot's name may still be written outside sim/robots, and why. Anything else takes sim.robots.DEFAULT_ROBOT or the
-# name the run specification carries.
+# Where a robot's name may still be written outside sim/robots, and why. Anything else takes
+# sim.robots.DEFAULT_ROBOT or the name the run specification carries.
 NAMED_ROBOTS_ALLOWED = {
-    "app/bench_cmd.py": "the benchmark's learning joints are QRIO's by name",
     "app/bounds.py": "the API probe switches the session between the two robots",
 }
 
+# Where a joint's name may still be written outside sim/robots, and why. Anything else reads the
+# joints from the robot's description (its table, its roles).
+NAMED_JOINTS_ALLOWED = {
+    "sim/counterbalance/config.py": "CorrectionConfig's default joints are QRIO's torso (back_1, back_2), "
+                                    "the thesis' exp1 (sim/counterbalance is being split on another branch)",
+    "app/bounds.py": "the API probe drives the server from outside with QRIO's joint names, as a client would",
+    "app/load.py": "the load test's pipeline job corrects QRIO's elbows, which cannot help, so every "
+                   "iteration runs",
+}
 
-def _robot_names_written(path: Path) -> list[int]:
-    """Lines of ``path`` with a string literal that is exactly a robot's name."""
+
+def _names_written(path: Path, names: Collection[str]) -> list[int]:
+    """Lines of ``path`` with a string literal that is exactly one of ``names``."""
     import ast
     import io
     import tokenize
-
-    from sim.robots import ROBOT_NAMES
 
     lines = []
     for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline):
@@ -145,21 +153,34 @@ def _robot_names_written(path: Path) -> list[int]:
                 value = ast.literal_eval(tok.string)
             except (ValueError, SyntaxError):  # an f-string part
                 continue
-            if value in ROBOT_NAMES:
+            if value in names:
                 lines.append(tok.start[0])
     return lines
 
 
-def test_no_robot_is_named_in_code_outside_sim_robots_but_where_listed():
-    root = Path(__file__).resolve().parents[1]
+def _written_outside_sim_robots(names: Collection[str], allowed: Collection[str]) -> dict[str, list[int]]:
+    """File -> lines naming one of ``names``, in sim/, app/ and web/ outside sim/robots and ``allowed``."""
     found = {}
     for package in ("sim", "app", "web"):
-        for path in sorted((root / package).rglob("*.py")):
-            rel = path.relative_to(root).as_posix()
-            if rel.startswith("sim/robots/") or rel in NAMED_ROBOTS_ALLOWED:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel.startswith("sim/robots/") or rel in allowed:
                 continue
-            if lines := _robot_names_written(path):
+            if lines := _names_written(path, names):
                 found[rel] = lines
+    return found
+
+
+def test_no_robot_is_named_in_code_outside_sim_robots_but_where_listed():
+    found = _written_outside_sim_robots(ROBOT_NAMES, NAMED_ROBOTS_ALLOWED)
     assert not found, f"robot names written outside sim/robots (use sim.robots.DEFAULT_ROBOT or the spec's robot): {found}"
     for rel in NAMED_ROBOTS_ALLOWED:  # the list shrinks as the names go
-        assert _robot_names_written(root / rel), f"{rel} names no robot any more: take it off the list"
+        assert _names_written(ROOT / rel, ROBOT_NAMES), f"{rel} names no robot any more: take it off the list"
+
+
+def test_no_joint_of_any_robot_is_named_in_code_outside_sim_robots_but_where_listed():
+    joints = all_joint_names()
+    found = _written_outside_sim_robots(joints, NAMED_JOINTS_ALLOWED)
+    assert not found, f"joint names written outside sim/robots (read the robot's table or roles): {found}"
+    for rel in NAMED_JOINTS_ALLOWED:  # the list shrinks as the names go
+        assert _names_written(ROOT / rel, joints), f"{rel} names no joint any more: take it off the list"

@@ -118,6 +118,19 @@ def test_the_views_robot_selector_offers_the_toy(tmp_path):
     assert json.loads(line.removeprefix("ROBOTS ")) == ["qrio", "hoap2", "toy"]
 
 
+def test_an_installed_packages_entry_point_registers_the_toy_too(tmp_path):
+    dist = tmp_path / "toyrobot-1.0.dist-info"  # what pip writes for a [project.entry-points] table
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: toyrobot\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[counterbalance.robots]\ntoy = toyrobot\n")
+    env = toy_env("")
+    env["PYTHONPATH"] += os.pathsep + str(tmp_path)
+    out = subprocess.run([sys.executable, "-c", "from sim.robots import ROBOT_NAMES; print(*ROBOT_NAMES)"],
+                         capture_output=True, text=True, cwd=ROOT, env=env, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["qrio", "hoap2", "toy"]
+
+
 @pytest.mark.parametrize(("modules", "message"), [
     ("no_such_robot_module", "robot module 'no_such_robot_module' (from COUNTERBALANCE_ROBOTS) failed to "
                              "import: ModuleNotFoundError"),

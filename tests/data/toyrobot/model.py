@@ -1,4 +1,4 @@
-"""Generate ``model.xml``, the toy biped's MJCF: ``python -m toyrobot.model`` rewrites it.
+"""Generate ``model.xml``, the toy biped's MJCF: ``python -m toyrobot`` rewrites it.
 
 A 2.1 kg, 0.42 m biped: a waist (the free base) carrying two legs (hip yaw, roll and pitch at
 one point, a knee, ankle pitch and roll) and a trunk (pitch) with a head (yaw). x forward, y
@@ -67,6 +67,6 @@ def build_mjcf() -> str:
     return close_document(w, JOINTS, MOTORS)
 
 
-if __name__ == "__main__":
+def main() -> None:
     MODEL_PATH.write_text(build_mjcf())
     print(f"wrote {MODEL_PATH}")
