@@ -75,7 +75,7 @@ def starred_webots_motion(poses: int = 34_000, value: str = "*") -> bytes:
     ``*`` was stored as a value; 1.94 MB since it is kept as ``*``, but its export, every pose
     named and timed in full, is 2.37 MB). With ``value`` "0" every motor is commanded: the same
     1.97 MB are 3.6 MB of XML."""
-    from sim.motion.webots import WEBOTS_HEADER, WEBOTS_VERSION
+    from sim.motion.webots_format import WEBOTS_HEADER, WEBOTS_VERSION
     from sim.robots import robot_spec
 
     spec = robot_spec("hoap2")

@@ -42,12 +42,8 @@ def _kind(path: str, what: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from sim.motion import motion_to_bytes, parse_motion, read_motion, write_motion
-    from sim.motion.webots import (
-        parse_webots_motion,
-        read_webots_motion,
-        webots_motion_bytes,
-        write_webots_motion,
-    )
+    from sim.motion.webots import parse_webots_motion, read_webots_motion
+    from sim.motion.webots_export import webots_motion_bytes, write_webots_motion
     from sim.robots import robot_spec
 
     in_kind, out_kind = _kind(args.input, "IN"), _kind(args.output, "OUT")

@@ -386,7 +386,7 @@ def check_stored_size(name: str, raw: bytes, motion: Motion) -> None:
         raise TooLarge(f"motion {name!r} would be stored as {len(raw)} bytes of XML, over the "
                        f"{MAX_FILE_BYTES}-byte limit of every read (MAX_FILE_BYTES); nothing was written")
     from sim.errors import ExportTooLarge
-    from sim.motion.webots import webots_motion_bytes
+    from sim.motion.webots_export import webots_motion_bytes
 
     if _webots_bound(motion) <= MAX_FILE_BYTES:
         return  # the export's longest possible size fits: no need to make it

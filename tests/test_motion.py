@@ -388,7 +388,7 @@ def test_xxe_refused_even_past_the_byte_scan(
     secret = "SECRET-post-parse-check"
     secret_file = tmp_path / "secret.txt"
     secret_file.write_text(secret)
-    monkeypatch.setattr(motion_mod.xml_io, "_DTD_MARKERS", ())
+    monkeypatch.setattr(motion_mod.safe_input, "_DTD_MARKERS", ())
     text = (f'<!DOCTYPE x [<!ENTITY e SYSTEM "{secret_file.as_uri()}">]>'
             + _doc(_seq(joints='<JOINT id="left_knee">&e;</JOINT>')).split("?>\n", 1)[1])
     with pytest.raises(MotionError, match="DTDs and entities are not allowed") as info:

@@ -16,7 +16,7 @@ from web.motion_files import motion_download, store_upload, upload_name
 
 
 def test_the_sessions_motion_downloads_in_both_formats_playing_the_same(view):
-    from sim.motion.webots import EXPORT_TOLERANCE
+    from sim.motion.webots_export import EXPORT_TOLERANCE
     from sim.runner import RunConfig, motion_targets
 
     storage = view.session.storage

@@ -14,16 +14,10 @@ import pytest
 
 from sim.errors import MotionError
 from sim.motion import Motion, PlayItem, Sequence, read_motion, write_motion
-from sim.motion.webots import (
-    EXPORT_TOLERANCE,
-    MAX_LINE_BYTES,
-    WEBOTS_SEQ_ID,
-    parse_webots_motion,
-    read_webots_motion,
-    webots_motion_bytes,
-    write_webots_motion,
-)
-from sim.motion.xml_io import MAX_FILE_BYTES
+from sim.motion.safe_input import MAX_FILE_BYTES
+from sim.motion.webots import WEBOTS_SEQ_ID, parse_webots_motion, read_webots_motion
+from sim.motion.webots_export import EXPORT_TOLERANCE, webots_motion_bytes, write_webots_motion
+from sim.motion.webots_format import MAX_LINE_BYTES
 from sim.robots import robot_spec
 
 ROOT = Path(__file__).resolve().parents[1]

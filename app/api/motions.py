@@ -227,7 +227,7 @@ def get_webots(name: Name, session: SessionDep,
                                                    "points and samples within 0.5 mrad of it",
                                                    json_schema_extra={"enum": list(METHODS)})] = None
                ) -> Response:
-    from sim.motion.webots import webots_motion_bytes
+    from sim.motion.webots_export import webots_motion_bytes
 
     if interp is not None and interp not in METHODS:
         raise InvalidInput(f"interp: unknown interpolation {interp!r}; choose one of {', '.join(METHODS)}",

@@ -66,31 +66,29 @@ Semantics (the reference for users of this module):
 Modules (everything public is re-exported here; import from ``sim.motion``):
 
 * ``sim.motion.errors``: the one-line MotionError messages and their helpers;
-* ``sim.motion.model``: ``JointValues``, ``JointPose``, ``Sequence``, ``PlayItem``, ``Span``,
-  ``Keyframes``, ``Motion``;
-* ``sim.motion.validation``: ``validate`` and the checks that the parser shares;
-* ``sim.motion.xml_io``: ``parse_motion``, ``read_motion`` (hardened lxml parsing),
-  ``motion_to_bytes``, ``write_motion``;
-* ``sim.motion.webots``: Webots' ``.motion`` format, ``parse_webots_motion``,
-  ``read_webots_motion``, ``webots_motion_bytes``, ``write_webots_motion``.
+* ``sim.motion.sequence``: a motion's parts, ``JointValues``, ``JointPose``, ``Sequence``,
+  ``PlayItem``;
+* ``sim.motion.keyframes``: ``Span``, ``Keyframes`` and the flattening of a played motion;
+* ``sim.motion.model``: ``Motion`` and ``validate``; ``sim.motion.edits``: its via-point edits;
+* ``sim.motion.validation``: the checks of a motion's parts, which the parser shares;
+* ``sim.motion.safe_input``: ``MAX_FILE_BYTES``, bounded reads and the hardened lxml parser;
+* ``sim.motion.xml_elements``: the strict reading of XML elements;
+* ``sim.motion.xml_io``: ``parse_motion``, ``read_motion``, ``motion_to_bytes``,
+  ``write_motion``;
+* ``sim.motion.webots_format``: Webots' ``.motion`` text format; ``sim.motion.webots``: its
+  import, ``parse_webots_motion``, ``read_webots_motion``; ``sim.motion.webots_export``:
+  ``webots_motion_bytes``, ``write_webots_motion``.
 """
 
 from sim.motion.errors import MotionError
-from sim.motion.model import JointPose, JointValues, Keyframes, Motion, PlayItem, Sequence, Span
-from sim.motion.validation import MAX_DURATION_S, MAX_PLAYED_POINTS, TIME_TYPES, validate
-from sim.motion.webots import (
-    parse_webots_motion,
-    read_webots_motion,
-    webots_motion_bytes,
-    write_webots_motion,
-)
-from sim.motion.xml_io import (
-    MAX_FILE_BYTES,
-    motion_to_bytes,
-    parse_motion,
-    read_motion,
-    write_motion,
-)
+from sim.motion.keyframes import Keyframes, Span
+from sim.motion.model import Motion, validate
+from sim.motion.safe_input import MAX_FILE_BYTES
+from sim.motion.sequence import JointPose, JointValues, PlayItem, Sequence
+from sim.motion.validation import MAX_DURATION_S, MAX_PLAYED_POINTS, TIME_TYPES
+from sim.motion.webots import parse_webots_motion, read_webots_motion
+from sim.motion.webots_export import webots_motion_bytes, write_webots_motion
+from sim.motion.xml_io import motion_to_bytes, parse_motion, read_motion, write_motion
 
 __all__ = [
     "MAX_FILE_BYTES",

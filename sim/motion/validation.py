@@ -1,4 +1,5 @@
-"""Validation of a Motion (model level; the parser runs the same checks with line numbers)."""
+"""Validation of a motion's parts (model level: ``sim.motion.model.validate`` runs
+``check_motion``; the parser runs the same checks with line numbers)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import re
 from collections.abc import Mapping
 
 from sim.motion.errors import _error, _quote, _unknown_joint
-from sim.motion.model import Motion, PlayItem, Sequence, _interval_times, _known_ids
+from sim.motion.sequence import PlayItem, Sequence, _interval_times, _known_ids, play_order
 from sim.robots import RobotSpec, robot_spec
 
 MAX_PLAYED_POINTS = 200_000
@@ -24,31 +25,33 @@ TIME_TYPES: tuple[str, ...] = ("explicit", "interval")
 _XML_UNSAFE = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
 
 
-def validate(motion: Motion, *, source: str = "<motion>") -> None:
-    """Check a Motion against the semantics in the ``sim.motion`` package docstring.
+def check_motion(
+    joints: tuple[str, ...], sequences: tuple[Sequence, ...], play: tuple[PlayItem, ...] | None,
+    *, start_pose: Mapping[str, float | None] | None, robot: str, interp: str | None, source: str,
+) -> None:
+    """Check a motion's parts (those of ``sim.motion.model.Motion``, whose ``validate`` runs
+    this) against the semantics in the ``sim.motion`` package docstring.
 
     Raises:
         MotionError: the first problem found, as one line naming ``source``, the SEQ and the joint.
     """
-    if not isinstance(motion, Motion):
-        raise TypeError(f"validate needs a Motion, got {type(motion).__name__}")
-    robot = robot_spec(motion.robot)
-    _check_interp(motion.interp, source)
-    _check_define(motion.joints, robot, source)
-    define = frozenset(motion.joints)
-    _check_start_pose(motion.start_pose, define, robot, source)
+    spec = robot_spec(robot)
+    _check_interp(interp, source)
+    _check_define(joints, spec, source)
+    define = frozenset(joints)
+    _check_start_pose(start_pose, define, spec, source)
     ids: set[str] = set()
-    for seq in motion.sequences:
+    for seq in sequences:
         if not isinstance(seq, Sequence):
             raise _error(source, f"sequences must hold Sequence objects, got {type(seq).__name__}")
         _check_seq_header(seq.id, seq.comment, ids, source)
         ids.add(seq.id)
-        _check_sequence_body(seq, define, robot, source)
-    by_id = {s.id: s for s in motion.sequences}
-    if motion.play is not None:
-        for item in motion.play:
+        _check_sequence_body(seq, define, spec, source)
+    by_id = {s.id: s for s in sequences}
+    if play is not None:
+        for item in play:
             _check_play_item(item, by_id, source)
-    _check_played_points(motion.play_order(), by_id, source)
+    _check_played_points(play_order(sequences, play), by_id, source)
 
 
 def _check_interp(interp: object, source: str) -> None:

@@ -1,27 +1,5 @@
-"""Webots' own ``.motion`` files: import to a Motion (Figure 4.1 semantics) and export from one.
-
-The format, as Webots' reader accepts it (``cyberbotics/webots`` ``src/controller/c/motion.c``:
-``motion_check_file``, ``str_to_time``, ``motion_load``; the shipped
-``projects/robots/softbank/nao/motions/*.motion`` are examples)::
-
-    #WEBOTS_MOTION,V1.0,<motor name>,<motor name>,...
-    00:00:000,Pose1,0,0.027,-0.505,...
-    00:00:040,Pose2,*,0,-0.524,...
-
-* Lines end with ``\\n``; a line is split into fields at ``,`` and ``\\r`` (C ``strtok``), so empty
-  fields are skipped, and a CRLF file reads like an LF one. Nothing else is trimmed: spaces are
-  part of a motor name or a time (where they are an error).
-* Line 1 is the header: the field ``#WEBOTS_MOTION``, the version ``V1.0`` (the only one), then
-  one motor name a column (at least one; Webots' Motor device names).
-* Each further line is one pose: a time, a pose name (any non-empty field), then exactly one
-  field per motor: a number [rad], or ``*``, which means the motor is not commanded in this pose.
-* A time is ``[[minutes:]seconds:]milliseconds``, digits only, and counts ``minutes * 60000 +
-  seconds * 1000 + milliseconds`` ms (``00:01:040`` is 1.040 s; the fields are not range-checked,
-  so ``1500`` is 1.5 s too). Times are integer milliseconds, strictly increasing, the first >= 0.
-* The first blank line (no field at all) ends the poses: Webots ignores what follows. There
-  are no comment lines (``#`` starts only the header).
-* Webots reads a line with ``fgets`` into a 4096-byte buffer, so a line longer than
-  ``MAX_LINE_BYTES`` would be split by it: such lines are refused here, on reading and writing.
+"""Webots' own ``.motion`` files imported to a Motion (Figure 4.1 semantics). The text format
+is ``sim.motion.webots_format``'s; export is ``sim.motion.webots_export``.
 
 Where Webots accepts what this reader refuses, the refusal and its message (each a one-line
 MotionError naming the file and line):
@@ -69,18 +47,6 @@ it plays as Webots plays it (``sim.interpolate``'s ``linear``: straight lines be
   the number of poses, and export names the poses ``Pose1``, ``Pose2``, ... in order, as
   Webots' own files do.
 
-Export (``webots_motion_bytes``) flattens the motion with ``Motion.keyframes`` from the robot's
-initial pose, repeats unrolled (Webots has no repeat): one line a keyframe, the first at
-``00:00:000`` (the start pose; left out when the first via point repeats it exactly, since
-Webots holds the first pose from 0 anyway), ``*`` where the motion has one. The columns are
-every motor of the robot: the DEFINEd joints in DEFINE order under their motor names, then
-the robot's other joints in joint-table order at the value we hold them at (the START_POSE's,
-else the initial pose), so that Webots commands every motor as we do. Values are written with
-``repr`` (so reading them back gives the same floats), times as ``mm:ss:mmm``. Every keyframe
-time must be a whole millisecond (within 1e-9 s) and at most ``99:59:999``. Reading an exported
-``.motion`` file and exporting it again gives the same poses, values and ``*`` in the file's own
-columns (the columns added are the robot's other motors).
-
 Errors are ``sim.errors.MotionError`` with one line naming the file and, when it comes from a
 line of the file, ``(line N)``.
 """
@@ -94,116 +60,23 @@ import re
 from collections.abc import Mapping
 from collections.abc import Sequence as Seq
 
-import numpy as np
-
-from sim.errors import ExportTooLarge
-from sim.files import atomic_write
 from sim.motion.errors import _error, _quote
-from sim.motion.model import Motion, Sequence
+from sim.motion.model import Motion
+from sim.motion.safe_input import _read_bounded
+from sim.motion.sequence import Sequence
 from sim.motion.validation import MAX_DURATION_S
-from sim.motion.xml_io import MAX_FILE_BYTES, _check_size, _read_bounded
+from sim.motion.webots_format import _fields, _lines, _parse_time, _read_header, _to_bytes
 from sim.robots import ROBOT_NAMES, RobotSpec, robot_spec
 
-__all__ = [
-    "EXPORT_TOLERANCE",
-    "MAX_LINE_BYTES",
-    "WEBOTS_HEADER",
-    "WEBOTS_SEQ_ID",
-    "WEBOTS_VERSION",
-    "parse_webots_motion",
-    "read_webots_motion",
-    "webots_motion_bytes",
-    "write_webots_motion",
-]
-
-WEBOTS_HEADER = "#WEBOTS_MOTION"
-"""First field of a .motion file (motion.c ``HEADER``)."""
-
-WEBOTS_VERSION = "V1.0"
-"""The only version Webots reads (motion.c ``VERSION``)."""
+__all__ = ["WEBOTS_SEQ_ID", "parse_webots_motion", "read_webots_motion"]
 
 WEBOTS_SEQ_ID = "WEBOTS"
 """Id of the one SEQ an imported motion has."""
 
-MAX_LINE_BYTES = 4094
-"""Longest line [bytes, without its ``\\n``] that Webots reads whole: ``fgets`` into its
-``MAX_LINE = 4096`` buffer keeps 4095 bytes, the ``\\n`` included."""
-
-_MAX_MS = 99 * 60_000 + 59_999
-"""Latest time ``mm:ss:mmm`` can write [ms]: 99:59:999."""
-
-_FIELD_SPLIT = re.compile("[,\r]")
-_TIME = re.compile(r"[0-9]{1,9}(?::[0-9]{1,9}){0,2}\Z")  # at most 9 digits: a C int each
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
 _XML_UNSAFE = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
-_MOTOR_UNSAFE = re.compile("[,\r\n\x00]")
 _SSCANF_SPACE = " \t\v\f"
-_EXPECTED_HEADER = f"'{WEBOTS_HEADER},{WEBOTS_VERSION},<motor names...>'"
-
-
-# --------------------------------------------------------------------------------------------
-# Reading
-
-
-def _fields(line: str) -> list[str]:
-    """The line's fields as Webots' ``strtok(buffer, ",\\n\\r")`` gives them (empty ones skipped)."""
-    return [f for f in _FIELD_SPLIT.split(line) if f]
-
-
-def _to_bytes(data: bytes | str, source: str) -> bytes:
-    if isinstance(data, str):
-        _check_size(len(data), source, "input")
-        data = data.encode("utf-8", "surrogatepass")
-    elif isinstance(data, (bytes, bytearray, memoryview)):
-        data = bytes(data)
-    else:
-        raise TypeError(f"parse_webots_motion needs bytes or str, got {type(data).__name__}")
-    _check_size(len(data), source, "input")
-    return data
-
-
-def _lines(raw: bytes, source: str) -> list[str]:
-    """The file's lines (without ``\n``), checked: not empty, no NUL, Webots' line length. Bytes
-    that are not UTF-8 are kept as surrogate escapes (Webots compares bytes; see the module
-    docstring)."""
-    if not raw:
-        raise _error(source, f"is empty (a Webots .motion file starts with {_EXPECTED_HEADER})")
-    parts = raw.split(b"\n")
-    if parts[-1] == b"":
-        parts.pop()  # the final newline ends the last line; it does not start another
-    lines: list[str] = []
-    for number, part in enumerate(parts, start=1):
-        if b"\x00" in part:
-            raise _error(source, "NUL byte in the line", line=number)
-        if len(part) > MAX_LINE_BYTES:
-            raise _error(source, f"line is {len(part)} bytes long; Webots reads lines of at most "
-                         f"{MAX_LINE_BYTES} bytes (MAX_LINE in motion.c)", line=number)
-        lines.append(part.decode("utf-8", "surrogateescape"))
-    return lines
-
-
-def _read_header(line: str, source: str) -> list[str]:
-    """Header line -> motor names (at least one; a name may repeat, as Webots allows)."""
-    fields = _fields(line)
-    if not fields:
-        raise _error(source, f"missing header: the first line is blank (expected "
-                     f"{_EXPECTED_HEADER})", line=1)
-    if fields[0] != WEBOTS_HEADER:
-        hint = " (the file starts with a byte order mark)" if fields[0].startswith("\ufeff") else ""
-        raise _error(source, f"malformed header: expected {_EXPECTED_HEADER}, got "
-                     f"{_quote(line)}{hint}", line=1)
-    if len(fields) < 2:
-        raise _error(source, f"malformed header: no version after {WEBOTS_HEADER} (expected "
-                     f"{_EXPECTED_HEADER})", line=1)
-    if fields[1] != WEBOTS_VERSION:
-        raise _error(source, f"unsupported version {_quote(fields[1])} in the header (Webots reads "
-                     f"{WEBOTS_VERSION} only)", line=1)
-    motors = fields[2:]
-    if not motors:
-        raise _error(source, "the header names no motor (a .motion file needs at least one "
-                     "column)", line=1)
-    return motors
 
 
 def _motor_map(spec: RobotSpec, source: str) -> dict[str, str]:
@@ -223,7 +96,6 @@ def _unknown_motor(motor: str, spec: RobotSpec, inverse: Mapping[str, str]) -> s
     hint = f"did you mean {close[0]!r}? " if close else ""
     return (f"unknown Webots motor {_quote(motor)} for robot {spec.name} ({hint}its motors are "
             f"{', '.join(known[:4])}, ...)")
-
 
 def _resolve_robot(
     motors: list[str], robot: str | None, source: str,
@@ -263,24 +135,6 @@ def _resolve_robot(
     names = ", ".join(spec.name for spec, _ in matches)
     raise _error(source, f"the header's motors match several robots ({names}); give the robot",
                  line=1)
-
-
-def _parse_time(field: str, source: str, line: int) -> int:
-    """``[[minutes:]seconds:]milliseconds`` -> ms, as motion.c's ``str_to_time``."""
-    if re.fullmatch(r"[0-9:]+", field) and any(len(p) > 9 for p in field.split(":")):
-        raise _error(source, f"time field {_quote(field)} has more than 9 digits (Webots reads "
-                     "each field as a C int, which overflows)", line=line)
-    if not _TIME.match(field):
-        raise _error(source, f"bad time {_quote(field)} (expected [[minutes:]seconds:]"
-                     "milliseconds, digits only, e.g. 00:01:040)", line=line)
-    parts = [int(p) for p in field.split(":")]
-    parts = [0] * (3 - len(parts)) + parts
-    return parts[0] * 60_000 + parts[1] * 1000 + parts[2]
-
-
-def _format_ms(ms: int) -> str:
-    """ms -> ``mm:ss:mmm``."""
-    return f"{ms // 60_000:02d}:{ms // 1000 % 60:02d}:{ms % 1000:03d}"
 
 
 def _parse_value(field: str, motor: str, joint: str, spec: RobotSpec, source: str,
@@ -434,149 +288,3 @@ def read_webots_motion(path: str | os.PathLike[str], *, robot: str | None = None
     source = os.fspath(path)
     raw = _read_bounded(path, source)
     return parse_webots_motion(raw, robot=robot, source=source)
-
-
-# --------------------------------------------------------------------------------------------
-# Writing
-
-
-def _point_of_row(motion: Motion, row: int) -> tuple[str, int]:
-    """Keyframe row (>= 1) -> (SEQ id, via point index), repeats unrolled."""
-    by_id = {s.id: s for s in motion.sequences}
-    first = 1
-    for item in motion.play_order():
-        seq = by_id[item.seq]
-        for _r in range(item.repeat):
-            if row < first + seq.n_points:
-                return seq.id, row - first
-            first += seq.n_points
-    raise IndexError(row)
-
-
-EXPORT_TOLERANCE = 5e-4
-"""How far [rad] Webots' linear playback of an exported motion may be from the motion's own
-interpolation at any millisecond, when that interpolation is not ``linear`` (the export then
-adds poses between the via points until it is within this)."""
-
-
-SAMPLE_DECIMALS = 6
-"""Decimals of a sampled pose's values [rad] (5e-7 rad, far inside ``EXPORT_TOLERANCE``; the
-via points of a ``linear`` motion are written exactly)."""
-
-
-def webots_motion_bytes(motion: Motion, *, interp: str | None = None,
-                        tolerance: float = EXPORT_TOLERANCE) -> bytes:
-    """Serialize to a Webots ``.motion`` file (UTF-8, LF line ends); see the module docstring.
-
-    Args:
-        motion: The motion.
-        interp: The interpolation the motion plays with here (``sim.interpolate.METHODS``);
-            None: the one it records, else ``simple``. Webots plays straight lines between
-            poses, so for ``linear`` the poses are the via points (with their ``*``), and for any
-            other the via points and, between them, the fewest whole-millisecond samples of
-            that interpolation with which Webots' straight lines stay within ``tolerance``
-            [rad] of it at every millisecond (every motor commanded: such a playback commands
-            every joint at every step).
-
-    Raises:
-        MotionError: a joint without a Webots motor, a keyframe time that is not a whole
-            millisecond or is after 99:59:999, or a line too long for Webots' reader.
-    """
-    if not isinstance(motion, Motion):
-        raise TypeError(f"webots_motion_bytes needs a Motion, got {type(motion).__name__}")
-    source = motion.source
-    spec = robot_spec(motion.robot)
-    method = interp or motion.interp or "simple"
-    joints = list(motion.joints) + [j for j in spec.joint_names if j not in motion.joints]
-    motors: list[str] = []
-    for joint in joints:
-        motor = spec.webots_motors.get(joint)
-        if not motor:
-            raise _error(source, f"has no Webots motor for robot {spec.name}",
-                         part="DEFINE" if joint in motion.joints else None, joint=joint)
-        if _MOTOR_UNSAFE.search(motor) or motor in motors:
-            raise _error(source, f"Webots motor name {motor!r} cannot be written as a column",
-                         part="DEFINE" if joint in motion.joints else None, joint=joint)
-        motors.append(motor)
-    keyframes = motion.keyframes(spec.pose())
-    ms = _whole_milliseconds(motion, keyframes.times.tolist())
-    columns = [spec.index[j] for j in joints]
-    if method == "linear":
-        assert keyframes.commanded is not None  # Keyframes.__post_init__ sets it
-        q, commanded = keyframes.q[:, columns], keyframes.commanded[:, columns]
-    else:
-        ms, q = _sampled(keyframes.trajectory(method), ms, tolerance)
-        q = np.round(q[:, columns], SAMPLE_DECIMALS) + 0.0  # ("+ 0.0": no "-0.0" written)
-        commanded = np.ones(q.shape, dtype=bool)
-    rows = list(range(len(ms)))
-    if len(rows) > 1 and np.array_equal(q[0], q[1]) and np.array_equal(commanded[0], commanded[1]):
-        rows = rows[1:]  # the start pose repeated by the first via point: Webots holds it from 0
-    lines = [",".join([WEBOTS_HEADER, WEBOTS_VERSION, *motors])]
-    for k, row in enumerate(rows, start=1):
-        values = ",".join(repr(v) if c else "*" for v, c in zip(q[row].tolist(), commanded[row].tolist()))
-        lines.append(f"{_format_ms(ms[row])},Pose{k},{values}")
-    for number, line in enumerate(lines, start=1):
-        size = len(line.encode("utf-8"))
-        if size > MAX_LINE_BYTES:
-            raise _error(source, f"line {number} of the .motion file would be {size} bytes; "
-                         f"Webots reads lines of at most {MAX_LINE_BYTES} bytes")
-    data = ("\n".join(lines) + "\n").encode("utf-8")
-    if len(data) > MAX_FILE_BYTES:  # the readers' limit: what we write must read back
-        raise ExportTooLarge(str(_error(
-            source, f"the .motion file would be {len(data)} bytes ({len(rows)} poses of {method}), over "
-            f"the {MAX_FILE_BYTES}-byte limit (MAX_FILE_BYTES); export it as linear (its via points "
-            "alone) or a shorter motion")), len(data))
-    return data
-
-
-def _whole_milliseconds(motion: Motion, times: list[float]) -> list[int]:
-    """The keyframe times [s] as whole milliseconds, or a MotionError naming the via point."""
-    out = []
-    for row, t in enumerate(times):
-        ms = round(t * 1000)
-        if abs(t - ms / 1000) > 1e-9 or ms > _MAX_MS:
-            seq_id, point = _point_of_row(motion, row)
-            problem = (f"via point {point} is at {t!r} s from the motion start, not a whole "
-                       "millisecond (Webots .motion times have 1 ms resolution)"
-                       if abs(t - ms / 1000) > 1e-9 else
-                       f"via point {point} is at {t!r} s from the motion start, after the "
-                       f"latest time a .motion file can write ({_format_ms(_MAX_MS)})")
-            raise _error(motion.source, problem, seq=seq_id)
-        out.append(ms)
-    return out
-
-
-def _sampled(traj, knots_ms: list[int], tolerance: float) -> tuple[list[int], np.ndarray]:
-    """Poses (ms, values (k, n)) of ``traj`` at ``knots_ms`` and at as few more whole
-    milliseconds as keep straight lines between them within ``tolerance`` [rad] of ``traj``
-    at every millisecond: each round adds, in every interval still off by more, its worst
-    millisecond."""
-    grid = np.arange(knots_ms[-1] + 1)
-    target = traj.sample(grid / 1000.0)
-    knots = np.unique(np.asarray(knots_ms))
-    for _ in range(64):
-        if len(knots) == len(grid):
-            break
-        a = np.clip(np.searchsorted(knots, grid, side="right") - 1, 0, len(knots) - 2)
-        k0, k1 = knots[a], knots[a + 1]
-        w = ((grid - k0) / (k1 - k0))[:, None]
-        line = target[k0] + w * (target[k1] - target[k0])
-        err = np.abs(line - target).max(axis=1)
-        worst = np.maximum.reduceat(err, knots[:-1])
-        if not (worst > tolerance).any():
-            break
-        add = [int(knots[i] + np.argmax(err[knots[i]:knots[i + 1]])) for i in np.flatnonzero(worst > tolerance)]
-        knots = np.union1d(knots, add)
-    return knots.tolist(), target[knots]
-
-
-def write_webots_motion(motion: Motion, path: str | os.PathLike[str], *, interp: str | None = None) -> None:
-    """Write a Webots ``.motion`` file atomically (``sim.files.atomic_write``: temp file, fsync,
-    ``os.replace``; ``interp`` as in ``webots_motion_bytes``). On any error the previous file is
-    untouched. OS errors are raised as MotionError naming the path."""
-    target = os.fspath(path)
-    data = webots_motion_bytes(motion, interp=interp)  # serialize first: a failure here touches no file at all
-    try:
-        atomic_write(target, data)
-    except OSError as exc:
-        raise _error(target, f"cannot write file: {exc.strerror or exc}") from None

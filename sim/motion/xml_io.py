@@ -1,22 +1,21 @@
-"""Motion files as XML: reading (hardened lxml parsing) and writing.
+"""Motion files as XML: reading (``sim.motion.safe_input``'s hardened parsing, then
+``sim.motion.xml_elements``' strict elements) and writing.
 
 The format and its semantics are described in the ``sim.motion`` package docstring.
 """
 
 from __future__ import annotations
 
-import math
 import os
-import re
-import stat
 from collections.abc import Iterable
-from typing import Any, Literal, overload
 
 from lxml import etree
 
 from sim.files import atomic_write
 from sim.motion.errors import _at_line, _error, _quote, _unknown_joint
-from sim.motion.model import Motion, PlayItem, Sequence, _interval_times
+from sim.motion.model import Motion
+from sim.motion.safe_input import _parse_xml, _read_bounded, _to_bytes
+from sim.motion.sequence import PlayItem, Sequence, _interval_times
 from sim.motion.validation import (
     TIME_TYPES,
     _check_interp,
@@ -26,70 +25,14 @@ from sim.motion.validation import (
     _check_start_joint,
     _check_times,
 )
+from sim.motion.xml_elements import _attrs, _check_blank, _children, _leaf_text, _parse_floats, _uint
 from sim.robots import DEFAULT_ROBOT, ROBOT_NAMES, RobotSpec, robot_spec
 
-MAX_FILE_BYTES = 2_000_000
-"""Largest motion input accepted [bytes], checked before any parsing."""
-
-# Any DTD could declare entities, so the markers are refused in every common encoding before
-# libxml2 sees them. The tree is checked again after parsing, in case another encoding was used.
-_DTD_MARKERS: tuple[bytes, ...] = tuple(
-    marker.encode(enc)
-    for marker in ("<!DOCTYPE", "<!ENTITY")
-    for enc in ("utf-8", "utf-16-le", "utf-16-be", "utf-32-le", "utf-32-be")
-)
-_DTD_REFUSED = "DTDs and entities are not allowed in motion files (<!DOCTYPE>/<!ENTITY>)"
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
-_NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
-_UINT = re.compile(r"[0-9]+\Z")
-_DECL_ENCODING = re.compile(r"""\A(\ufeff?<\?xml[^>]*?\bencoding\s*=\s*)(["'])[^"']*\2""")
 _XML_DECLARATION = b'<?xml version="1.0" encoding="UTF-8"?>\n'
 
 
 # --------------------------------------------------------------------------------------------
 # Reading
-
-
-def _check_size(size: int, source: str, what: str) -> None:
-    """Refuse input over MAX_FILE_BYTES, before any parsing."""
-    if size > MAX_FILE_BYTES:
-        raise _error(source, f"{what} is {size} bytes, over the {MAX_FILE_BYTES}-byte limit "
-                     "(MAX_FILE_BYTES)")
-
-
-def _to_bytes(data: bytes | str, source: str) -> bytes:
-    """The raw document bytes. A str is encoded as UTF-8 (its declared encoding is set to match)."""
-    if isinstance(data, str):
-        _check_size(len(data), source, "input")  # each char is at least one byte
-        data = _DECL_ENCODING.sub(r"\1\2UTF-8\2", data, count=1).encode("utf-8", "surrogatepass")
-    elif isinstance(data, (bytes, bytearray, memoryview)):
-        data = bytes(data)
-    else:
-        raise TypeError(f"parse_motion needs bytes or str, got {type(data).__name__}")
-    _check_size(len(data), source, "input")
-    return data
-
-
-def _parse_xml(raw: bytes, source: str) -> etree._Element:
-    """Parse with a locked-down lxml parser. DTDs/entities are refused before and after parsing."""
-    if any(marker in raw for marker in _DTD_MARKERS):
-        raise _error(source, _DTD_REFUSED)
-    parser = etree.XMLParser(
-        resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
-        huge_tree=False, remove_comments=True, remove_pis=True,
-    )
-    try:
-        root = etree.fromstring(raw, parser)
-    except etree.XMLSyntaxError as exc:
-        raise _error(source, f"malformed XML at line {exc.lineno}: {exc.msg}") from None
-    except ValueError as exc:  # lxml refuses some inputs (e.g. bad encodings) this way
-        raise _error(source, f"malformed XML: {exc}") from None
-    docinfo = root.getroottree().docinfo
-    if docinfo.doctype or docinfo.internalDTD is not None or docinfo.externalDTD is not None:
-        raise _error(source, _DTD_REFUSED)
-    if next(root.iter(etree.Entity), None) is not None:
-        raise _error(source, _DTD_REFUSED)
-    return root
 
 
 def parse_motion(data: bytes | str, *, source: str = "<string>", robot: str | None = None) -> Motion:
@@ -118,116 +61,6 @@ def read_motion(path: str | os.PathLike[str], *, robot: str | None = None) -> Mo
     """
     source = os.fspath(path)
     return parse_motion(_read_bounded(path, source), source=source, robot=robot)
-
-
-def _read_bounded(path: str | os.PathLike[str], source: str) -> bytes:
-    """A regular file's bytes, at most MAX_FILE_BYTES (checked with ``os.stat`` first, and on
-    what was read); failures as MotionError naming ``source``. The motion readers share it."""
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise _error(source, "not a regular file")
-        _check_size(info.st_size, source, "file")
-        with open(path, "rb") as handle:
-            raw = handle.read(MAX_FILE_BYTES + 1)  # bounded even if the file grew meanwhile
-    except OSError as exc:
-        raise _error(source, f"cannot read file: {exc.strerror or exc}") from None
-    _check_size(len(raw), source, "file")
-    return raw
-
-
-def _children(
-    el: etree._Element, allowed: tuple[str, ...], source: str, *, part: str | None = None,
-    seq: str | None = None,
-) -> list[etree._Element]:
-    """Child elements of a container. Unknown tags and non-blank text are errors."""
-    _check_blank(el.text, el, source, part=part, seq=seq)
-    out: list[etree._Element] = []
-    for child in el:
-        _check_blank(child.tail, el, source, part=part, seq=seq)
-        if not isinstance(child.tag, str):
-            continue  # comments / PIs are removed by the parser; skip anything else of the kind
-        if child.tag not in allowed:
-            expected = ", ".join(f"<{t}>" for t in allowed) or "nothing"
-            raise _error(source, f"unexpected element <{_quote(child.tag, 40)[1:-1]}> in "
-                         f"<{el.tag}> (expected {expected})", part=part, seq=seq,
-                         line=child.sourceline)
-        out.append(child)
-    return out
-
-
-def _check_blank(text: str | None, el: etree._Element, source: str, **where: Any) -> None:
-    """Refuse stray text in a container element (it would otherwise be silently ignored)."""
-    if text is not None and text.strip():
-        raise _error(source, f"unexpected text {_quote(text.strip(), 32)} in <{el.tag}>",
-                     line=el.sourceline, **where)
-
-
-def _leaf_text(el: etree._Element, source: str, **where: Any) -> str:
-    """Text of an element that must have no children."""
-    if len(el):
-        raise _error(source, f"unexpected element inside <{el.tag}>", line=el.sourceline, **where)
-    return el.text or ""
-
-
-def _attrs(
-    el: etree._Element, required: tuple[str, ...], optional: tuple[str, ...], source: str,
-    **where: Any,
-) -> dict[str, str]:
-    """Attributes of ``el``. Missing required or unknown ones are errors."""
-    attrs = {str(k): str(v) for k, v in el.attrib.items()}
-    for name in attrs:
-        if name not in required and name not in optional:
-            raise _error(source, f"unexpected attribute {_quote(name, 32)} on <{el.tag}>",
-                         line=el.sourceline, **where)
-    for name in required:
-        if name not in attrs:
-            raise _error(source, f"<{el.tag}> has no {name!r} attribute", line=el.sourceline,
-                         **where)
-    return attrs
-
-
-def _uint(text: str) -> int | None:
-    """A non-negative decimal integer, or None."""
-    text = text.strip()
-    if not _UINT.match(text):
-        return None
-    try:
-        return int(text)
-    except ValueError:  # beyond Python's int-parsing digit limit
-        return None
-
-
-@overload
-def _parse_floats(
-    text: str, what: str, source: str, line: int | None, *, star: Literal[False] = ..., **where: Any,
-) -> tuple[float, ...]: ...
-@overload
-def _parse_floats(
-    text: str, what: str, source: str, line: int | None, *, star: Literal[True], **where: Any,
-) -> tuple[float | None, ...]: ...
-def _parse_floats(
-    text: str, what: str, source: str, line: int | None, *, star: bool = False, **where: Any,
-) -> tuple[float | None, ...]:
-    """Whitespace-separated decimal numbers (and, with ``star``, ``*`` tokens, read as None: not
-    commanded). Non-numeric and non-finite tokens are errors."""
-    out: list[float | None] = []
-    for i, token in enumerate(text.split()):
-        if star and token == "*":
-            out.append(None)
-            continue
-        if _NON_FINITE.match(token):
-            raise _error(source, f"non-finite {what} {_quote(token)} at position {i}; numbers "
-                         "must be finite", line=line, **where)
-        if not _NUMBER.match(token):
-            raise _error(source, f"non-numeric {what} {_quote(token)} at position {i}", line=line,
-                         **where)
-        number = float(token)
-        if not math.isfinite(number):
-            raise _error(source, f"non-finite {what} {_quote(token)} at position {i} (overflows)",
-                         line=line, **where)
-        out.append(number)
-    return tuple(out)
 
 
 def _motion_from_root(root: etree._Element, source: str, wanted: str | None = None) -> Motion:
