@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sim.correct import LocalRunner, correct, method_of
-from sim.correct.optimize import candidate_groups, probe_groups, twin
+from sim.correct.probe import candidate_groups, probe_groups, twin
 from sim.counterbalance import CorrectionConfig, better
 from sim.motion import PlayItem, motion_to_bytes, read_motion
 from sim.runner import run
@@ -173,7 +173,7 @@ def test_joints_to_add_come_in_left_right_pairs():
 
 
 def test_the_perturbed_environments_add_to_the_runs_own():
-    from sim.correct.optimize import perturbed
+    from sim.correct.search import perturbed
     from sim.environment import Environment
     from sim.runner import RunConfig
 

@@ -11,7 +11,7 @@ import pytest
 
 from app.kinds import GENERATIONS_JOURNAL
 from app.worker import STAGING
-from sim.correct.optimize import Generation
+from sim.correct.result import Generation
 from sim.motion import read_motion
 from sim.runner import run
 from web.optimize_panel import read_journal

@@ -18,7 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TypeAlias
 
-from sim.correct.optimize import Generation, OptimizeResult, optimize
+from sim.correct.optimize import optimize
+from sim.correct.result import Generation, OptimizeResult
 from sim.correct.runners import BatchRunner, LocalRunner
 from sim.counterbalance import CounterbalanceResult, counterbalance
 from sim.counterbalance.config import CORRECTORS
