@@ -40,6 +40,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from sim.interp_methods import (
+    LinearTables,
+    bezier,
+    cardinal_tangents,
+    linear_eval,
+    linear_tables,
+    simple_coefficients,
+    simple_eval,
+)
+
 # scipy.interpolate is imported where a spline is built (it takes ~0.4 s to import, and the
 # command line's help and the linear and simple methods need none of it).
 
@@ -104,62 +114,6 @@ def _validate_via_points(
     return t, v, method, c
 
 
-def _simple_coefficients(
-    t: np.ndarray, q: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Coefficient matrices A, B, C, D (Eq. B.13), each (m-1, n), for all segments at once.
-
-    Each segment is solved in local time [t_s = 0, t_e = h] (as the thesis does, to keep
-    Eq. B.8 well conditioned) with q(0)=q_i, q(h)=q_{i+1}, q'(0)=q'(h)=0. The closed form of
-    x_i = H_i^-1 y_i (Eq. B.9) is d = q_i, c = 0, b = 3*dq/h^2, a = -2*dq/h^3 with
-    dq = q_{i+1} - q_i; no matrix inverse or Figure B.1's t_s = epsilon is needed.
-    """
-    h = np.diff(t)[:, None]
-    dq = np.diff(q, axis=0)
-    a = -2.0 * dq / h**3
-    b = 3.0 * dq / h**2
-    c = np.zeros_like(dq)
-    d = q[:-1].copy()
-    return a, b, c, d
-
-
-def _cardinal_tangents(t: np.ndarray, q: np.ndarray, tension: float) -> np.ndarray:
-    """Tangents m_k = (1-c)(p_{k+1}-p_{k-1})/(t_{k+1}-t_{k-1}), one-sided at the ends; (m, n)."""
-    m = np.empty_like(q)
-    m[1:-1] = (q[2:] - q[:-2]) / (t[2:] - t[:-2])[:, None]
-    m[0] = (q[1] - q[0]) / (t[1] - t[0])
-    m[-1] = (q[-1] - q[-2]) / (t[-1] - t[-2])
-    return (1.0 - tension) * m
-
-
-def _bezier(t: np.ndarray, q: np.ndarray):
-    """Piecewise cubic Bezier with the via points as control polygon.
-
-    Anchors are via points 0, 3, 6, ... and always the last one; the (up to two) points in
-    between are handles. A short tail (1 or 2 points after the last full piece) becomes a
-    linear or quadratic piece, degree-elevated exactly to cubic so that BPoly gets one degree
-    for all pieces; elevation keeps the curve and its convex-hull property. Each piece is
-    parametrised over its anchors' times.
-    """
-    from scipy.interpolate import BPoly
-
-    m = len(t)
-    starts = list(range(0, m - 1, 3))
-    ctrl = np.empty((4, len(starts), q.shape[1]))
-    breaks = [t[0]]
-    for j, s in enumerate(starts):
-        e = min(s + 3, m - 1)
-        p = q[s : e + 1]
-        if len(p) == 4:
-            ctrl[:, j] = p
-        elif len(p) == 3:  # quadratic -> cubic
-            ctrl[:, j] = [p[0], (p[0] + 2 * p[1]) / 3, (2 * p[1] + p[2]) / 3, p[2]]
-        else:  # linear -> cubic
-            ctrl[:, j] = [p[0], (2 * p[0] + p[1]) / 3, (p[0] + 2 * p[1]) / 3, p[1]]
-        breaks.append(t[e])
-    return BPoly(ctrl, np.asarray(breaks), extrapolate=False)
-
-
 class Trajectory:
     """Whole-body joint trajectory interpolated through (or, for bezier, guided by) via points.
 
@@ -194,12 +148,12 @@ class Trajectory:
         self._pp: Any = None  # scipy piecewise polynomial (PPoly/BPoly) or barycentric
         self._d1: Any = None
         self._d2: Any = None
-        self._linear: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._linear: LinearTables | None = None
         if method == "linear":
-            self._linear = _linear_tables(t, q, self._mask)
+            self._linear = linear_tables(t, q, self._mask)
             return
         if method == "simple":
-            self._coef = _simple_coefficients(t, q)
+            self._coef = simple_coefficients(t, q)
             # stacked (m-1, 4, n) so evaluation gathers all four coefficients in one take()
             self._abcd = np.stack(self._coef, axis=1)
             return
@@ -217,9 +171,9 @@ class Trajectory:
             # harmonic mean of the neighbouring slopes, 0 at local extrema): no overshoot.
             self._pp = PchipInterpolator(t, q, axis=0)
         elif method == "cardinal":
-            self._pp = CubicHermiteSpline(t, q, _cardinal_tangents(t, q, c), axis=0)
+            self._pp = CubicHermiteSpline(t, q, cardinal_tangents(t, q, c), axis=0)
         elif method == "bezier":
-            self._pp = _bezier(t, q)
+            self._pp = bezier(t, q)
         else:  # polynomial: barycentric Lagrange form, numerically stable evaluation
             self._pp = BarycentricInterpolator(t, q, axis=0)
             return
@@ -307,9 +261,9 @@ class Trajectory:
         t0, t1 = self._t[0], self._t[-1]
         xc = np.clip(x, t0, t1)  # hold end values outside [t0, t1]
         if self._linear is not None:
-            out = self._eval_linear(x, der)
+            out = linear_eval(self._linear, self._t, self._q, x, der)
         elif self._coef is not None:
-            out = self._eval_simple(xc, der)
+            out = simple_eval(self._t, self._abcd, xc, der)
         elif der == 0:
             out = self._pp(xc)
         elif self._d1 is None:  # barycentric: derivative evaluated directly
@@ -320,52 +274,6 @@ class Trajectory:
         if der:
             out[(x < t0) | (x > t1)] = 0.0
         return out.reshape(shape + (self.n_joints,))
-
-    def _eval_linear(self, x: np.ndarray, der: int) -> np.ndarray:
-        """Webots' rule (the module docstring) at times ``x`` (k,) [s]; (k, n)."""
-        assert self._linear is not None  # called only for method "linear", which sets it
-        ok, hold, end, slope = self._linear
-        t, q = self._t, self._q
-        m = len(t)
-        # segment s = (s, s + 1) with t_s < x <= t_{s+1}: the first motion.c finds for x
-        s = np.clip(np.searchsorted(t, x, side="left") - 1, 0, m - 2)
-        before, after = x <= t[0], x >= t[-1]
-        if der:
-            out = np.where(ok[s], slope[s], 0.0) if der == 1 else np.zeros((len(x), q.shape[1]))
-            out[before | after] = 0.0
-            return out
-        line = q[s] + (x - t[s])[:, None] * slope[s]
-        out = np.where(ok[s], line, hold[s])
-        out[before] = q[0]
-        out[after] = end
-        return out
-
-    def _eval_simple(self, x: np.ndarray, der: int) -> np.ndarray:
-        """Figure B.2 vectorised: segment by searchsorted, then Eq. (B.10) by Horner.
-
-        Local time is dt = t - t_i (Eq. B.10 with t_s = t_i); Figure B.2's line
-        ``dt <- t(i+1) - t(i)`` would always return the segment's end value.
-        """
-        # t_i <= t < t_{i+1}; t == t_m falls in the last segment.
-        i = np.clip(np.searchsorted(self._t, x, side="right") - 1, 0, len(self._t) - 2)
-        dt = (x - self._t[i])[:, None]
-        k = np.take(self._abcd, i, axis=0)  # (len(x), 4, n): rows a, b, c, d
-        if der == 0:  # ((a dt + b) dt + c) dt + d, in place to avoid temporaries
-            out = k[:, 0] * dt
-            out += k[:, 1]
-            out *= dt
-            out += k[:, 2]
-            out *= dt
-            out += k[:, 3]
-        elif der == 1:  # (3a dt + 2b) dt + c
-            out = (3.0 * dt) * k[:, 0]
-            out += 2.0 * k[:, 1]
-            out *= dt
-            out += k[:, 2]
-        else:  # 6a dt + 2b
-            out = (6.0 * dt) * k[:, 0]
-            out += 2.0 * k[:, 1]
-        return out
 
     # ------------------------------------------------------------------ corrections
     def adjust(self, tc: ArrayLike, dq: ArrayLike) -> Trajectory:
@@ -383,27 +291,7 @@ class Trajectory:
         point, rather than the curve value, stops repeated adjustments from smoothing the
         motion away); at a correction time, self(tc_j) + dq_j. Same method and tension.
         """
-        n = self.n_joints
-        tcs = _as_float_array(tc, "tc")
-        if tcs.ndim == 0:
-            tcs = tcs.reshape(1)
-        d = _as_float_array(dq, "dq")
-        if d.ndim == 1 and tcs.ndim == 1 and tcs.shape[0] == 1 and d.shape[0] == n:
-            d = d.reshape(1, n)
-        if tcs.ndim != 1:
-            raise ValueError(f"tc must be 1-D with shape (p,), got {_shape_str(tcs)}")
-        if d.ndim != 2 or d.shape != (tcs.shape[0], n):
-            raise ValueError(
-                f"dq must have shape (p, n) = ({tcs.shape[0]}, {n}), got {_shape_str(d)}"
-            )
-        if not np.all(np.isfinite(tcs)):
-            raise ValueError(f"tc must be finite, got {tcs.tolist()}")
-        if not np.all(np.isfinite(d)):
-            raise ValueError("dq must be finite, got non-finite offsets")
-        if tcs.shape[0] > 1 and np.any(np.diff(tcs) <= TIME_TOL):
-            raise ValueError(
-                f"tc must be strictly increasing (steps > {TIME_TOL} s), got {tcs.tolist()}"
-            )
+        tcs, d = _correction_points(tc, dq, self.n_joints)
         if tcs.shape[0] == 0:
             return self.with_values(self._q)
 
@@ -440,22 +328,26 @@ class Trajectory:
         )
 
 
-def _linear_tables(t: np.ndarray, q: np.ndarray, mask: np.ndarray | None):
-    """Webots' rule in tables: per segment (m-1, n) whether both ends command the joint, the
-    target held on a segment that does not (the end of the last commanded segment before it,
-    else the first value), and the slope; the target after the last via point (n,)."""
-    m, n = q.shape
-    slope = np.diff(q, axis=0) / np.diff(t)[:, None]
-    if mask is None:
-        ok = np.ones((m - 1, n), dtype=bool)
-        return ok, np.empty((m - 1, n)), q[-1].copy(), slope
-    ok = mask[:-1] & mask[1:]
-    # row of the last commanded segment's end up to each segment: cumulative max of (s + 1)
-    last_end = np.maximum.accumulate(np.where(ok, np.arange(1, m)[:, None], 0), axis=0)
-    before = np.vstack((np.zeros((1, n), dtype=int), last_end[:-1]))  # strictly before segment s
-    hold = np.take_along_axis(q, before, axis=0)
-    end = np.where(mask[-1], q[-1], q[last_end[-1], np.arange(n)])
-    return ok, hold, end, slope
+def _correction_points(tc: ArrayLike, dq: ArrayLike, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``Trajectory.adjust``'s corrections checked: times (p,) [s], finite, strictly increasing
+    (steps > TIME_TOL; a scalar is p = 1), and offsets (p, n) [rad], finite ((n,) for p = 1)."""
+    tcs = _as_float_array(tc, "tc")
+    if tcs.ndim == 0:
+        tcs = tcs.reshape(1)
+    d = _as_float_array(dq, "dq")
+    if d.ndim == 1 and tcs.ndim == 1 and tcs.shape[0] == 1 and d.shape[0] == n:
+        d = d.reshape(1, n)
+    if tcs.ndim != 1:
+        raise ValueError(f"tc must be 1-D with shape (p,), got {_shape_str(tcs)}")
+    if d.ndim != 2 or d.shape != (tcs.shape[0], n):
+        raise ValueError(f"dq must have shape (p, n) = ({tcs.shape[0]}, {n}), got {_shape_str(d)}")
+    if not np.all(np.isfinite(tcs)):
+        raise ValueError(f"tc must be finite, got {tcs.tolist()}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError("dq must be finite, got non-finite offsets")
+    if tcs.shape[0] > 1 and np.any(np.diff(tcs) <= TIME_TOL):
+        raise ValueError(f"tc must be strictly increasing (steps > {TIME_TOL} s), got {tcs.tolist()}")
+    return tcs, d
 
 
 def interpolate_joint(
