@@ -183,7 +183,7 @@ def test_one_iteration_plays_two_runs_each_labelled_with_its_iteration(motions_d
 
 
 def test_the_regression_table_recovers_a_jacobian_that_varies_with_the_pose_where_nearest_steps():
-    from sim.counterbalance.observer import JacobianTable
+    from sim.counterbalance.jacobian_table import JacobianTable
 
     rng = np.random.default_rng(3)
     # a walk-like table: the poses vary along 2 directions, J linearly with them
@@ -278,7 +278,7 @@ def test_a_lean_cut_by_a_joint_limit_is_reported_as_cut(side_wind):
 
 
 def test_the_result_names_the_limit_that_cut_a_held_lean():
-    from sim.counterbalance.loop import CounterbalanceResult
+    from sim.counterbalance.result import CounterbalanceResult
 
     res = CounterbalanceResult(joints=("back_1",), regular=None, iterations=[], actual=None, trajectory=None,
                                corrected=None, corrections=None, settings=CorrectionConfig(),
@@ -351,18 +351,18 @@ def test_runs_in_the_air_are_played_one_at_a_time_and_each_as_it_plays_alone(mon
     air off under the other. play_all plays such runs one at a time."""
     import threading
 
-    from sim.counterbalance import loop
+    from sim.counterbalance import player as playing
     from sim.environment import Environment
 
     motion = read_motion(motions_dir / "sway.xml")
     config = RunConfig(environment=Environment(wind=(0.0, -6.0, 0.0), wind_mode="aero"))
-    player = loop._Player(config, CorrectionConfig(joints=("back_1", "back_2")), None, motion.robot)
+    player = playing.Player(config, CorrectionConfig(joints=("back_1", "back_2")), None, motion.robot)
     trajectory, _ = motion_trajectory(motion)
     leant = lean(trajectory, ("back_1", "back_2"), np.array([0.05, 0.0]))
     alone = [player.play(t, learn=False)[0].summary for t in (trajectory, leant)]
 
     lock, active, peak = threading.Lock(), [0], [0]
-    real = loop.run
+    real = playing.run
 
     def counted(*args, **kwargs):
         with lock:
@@ -374,8 +374,8 @@ def test_runs_in_the_air_are_played_one_at_a_time_and_each_as_it_plays_alone(mon
             with lock:
                 active[0] -= 1
 
-    monkeypatch.setattr(loop, "run", counted)
-    monkeypatch.setattr(loop, "default_threads", lambda: 2)
+    monkeypatch.setattr(playing, "run", counted)
+    monkeypatch.setattr(playing, "default_threads", lambda: 2)
     played = player.play_all([trajectory, leant], learn=False)
     assert peak[0] == 1
     assert [r.summary for r, _ in played] == alone

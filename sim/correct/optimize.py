@@ -40,7 +40,7 @@ from sim.correct.result import Generation, OptimizeResult
 from sim.correct.runners import BatchRunner, LocalRunner
 from sim.correct.search import Best, Evaluator, ProgressFn, SearchState, least_progress
 from sim.counterbalance.config import CorrectionConfig
-from sim.counterbalance.loop import TILT_SLACK_DEG
+from sim.counterbalance.judge import TILT_SLACK_DEG
 from sim.counterbalance.observer import Corrections
 from sim.counterbalance.shaping import as_played, motion_trajectory
 from sim.motion import Motion

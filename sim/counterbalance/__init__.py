@@ -1,9 +1,11 @@
 """The ZMP Jacobian Counterbalance (thesis chapter 4, Figure 4.5).
 
 ``config`` (its settings, one frozen value), ``observer`` (what a run records: the learning
-table and the flagged steps), ``shaping`` (from corrections to a new motion), ``loop`` (the
-iterations). Every departure from the thesis is an option of :class:`CorrectionConfig`; the
-measurements behind them are in docs/results.md.
+table, ``jacobian_table``, of J from ``jacobian_source``, and the flagged steps), ``shaping``
+(from corrections to a new motion), ``player`` (the runs), ``loop`` (the iterations), ``result``
+(what they produce), ``judge`` (``better``: which of two runs is better balanced). Every
+departure from the thesis is an option of :class:`CorrectionConfig`; the measurements behind
+them are in docs/results.md.
 """
 
 import importlib
@@ -13,9 +15,12 @@ from sim.counterbalance.config import INVERSES, JACOBIAN_MODES, LEANS, LEGS, MAX
 # The loop, observer and shaping (MuJoCo, the engines) load on first use: the settings alone are
 # what the command line's help and a run specification need.
 _LAZY = {
-    "loop": ("Candidate", "CounterbalanceResult", "Iteration", "LearnResult", "better", "counterbalance",
-             "learn", "sample_targets"),
-    "observer": ("Corrections", "JacobianSource", "JacobianTable", "Observer"),
+    "loop": ("counterbalance", "learn", "sample_targets"),
+    "result": ("Candidate", "CounterbalanceResult", "Iteration", "LearnResult"),
+    "judge": ("better",),
+    "observer": ("Corrections", "Observer"),
+    "jacobian_source": ("JacobianSource",),
+    "jacobian_table": ("JacobianTable",),
     "shaping": ("as_played", "lean", "merge", "motion_trajectory", "to_motion"),
 }
 _WHERE = {name: module for module, names in _LAZY.items() for name in names}

@@ -1,4 +1,5 @@
-"""What the counterbalance watches during a run: the learning table of (q_a, J) and the
+"""What the counterbalance watches during a run: the (q_a, J) of the learning table
+(``sim.counterbalance.jacobian_table``; J from ``sim.counterbalance.jacobian_source``) and the
 flagged steps whose corrections shape the next motion (thesis sections 4.4.1-4.4.2)."""
 
 from __future__ import annotations
@@ -7,72 +8,17 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from mujoco import rollout as mj_rollout
 
 from sim.counterbalance.config import CorrectionConfig
-from sim.engine.rollout import STATE
-from sim.jacobian import JacobianSetup, analytic_jacobian, damped_pinv, pinv
-from sim.motors import Servo
+from sim.counterbalance.jacobian_source import JacobianSource
+from sim.counterbalance.jacobian_table import JacobianTable
+from sim.jacobian import JacobianSetup, damped_pinv, pinv
 from sim.robot import Robot
-from sim.sensors import CONTACT_SLOTS, SensorLayout, has_balance_sensors
-from sim.zmp import foot_contacts
 
-BATCH_STEPS = 32
-"""Steps whose finite-difference horizons go into one ``mujoco.rollout`` call."""
 BOTH_LOADED_N = 10.0
 """Both feet carry more than this [N]: the legs close a chain through the ground, and one leg
 joint alone cannot sway the body without fighting the other leg (correcting exp2's hip rolls in
 double support threw the robot every time)."""
-
-
-REGRESSION_NEIGHBOURS = 40
-"""Table entries a regression lookup fits (the nearest ones)."""
-REGRESSION_DIRECTIONS = 3
-"""Principal directions of the neighbours' joint offsets the local linear model uses: 40 entries
-cannot fit a slope in each of 22 joints, and a walk's table varies along few directions."""
-
-
-@dataclass
-class JacobianTable:
-    """(q_a, J) pairs of a learning run; read by the nearest q_a (squared joint distance) or, with
-    ``regression``, by locally weighted linear regression over the entries near q (thesis 7.2)."""
-
-    keys: np.ndarray  # (entries, joints) [rad]
-    jacobians: np.ndarray  # (n, 2, k) [m/rad]
-    regression: bool = False
-
-    def lookup(self, q: np.ndarray) -> np.ndarray:
-        """J (2, k) [m/rad] at the joint angles ``q`` (22,) [rad], as the table is read."""
-        return self.regress(q) if self.regression else self.nearest(q)
-
-    def nearest(self, q: np.ndarray) -> np.ndarray:
-        """J (2, k) [m/rad] of the entry nearest to ``q`` (22,) [rad]."""
-        if len(self.keys) == 0:
-            raise ValueError("the Jacobian table is empty (the learning run stored nothing)")
-        d = self.keys - q
-        return self.jacobians[int(np.argmin(np.einsum("ij,ij->i", d, d)))]
-
-    def regress(self, q: np.ndarray) -> np.ndarray:
-        """J (2, k) [m/rad] at ``q`` by locally weighted linear regression: the
-        ``REGRESSION_NEIGHBOURS`` nearest entries, Gaussian weights of width half the farthest
-        one's distance, a linear model in their offsets' ``REGRESSION_DIRECTIONS`` principal
-        directions; J is the model's value at ``q`` (its intercept)."""
-        n = len(self.keys)
-        if n == 0:
-            raise ValueError("the Jacobian table is empty (the learning run stored nothing)")
-        d = self.keys - q
-        dist2 = np.einsum("ij,ij->i", d, d)
-        near = np.argsort(dist2, kind="stable")[:REGRESSION_NEIGHBOURS]
-        if len(near) < REGRESSION_DIRECTIONS + 2:
-            return self.jacobians[near[0]]
-        h2 = max(float(dist2[near[-1]]) / 4.0, 1e-12)
-        w = np.sqrt(np.exp(-dist2[near] / (2.0 * h2)))
-        offsets = d[near]
-        _, _, vt = np.linalg.svd(offsets * w[:, None], full_matrices=False)
-        x = np.hstack((np.ones((len(near), 1)), offsets @ vt[:REGRESSION_DIRECTIONS].T))
-        y = self.jacobians[near].reshape(len(near), -1)
-        beta, *_ = np.linalg.lstsq(x * w[:, None], y * w[:, None], rcond=None)
-        return beta[0].reshape(self.jacobians.shape[1:])
 
 
 @dataclass
@@ -105,126 +51,6 @@ class Corrections:
     def sorted(self) -> Corrections:
         order = np.argsort(self.times, kind="stable")
         return Corrections(self.joints, self.times[order], self.offsets[order])
-
-
-class JacobianSource:
-    """J (2, k) [m/rad] of the selected joints at the current state, analytic or by rollout."""
-
-    def __init__(self, robot: Robot, setup: JacobianSetup, cfg: CorrectionConfig, targets: np.ndarray) -> None:
-        self.robot, self.setup, self.cfg = robot, setup, cfg
-        # the rollout steps the servo's controls, as the run does (sim.motors.Servo)
-        self.targets = (Servo.of(robot.spec, targets[0], float(robot.model.opt.timestep)).references(targets)
-                        if cfg.source == "rollout" else targets)
-        self.model = robot.model
-        self.feet = (self.model.body("left_foot").id, self.model.body("right_foot").id)
-        self.scratch = mujoco.MjData(self.model) if cfg.source == "rollout" else None
-        self.horizon = max(2, int(round(cfg.rollout_horizon / self.model.opt.timestep)))
-        self.floor = self.model.geom("floor").id
-        self.soles = (self.model.geom("left_sole").id, self.model.geom("right_sole").id)
-        self.layout = SensorLayout.of(self.model) if has_balance_sensors(self.model) else None
-
-    def __call__(self, step: int, record, data: mujoco.MjData) -> np.ndarray:
-        support = self.feet[0] if record.foot_force[0] >= record.foot_force[1] else self.feet[1]
-        if self.cfg.source == "analytic":
-            return analytic_jacobian(self.model, data, self.setup, support, self.robot.frame.rotation)
-        return self._rollout(step, data)
-
-    def _rollout(self, step: int, data: mujoco.MjData) -> np.ndarray:
-        """Finite-difference response of the mean CoP over the horizon's second half."""
-        base = self._mean_cop(step, data, None)
-        cols = [(self._mean_cop(step, data, k) - base) / self.cfg.rollout_delta
-                for k in range(len(self.setup.joints))]
-        return np.array(cols).T
-
-    def batch(self, states: dict[int, tuple[np.ndarray, np.ndarray]], xfrc: np.ndarray,
-              threads: int = 1) -> dict[int, np.ndarray]:
-        """:meth:`_rollout` at many steps at once: every finite-difference horizon of every step
-        as one ``mujoco.rollout`` call on ``threads`` threads, from the states a rollout-engine
-        run kept (``sim.runner.RunResult.states``: state and warm start after each step), with
-        the run's ``xfrc`` (nbody, 6) held. The same physics as stepping each horizon from a copy
-        of the run's data; the mean CoP is summed in another order (last-digit differences).
-
-        Returns:
-            step -> J (2, k) [m/rad].
-        """
-        steps = sorted(states)
-        out: dict[int, np.ndarray] = {}
-        datas = [mujoco.MjData(self.model) for _ in range(max(1, int(threads)))]
-        for a in range(0, len(steps), BATCH_STEPS):  # bounded memory: ~25 MB of sensors a group
-            out.update(self._batch(steps[a:a + BATCH_STEPS], states, xfrc, datas))
-        return out
-
-    def _batch(self, steps, states, xfrc, datas) -> dict[int, np.ndarray]:
-        """:meth:`batch` for one group of steps."""
-        m, k, h = self.model, len(self.setup.joints), self.horizon
-        per = k + 1  # the base horizon, then one per joint
-        last = len(self.targets) - 1
-        init = np.empty((len(steps) * per, mujoco.mj_stateSize(m, STATE)))
-        warm = np.empty((len(steps) * per, m.nv))
-        spec = mujoco.mjtState.mjSTATE_CTRL
-        xfrc = np.asarray(xfrc, dtype=float).reshape(-1)
-        push = bool(np.any(xfrc != 0.0))
-        width = m.nu + (len(xfrc) if push else 0)
-        if push:
-            spec = spec | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-        ctrl = np.empty((len(steps) * per, h, width))
-        for a, step in enumerate(steps):
-            state, w = states[step]
-            rows = self.targets[np.minimum(step + 1 + np.arange(h), last)]
-            for j in range(per):
-                b = a * per + j
-                init[b], warm[b] = state, w
-                ctrl[b, :, :m.nu] = rows
-                if j:
-                    ctrl[b, :, self.setup.columns[j - 1]] += self.cfg.rollout_delta
-                if push:
-                    ctrl[b, :, m.nu:] = xfrc
-        _, sd = mj_rollout.rollout(m, datas, init, ctrl, control_spec=spec, initial_warmstart=warm)
-        cop = self._cops(sd[:, h // 2:])  # (batch, h - h // 2, 2), nan without load
-        loaded = ~np.isnan(cop[..., 0])
-        mean = np.where(loaded[..., None], cop, 0.0).sum(axis=1) / np.maximum(loaded.sum(axis=1), 1)[:, None]
-        mean = mean.reshape(len(steps), per, 2)
-        jac = (mean[:, 1:] - mean[:, :1]) / self.cfg.rollout_delta  # (p, k, 2)
-        return {step: jac[a].T.copy() for a, step in enumerate(steps)}
-
-    def _cops(self, sd: np.ndarray) -> np.ndarray:
-        """(..., 2) the CoP of the foot contacts in recorded sensor rows (..., nsensordata)."""
-        lay = self.layout
-        assert lay is not None  # the states are a rollout-engine run's, which needs the balance sensors
-        shape = sd.shape[:-1]
-        flat = sd.reshape(-1, sd.shape[-1])
-        num = np.zeros((len(flat), 2))
-        total = np.zeros(len(flat))
-        for foot in (0, 1):
-            slots = lay.contacts(flat, foot)
-            valid = np.arange(CONTACT_SLOTS)[None, :] < slots[:, 0, 0][:, None]
-            n = np.where(valid, slots[..., 1], 0.0)
-            pts = slots[..., 4:7] @ self.robot.frame.rotation
-            num += (n[..., None] * pts[..., :2]).sum(axis=1)
-            total += n.sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cop = np.where((total > 1e-9)[:, None], num / total[:, None], np.nan)
-        return cop.reshape(*shape, 2)
-
-    def _mean_cop(self, step: int, data: mujoco.MjData, joint: int | None) -> np.ndarray:
-        m, d = self.model, self.scratch
-        assert d is not None  # made for the source "rollout", the only one that rolls out
-        mujoco.mj_copyData(d, m, data)
-        acc = np.zeros(2)
-        count = 0
-        last = len(self.targets) - 1
-        for h in range(self.horizon):
-            q = self.targets[min(step + 1 + h, last)].copy()
-            if joint is not None:
-                q[self.setup.columns[joint]] += self.cfg.rollout_delta
-            d.ctrl[:] = q
-            mujoco.mj_step(m, d)
-            if h >= self.horizon // 2:
-                cop = foot_contacts(m, d, self.robot.frame, self.floor, self.soles).cop()
-                if cop is not None:
-                    acc += cop
-                    count += 1
-        return acc / max(count, 1)
 
 
 @dataclass
