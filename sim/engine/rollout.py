@@ -99,21 +99,14 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
     ends = sorted({int(s) + 1 for s in stops if 0 <= int(s) < steps})
     start = 0
     while start < steps:
-        stop = min(steps, start + chunk)
-        while ends and ends[0] <= start:
-            ends.pop(0)
-        if ends and ends[0] < stop:
-            stop = ends[0]
+        stop = _chunk_stop(start, min(steps, start + chunk), ends)
         control = ctrl[start:stop]
         if xfrc is not None:
             control = np.hstack((control, np.asarray(xfrc(start, stop), dtype=float).reshape(stop - start, -1)))
         st, sd = mj_rollout.rollout(model, d, state[None], control[None], control_spec=spec,
                                     initial_warmstart=warm[None])
         st, sd = st[0], sd[0]
-        bad = _first_bad(d, st)
-        if bad is not None:
-            at = times[start + bad] if times is not None else (state[0] if bad == 0 else st[bad - 1, 0])
-            raise Diverged(f"simulation diverged at t = {at:.3f} s (non-finite acceleration)")
+        _check(d, st, state, start, times)
         qpos = np.empty((stop - start, nq))
         qpos[0] = state[1:1 + nq]
         qpos[1:] = st[:-1, 1:1 + nq]
@@ -122,6 +115,25 @@ def chunks(model: mujoco.MjModel, data: mujoco.MjData, ctrl: np.ndarray, *,
         yield Chunk(start=start, time=st[:, 0].copy(), qpos=qpos, qpos_end=st[-1, 1:1 + nq].copy(),
                     sensordata=sd, state_end=state, warmstart_end=warm)
         start = stop
+
+
+def _chunk_stop(start: int, stop: int, ends: list[int]) -> int:
+    """Where the chunk from ``start`` ends: at ``stop`` (the chunk's size), or earlier at the first
+    of ``ends`` (sorted steps where a chunk must end; those passed are dropped from it)."""
+    while ends and ends[0] <= start:
+        ends.pop(0)
+    if ends and ends[0] < stop:
+        stop = ends[0]
+    return stop
+
+
+def _check(d: mujoco.MjData, st: np.ndarray, state: np.ndarray, start: int, times: np.ndarray | None) -> None:
+    """Raise Diverged, naming the time, if the chunk from ``start`` (its states ``st``, begun from
+    ``state``) met a warning or a non-finite number."""
+    bad = _first_bad(d, st)
+    if bad is not None:
+        at = times[start + bad] if times is not None else (state[0] if bad == 0 else st[bad - 1, 0])
+        raise Diverged(f"simulation diverged at t = {at:.3f} s (non-finite acceleration)")
 
 
 def _first_bad(d: mujoco.MjData, states: np.ndarray) -> int | None:
