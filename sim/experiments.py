@@ -155,7 +155,7 @@ class ExperimentResult:
             "corrected_motion": str(self.out_dir / "corrected.xml") if self.out_dir else None,
             "wall_time_s": round(self.wall_time_s, 3),
         }
-        if "generations" in d:  # the optimiser's own record (sim.correct.optimize.OptimizeResult)
+        if "generations" in d:  # the optimiser's own record (sim.correct.result.OptimizeResult)
             out.update({k: v for k, v in d.items() if k not in out})
         return out
 

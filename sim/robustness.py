@@ -33,10 +33,10 @@ from typing import Any, overload
 
 from sim.checks import SpecError
 from sim.counterbalance import CorrectionConfig
-from sim.counterbalance.loop import TILT_SLACK_DEG, better
+from sim.counterbalance.judge import TILT_SLACK_DEG, better
 from sim.environment import Environment, Push
 from sim.motion import read_motion
-from sim.robots import DEFAULT_ROBOT, REPO_MOTIONS, robot_spec
+from sim.robots import DEFAULT_ROBOT, REPO_MOTIONS, RobotSpec, robot_spec
 from sim.runner import Summary
 from sim.spec import RunSpec
 
@@ -140,18 +140,7 @@ def _expand(group: Mapping[str, Any], base: Mapping[str, Any], where: str) -> li
         raise SpecError(f"{name}: a group varies one thing ({', '.join(varied)} given)", field=varied[1])
     if (motion is None) == (gait is None) and "gaits" not in group:
         raise SpecError(f"{name}: give a motion file or gait parameters", field="motion")
-    joints = group.get("joints")
-    joints = tuple(j.strip() for j in joints.split(",")) if isinstance(joints, str) else tuple(
-        joints or desc.role("torso"))
-    # played with the interpolation the walk records (HOAP-2's: linear, as Webots plays them)
-    if motion is not None:
-        path = desc.motions / motion
-        recorded = read_motion(path).interp if path.is_file() else None
-    else:
-        recorded = {**desc.gait, **dict(gait or {})}.get("interp")
-    interp = {"interp": recorded} if recorded and "interp" not in base else {}
-    settings = CorrectionConfig().with_changes({**base, **interp, **dict(group.get("settings", {})),
-                                                "joints": joints})
+    settings = _settings(group, base, desc, motion, gait)
     fixed = {"wind": tuple(float(v) for v in group.get("wind", (0.0, 0.0, 0.0))),
              "wind_mode": group.get("wind_mode", "force"), "slope": float(group.get("slope", 0.0)),
              "pushes": tuple(_push(p, name) for p in group.get("pushes", ()) if "pushes" not in varied)}
@@ -160,23 +149,7 @@ def _expand(group: Mapping[str, Any], base: Mapping[str, Any], where: str) -> li
         raise SpecError(f"{name}: {varied[0]} must be a non-empty list", field=varied[0])
     out = []
     for value in values:
-        env, g, label = dict(fixed), gait, ""
-        if varied and varied[0] == "winds":
-            env["wind"] = tuple(float(v) for v in value)
-            label = _wind_label(env["wind"], env["wind_mode"])
-        elif varied and varied[0] == "slopes":
-            env["slope"] = float(value)
-            label = f"slope {value:+g} rad"
-        elif varied and varied[0] == "pushes":
-            push = _push(value, name)
-            env["pushes"] = (push,)
-            label = _push_label(push)
-        elif varied and varied[0] == "gaits":
-            g = dict(gait or {})
-            g.update(value)
-            label = (f"gait {g.get('step_length', 0):g} m every {g.get('step_period', 0):g} s"
-                     if {"step_length", "step_period"} <= set(g) else
-                     "gait " + ", ".join(f"{k} {v:g}" for k, v in value.items()))
+        env, g, label = _varied(dict(fixed), gait, varied[0] if varied else None, value, name)
         try:
             environment = Environment(wind=env["wind"], wind_mode=env["wind_mode"], slope=env["slope"],
                                       pushes=env["pushes"])
@@ -190,6 +163,46 @@ def _expand(group: Mapping[str, Any], base: Mapping[str, Any], where: str) -> li
         out.append(Case(name=f"{name} {label}".strip(), group=name, spec=spec, motion=rel, gait=g,
                         disturbance=label or "none"))
     return out
+
+
+def _settings(group: Mapping[str, Any], base: Mapping[str, Any], desc: RobotSpec, motion: str | None,
+              gait: Mapping[str, Any] | None) -> CorrectionConfig:
+    """A group's correction settings: ``base``, the walk's recorded interpolation, its own."""
+    joints = group.get("joints")
+    joints = tuple(j.strip() for j in joints.split(",")) if isinstance(joints, str) else tuple(
+        joints or desc.role("torso"))
+    # played with the interpolation the walk records (HOAP-2's: linear, as Webots plays them)
+    if motion is not None:
+        path = desc.motions / motion
+        recorded = read_motion(path).interp if path.is_file() else None
+    else:
+        recorded = {**desc.gait, **dict(gait or {})}.get("interp")
+    interp = {"interp": recorded} if recorded and "interp" not in base else {}
+    return CorrectionConfig().with_changes({**base, **interp, **dict(group.get("settings", {})),
+                                            "joints": joints})
+
+
+def _varied(env: dict[str, Any], gait: Mapping[str, Any] | None, varied: str | None, value: Any,
+            name: str) -> tuple[dict[str, Any], dict[str, Any] | None, str]:
+    """One case's environment fields, gait and label: ``value`` of the ``varied`` key set."""
+    g, label = (dict(gait) if gait is not None else None), ""
+    if varied == "winds":
+        env["wind"] = tuple(float(v) for v in value)
+        label = _wind_label(env["wind"], env["wind_mode"])
+    elif varied == "slopes":
+        env["slope"] = float(value)
+        label = f"slope {value:+g} rad"
+    elif varied == "pushes":
+        push = _push(value, name)
+        env["pushes"] = (push,)
+        label = _push_label(push)
+    elif varied == "gaits":
+        g = dict(gait or {})
+        g.update(value)
+        label = (f"gait {g.get('step_length', 0):g} m every {g.get('step_period', 0):g} s"
+                 if {"step_length", "step_period"} <= set(g) else
+                 "gait " + ", ".join(f"{k} {v:g}" for k, v in value.items()))
+    return env, g, label
 
 
 def _relative(path: Path) -> str:

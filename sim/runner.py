@@ -31,6 +31,7 @@ from sim.motion import Motion
 from sim.motors import Servo
 from sim.record import Row, Trace
 from sim.robot import Robot, initial_pose
+from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.sensors import has_balance_sensors
 from sim.stance import flat_schedule
 from sim.summary import Summary, count_episodes, summarize
@@ -57,6 +58,8 @@ class RunConfig:
         fall_height: Fraction of the waist's initial height below which the robot has fallen.
         fall_tilt: Waist tilt [rad] from the ground normal beyond which the robot has fallen.
         balance: FZMP flag settings.
+        robot: The robot the run plays on (``RunSpec.robot``; ``sim.robots``): a motion for
+            another robot is refused. None (runs made without a spec): the motion's robot.
     """
 
     environment: Environment = field(default_factory=Environment)
@@ -66,11 +69,29 @@ class RunConfig:
     fall_height: float = 0.6
     fall_tilt: float = 0.8
     balance: BalanceConfig = field(default_factory=BalanceConfig)
+    robot: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.environment, Environment):
             raise TypeError(f"environment must be a sim.environment.Environment, got {self.environment!r}")
         choice(self.interp, METHODS, "interp")
+        if self.robot is not None:
+            robot_spec(self.robot)  # ValueError naming the known robots
+
+    def robot_of(self, motion: Motion | str | None = None) -> str:
+        """The robot a run of ``motion`` (a motion, or its robot's name) plays on: ``robot`` if
+        set (ValueError if the motion is another robot's), else the motion's (the default robot
+        if neither is given)."""
+        named = motion.robot if isinstance(motion, Motion) else motion
+        if self.robot is None:
+            return named or DEFAULT_ROBOT
+        if named is not None and named != self.robot:
+            raise ValueError(f"the motion is for robot {named}, the run for {self.robot}")
+        return self.robot
+
+    def world(self, motion: Motion | str | None = None) -> Robot:
+        """The robot of ``robot_of(motion)`` loaded on this run's ground (its slope)."""
+        return Robot.load(self.slope, self.robot_of(motion))
 
     @property
     def wind(self) -> tuple[float, float, float]:
@@ -213,9 +234,11 @@ def _robot_for(motion: Motion | None, config: RunConfig, robot: Robot | None) ->
     slope), else loaded."""
     if robot is None:
         assert motion is not None, "a run without a motion is given its robot"
-        robot = Robot.load(config.slope, motion.robot)
+        robot = config.world(motion)
     if motion is not None and robot.name != motion.robot:
         raise ValueError(f"the motion is for robot {motion.robot}, the loaded robot is {robot.name}")
+    if config.robot is not None and robot.name != config.robot:
+        raise ValueError(f"the run is for robot {config.robot}, the loaded robot is {robot.name}")
     if abs(robot.frame.slope - config.slope) > 1e-12:
         raise ValueError(f"robot is on slope {robot.frame.slope!r} but config asks for {config.slope!r}")
     return robot

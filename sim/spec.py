@@ -58,7 +58,7 @@ class RunSpec:
         """The engine's settings for the runs of this spec (``sim.runner.RunConfig``)."""
         from sim.runner import RunConfig  # here: the runner loads MuJoCo and the engines
 
-        return RunConfig(environment=self.environment, interp=self.settings.interp)
+        return RunConfig(environment=self.environment, interp=self.settings.interp, robot=self.robot)
 
     def to_dict(self) -> dict[str, Any]:
         return {"robot": self.robot, "motion": self.motion, "preset": self.preset,

@@ -29,7 +29,6 @@ from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.observer import BOTH_LOADED_N
 from sim.jacobian import JacobianSetup, analytic_jacobian
 from sim.motion import Motion
-from sim.robot import Robot
 from sim.robots import DEFAULT_ROBOT, robot_spec
 from sim.runner import RunConfig, RunResult, run
 
@@ -71,7 +70,7 @@ class Ranked:
 def demand(motion: Motion, config: RunConfig, settings: CorrectionConfig | None = None) -> Demand:
     """Play ``motion`` and collect its flagged steps' corrections and Jacobians."""
     settings = settings or CorrectionConfig()
-    robot = Robot.load(config.slope, motion.robot)
+    robot = config.world(motion)
     res = run(motion, config, robot=robot)
     tr = res.trace
     model = robot.model

@@ -147,7 +147,7 @@ work in one call that holds the interpreter; the reader hands it over after each
 view reads each ended job's traces in the server's process: with 500-row chunks (8.6 ms) and no
 hand-over, 50 pollers of the session and the jobs list waited up to 200-250 ms at p99 behind it
 (`python -m app.load --routes session,jobs --job experiment`; 7 ms without the view), 31-106 ms
-with these, 28-86 ms with the view's 2 ms pause (``web.view.READ_PAUSE_S``)."""
+with these, 28-86 ms with the view's 2 ms pause (``web.replay.READ_PAUSE_S``)."""
 
 
 def count_rows(path: str | os.PathLike[str]) -> int:

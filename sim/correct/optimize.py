@@ -44,7 +44,6 @@ from sim.counterbalance.judge import TILT_SLACK_DEG
 from sim.counterbalance.observer import Corrections
 from sim.counterbalance.shaping import as_played, motion_trajectory
 from sim.motion import Motion
-from sim.robot import Robot
 from sim.runner import RunConfig, run
 
 BOUND = 0.6
@@ -89,7 +88,7 @@ def _regular(motion: Motion, config: RunConfig, settings: CorrectionConfig, runs
     """1.: the regular run, and the search state it sets: the cost model (the run's length, the
     regular run's tilt and distance), the curves' form, and the regular run as the best."""
     started = time.perf_counter()
-    robot = Robot.load(config.slope, motion.robot)
+    robot = config.world(motion)
     dt = float(robot.model.opt.timestep)
     search = Evaluator(motion, config, settings, runs)
     progress(0.0, iteration=0, fzmp_count=0)

@@ -15,7 +15,6 @@ from sim.counterbalance.observer import Observer
 from sim.engine.batch import default_threads
 from sim.interpolate import Trajectory
 from sim.jacobian import JacobianSetup
-from sim.robot import Robot
 from sim.runner import Monitor, RunConfig, RunResult, run, sample_targets
 
 
@@ -30,7 +29,7 @@ class Player:
             raise ValueError(f"the run's interpolation {config.interp!r} is not the settings' "
                              f"{settings.interp!r}")
         self.monitor = monitor
-        self.robot = Robot.load(config.slope, robot)
+        self.robot = config.world(robot)
         self.dt = float(self.robot.model.opt.timestep)
         self.setup = JacobianSetup.create(self.robot.model, settings.joints, self.robot.spec)
 

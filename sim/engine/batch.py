@@ -49,13 +49,13 @@ def run_batch(items: Sequence[tuple[Motion, RunConfig]], *, threads: int | None 
         raise ValueError(f"threads must be at least 1, got {threads}")
     shared: dict[tuple[str, float], Robot] = {}  # runs of one robot on one slope share its model
     for motion, config in items:
-        if (motion.robot, config.slope) not in shared:
-            shared[motion.robot, config.slope] = Robot.load(config.slope, motion.robot)
+        if (config.robot_of(motion), config.slope) not in shared:
+            shared[config.robot_of(motion), config.slope] = config.world(motion)
 
     def one(k: int) -> RunResult:
         motion, config = items[k]
         aero = config.wind_mode == "aero" and any(v != 0.0 for v in config.wind)
-        robot = Robot.load(config.slope, motion.robot) if aero else shared[motion.robot, config.slope]
+        robot = config.world(motion) if aero else shared[config.robot_of(motion), config.slope]
         result = run(motion, config, robot=robot)
         if done is not None:
             done(k, result)

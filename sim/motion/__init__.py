@@ -25,7 +25,7 @@ Semantics (the reference for users of this module):
   written with the attribute only for another robot than QRIO. ``parse_motion(..., robot=R)``
   reads a file that names none as R's (so a QRIO file given to HOAP-2 is refused naming the
   first joint HOAP-2 lacks).
-* DEFINE lists the joints the file uses: the robot's joint names (QRIO: ``sim.joints.JOINT_NAMES``), each with
+* DEFINE lists the joints the file uses: the robot's joint names (QRIO: ``sim.robots.qrio.table.JOINT_NAMES``), each with
   a unique non-negative integer ``number``. ``Motion.joints`` keeps them in ``number`` order.
 * A JOINT ``id`` names a DEFINEd joint, either by name or by its DEFINE number. Files are always
   written with names, and with numbers 0..n-1.
