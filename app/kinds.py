@@ -167,7 +167,7 @@ def run_sweep(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     on this machine's cores; the journal and results.csv grow as each cell ends (the view draws
     its map from them), the robustness map (map.png) at the end, the rows in result.json."""
     from app.sweep_backends import LocalBackend
-    from app.sweep_cmd import execute
+    from app.sweep_run import execute
     from sim.motion import motion_to_bytes
 
     xml = motion_to_bytes(motion).decode("utf-8")

@@ -133,39 +133,3 @@ def collect(storage: Storage, policy: Policy, *, dry_run: bool = False,
     say(f"job files: {found.total_bytes / 1e6:.1f} MB, {verb} {len(found.remove)} jobs' "
         f"({(found.total_bytes - found.left_bytes) / 1e6:.1f} MB), {found.left_bytes / 1e6:.1f} MB left")
     return found
-
-
-def add_parser(sub) -> None:
-    p = sub.add_parser("gc", help="remove the files of old jobs (oldest first) from a workspace")
-    p.add_argument("--workspace", default="workspace", metavar="DIR", help="the workspace (default ./workspace)")
-    p.add_argument("--max-mb", type=float, metavar="MB", help="keep the ended jobs' files within this many MB")
-    p.add_argument("--older-than-days", type=float, metavar="DAYS", help="remove files of jobs ended longer ago")
-    p.add_argument("--keep-last", type=int, default=1, metavar="N",
-                   help="the newest N ended jobs keep their files whatever the bounds (default 1)")
-    p.add_argument("--dry-run", action="store_true", help="say what would go, remove nothing")
-
-
-def run(args, usage_error) -> int:
-    from app.errors import AppError
-
-    if args.max_mb is None and args.older_than_days is None:
-        raise usage_error("gc: give --max-mb and/or --older-than-days (the policy)")
-    try:
-        policy = Policy(max_bytes=None if args.max_mb is None else int(args.max_mb * 1e6),
-                        older_than_s=None if args.older_than_days is None else args.older_than_days * 86400.0,
-                        keep_last=args.keep_last)
-    except ValueError as exc:
-        raise usage_error(f"gc: {exc}") from None
-    if not Path(args.workspace).is_dir():
-        raise usage_error(f"gc: {args.workspace}: no such workspace")
-    storage = Storage(Path(args.workspace))
-    try:
-        storage.acquire()  # never beside a server: it would be writing those folders
-    except AppError as exc:
-        storage.release()
-        raise usage_error(f"gc: {exc}; stop it first, or serve with --quota-mb") from None
-    try:
-        collect(storage, policy, dry_run=args.dry_run)
-    finally:
-        storage.release()
-    return 0

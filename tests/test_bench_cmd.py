@@ -1,4 +1,4 @@
-"""``counterbalance bench``'s figures: assembled from what it timed (``app.bench_cmd.figures``).
+"""``counterbalance bench``'s figures: assembled from what it timed (``app.cli.bench.figures``).
 
 The timings themselves vary with the machine and are not asserted; ``counterbalance bench`` is
 the command that prints them.
@@ -7,8 +7,8 @@ the command that prints them.
 import argparse
 import json
 
-from app import bench_cmd
-from app.bench_cmd import Timings, figures
+from app.cli import bench as bench_cmd
+from app.cli.bench import Timings, figures
 
 KEYS = ["mj_step_per_s", "mj_step_bare_per_s", "regular_ratio", "regular_ratio_bare", "learning_ratio",
         "batch_speedup", "batch_steps_per_s", "run_memory_mb", "exp1_wall_s", "all_experiments_wall_s",

@@ -300,7 +300,7 @@ def test_an_iteration_never_replays_a_motion_already_played():
 
 
 def test_the_experiment_line_names_the_held_lean_and_a_limit_that_cut_it():
-    from app.experiment_cmd import _line
+    from app.cli.experiment import _line
 
     run = {"fzmp_episodes": 31, "fzmp_steps": 700, "fell": True, "edge_time_s": 1.2, "max_sole_tilt_deg": 45.8}
     d = {"name": "exp3", "robot": "hoap2", "regular": run, "actual": run, "iterations": [{}], "wall_time_s": 1.0,

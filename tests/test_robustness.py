@@ -130,7 +130,7 @@ def test_the_command_runs_cases_resumes_and_writes_the_table(tmp_path):
 
 
 def test_against_names_every_case_whose_outcome_got_worse():
-    from app.robustness_cmd import regressions
+    from app.cli.robustness import regressions
 
     reg = json.dumps(_s(fell=True, steps=5000).__dict__)
     rows = [{"case": "a", "status": "done", "outcome": "rescued", "regular_summary": reg},

@@ -522,7 +522,7 @@ def test_hoap2_value_outside_the_limits_names_joint_motor_and_line():
 
 
 def _convert_args(*argv: str) -> argparse.Namespace:
-    from app import convert_cmd
+    from app.cli import convert as convert_cmd
 
     parser = argparse.ArgumentParser()
     convert_cmd.add_parser(parser.add_subparsers(dest="command"))
@@ -530,7 +530,7 @@ def _convert_args(*argv: str) -> argparse.Namespace:
 
 
 def test_convert_run_both_directions(tmp_path, capsys):
-    from app import convert_cmd
+    from app.cli import convert as convert_cmd
 
     motion_out, xml_out = tmp_path / "walk.motion", tmp_path / "walk.xml"
     assert convert_cmd.run(_convert_args(str(MOTIONS / "walk.xml"), str(motion_out))) == 0
@@ -556,7 +556,7 @@ def test_convert_run_both_directions(tmp_path, capsys):
     ("hoap2-xml", ("in.xml", "out.motion", "--robot", "qrio"), "disagrees"),
 ])
 def test_convert_run_errors_leave_the_output(tmp_path, monkeypatch, make, argv, words):
-    from app import convert_cmd
+    from app.cli import convert as convert_cmd
 
     monkeypatch.chdir(tmp_path)
     if make == "xml":

@@ -10,10 +10,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from app.cli.common import UsageError, finite
 from app.jsonsafe import dumps
 
 
-def add_parser(sub, finite) -> None:
+def add_parser(sub) -> None:
     p = sub.add_parser("suggest", help="rank joint sets for correction, then verify the best by running them")
     p.add_argument("motion", help="motion file (Figure 4.1 XML)")
     p.add_argument("--wind", nargs=3, type=finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0),
@@ -32,8 +33,8 @@ def _measured_key(row: dict) -> tuple:
     return (bool(row["actual_fell"]), row["actual_fzmp_episodes"], row["actual_fzmp_steps"])
 
 
-def run(args: argparse.Namespace, usage_error) -> int:
-    from app.cli import _motion_name
+def run(args: argparse.Namespace) -> int:
+    from app.cli.common import motion_name
     from app.sweep_backends import LocalBackend
     from sim import suggest as sg
     from sim import sweep as sw
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
     try:
         xml = Path(args.motion).read_text(encoding="utf-8")
     except OSError as exc:
-        raise usage_error(f"{args.motion}: {exc.strerror}") from None
+        raise UsageError(f"{args.motion}: {exc.strerror}") from None
     motion = parse_motion(xml, source=args.motion)
     try:
         env = Environment(wind=tuple(args.wind), slope=args.slope)
@@ -55,9 +56,9 @@ def run(args: argparse.Namespace, usage_error) -> int:
             else sg.default_candidates(motion.robot)
         sets = sg.candidate_sets(candidates, args.max_joints, motion.robot)
     except ValueError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     if args.verify < 0:
-        raise usage_error("--verify must be 0 or more")
+        raise UsageError("--verify must be 0 or more")
     need = sg.demand(motion, RunConfig(environment=env), settings)
     ranked = sg.rank(need, sets, settings.max_step, settings.legs)
     if not ranked:
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         verify.append(thesis)
     measured: dict[tuple, dict] = {}
     if verify:
-        base = RunSpec(motion=_motion_name(args.motion), environment=env, robot=motion.robot,
+        base = RunSpec(motion=motion_name(args.motion), environment=env, robot=motion.robot,
                        settings=settings.with_changes({"joints": thesis}))
         sweep = sw.Sweep("experiment", base, (sw.Axis("joints", tuple(verify)),), motion_xml=xml)
         cells = sweep.cells()

@@ -22,7 +22,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+from app.cli.common import UsageError
+
+ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "robustness.md"
 BASELINE = ROOT / "docs" / "robustness" / "f962740.json"
 COLUMNS = ("fzmp_episodes", "edge_time_s", "edge_events", "max_sole_tilt_deg", "fell", "duration_s", "distance_m")
@@ -56,11 +58,11 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
 
 
-def _settings(pairs: list[str], usage_error) -> dict[str, Any]:
+def _settings(pairs: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for pair in pairs:
         if "=" not in pair:
-            raise usage_error(f"--set {pair!r}: give FIELD=VALUE")
+            raise UsageError(f"--set {pair!r}: give FIELD=VALUE")
         key, value = pair.split("=", 1)
         try:
             out[key.strip()] = json.loads(value)
@@ -91,7 +93,7 @@ def row(case, result: dict | None, error: str | None) -> dict[str, Any]:
 
 def execute(cases, out: Path, backend, definition: dict, *, log=sys.stderr) -> tuple[list[dict], bool]:
     """Run the cases not yet in ``out``'s journal; returns (rows in suite order, complete)."""
-    from app.sweep_cmd import Tally
+    from app.sweep_run import Tally
     from app.sweep_store import SweepStore
     from sim.robustness import outcome, summary_of
 
@@ -152,24 +154,24 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def run(args: argparse.Namespace, usage_error) -> int:
+def run(args: argparse.Namespace) -> int:
     from app.sweep_backends import backend as make_backend
     from sim.checks import SpecError
     from sim.robustness import SUITE, load_suite
 
     suite = Path(args.suite) if args.suite else SUITE
     try:
-        cases = load_suite(suite, _settings(args.set, usage_error))
+        cases = load_suite(suite, _settings(args.set))
     except SpecError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     if args.only:
         cases = tuple(c for c in cases if any(text in c.name for text in args.only))
         if not cases:
-            raise usage_error(f"--only: no case's name contains {' or '.join(map(repr, args.only))}")
+            raise UsageError(f"--only: no case's name contains {' or '.join(map(repr, args.only))}")
     try:
         backend = make_backend(args.backend, workers=args.workers, address=args.ray_address)
     except RuntimeError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     out = Path(args.out)
     print(f"robustness: {len(cases)} cases of {suite.name}, backend {backend.name}, folder {out}", file=sys.stderr)
     definition = {"suite": "robustness", "format": 1}  # the journal's keys carry each case's spec
@@ -188,7 +190,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         for item in args.compare:
             label, sep, path = item.partition("=")
             if not sep:
-                raise usage_error(f"--compare {item!r}: give LABEL=FILE.json")
+                raise UsageError(f"--compare {item!r}: give LABEL=FILE.json")
             compare[label] = _baseline(Path(path))
         text = markdown(rows, baseline, suite.name, " ".join(["counterbalance robustness"] + sys.argv[2:]),
                         compare)

@@ -8,12 +8,13 @@ from pathlib import Path
 from typing import Any
 
 from app import extras
+from app.cli.common import UsageError, finite
 from app.jsonsafe import dumps
 from sim.counterbalance import JACOBIAN_MODES
 from sim.robots import DEFAULT_ROBOT
 
 
-def add_parser(sub, finite) -> None:
+def add_parser(sub) -> None:
     from sim.experiments import PRESETS
 
     p = sub.add_parser("experiment", help="run the ZMP Jacobian Counterbalance on a chapter 5 preset or a motion")
@@ -36,13 +37,13 @@ def add_parser(sub, finite) -> None:
     p.add_argument("--joints", help="comma-separated joints to correct (with --motion)")
     p.add_argument("--wind", nargs=3, type=finite, metavar=("FX", "FY", "FZ"), default=(0.0, 0.0, 0.0))
     p.add_argument("--slope", type=finite, default=0.0)
-    from app.cli import add_push_argument, add_robot_argument
+    from app.cli.common import add_push_argument, add_robot_argument
 
     add_push_argument(p)
     add_robot_argument(p)
 
 
-def _settings(args: argparse.Namespace, usage_error) -> dict:
+def _settings(args: argparse.Namespace) -> dict:
     """``--budget`` and every ``--set FIELD=VALUE`` as settings changes (values read as JSON,
     else as text: ``--set curve=time``, ``--set knots=6``, ``--set warm_start=false``)."""
     import json
@@ -51,7 +52,7 @@ def _settings(args: argparse.Namespace, usage_error) -> dict:
     for item in args.set:
         name, sep, text = item.partition("=")
         if not sep or not name.strip():
-            raise usage_error(f"--set {item!r}: give FIELD=VALUE")
+            raise UsageError(f"--set {item!r}: give FIELD=VALUE")
         try:
             value = json.loads(text)
         except ValueError:
@@ -79,7 +80,7 @@ def _line(d: dict) -> str:
     return line
 
 
-def run(args: argparse.Namespace, usage_error) -> int:
+def run(args: argparse.Namespace) -> int:
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
     from sim.experiments import CHAPTER5, presets
@@ -87,12 +88,12 @@ def run(args: argparse.Namespace, usage_error) -> int:
     from sim.spec import RunSpec
 
     if args.jacobian not in JACOBIAN_MODES:
-        raise usage_error(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
+        raise UsageError(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
     try:
         base = CorrectionConfig(iterations=args.iterations, alpha=args.alpha, jacobian=args.jacobian,
-                                method=args.method).with_changes(_settings(args, usage_error))
+                                method=args.method).with_changes(_settings(args))
     except ValueError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     batches: Any = None  # where the optimiser's populations run (None: this machine's threads)
     from app.batch_runners import ProcessRunner
 
@@ -104,27 +105,27 @@ def run(args: argparse.Namespace, usage_error) -> int:
         try:
             batches = RayRunner(args.ray_address)
         except RuntimeError as exc:
-            raise usage_error(str(exc)) from None
+            raise UsageError(str(exc)) from None
     if args.motion:
         if args.name:
-            raise usage_error("give a preset name or --motion, not both")
+            raise UsageError("give a preset name or --motion, not both")
         if not args.joints:
-            raise usage_error("--motion needs --joints a,b,...")
-        from app.cli import _motion_name, pushes_of, read_any_motion
+            raise UsageError("--motion needs --joints a,b,...")
+        from app.cli.common import motion_name, pushes_of, read_any_motion
 
         motion = read_any_motion(args.motion, robot=args.robot)  # .xml or a Webots .motion
         try:
-            spec = RunSpec(motion=_motion_name(args.motion), robot=motion.robot,
+            spec = RunSpec(motion=motion_name(args.motion), robot=motion.robot,
                            environment=Environment(wind=tuple(args.wind), slope=args.slope,
                                                    pushes=pushes_of(args.push)),
                            settings=base.with_changes(
                                {"joints": [j.strip() for j in args.joints.split(",") if j.strip()],
                                 "interp": motion.interp or base.interp}))  # a .motion plays linear
         except ValueError as exc:
-            raise usage_error(str(exc)) from None
+            raise UsageError(str(exc)) from None
         runs = [(spec, motion)]
     elif args.push:
-        raise usage_error("--push goes with --motion (a preset plays its own environment)")
+        raise UsageError("--push goes with --motion (a preset plays its own environment)")
     else:
         table = presets(args.robot)
         names: tuple[str, ...]
@@ -133,11 +134,11 @@ def run(args: argparse.Namespace, usage_error) -> int:
         elif args.name in table:
             names = (args.name,)
         else:
-            raise usage_error(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
+            raise UsageError(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
         try:
             runs = [(table[n].spec(base), read_motion(table[n].motion_path)) for n in names]
         except ValueError as exc:
-            raise usage_error(str(exc)) from None
+            raise UsageError(str(exc)) from None
     results: list[dict] = []
     if args.out and not extras.has(extras.FIGURES):
         print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)

@@ -58,7 +58,7 @@ from app.jsonsafe import dumps
 if TYPE_CHECKING:  # mujoco and numpy are imported where they are used: `counterbalance --help`
     import numpy as np  # loads this module
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 LEARN_JOINTS = ("back_1", "back_2", "left_hip_3")
 
 
@@ -66,13 +66,13 @@ def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="measure the per-step cost, experiment wall times, view and API rates")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quick", action="store_true", help="a reduced run that only checks the keys")
-    from app.cli import add_robot_argument
+    from app.cli.common import add_robot_argument
 
     add_robot_argument(p)
 
 
 def _motion(quick: bool, robot: str | None = None):
-    from app.cli import default_motion
+    from app.cli.common import default_motion
     from sim.motion import PlayItem, read_motion
 
     walk = read_motion(default_motion(robot))

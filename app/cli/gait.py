@@ -35,7 +35,7 @@ def robot_defaults(robot: str | None = None) -> GaitParams:
 
 def add_parser(sub) -> None:
     """Register the ``gait`` subcommand on an argparse subparsers object."""
-    from app.cli import add_robot_argument
+    from app.cli.common import add_robot_argument
 
     defaults = GaitParams()
     p = sub.add_parser("gait", help="generate a walk (footsteps, LIPM preview control, whole-body IK) as via points")
@@ -80,7 +80,7 @@ def command_line(params: GaitParams, out: str, robot: str | None = None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.cli import default_motion
+    from app.cli.common import default_motion
     from sim.gait.generator import make_walk, walk_bytes
     from sim.motion import parse_motion
 

@@ -20,16 +20,15 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import signal
 import sys
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from app import extras
+from app.cli.common import UsageError
 from app.jsonsafe import dumps
+from app.sweep_run import definition, execute
 from sim import sweep as sw
 from sim.robots import DEFAULT_ROBOT
 
@@ -66,19 +65,19 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the rows as JSON at the end")
 
 
-def _load_toml(path: str, usage_error) -> dict:
+def _load_toml(path: str) -> dict:
     import tomllib
 
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except OSError as exc:
-        raise usage_error(f"{path}: {exc.strerror}") from None
+        raise UsageError(f"{path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise usage_error(f"{path}: not TOML: {exc}") from None
+        raise UsageError(f"{path}: not TOML: {exc}") from None
 
 
-def _axis_values(name: str, raw, typ, usage_error) -> tuple:
+def _axis_values(name: str, raw, typ) -> tuple:
     try:
         if name in ("jacobian", "interp", "wind_mode", "method"):  # names, not numbers
             values = tuple(v.strip() for v in (raw.split(",") if isinstance(raw, str) else raw) if v.strip())
@@ -91,21 +90,21 @@ def _axis_values(name: str, raw, typ, usage_error) -> tuple:
             return sw.parse_values(",".join(str(v) for v in raw), typ)
         return sw.parse_values(str(raw), typ)
     except ValueError as exc:
-        raise usage_error(f"{name}: {exc}") from None
+        raise UsageError(f"{name}: {exc}") from None
 
 
-def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
+def build_sweep(args: argparse.Namespace) -> tuple[sw.Sweep, dict]:
     """The sweep the flags (and ``--config``) describe, and the other options."""
     from sim.checks import SpecError
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
     from sim.spec import RunSpec
 
-    conf = _load_toml(args.config, usage_error) if args.config else {}
+    conf = _load_toml(args.config) if args.config else {}
     unknown = sorted(set(conf) - {"kind", "motion", "gait", "axes", "settings", "wind_mode", "sample", "seed",
                                   "backend", "workers", "ray_address", "out", "map"})
     if unknown:
-        raise usage_error(f"{args.config}: unknown key {unknown[0]!r}")
+        raise UsageError(f"{args.config}: unknown key {unknown[0]!r}")
     opt = {k: conf.get(k) for k in ("backend", "workers", "ray_address", "out", "map")}
     for k in opt:
         if getattr(args, k, None) is not None:
@@ -124,29 +123,29 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
     axes = []
     for name, raw in axes_raw.items():
         if name not in sw.AXES:
-            raise usage_error(f"axes: {name!r} is not a field a sweep can vary ({', '.join(sw.AXES)})")
-        axes.append(sw.Axis(name, _axis_values(name, raw, types.get(name, float), usage_error)))
+            raise UsageError(f"axes: {name!r} is not a field a sweep can vary ({', '.join(sw.AXES)})")
+        axes.append(sw.Axis(name, _axis_values(name, raw, types.get(name, float))))
     motion_path = args.motion or conf.get("motion")
     gait_text = args.gait if args.gait is not None else conf.get("gait")
     if motion_path and gait_text is not None:
-        raise usage_error("give --motion or --gait, not both")
+        raise UsageError("give --motion or --gait, not both")
     gait = None
     motion_xml = ""
     name = "walk"
     robot = DEFAULT_ROBOT
     if gait_text is not None:
-        gait = _gait(gait_text, usage_error)
+        gait = _gait(gait_text)
         name = "gait"
     else:
-        motion_path = motion_path or str(Path(__file__).resolve().parents[1] / "motions" / "walk.xml")
+        motion_path = motion_path or str(Path(__file__).resolve().parents[2] / "motions" / "walk.xml")
         try:
             motion_xml = Path(motion_path).read_text(encoding="utf-8")
         except OSError as exc:
-            raise usage_error(f"{motion_path}: {exc.strerror}") from None
-        from app.cli import _motion_name
+            raise UsageError(f"{motion_path}: {exc.strerror}") from None
+        from app.cli.common import motion_name
         from sim.motion import parse_motion
 
-        name = _motion_name(motion_path)
+        name = motion_name(motion_path)
         robot = parse_motion(motion_xml, source=motion_path).robot  # a bad file fails here, not in every cell
     settings = dict(conf.get("settings", {}))
     try:
@@ -162,11 +161,11 @@ def build_sweep(args: argparse.Namespace, usage_error) -> tuple[sw.Sweep, dict]:
                          seed=args.seed if args.seed is not None else conf.get("seed", 0))
         cells = sweep.cells()  # every cell's spec is checked here
     except (SpecError, ValueError, TypeError) as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     return sweep, {**opt, "cells": cells}
 
 
-def _gait(text, usage_error) -> dict:
+def _gait(text) -> dict:
     from dataclasses import asdict
 
     from sim.gait.plan import GaitParams
@@ -179,108 +178,26 @@ def _gait(text, usage_error) -> dict:
     for k, v in pairs.items():
         k = k.strip()
         if k not in fields:
-            raise usage_error(f"gait: unknown parameter {k!r}; the parameters are {', '.join(fields)}")
+            raise UsageError(f"gait: unknown parameter {k!r}; the parameters are {', '.join(fields)}")
         try:
             out[k] = type(fields[k])(v) if fields[k] is not None and not isinstance(fields[k], bool) else float(v)
         except ValueError:
-            raise usage_error(f"gait: {k}={v!r} is not a number") from None
+            raise UsageError(f"gait: {k}={v!r} is not a number") from None
     try:
         GaitParams(**out)
     except (ValueError, TypeError) as exc:
-        raise usage_error(f"gait: {exc}") from None
+        raise UsageError(f"gait: {exc}") from None
     return out
-
-
-def definition(sweep: sw.Sweep) -> dict:
-    """What identifies a sweep (its folder's sweep.json)."""
-    return {"kind": sweep.kind, "base": sweep.base.to_dict(), "gait": sweep.gait,
-            "motion_sha256": hashlib.sha256(sweep.motion_xml.encode()).hexdigest() if sweep.motion_xml else None,
-            "axes": [{"name": a.name, "values": [list(v) if isinstance(v, tuple) else v for v in a.values]}
-                     for a in sweep.axes],
-            "sample": sweep.sample, "seed": sweep.seed}
-
-
-def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
-            on_row=None, should_stop=None) -> tuple[list[dict], bool]:
-    """Run the cells not yet done in ``out``'s journal on ``backend``; returns (rows in grid order,
-    whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept, the
-    running ones end at once. ``on_row(rows)`` is told the rows so far (grid order) after each
-    cell; what it raises stops the sweep as Ctrl-C does, and is raised again. ``should_stop()``
-    (asked several times a second, ``app.sweep_backends.POLL_S``) stops it too, mid-cell."""
-    from app.sweep_store import SweepStore
-
-    store = SweepStore(out, definition(sweep))
-    done = store.done()
-    keys = {c.index: c.key(sweep.kind, sweep.motion_xml) for c in cells}
-    rows = {c.index: done[keys[c.index]] for c in cells if keys[c.index] in done}
-    todo = [c for c in cells if keys[c.index] not in done]
-    by_key = {keys[c.index]: c for c in todo}
-    tally = Tally(total=len(cells), done=len(rows))
-    if rows:
-        print(f"resuming: {len(rows)} of {len(cells)} cells already done in {out}", file=log)
-
-    def on_result(key, result, error):
-        cell = by_key[key]
-        r = sw.row(cell, sweep.kind, result, error)
-        rows[cell.index] = r
-        store.append(key, r)
-        if error:
-            tally.failed += 1
-            print(f"\ncell {cell.index} {cell.values} failed: {error}", file=log)
-        else:
-            tally.done += 1
-        store.write_csv([rows[i] for i in sorted(rows)])
-        print("\r" + tally.line(), end="", file=log, flush=True)
-        if on_row is not None:
-            on_row([rows[i] for i in sorted(rows)])
-
-    tasks = [(keys[c.index], (sweep.kind, c.spec.to_dict(), c.gait, sweep.motion_xml)) for c in todo]
-    complete = True
-    try:
-        print("\r" + tally.line(), end="", file=log, flush=True)
-        if should_stop is None:
-            backend.map(tasks, on_result)  # a backend of the plain interface
-        else:
-            complete = backend.map(tasks, on_result, should_stop) is not False
-    except KeyboardInterrupt:
-        complete = False
-    finally:
-        print(file=log)
-        ordered = [rows[i] for i in sorted(rows)]
-        if ordered:
-            store.write_csv(ordered)
-            store.write_parquet(ordered)
-    return [rows[i] for i in sorted(rows)], complete
-
-
-@dataclass
-class Tally:
-    """Cells done and failed so far, for a progress line."""
-
-    total: int
-    done: int = 0
-    failed: int = 0
-    started: float = field(default_factory=time.monotonic)
-
-    def line(self) -> str:
-        finished = self.done + self.failed
-        elapsed = time.monotonic() - self.started
-        left = (self.total - finished) * elapsed / finished if finished else math.nan
-        width = 30
-        filled = int(width * finished / max(1, self.total))
-        eta = f"{left:.0f} s left" if math.isfinite(left) else "time left unknown"
-        return (f"[{'#' * filled}{'.' * (width - filled)}] {finished}/{self.total} cells, "
-                f"{self.done} done, {self.failed} failed, {eta}")
 
 
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def run(args: argparse.Namespace, usage_error) -> int:
+def run(args: argparse.Namespace) -> int:
     from app.sweep_backends import backend as make_backend
 
-    sweep, opt = build_sweep(args, usage_error)
+    sweep, opt = build_sweep(args)
     cells = opt["cells"]
     out = Path(opt["out"]) if opt["out"] else Path("workspace") / "sweeps" / hashlib.sha256(
         json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
@@ -291,7 +208,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         backend = make_backend(opt["backend"] or "local", workers=opt["workers"],
                                address=opt["ray_address"] or "auto", cell_memory=per_cell)
     except RuntimeError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     workers = (f" ({backend.workers} workers, up to {per_cell / 1e6:.0f} MB a cell)"
                if backend.name == "local" else "")
     print(f"sweep: {len(cells)} cells ({' x '.join(str(n) for n in sweep.shape) or '1'}), kind {sweep.kind}, "
