@@ -358,7 +358,7 @@ def case_small(http: httpx.Client, ctx: dict) -> dict:
 
 
 def case_workers(http: httpx.Client, ctx: dict) -> dict:
-    from app.sweep_backends import available_bytes, cell_bytes, memory_workers
+    from app.jobs.backends import available_bytes, cell_bytes, memory_workers
 
     free = available_bytes()
     return {"available_mb": round(free / 1e6) if free else None,

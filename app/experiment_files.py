@@ -8,7 +8,7 @@ from pathlib import Path
 
 from app import extras
 from app.jsonsafe import dumps
-from app.result_files import write_result_files
+from app.store.result_files import write_result_files
 from sim.experiments import ExperimentResult, run_experiment
 from sim.motion import Motion
 from sim.spec import RunSpec

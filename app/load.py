@@ -72,7 +72,7 @@ HISTORY = 100
 def seed_history(workspace: str | Path, jobs: int = HISTORY) -> None:
     """Record ``jobs`` ended pipeline jobs of walk.xml in ``workspace``'s run history (the rows a
     server lists; their files are not made), before a server opens it."""
-    from app.history import History
+    from app.store.history import History
     from sim.runner import Summary
     from sim.spec import RunSpec
 

@@ -23,9 +23,9 @@ from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api import health, jobs, motions, settings
-from app.jobs import DEFAULT_MAX_QUEUE, JobManager
+from app.jobs.manager import DEFAULT_MAX_QUEUE, JobManager
 from app.session import Session
-from app.storage import DEFAULT_WORKSPACE, TEMPLATES_DIR, Storage
+from app.store.storage import DEFAULT_WORKSPACE, TEMPLATES_DIR, Storage
 from sim.motion import MAX_FILE_BYTES
 
 MAX_BODY_BYTES = MAX_FILE_BYTES
@@ -153,7 +153,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
                max_queue: int = DEFAULT_MAX_QUEUE, warm: bool = False,
                cancel_grace_s: float = 3.0, max_body_bytes: int = MAX_BODY_BYTES,
                view: dict[str, Any] | None = None, quota_bytes: int | None = None) -> FastAPI:
-    """The API app on ``workspace`` (see ``app.storage`` for its layout).
+    """The API app on ``workspace`` (see ``app.store.storage`` for its layout).
 
     Args:
         workspace: Workspace directory (created if missing).
@@ -164,14 +164,14 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         max_body_bytes: Largest request body.
         view: Also start the browser view on the same session: keyword arguments of
             ``web.view.start_view`` (``host``, ``port``, ``default_motion``); None: the API alone.
-        quota_bytes: Keep the ended jobs' files within this (``app.retention``: the oldest go
+        quota_bytes: Keep the ended jobs' files within this (``app.jobs.retention``: the oldest go
             first after each job, each removal logged); None: keep them all.
     """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         storage = Storage(Path(workspace), templates=templates)
-        from app.retention import Policy
+        from app.jobs.retention import Policy
 
         retention = Policy(max_bytes=int(quota_bytes)) if quota_bytes is not None else None
         session = Session(storage, JobManager(storage, max_queue=max_queue,

@@ -21,10 +21,11 @@ import threading
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from app import kinds
 from app.errors import InvalidInput, NotFound
-from app.jobs import JobManager, JobRequest
-from app.storage import Storage, check_name
+from app.jobs import kinds
+from app.jobs.manager import JobManager, JobRequest
+from app.store.names import check_name
+from app.store.storage import Storage
 from sim.checks import SpecError
 from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment

@@ -25,7 +25,7 @@ def view(tmp_path):
     """The browser view on a fresh workspace's session (jobs never started: no worker process),
     with one tab's controls made without a browser; that tab holds control."""
     from app.session import Session
-    from app.storage import Storage
+    from app.store.storage import Storage
     from web.view import View
 
     session = Session(Storage(tmp_path / "ws"))

@@ -14,8 +14,8 @@ with warnings.catch_warnings():
     from fastapi.testclient import TestClient
 
 from app.bounds import children
-from app.history import History
 from app.main import create_app
+from app.store.history import History
 from sim.motion import MAX_FILE_BYTES, parse_motion
 from tests.test_api_support import (
     LONG,
@@ -882,7 +882,7 @@ def test_a_history_from_an_older_server_lists(tmp_path):
     lean_tries, ...) list and read with those fields at their defaults, not as a server error."""
     import time as _time
 
-    from app.history import History
+    from app.store.history import History
     from sim.spec import RunSpec
 
     request = RunSpec(motion="walk").to_dict()

@@ -35,7 +35,7 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
     assert actual["fzmp_episodes"] < regular["fzmp_episodes"] and actual["fell"] is False
     assert job["summary"]["fzmp_episodes"] == actual["fzmp_episodes"]
     assert 1 <= len(result["iterations"]) <= 3
-    # app.result_files: MG', the corrections, both runs and the adjustments are job files
+    # app.store.result_files: MG', the corrections, both runs and the adjustments are job files
     for name in ("corrected.xml", "corrections.csv", "regular.csv", "actual.csv", "adjustments.csv"):
         assert name in job["files"], job["files"]
     adjust = client.get(f"/api/jobs/{job['id']}/files/adjustments.csv").text.splitlines()

@@ -54,7 +54,7 @@ def test_the_search_beats_the_regular_run_as_the_judge_counts(optimized):
 
 
 def test_the_saved_corrected_motion_replays_the_actual_run_exactly(optimized, short_walk, tmp_path):
-    from app.result_files import write_result_files
+    from app.store.result_files import write_result_files
     from sim.counterbalance.shaping import motion_trajectory
     from sim.robots import robot_spec
 
@@ -116,8 +116,8 @@ def test_a_clean_regular_run_needs_no_search(motions_dir):
 
 
 def test_the_local_runner_and_the_plain_task_give_the_same_scores(short_walk):
-    from app.batch_runners import BackendRunner
-    from app.sweep_backends import LocalBackend
+    from app.jobs.backends import LocalBackend
+    from app.jobs.batch_runners import BackendRunner
     from sim.runner import RunConfig
 
     items = [(short_walk, RunConfig()), (short_walk, RunConfig(environment=RunSpec("w").environment.with_changes(
@@ -128,7 +128,7 @@ def test_the_local_runner_and_the_plain_task_give_the_same_scores(short_walk):
 
 
 def test_kept_worker_processes_give_the_local_scores(short_walk):
-    from app.batch_runners import ProcessRunner
+    from app.jobs.batch_runners import ProcessRunner
     from sim.runner import RunConfig
 
     items = [(short_walk, RunConfig()), (short_walk, RunConfig(environment=RunSpec("w").environment.with_changes(

@@ -14,10 +14,10 @@ with warnings.catch_warnings():
     from fastapi.testclient import TestClient
 
 from app.errors import NotFound
-from app.jobs import JobManager, JobRequest
+from app.jobs.manager import JobManager, JobRequest
+from app.jobs.reporting import FRAME_HZ
 from app.main import create_app
-from app.storage import Storage
-from app.worker import FRAME_HZ
+from app.store.storage import Storage
 from sim.motion import PlayItem, motion_to_bytes, read_motion
 from sim.spec import RunSpec
 from tests.test_api_support import LONG, SHORT, TEMPLATES, TERMINAL, read_events, wait_for, wait_job, wait_running

@@ -10,8 +10,9 @@ from dataclasses import dataclass
 import pytest
 
 import sim.runner
-from app import kinds
-from app.worker import FRAME_HZ, FrameEmitter, JobCancelled, Reporter, execute
+from app.jobs import kinds
+from app.jobs.execution import execute
+from app.jobs.reporting import FRAME_HZ, FrameEmitter, JobCancelled, Reporter
 from sim.engine.rollout import CHUNK_STEPS
 from sim.runner import Diverged, Summary
 from tests.test_api_support import SHORT, SUMMARY_KEYS
@@ -91,7 +92,7 @@ def test_the_reporter_raises_once_cancelled():
         report(0.5)
 
 
-# A stand-in job function: the calling convention of app.kinds' typed table.
+# A stand-in job function: the calling convention of app.jobs.kinds' typed table.
 def fake_pipeline(spec, motion, ctx):
     assert spec.settings.interp == "simple" and spec.settings.joints == ("back_1",)
     assert spec.settings.alpha == 0.5 and motion.joints
@@ -261,7 +262,7 @@ def test_a_spent_worker_handle_leaves_no_queue_feeder_thread_holding_its_semapho
     # a feeder thread that outlived the handle would release the queue's semaphores itself,
     # maybe as the server exits: unlinked but never unregistered (the resource tracker's
     # "leaked semaphore" warning at a server's shutdown)
-    from app.worker import WorkerHandle
+    from app.jobs.worker import WorkerHandle
 
     handle = WorkerHandle()
     handle.submit({"job_id": 0, "kind": "none"})  # a put: the tasks queue starts its feeder thread

@@ -1,4 +1,4 @@
-"""app.retention: the oldest jobs' files go first, the newest and the active ones stay, and it
+"""app.jobs.retention: the oldest jobs' files go first, the newest and the active ones stay, and it
 says so; ``counterbalance gc`` and ``serve --quota-mb`` (a real server's jobs)."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import warnings
 
 import pytest
 
-from app.retention import KEPT, Policy, collect, plan
-from app.storage import Storage
+from app.jobs.retention import KEPT, Policy, collect, plan
+from app.store.storage import Storage
 from tests.test_api_support import ROOT, SHORT, wait_job
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from app.errors import InvalidInput, NotFound, QueueFull
-from app.jobs import JobManager
+from app.jobs.manager import JobManager
 from app.session import Session, updated
-from app.storage import Storage
+from app.store.storage import Storage
 from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment
 from tests.test_api_support import SHORT

@@ -12,9 +12,10 @@ import time
 import pytest
 
 from app.errors import Conflict, InvalidInput, NotFound, PreconditionFailed, TooLarge, WorkspaceBusy
-from app.history import History
-from app.preconditions import check_preconditions, etag_of
-from app.storage import Storage, atomic_write, check_file_name, check_name
+from app.store.history import History
+from app.store.names import atomic_write, check_file_name, check_name
+from app.store.preconditions import check_preconditions, etag_of
+from app.store.storage import Storage
 from sim.errors import MotionError
 from sim.motion import Motion, Sequence, motion_to_bytes, parse_motion
 from tests.test_api_support import ROOT, SHORT, TEMPLATES
@@ -144,7 +145,7 @@ def test_one_server_per_workspace(tmp_path):
 _WRITER = """
 import sys
 from sim.motion import parse_motion
-from app.storage import Storage
+from app.store.storage import Storage
 storage = Storage(sys.argv[1])
 versions = [parse_motion(open(p, 'rb').read()) for p in sys.argv[2:4]]
 i = 0

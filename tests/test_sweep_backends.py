@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.sweep_backends import LocalBackend, RayBackend, backend
+from app.jobs.backends import LocalBackend, RayBackend, backend
 
 TARGET = "tests.sweep_targets:work"
 
@@ -100,7 +100,7 @@ def test_a_stop_ends_the_running_cells_at_once_and_quietly(tmp_path, capfd):
 
 
 def test_a_cell_process_ends_when_the_process_running_the_sweep_is_killed(tmp_path):
-    code = ("import sys; from app.sweep_backends import LocalBackend; "
+    code = ("import sys; from app.jobs.backends import LocalBackend; "
             "LocalBackend(workers=1, target='tests.sweep_targets:slow').map([('k', (7, sys.argv[1]))], print)")
     parent = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     pid = int(wait_for(lambda: (tmp_path / "7.pid").exists() and (tmp_path / "7.pid").read_text()))
@@ -111,7 +111,7 @@ def test_a_cell_process_ends_when_the_process_running_the_sweep_is_killed(tmp_pa
 
 
 def test_a_sweep_runs_as_many_cells_at_once_as_the_memory_holds():
-    from app.sweep_backends import CELL_BASE_BYTES, cell_bytes, memory_workers
+    from app.jobs.backends import CELL_BASE_BYTES, cell_bytes, memory_workers
 
     walk = cell_bytes("experiment", 13.5)
     assert walk == CELL_BASE_BYTES + 14_500 * 8_000  # the settle's second too

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from app.session import Session
-from app.storage import Storage
+from app.store.storage import Storage
 from web import plots
 from web.view import View
 

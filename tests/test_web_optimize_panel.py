@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from app.kinds import GENERATIONS_JOURNAL
-from app.worker import STAGING
+from app.jobs.kinds import GENERATIONS_JOURNAL
+from app.jobs.worker import STAGING
 from sim.correct.optimize import Generation
 from sim.motion import read_motion
 from sim.runner import run

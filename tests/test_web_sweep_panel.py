@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.session import Session
-from app.storage import Storage
+from app.store.storage import Storage
 from sim.spec import RunSpec
 from web.view import View
 

@@ -16,8 +16,8 @@ import functools
 from collections.abc import Hashable, Iterator
 from typing import Any
 
-from app import kinds
 from app.errors import AppError
+from app.jobs import kinds
 from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
 from sim.counterbalance.config import CORRECTORS
 from sim.environment import WIND_MODES, Environment

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from app.kinds import GENERATIONS_JOURNAL
+from app.jobs.kinds import GENERATIONS_JOURNAL
 from web import plots
 
 
@@ -47,7 +47,7 @@ class OptimizePanel:
                                        scales=plots.SCALES)
 
     def _staged(self, job: dict[str, Any]) -> list[dict]:
-        from app.worker import STAGING
+        from app.jobs.worker import STAGING
 
         folder = self.session.storage.job_dir(job["id"])
         for where in (folder / STAGING, folder):

@@ -71,7 +71,7 @@ class SweepPanel:
         self._cells(sweep, rows)
 
     def _read(self, job: dict[str, Any]) -> tuple[list[dict], dict | None]:
-        from app.worker import STAGING
+        from app.jobs.worker import STAGING
 
         folder = self.session.storage.job_dir(job["id"])
         if job["state"] not in ("done", "failed", "cancelled") and (folder / STAGING).is_dir():

@@ -38,9 +38,9 @@ from typing import Any, Literal
 import numpy as np
 import viser
 
-from app import kinds
 from app.errors import AppError, Conflict
-from app.storage import TERMINAL_STATES
+from app.jobs import kinds
+from app.store.storage import TERMINAL_STATES
 from sim import trace_io
 from sim.errors import MotionError
 from sim.robots import DEFAULT_ROBOT, robot_spec

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from app import kinds
 from app.api.deps import SessionDep, router
 from app.api.schemas import Health
+from app.jobs import kinds
 
 api = router(prefix="/api", tags=["health"])
 

@@ -13,13 +13,14 @@ from fastapi.responses import FileResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
-from app import kinds
 from app.api.deps import SessionDep, given_fields, router
 from app.api.schemas import LEFT_OUT, Frame, Job, TraceColumns, errors, event_stream
 from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
+from app.jobs import kinds
 from app.jsonsafe import finite
-from app.storage import FILE_NAME_REGEX, NAME_REGEX, TERMINAL_STATES
+from app.store.names import FILE_NAME_REGEX, NAME_REGEX
+from app.store.storage import TERMINAL_STATES
 from sim.trace_io import count_rows, json_column, read_columns
 from sim.trace_io import header as trace_header
 

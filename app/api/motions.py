@@ -15,14 +15,15 @@ from app.api.deps import SessionDep, router
 from app.api.schemas import LEFT_OUT, Deleted, MotionData, errors
 from app.errors import InvalidInput
 from app.motion_json import motion_from_data, motion_to_data
-from app.storage import NAME_PATTERN, NAME_REGEX, StoredMotion, check_name
+from app.store.names import NAME_PATTERN, NAME_REGEX, check_name
+from app.store.storage import StoredMotion
 from sim.interpolate import METHODS
 from sim.robots import ROBOT_NAMES
 
 api = router(prefix="/api/motions", tags=["motions"])
 LOG = logging.getLogger("counterbalance.api")
 
-# the pattern is documented, and enforced by app.storage.check_name with its own message
+# the pattern is documented, and enforced by app.store.storage.check_name with its own message
 Name = Annotated[str, Path(description=f"motion name: a file stem matching {NAME_PATTERN}",
                            json_schema_extra={"pattern": NAME_REGEX})]
 Index = Annotated[int, Path(description="via point index, from 0", json_schema_extra={"minimum": 0})]

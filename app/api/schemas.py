@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, Literal, TypeAlias
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from app.storage import ACTIVE_STATES, TERMINAL_STATES
+from app.store.storage import ACTIVE_STATES, TERMINAL_STATES
 from sim.counterbalance import CorrectionConfig
 from sim.record import Column
 from sim.runner import Summary
@@ -282,7 +282,7 @@ def _column_field(c: Column) -> tuple[Any, Any]:
 _LIVE_FIELDS: dict[str, Any] = {c.name: _column_field(c) for c in LIVE}
 Frame = create_model(
     "Frame", __base__=_FrameHead,
-    __doc__="The live state of a running job's simulation (``app.worker.FrameEmitter``): the step's row "
+    __doc__="The live state of a running job's simulation (``app.jobs.reporting.FrameEmitter``): the step's row "
             "of the record, ground frame, non-finite values null.",
     **_LIVE_FIELDS,
     wind=(list[float | None], Field(description="the environment's wind [N] (aero: [m/s])")),

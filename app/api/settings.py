@@ -15,7 +15,7 @@ from app.api.deps import SessionDep, given_fields, router
 from app.api.schemas import LEFT_OUT, Environment, RobotState, SessionState, Settings, SettingsBody, errors
 from app.api.schemas import STRICT as _STRICT
 from app.errors import InvalidInput, NotFound
-from app.storage import NAME_REGEX
+from app.store.names import NAME_REGEX
 from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 from sim.robots import ROBOT_NAMES, robot_spec
 

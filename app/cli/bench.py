@@ -20,7 +20,7 @@ Measured in one process (the experiments in two worker processes), as ratios whe
   (regular, warm start, probe, generations, actual), over its wall time; ``optimize_wall_s``
   that time; ``optimize_population_speedup``: one population (13 candidates of exp2's curves)
   on 2 threads against 1; ``optimize_population_speedup_processes`` the same population on 2
-  kept worker processes (``app.batch_runners.ProcessRunner``, started before) against 1 thread;
+  kept worker processes (``app.jobs.batch_runners.ProcessRunner``, started before) against 1 thread;
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
@@ -177,7 +177,7 @@ def _optimize(quick: bool, robot: str | None) -> dict:
         t0 = time.perf_counter()
         LocalRunner(threads).scores(items)
         times[threads] = time.perf_counter() - t0
-    from app.batch_runners import ProcessRunner
+    from app.jobs.batch_runners import ProcessRunner
 
     with ProcessRunner(2) as processes:
         processes.scores(items[:2])  # started and warm, as through an optimisation

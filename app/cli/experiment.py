@@ -95,12 +95,12 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     batches: Any = None  # where the optimiser's populations run (None: this machine's threads)
-    from app.batch_runners import ProcessRunner
+    from app.jobs.batch_runners import ProcessRunner
 
     if args.backend == "processes":
         batches = ProcessRunner()  # its workers start with the first population
     elif args.backend == "ray":
-        from app.batch_runners import RayRunner
+        from app.jobs.batch_runners import RayRunner
 
         try:
             batches = RayRunner(args.ray_address)

@@ -1,4 +1,4 @@
-"""``counterbalance gc``: remove the files of old jobs from a workspace (``app.retention``)."""
+"""``counterbalance gc``: remove the files of old jobs from a workspace (``app.jobs.retention``)."""
 
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Apply the flags' policy to a workspace no server holds."""
     from app.errors import AppError
-    from app.retention import Policy, collect
-    from app.storage import Storage
+    from app.jobs.retention import Policy, collect
+    from app.store.storage import Storage
 
     if args.max_mb is None and args.older_than_days is None:
         raise UsageError("gc: give --max-mb and/or --older-than-days (the policy)")

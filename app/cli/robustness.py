@@ -93,8 +93,8 @@ def row(case, result: dict | None, error: str | None) -> dict[str, Any]:
 
 def execute(cases, out: Path, backend, definition: dict, *, log=sys.stderr) -> tuple[list[dict], bool]:
     """Run the cases not yet in ``out``'s journal; returns (rows in suite order, complete)."""
-    from app.sweep_run import Tally
-    from app.sweep_store import SweepStore
+    from app.jobs.sweep_run import Tally
+    from app.store.sweep_store import SweepStore
     from sim.robustness import outcome, summary_of
 
     store = SweepStore(out, definition)
@@ -155,7 +155,7 @@ def _interrupt(signum, frame):
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.sweep_backends import backend as make_backend
+    from app.jobs.backends import backend as make_backend
     from sim.checks import SpecError
     from sim.robustness import SUITE, load_suite
 

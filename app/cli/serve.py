@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     from app.errors import AppError
     from app.main import create_app
-    from app.storage import Storage
+    from app.store.storage import Storage
 
     workspace = Path(args.workspace)
     try:  # fail early, with one line, on a workspace that cannot be made or is in use

@@ -35,7 +35,7 @@ def _measured_key(row: dict) -> tuple:
 
 def run(args: argparse.Namespace) -> int:
     from app.cli.common import motion_name
-    from app.sweep_backends import LocalBackend
+    from app.jobs.backends import LocalBackend
     from sim import suggest as sg
     from sim import sweep as sw
     from sim.counterbalance import CorrectionConfig

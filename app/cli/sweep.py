@@ -27,8 +27,8 @@ from typing import Any
 
 from app import extras
 from app.cli.common import UsageError
+from app.jobs.sweep_run import definition, execute
 from app.jsonsafe import dumps
-from app.sweep_run import definition, execute
 from sim import sweep as sw
 from sim.robots import DEFAULT_ROBOT
 
@@ -195,14 +195,14 @@ def _interrupt(signum, frame):
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.sweep_backends import backend as make_backend
+    from app.jobs.backends import backend as make_backend
 
     sweep, opt = build_sweep(args)
     cells = opt["cells"]
     out = Path(opt["out"]) if opt["out"] else Path("workspace") / "sweeps" / hashlib.sha256(
         json.dumps(definition(sweep), sort_keys=True).encode()).hexdigest()[:12]
     try:
-        from app.sweep_backends import cell_bytes
+        from app.jobs.backends import cell_bytes
 
         per_cell = cell_bytes(sweep.kind, sweep.longest_s())
         backend = make_backend(opt["backend"] or "local", workers=opt["workers"],

@@ -24,9 +24,9 @@ Rules:
   broken one (stray ``.*.tmp`` files are removed when a server opens the workspace).
 * Motion versions are identified by an ETag: the SHA-256 of the file's bytes. A write given an
   ``If-Match`` that no longer matches is refused (``PreconditionFailed``) and changes nothing
-  (``app.preconditions``; checked here, under the storage's lock, so no write slips between).
+  (``app.store.preconditions``; checked here, under the storage's lock, so no write slips between).
 
-The run history is ``app.history``; JSON-safe numbers are ``app.jsonsafe``.
+The run history is ``app.store.history``; JSON-safe numbers are ``app.jsonsafe``.
 """
 
 from __future__ import annotations
@@ -34,9 +34,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
-import math
 import os
-import re
 import shutil
 import stat
 import threading
@@ -45,33 +43,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from app.errors import Conflict, InvalidInput, NotFound, TooLarge, WorkspaceBusy
-from app.history import History
-from app.jsonsafe import dumps
-from app.preconditions import check_preconditions, etag_of, etag_of_digest
+from app.errors import Conflict, NotFound, TooLarge, WorkspaceBusy
+from app.store.history import History
+from app.store.limits import check_stored_size
+from app.store.names import atomic_write, atomic_write_json, check_file_name, check_name, is_name
+from app.store.preconditions import check_preconditions, etag_of, etag_of_digest
 from sim import files
 from sim.errors import MotionError
 from sim.motion import MAX_FILE_BYTES, Motion, motion_to_bytes, parse_motion
 
-TEMPLATES_DIR = Path(__file__).resolve().parents[1] / "motions"
+TEMPLATES_DIR = Path(__file__).resolve().parents[2] / "motions"
 """The shipped motions (templates), never written."""
 
 DEFAULT_WORKSPACE = Path("workspace")
 """Default workspace, relative to the current directory (CLI ``--workspace DIR``)."""
 
-NAME_PATTERN = r"[A-Za-z0-9_-]{1,64}"
-NAME_REGEX = "^" + NAME_PATTERN + "$"
-"""A motion name as an anchored pattern (JSON Schema's ``pattern`` is not anchored)."""
-_NAME = re.compile(NAME_PATTERN + r"\Z")
-FILE_NAME_REGEX = r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$"
-_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}\Z")
-
 TERMINAL_STATES = ("done", "failed", "cancelled")
 ACTIVE_STATES = ("queued", "running")
-
-
-# --------------------------------------------------------------------------------------------
-# Names and atomic files
 
 
 def robot_folders() -> dict[str, str]:
@@ -79,34 +67,6 @@ def robot_folders() -> dict[str, str]:
     from sim.robots import ROBOT_NAMES, robot_spec
 
     return {r: robot_spec(r).walk_files for r in ROBOT_NAMES if robot_spec(r).walk_files}
-
-
-def check_name(name: object, *, field: str = "name", what: str = "motion name") -> str:
-    """Return ``name`` if it is an allowed file stem, else raise InvalidInput naming the field."""
-    if not isinstance(name, str) or not _NAME.match(name):
-        shown = repr(name) if len(repr(name)) <= 70 else repr(name)[:66] + "...'"
-        raise InvalidInput(f"{field}: {what} {shown} is not allowed (use 1 to 64 letters, "
-                           "digits, '_' or '-')", field=field)
-    return name
-
-
-def check_file_name(name: object) -> str:
-    """Return ``name`` if it is an allowed job file name (no path, no leading dot)."""
-    if not isinstance(name, str) or not _FILE_NAME.match(name) or ".." in name:
-        raise InvalidInput(f"name: file name {name!r} is not allowed (letters, digits, '_', '-' "
-                           "and '.', not starting with '.')", field="name")
-    return name
-
-
-def atomic_write(path: str | os.PathLike[str], data: bytes, *, mode: int = 0o644) -> None:
-    """Write ``data`` to ``path`` atomically (``sim.files.atomic_write``: temp file, fsync,
-    ``os.replace``, directory fsync). On any failure the previous file is untouched."""
-    files.atomic_write(path, data, mode=mode)
-
-
-def atomic_write_json(path: str | os.PathLike[str], obj: Any) -> None:
-    """``atomic_write`` of ``obj`` as JSON (non-finite numbers become null)."""
-    atomic_write(path, dumps(obj, indent=2).encode("utf-8") + b"\n")
 
 
 # --------------------------------------------------------------------------------------------
@@ -190,7 +150,7 @@ class Storage:
         self._lock_fd = fd
         for stray in self.motions_dir.glob(".*.tmp"):
             stray.unlink(missing_ok=True)
-        # what a worker wrote for a job no server recorded as done (app.worker.STAGING)
+        # what a worker wrote for a job no server recorded as done (app.jobs.worker.STAGING)
         for staging in self.jobs_dir.glob("*/.run"):
             shutil.rmtree(staging, ignore_errors=True)
 
@@ -220,7 +180,7 @@ class Storage:
         """Every motion name, sorted, with where it lives. Files with other names are ignored."""
         def stems(directory: Path, prefix: str = "") -> set[str]:
             return {prefix + p.stem for p in directory.glob("*.xml")
-                    if _NAME.match(prefix + p.stem) and p.is_file()}
+                    if is_name(prefix + p.stem) and p.is_file()}
         shipped, edited = stems(self.templates), stems(self.motions_dir)
         for robot, folder in robot_folders().items():
             shipped |= stems(self.templates / folder, f"{robot}_")
@@ -374,46 +334,6 @@ class Storage:
         if name not in recorded or not path.is_file():
             raise NotFound(f"job {job_id} has no file {name!r} (files: {', '.join(recorded) or 'none'})")
         return path
-
-
-def check_stored_size(name: str, raw: bytes, motion: Motion) -> None:
-    """TooLarge (413) unless what would be stored can be read back and sent back: the file's
-    bytes and the motion's Webots export (``GET .../webots``) both within ``MAX_FILE_BYTES``, the
-    limit of every read and every upload. A serialization can be several times its source (a
-    Webots file's ``*`` become values; repeats are unrolled in an export), so the bytes written
-    are what is checked, not the request's."""
-    if len(raw) > MAX_FILE_BYTES:
-        raise TooLarge(f"motion {name!r} would be stored as {len(raw)} bytes of XML, over the "
-                       f"{MAX_FILE_BYTES}-byte limit of every read (MAX_FILE_BYTES); nothing was written")
-    from sim.errors import ExportTooLarge
-    from sim.motion.webots import webots_motion_bytes
-
-    if _webots_bound(motion) <= MAX_FILE_BYTES:
-        return  # the export's longest possible size fits: no need to make it
-    try:
-        size = len(webots_motion_bytes(motion))
-    except ExportTooLarge as exc:
-        size = exc.size
-    except MotionError:  # a motion Webots cannot express (e.g. sub-millisecond times): no export
-        return
-    if size > MAX_FILE_BYTES:
-        raise TooLarge(f"motion {name!r}: its Webots export would be {size} bytes, over the "
-                       f"{MAX_FILE_BYTES}-byte upload limit, so it could not be uploaded again; "
-                       "nothing was written")
-
-
-def _webots_bound(motion: Motion) -> int:
-    """The most bytes ``webots_motion_bytes(motion)`` can be: a line per keyframe (the start
-    pose and every played via point, repeats unrolled), each at most a time, a pose name and a
-    ``repr`` float (<= 24 characters) per joint, under a header of motor names (<= 64 each)."""
-    from sim.robots import robot_spec
-
-    points = {s.id: s.n_points for s in motion.sequences}
-    rows = 1 + sum(item.repeat * points.get(item.seq, 0) for item in motion.play_order())
-    if (motion.interp or "simple") != "linear":  # sampled between the via points, at most every ms
-        rows += int(math.ceil(motion.duration() * 1000.0)) + 1
-    joints = len(robot_spec(motion.robot).joint_names)  # every motor is exported
-    return 64 * (joints + 2) + rows * (len(f"99:59:999,Pose{rows},") + 25 * joints + 1)
 
 
 def _file_etag(path: Path) -> str | None:

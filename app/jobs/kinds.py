@@ -3,7 +3,7 @@
 Every kind takes the job's run specification (``sim.spec.RunSpec``, exactly as recorded), the
 motion it plays (parsed from the job's motion.xml) and a :class:`JobContext` (the job's folder,
 progress, cancel and the frame sink), and returns an :class:`Outcome`. The worker
-(``app.worker``) calls it; nothing is discovered or dropped on the way.
+(``app.jobs.worker``) calls it; nothing is discovered or dropped on the way.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ class JobContext:
     Attributes:
         out_dir: The job's folder (files written here are the job's files).
         progress: ``progress(fraction, iteration=0, fzmp_count=0)``; raises
-            ``app.worker.JobCancelled`` once the job is cancelled.
+            ``app.jobs.reporting.JobCancelled`` once the job is cancelled.
         monitor: Watches every run (the live frames); a ``sim.runner.Monitor``.
         run_progress: A ``sim.runner.Progress`` (``(fraction, episodes)``) that reports the
             progress of a job's single run.
@@ -107,7 +107,7 @@ def journal_to(out_dir: Path):
 def run_counterbalance(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     """The spec's corrector (``settings.method``: Figure 4.5's loop, or the optimiser): regular,
     iterations or generations, actual; the result's files into the job's folder."""
-    from app.result_files import write_result_files
+    from app.store.result_files import write_result_files
     from sim.correct import correct
 
     res = correct(spec, motion, progress=ctx.progress, monitor=ctx.monitor, journal=journal_to(ctx.out_dir))
@@ -156,8 +156,8 @@ MAX_SWEEP_CELLS = 100
 
 def sweep_workers(sweep) -> int:
     """The cell processes a sweep job runs at once: one per core, fewer if the memory available
-    would not hold that many of its cells (``app.sweep_backends.memory_workers``)."""
-    from app.sweep_backends import cell_bytes, memory_workers
+    would not hold that many of its cells (``app.jobs.backends.memory_workers``)."""
+    from app.jobs.backends import cell_bytes, memory_workers
 
     return memory_workers(cell_bytes(sweep.kind, sweep.longest_s()))
 
@@ -166,8 +166,8 @@ def run_sweep(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     """A grid of runs or experiments around the spec (``options``: the sweep's kind and axes),
     on this machine's cores; the journal and results.csv grow as each cell ends (the view draws
     its map from them), the robustness map (map.png) at the end, the rows in result.json."""
-    from app.sweep_backends import LocalBackend
-    from app.sweep_run import execute
+    from app.jobs.backends import LocalBackend
+    from app.jobs.sweep_run import execute
     from sim.motion import motion_to_bytes
 
     xml = motion_to_bytes(motion).decode("utf-8")

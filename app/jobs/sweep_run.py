@@ -30,8 +30,8 @@ def execute(sweep: sw.Sweep, cells: list, out: Path, backend, *, log=sys.stderr,
     whether every cell ran). Ctrl-C (or SIGTERM) stops it: the cells done so far are kept, the
     running ones end at once. ``on_row(rows)`` is told the rows so far (grid order) after each
     cell; what it raises stops the sweep as Ctrl-C does, and is raised again. ``should_stop()``
-    (asked several times a second, ``app.sweep_backends.POLL_S``) stops it too, mid-cell."""
-    from app.sweep_store import SweepStore
+    (asked several times a second, ``app.jobs.backends.POLL_S``) stops it too, mid-cell."""
+    from app.store.sweep_store import SweepStore
 
     store = SweepStore(out, definition(sweep))
     done = store.done()

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.storage import TERMINAL_STATES, Storage
+from app.store.storage import TERMINAL_STATES, Storage
 
 KEPT = "motion.xml"
 """The file a job keeps whatever the policy: what it played (at most 2 MB)."""

@@ -6,14 +6,14 @@ is kept in memory while the job runs and written when it ends.
 
 * At most ``max_queue`` jobs wait (the running one is not counted); one more is refused with
   ``QueueFull``.
-* The dispatcher thread hands one job at a time to the worker (``app.worker``) and reads its
+* The dispatcher thread hands one job at a time to the worker (``app.jobs.worker``) and reads its
   messages. A worker that dies (a crash in the physics, a kill) ends its job as failed with the
   reason, and a fresh worker is started for the next job; the server keeps serving.
 * Cancel: a running job's worker gets the shared cancel Event; if it has not stopped within
   ``cancel_grace_s`` it is terminated and replaced.
 * Jobs left queued or running by a server that stopped are marked failed when the next server
   opens the workspace.
-* Frames: the latest live frame of a job (``app.worker.FrameEmitter``, at most 60 a second) is
+* Frames: the latest live frame of a job (``app.jobs.reporting.FrameEmitter``, at most 60 a second) is
   kept in memory, one per job, and kept after the job ends (with the job, ``KEEP_ENDED``); it is
   not part of the snapshot and does not bump the job's ``version`` (the progress SSE stream
   follows the version), so ``frame()`` is how it is read.
@@ -27,16 +27,17 @@ import os
 import shutil
 import threading
 import time
-from collections import OrderedDict, deque
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 from app.errors import Conflict, NotFound, QueueFull
-from app.storage import ACTIVE_STATES, TERMINAL_STATES, Storage, atomic_write
-from app.worker import STAGING, WorkerHandle
-from sim.robots import DEFAULT_ROBOT
-from sim.spec import RunSpec
+from app.jobs.frames import FrameListeners
+from app.jobs.listing import Listing
+from app.jobs.records import Job, JobRequest, snapshot_of_row
+from app.jobs.worker import STAGING, WorkerHandle
+from app.store.names import atomic_write
+from app.store.storage import ACTIVE_STATES, TERMINAL_STATES, Storage
 
 LOG = logging.getLogger("counterbalance.jobs")
 DEFAULT_MAX_QUEUE = 8
@@ -47,101 +48,6 @@ MAX_ATTEMPTS = 2
 started the job."""
 INTERRUPTED = "interrupted: the server stopped before the job finished"
 """The error of a job that a server shut down (or a crashed server left) queued or running."""
-
-
-@dataclass(frozen=True)
-class JobRequest:
-    """What a job runs: its kind, its run specification (``sim.spec.RunSpec``, a preset already
-    resolved into it) and the motion's XML as it was when submitted."""
-
-    kind: str
-    spec: RunSpec
-    motion_xml: bytes
-    options: dict | None = None  # a kind's own parameters (a sweep's axes), recorded beside the spec
-
-
-@dataclass
-class Job:
-    """A job known to this server (its row in the history is the durable copy)."""
-
-    id: int
-    kind: str
-    motion: str
-    preset: str | None
-    request: dict[str, Any]
-    motion_xml: bytes = field(repr=False)
-    state: str = "queued"
-    progress: dict[str, Any] = field(default_factory=lambda: {"fraction": 0.0, "iteration": 0,
-                                                              "fzmp_count": 0})
-    summary: dict[str, Any] | None = None
-    error: str | None = None
-    files: list[str] = field(default_factory=list)
-    created: float = field(default_factory=time.time)
-    started: float | None = None
-    finished: float | None = None
-    cancel_requested: bool = False
-    version: int = 0
-    started_by_worker: bool = False  # the worker said "started" (a job it never started is retried)
-    attempts: int = 0
-    frame: dict[str, Any] | None = field(default=None, repr=False)  # the latest frame message
-
-    def snapshot(self) -> dict[str, Any]:
-        return {"id": self.id, "kind": self.kind, "motion": self.motion, "preset": self.preset,
-                "robot": self.request.get("robot") or DEFAULT_ROBOT, "state": self.state,
-                "progress": dict(self.progress), "summary": self.summary,
-                "error": self.error, "files": list(self.files),
-                "environment": self.request.get("environment"),
-                "settings": self.request.get("settings"), "created": self.created,
-                "started": self.started, "finished": self.finished,
-                "cancel_requested": self.cancel_requested, "version": self.version}
-
-
-def _current(request: dict[str, Any]) -> tuple[Any, Any]:
-    """A recorded job's environment and settings with the fields a later version added at their
-    defaults (an older server's history lists, as ``RunSpec.from_dict`` reads it to run again);
-    a record no longer valid is shown as it was stored."""
-    from sim.checks import SpecError
-    from sim.counterbalance.config import CorrectionConfig
-    from sim.environment import Environment
-
-    env, settings = request.get("environment"), request.get("settings")
-    try:
-        env = Environment.from_dict(env).to_dict() if env is not None else None
-        settings = CorrectionConfig.from_dict(settings).to_dict() if settings is not None else None
-    except (SpecError, TypeError, ValueError):
-        pass
-    return env, settings
-
-
-def _summary_of(stored: dict[str, Any] | None) -> dict[str, Any] | None:
-    """A recorded summary with the keys a later version added at their defaults."""
-    if stored is None:
-        return None
-    from dataclasses import MISSING
-    from dataclasses import fields as dc_fields
-
-    from sim.runner import Summary
-
-    out = {}
-    for f in dc_fields(Summary):
-        if f.default is not MISSING:
-            out[f.name] = f.default
-        elif f.default_factory is not MISSING:
-            out[f.name] = f.default_factory()
-    out.update(stored)
-    return out
-
-
-def _snapshot_of_row(row: dict[str, Any]) -> dict[str, Any]:
-    request = row.get("request") or {}
-    environment, settings = _current(request)
-    return {"id": row["id"], "kind": row["kind"], "motion": row["motion"], "preset": row["preset"],
-            "robot": request.get("robot") or DEFAULT_ROBOT, "state": row["state"],
-            "progress": row.get("progress") or {"fraction": 0.0, "iteration": 0, "fzmp_count": 0},
-            "summary": _summary_of(row.get("summary")), "error": row.get("error"),
-            "files": row.get("files") or [], "environment": environment, "settings": settings,
-            "created": row["created"], "started": row["started"], "finished": row["finished"],
-            "cancel_requested": False, "version": 0}
 
 
 class JobManager:
@@ -159,7 +65,7 @@ class JobManager:
                  worker_factory: Callable[[], WorkerHandle] = WorkerHandle,
                  retention: Any = None) -> None:
         self.storage = storage
-        self.retention = retention  # an app.retention.Policy applied after each job, or None
+        self.retention = retention  # an app.jobs.retention.Policy applied after each job, or None
         self.max_queue = int(max_queue)
         self.cancel_grace_s = float(cancel_grace_s)
         self._worker_factory = worker_factory
@@ -169,11 +75,11 @@ class JobManager:
         self._running: Job | None = None
         self._cond = threading.Condition()
         self._closing = False
-        self._frame_listeners: dict[int, set[Callable[[], object]]] = {}
+        self._frame_listeners = FrameListeners(self._cond)
         self._thread: threading.Thread | None = None
         self.worker_restarts = 0
         self._revision = 0  # bumped by every change a listing shows (a job's version, a new job)
-        self._listing = _Listing()
+        self._listing = Listing()
 
     # -- lifecycle ------------------------------------------------------------------------------
 
@@ -238,7 +144,7 @@ class JobManager:
         row = self.storage.history.get(job_id)
         if row is None:
             raise NotFound(f"job {job_id} not found")
-        return _snapshot_of_row(row)
+        return snapshot_of_row(row)
 
     def frame(self, job_id: int) -> dict[str, Any] | None:
         """The latest frame of a job (a worker ``frame`` message), None if it has none (not
@@ -254,31 +160,13 @@ class JobManager:
         """Call ``callback()`` (from the dispatcher thread; it must be quick and must not block)
         after each new frame of job ``job_id`` and when the job ends. Returns the function that
         stops it."""
-        with self._cond:
-            self._frame_listeners.setdefault(job_id, set()).add(callback)
-
-        def stop() -> None:
-            with self._cond:
-                listeners = self._frame_listeners.get(job_id)
-                if listeners is not None:
-                    listeners.discard(callback)
-                    if not listeners:
-                        del self._frame_listeners[job_id]
-
-        return stop
-
-    def _tell_frame_listeners(self, job_id: int) -> None:
-        for callback in list(self._frame_listeners.get(job_id, ())):
-            try:
-                callback()
-            except Exception:  # a listener whose loop has closed
-                pass
+        return self._frame_listeners.add(job_id, callback)
 
     def list(self, *, limit: int = 100, offset: int = 0) -> list[dict[str, Any]]:
         """Jobs, newest first (live state for this server's jobs)."""
         rows = self.storage.history.list(limit=limit, offset=offset)
         with self._cond:
-            return [self._jobs[r["id"]].snapshot() if r["id"] in self._jobs else _snapshot_of_row(r)
+            return [self._jobs[r["id"]].snapshot() if r["id"] in self._jobs else snapshot_of_row(r)
                     for r in rows]
 
     @property
@@ -375,7 +263,7 @@ class JobManager:
         """Apply the retention policy (the oldest jobs' files first), saying what went in the log."""
         if self.retention is None:
             return
-        from app.retention import collect
+        from app.jobs.retention import collect
 
         try:
             collect(self.storage, self.retention, say=lambda line: LOG.warning("retention: %s", line),
@@ -455,7 +343,7 @@ class JobManager:
                 return False
             if kind == "frame":
                 job.frame = msg  # no version bump: the progress stream must not follow frames
-                self._tell_frame_listeners(job.id)
+                self._frame_listeners.tell(job.id)
                 return False
             if kind == "progress":
                 job.progress = {"fraction": msg["fraction"], "iteration": msg["iteration"],
@@ -507,70 +395,5 @@ class JobManager:
         ended = [i for i, j in self._jobs.items() if j.state in TERMINAL_STATES]
         for old in ended[: max(0, len(ended) - KEEP_ENDED)]:
             del self._jobs[old]  # the history has them
-        self._tell_frame_listeners(job.id)
+        self._frame_listeners.tell(job.id)
         self._cond.notify_all()
-
-
-class _Listing:
-    """Encoded listings of one job manager: per (limit, offset) the job ids (they change only when
-    a job is queued) and the bytes at a revision; per (job id, version) each job's element."""
-
-    PIECES = 5000
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._ids: dict[tuple[int, int], list[int]] = {}
-        self._answers: dict[tuple[int, int, Any], tuple[int, bytes]] = {}
-        self._pieces: OrderedDict[tuple[int, int, Any], bytes] = OrderedDict()
-
-    def new_job(self) -> None:
-        with self._lock:
-            self._ids.clear()
-
-    def get(self, manager: JobManager, encode: Callable[[dict[str, Any]], bytes], limit: int, offset: int,
-            cached_only: bool) -> bytes | None:
-        revision = manager.revision
-        with self._lock:
-            answer = self._answers.get((limit, offset, encode))
-            if answer is not None and answer[0] == revision:
-                return answer[1]
-            ids = self._ids.get((limit, offset))
-        if ids is None:
-            if cached_only:
-                return None
-            ids = manager.storage.history.ids(limit=limit, offset=offset)
-        with manager._cond:  # the live snapshots, and the revision they are at
-            revision = manager.revision
-            live = {i: manager._jobs[i] for i in ids if i in manager._jobs}
-            snapshots = {i: (job.version, job.snapshot) for i, job in live.items()}
-        with self._lock:
-            # a history row's element is keyed apart (-1) from a live job's versions
-            keys = [(i, snapshots[i][0] if i in snapshots else -1, encode) for i in ids]
-            missing = [k for k in keys if k not in self._pieces]
-        rows = [k[0] for k in missing if k[0] not in snapshots]
-        if rows and cached_only:
-            return None
-        found = {r["id"]: r for r in manager.storage.history.get_many(rows)} if rows else {}
-        made = {}
-        for key in missing:
-            i = key[0]
-            if i in snapshots:
-                made[key] = encode(snapshots[i][1]())
-            elif i in found:
-                made[key] = encode(_snapshot_of_row(found[i]))
-        with self._lock:
-            for key, piece in made.items():
-                self._pieces[key] = piece
-            pieces = []
-            for key in keys:
-                if key in self._pieces:
-                    self._pieces.move_to_end(key)
-                    pieces.append(self._pieces[key])
-            while len(self._pieces) > self.PIECES:
-                self._pieces.popitem(last=False)
-            body = b"[" + b",".join(pieces) + b"]"
-            self._ids[(limit, offset)] = ids
-            self._answers[(limit, offset, encode)] = (revision, body)
-            if len(self._answers) > 16:
-                self._answers.pop(next(iter(self._answers)))
-        return body

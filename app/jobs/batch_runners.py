@@ -1,5 +1,5 @@
 """Batch runners beyond this process's threads for the optimiser's populations
-(``sim.correct.runners.BatchRunner``): the sweep backends (``app.sweep_backends``) running
+(``sim.correct.runners.BatchRunner``): the sweep backends (``app.jobs.backends``) running
 ``sim.correct.runners.score_item`` on plain data, so a population can spread over a Ray cluster
 (or local worker processes) as a sweep's cells do. A run is deterministic: the scores equal
 ``LocalRunner``'s.
@@ -24,7 +24,7 @@ LOCAL_TARGET = "sim.correct.runners:score_run"
 
 
 class BackendRunner:
-    """Each run one task of a sweep backend (``app.sweep_backends.backend``)."""
+    """Each run one task of a sweep backend (``app.jobs.backends.backend``)."""
 
     def __init__(self, backend) -> None:
         self.backend = backend
@@ -65,7 +65,7 @@ class ProcessRunner:
     name = "processes"
 
     def __init__(self, workers: int | None = None) -> None:
-        from app.sweep_backends import LocalBackend
+        from app.jobs.backends import LocalBackend
 
         self.backend = LocalBackend(workers, target=LOCAL_TARGET, keep=True)
 
@@ -90,6 +90,6 @@ class RayRunner(BackendRunner):
     """
 
     def __init__(self, address: str = "auto") -> None:
-        from app.sweep_backends import RayBackend
+        from app.jobs.backends import RayBackend
 
         super().__init__(RayBackend(address, target=TARGET))

@@ -10,7 +10,7 @@ returns True once every task has ended, False if ``should_stop()`` (asked every 
 said to stop: then the running cells are ended at once, mid-cell, and the others never start.
 
 Cells end with what runs them: a local worker process watches its parent as the job worker does
-(``app.worker``) and ends within ``PARENT_CHECK_S`` when it is gone (a killed job worker, a
+(``app.jobs.worker``) and ends within ``PARENT_CHECK_S`` when it is gone (a killed job worker, a
 stopped server), ignores Ctrl-C (the sweep that started it stops it: a cell's traceback in the
 log is no news) and leaves quietly if nobody reads its result any more.
 """
@@ -74,7 +74,7 @@ def _watch_parent(ppid: int) -> None:
 
 
 def serve(target: str) -> None:
-    """A local worker's loop (``python -m app.sweep_backends TARGET``): run each task read from
+    """A local worker's loop (``python -m app.jobs.backends TARGET``): run each task read from
     stdin, write (key, result, error) to stdout."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle: it ends us
     threading.Thread(target=_watch_parent, args=(os.getppid(),), name="parent-watch", daemon=True).start()
@@ -103,7 +103,7 @@ class _Worker:
     """One worker process and its pipes."""
 
     def __init__(self, target: str) -> None:
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # holds app/
         env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
         # a cell never renders: without a GL backend MuJoCo's import starts no GLFW probe
         # process (0.14 s less a start, and no orphan printing to a closed pipe when a cell is
@@ -111,7 +111,7 @@ class _Worker:
         env.setdefault("MUJOCO_GL", "disable")
         # a plain subprocess, not multiprocessing: a job's worker is itself a daemonic process,
         # which multiprocessing does not let have children
-        self.proc = subprocess.Popen([sys.executable, "-m", "app.sweep_backends", target], stdin=subprocess.PIPE,
+        self.proc = subprocess.Popen([sys.executable, "-m", "app.jobs.backends", target], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, env=env)
         self.task: Task | None = None
 
@@ -289,7 +289,7 @@ class RayBackend:
         self.target = target
         if not ray.is_initialized():
             # Ray's workers import this project as the driver does: installed, or from this tree
-            root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+            root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # holds app/
             env = {"env_vars": {"PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}}
             try:
                 ray.init(address=address, runtime_env=env, log_to_driver=False, include_dashboard=False)
