@@ -24,6 +24,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api import health, jobs, motions, settings
 from app.jobs.manager import DEFAULT_MAX_QUEUE, JobManager
+from app.service import Service
 from app.session import Session
 from app.store.storage import DEFAULT_WORKSPACE, TEMPLATES_DIR, Storage
 from sim.motion import MAX_FILE_BYTES
@@ -176,8 +177,10 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         retention = Policy(max_bytes=int(quota_bytes)) if quota_bytes is not None else None
         session = Session(storage, JobManager(storage, max_queue=max_queue,
                                               cancel_grace_s=cancel_grace_s, retention=retention))
-        session.start(warm=warm)
-        app.state.session = session
+        service = Service(session)
+        service.start(warm=warm)
+        app.state.service = service
+        app.state.session = session  # the working state the service runs on (tests look at it)
         app.openapi()  # made now, not by the first /openapi.json or OPTIONS on the event loop (0.2 s)
         app.state.view = None
         try:
@@ -188,7 +191,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         finally:
             if app.state.view is not None:
                 app.state.view.close()
-            session.close()
+            service.close()
 
     app = FastAPI(title="counterbalance", version="0.1.0", lifespan=lifespan,
                   description="Headless API of the ZMP counterbalance workbench: motions, "

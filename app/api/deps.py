@@ -13,7 +13,7 @@ from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.errors import AppError, Conflict, InvalidInput, NotFound, PreconditionFailed, QueueFull, TooLarge
-from app.session import Session
+from app.service import Service
 from sim.errors import MotionError
 
 STATUS: tuple[tuple[type[Exception], int], ...] = (
@@ -71,7 +71,7 @@ def router(**kwargs: Any) -> APIRouter:
 
 
 def given_fields(body: BaseModel) -> dict[str, Any]:
-    """The fields a client sent: a partial update for the session layer. A body's fields are not
+    """The fields a client sent: a partial update for the service. A body's fields are not
     nullable (null is refused: leave a field out to keep it) but ``max_total``, whose null means
     no bound (inf)."""
     changes = body.model_dump(exclude_unset=True)
@@ -80,12 +80,12 @@ def given_fields(body: BaseModel) -> dict[str, Any]:
     return changes
 
 
-async def get_session(request: Request) -> Session:
-    """The app's session (set up in ``app.main``'s lifespan). A coroutine so that FastAPI calls
+async def get_service(request: Request) -> Service:
+    """The app's service (set up in ``app.main``'s lifespan). A coroutine so that FastAPI calls
     it on the event loop: a plain function would be run in the thread pool for every request,
     two thread hand-offs that each wait for the GIL behind the view's threads (measured: p99 of
     ``GET /api/jobs/{id}`` 24 ms with 5 pollers, the API alone 7 ms)."""
-    return request.app.state.session
+    return request.app.state.service
 
 
-SessionDep = Annotated[Session, Depends(get_session)]
+ServiceDep = Annotated[Service, Depends(get_service)]

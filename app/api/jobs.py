@@ -13,14 +13,13 @@ from fastapi.responses import FileResponse, StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import SessionDep, given_fields, router
+from app.api.deps import ServiceDep, given_fields, router
 from app.api.schemas import LEFT_OUT, Frame, Job, TraceColumns, errors, event_stream
 from app.api.settings import EnvironmentBody, SettingsBody
 from app.errors import InvalidInput, NotFound
 from app.jobs import kinds
 from app.jsonsafe import finite
 from app.store.names import FILE_NAME_REGEX, NAME_REGEX
-from app.store.storage import TERMINAL_STATES
 from sim.trace_io import count_rows, json_column, read_columns
 from sim.trace_io import header as trace_header
 
@@ -91,7 +90,7 @@ def _public(snapshot: dict[str, Any]) -> dict[str, Any]:
 
 @api.post("", status_code=202, response_model=Job, responses=errors(404, 413, 422, 429),
           summary="Queue a job (202 with its id; 429 when the queue is full)")
-def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
+def submit(body: JobBody, service: ServiceDep) -> dict[str, Any]:
     if body.sweep is not None and body.kind != "sweep":
         raise InvalidInput(f"sweep: only sweep jobs take a sweep, not {body.kind} jobs", field="sweep")
     if body.suggest is not None and body.kind != "suggest":
@@ -100,11 +99,11 @@ def submit(body: JobBody, session: SessionDep) -> dict[str, Any]:
         raise InvalidInput("sweep: a sweep job needs its grid (sweep.slope, sweep.wind_x, ...)", field="sweep")
     options = body.sweep.options() if body.sweep is not None else (
         body.suggest.model_dump() if body.suggest is not None else None)
-    snapshot = session.submit(body.kind, motion=body.motion, preset=body.preset,
-                              environment=given_fields(body.environment) if body.environment else None,
-                              settings=given_fields(body.settings) if body.settings else None,
-                              options=options)
-    return _public(snapshot)
+    job = service.submit(body.kind, motion=body.motion, preset=body.preset,
+                         environment=given_fields(body.environment) if body.environment else None,
+                         settings=given_fields(body.settings) if body.settings else None,
+                         options=options)
+    return _public(job.to_dict())
 
 
 def _encode_job(snapshot: dict[str, Any]) -> bytes:
@@ -113,27 +112,27 @@ def _encode_job(snapshot: dict[str, Any]) -> bytes:
 
 
 @api.get("", response_model=list[Job], responses=errors(422), summary="Jobs, newest first")
-async def list_jobs(session: SessionDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+async def list_jobs(service: ServiceDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100,
                     offset: Annotated[int, Query(ge=0, le=2**53)] = 0) -> Response:
     # polled by every open view: answered from the bytes of the last listing, each job encoded
     # once per change of it; only what this server has not encoded yet is read off the loop
-    body = session.jobs.listing(_encode_job, limit=limit, offset=offset, cached_only=True)
+    body = service.job_listing(_encode_job, limit=limit, offset=offset, cached_only=True)
     if body is None:
-        body = await run_in_threadpool(session.jobs.listing, _encode_job, limit=limit, offset=offset)
+        body = await run_in_threadpool(service.job_listing, _encode_job, limit=limit, offset=offset)
     return Response(body, media_type="application/json")
 
 
 @api.get("/{job_id}", response_model=Job, responses=errors(404, 422),
          summary="A job: state, progress, summary, error, files")
-async def get_job(job_id: JobId, session: SessionDep) -> dict[str, Any]:
+async def get_job(job_id: JobId, service: ServiceDep) -> dict[str, Any]:
     # on the event loop: a live job is answered from memory, an older one from SQLite (one row)
-    return _public(session.jobs.get(job_id))
+    return _public(service.job(job_id).to_dict())
 
 
 @api.post("/{job_id}/cancel", status_code=202, response_model=Job, responses=errors(404, 409, 422),
           summary="Cancel a job (queued: at once; running: the worker stops it)")
-def cancel(job_id: JobId, session: SessionDep) -> dict[str, Any]:
-    return _public(session.jobs.cancel(job_id))
+def cancel(job_id: JobId, service: ServiceDep) -> dict[str, Any]:
+    return _public(service.cancel(job_id).to_dict())
 
 
 def _event(name: str, data: dict[str, Any]) -> str:
@@ -143,17 +142,17 @@ def _event(name: str, data: dict[str, Any]) -> str:
 @api.get("/{job_id}/events",
          summary="Progress as server-sent events ('progress', then 'end'; 'close' if the server stops)",
          response_class=StreamingResponse, responses={**event_stream(["progress", "end", "close"], Job), **errors(404, 422)})
-async def events(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
-    first = session.jobs.get(job_id)  # 404 before the stream starts
+async def events(job_id: JobId, service: ServiceDep, request: Request) -> StreamingResponse:
+    first = service.job(job_id)  # 404 before the stream starts
     stopping = request.app.state.stopping
 
     async def stream():
-        snapshot, version, quiet = first, None, 0.0
+        job, version, quiet = first, None, 0.0
         while True:
-            if snapshot["version"] != version or version is None:
-                version = snapshot["version"]
-                name = "end" if snapshot["state"] in TERMINAL_STATES else "progress"
-                yield _event(name, snapshot)
+            if job.version != version or version is None:
+                version = job.version
+                name = "end" if job.ended else "progress"
+                yield _event(name, job.to_dict())
                 quiet = 0.0
                 if name == "end":
                     return
@@ -164,9 +163,9 @@ async def events(job_id: JobId, session: SessionDep, request: Request) -> Stream
             quiet += EVENT_POLL_S
             if await request.is_disconnected():
                 return
-            snapshot = session.jobs.get(job_id)
+            job = service.job(job_id)
             if stopping.is_set():
-                yield _event("close", snapshot)  # the server is shutting down
+                yield _event("close", job.to_dict())  # the server is shutting down
                 return
 
     return StreamingResponse(stream(), media_type="text/event-stream",
@@ -175,9 +174,9 @@ async def events(job_id: JobId, session: SessionDep, request: Request) -> Stream
 
 @api.get("/{job_id}/frame", response_model=Frame, responses=errors(404, 422),
          summary="The latest live frame of a job: pose, base, ZMP, CoM, CoP, FZMP, polygons (404 if none yet)")
-async def frame(job_id: JobId, session: SessionDep) -> dict[str, Any]:
+async def frame(job_id: JobId, service: ServiceDep) -> dict[str, Any]:
     # on the event loop: answered from memory (NotFound from SQLite for a job of another server)
-    found = session.jobs.frame(job_id)
+    found = service.frame(job_id)
     if found is None:
         raise NotFound(f"job {job_id} has no frame yet")
     return finite(found)
@@ -187,31 +186,31 @@ async def frame(job_id: JobId, session: SessionDep) -> dict[str, Any]:
          summary="Live frames as server-sent events ('frame' for each new one while the job is "
                  "active, then 'end' with the job; 'close' if the server stops)",
          response_class=StreamingResponse, responses={**event_stream(["frame", "end", "close"], Frame, Job), **errors(404, 422)})
-async def frames(job_id: JobId, session: SessionDep, request: Request) -> StreamingResponse:
-    session.jobs.get(job_id)  # 404 before the stream starts
+async def frames(job_id: JobId, service: ServiceDep, request: Request) -> StreamingResponse:
+    service.job(job_id)  # 404 before the stream starts
     stopping = request.app.state.stopping
     loop = asyncio.get_running_loop()
     wake = asyncio.Event()
     # woken by each frame the dispatcher receives, not polled: a poll every 1/60 s saw 37 of the
     # worker's 60 frames a second under load (python -m app.load)
-    unlisten = session.jobs.listen_frames(job_id, lambda: loop.call_soon_threadsafe(wake.set))
+    unlisten = service.listen_frames(job_id, lambda: loop.call_soon_threadsafe(wake.set))
 
     async def stream():
         seq, last_sent = None, time.monotonic()
         try:
             while True:
                 wake.clear()
-                snapshot = session.jobs.get(job_id)  # before the frame: the last one is not missed
-                latest = session.jobs.frame(job_id)
+                job = service.job(job_id)  # before the frame: the last one is not missed
+                latest = service.frame(job_id)
                 if latest is not None and latest.get("seq") != seq:
                     seq = latest.get("seq")
                     yield f"event: frame\ndata: {json.dumps(finite(latest))}\n\n"
                     last_sent = time.monotonic()
-                if snapshot["state"] in TERMINAL_STATES:
-                    yield _event("end", snapshot)
+                if job.ended:
+                    yield _event("end", job.to_dict())
                     return
                 if stopping.is_set():
-                    yield _event("close", snapshot)  # the server is shutting down
+                    yield _event("close", job.to_dict())  # the server is shutting down
                     return
                 if time.monotonic() - last_sent >= HEARTBEAT_S:
                     yield ": keep-alive\n\n"
@@ -259,16 +258,13 @@ def _encode_trace(job_id: int, path, names: list[str], steps: int, stride: int) 
 @api.get("/{job_id}/trace", response_model=TraceColumns, responses=errors(404, 422),
          summary="Per-step data as JSON columns (every stride-th step; at most 2,000,000 values: "
                  "the whole trace is the file trace.csv)")
-async def trace(job_id: JobId, session: SessionDep,
+async def trace(job_id: JobId, service: ServiceDep,
                 stride: Annotated[int | None, Query(ge=1, le=100_000, description=(
                     "every stride-th step; default: the smallest stride that keeps the answer "
                     f"within {MAX_TRACE_VALUES:,} values (rows x columns)"))] = None,
                 columns: Annotated[str | None, Query(description="comma-separated column names")] = None,
                 ) -> Response:
-    snapshot = session.jobs.get(job_id)
-    if "trace.csv" not in snapshot["files"]:
-        raise NotFound(f"job {job_id} has no trace (state: {snapshot['state']})")
-    path = session.storage.job_file(job_id, "trace.csv", snapshot["files"])
+    path = service.trace(job_id)
     known = await run_in_threadpool(trace_header, path)
     names = [c for c in columns.split(",") if c] if columns else known
     unknown = [c for c in names if c not in known]
@@ -296,8 +292,7 @@ async def trace(job_id: JobId, session: SessionDep,
                     **errors(404, 422)})
 def job_file(job_id: JobId, name: Annotated[str, Path(json_schema_extra={"pattern": FILE_NAME_REGEX},
                                                      description="file name")],
-             session: SessionDep) -> FileResponse:
-    snapshot = session.jobs.get(job_id)
-    path = session.storage.job_file(job_id, name, snapshot["files"])
+             service: ServiceDep) -> FileResponse:
+    path = service.job_file(job_id, name)
     media = FILE_TYPES.get(path.suffix.lstrip("."), FILE_TYPES[""])
     return FileResponse(path, media_type=media, filename=name)

@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 from starlette.requests import ClientDisconnect
 
-from app.api.deps import SessionDep, router
+from app.api.deps import ServiceDep, router
 from app.api.schemas import LEFT_OUT, Deleted, MotionData, errors
 from app.errors import InvalidInput
 from app.motion_json import motion_from_data, motion_to_data
@@ -104,24 +104,24 @@ def _answer(response: Response, stored: StoredMotion, created: bool = False) -> 
 
 
 @api.get("", response_model=list[MotionItem], summary="List motions (templates and edits)")
-def list_motions(session: SessionDep) -> list[dict[str, Any]]:
+def list_motions(service: ServiceDep) -> list[dict[str, Any]]:
     return [{"name": m.name, "origin": m.origin, "template": m.template, "edited": m.edited}
-            for m in session.storage.list_motions()]
+            for m in service.motions()]
 
 
 @api.get("/{name}", response_model=MotionData, responses=errors(404, 422),
          summary="A motion as JSON, with its ETag")
-def get_motion(name: Name, session: SessionDep, response: Response) -> dict[str, Any]:
-    return _answer(response, session.storage.read_motion(name))
+def get_motion(name: Name, service: ServiceDep, response: Response) -> dict[str, Any]:
+    return _answer(response, service.read_motion(name))
 
 
 @api.put("/{name}", summary="Write a whole motion (JSON); If-Match honoured", response_model=MotionData,
          responses={201: {"model": MotionData, "description": "created"}, **errors(412, 413, 422)})
-def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Response,
+def put_motion(name: Name, body: MotionBody, service: ServiceDep, response: Response,
                if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any]:
     check_name(name)
     motion = motion_from_data(body.model_dump(), source=name)
-    stored, created = session.storage.save_motion(name, motion, if_match=if_match,
+    stored, created = service.save_motion(name, motion, if_match=if_match,
                                                   if_none_match=if_none_match)
     return _answer(response, stored, created)
 
@@ -130,42 +130,42 @@ def put_motion(name: Name, body: MotionBody, session: SessionDep, response: Resp
            responses=errors(404, 412, 413, 422),
            summary="Change one via point's value and/or time; If-Match honoured")
 def patch_point(name: Name, seq: str, joint: str, index: Index, body: PointBody,
-                session: SessionDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
+                service: ServiceDep, response: Response, if_match: IfMatch = None) -> dict[str, Any]:
     value = body.value + 0.0 if body.value is not None else None  # -0.0 is 0.0
 
     def change(motion: Any) -> Any:
         return motion.with_point(seq, joint, index, value=value, time=body.time,
                                  uncommanded=body.uncommanded)
 
-    return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
+    return _answer(response, service.update_motion(name, change, if_match=if_match))
 
 
 @api.post("/{name}/sequences/{seq}/points", response_model=MotionData, responses=errors(404, 412, 413, 422),
           summary="Insert a via point at a time (each joint's value linear between its neighbours); "
           "If-Match honoured")
-def add_point(name: Name, seq: str, body: NewPointBody, session: SessionDep, response: Response,
+def add_point(name: Name, seq: str, body: NewPointBody, service: ServiceDep, response: Response,
               if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
         return motion.with_point_added(seq, body.time)
 
-    return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
+    return _answer(response, service.update_motion(name, change, if_match=if_match))
 
 
 @api.delete("/{name}/sequences/{seq}/points/{index}", response_model=MotionData,
             responses=errors(404, 412, 422),
             summary="Remove a via point from every joint of a SEQ; If-Match honoured")
-def remove_point(name: Name, seq: str, index: Index, session: SessionDep, response: Response,
+def remove_point(name: Name, seq: str, index: Index, service: ServiceDep, response: Response,
                  if_match: IfMatch = None) -> dict[str, Any]:
     def change(motion: Any) -> Any:
         return motion.without_point(seq, index)
 
-    return _answer(response, session.storage.update_motion(name, change, if_match=if_match))
+    return _answer(response, service.update_motion(name, change, if_match=if_match))
 
 
 @api.post("/{name}/copy", status_code=201, response_model=MotionData, responses=errors(404, 409, 413, 422),
           summary="Copy a motion to a new workspace name")
-def copy_motion(name: Name, body: CopyBody, session: SessionDep, response: Response) -> dict[str, Any]:
-    stored = session.storage.copy_motion(name, body.to)
+def copy_motion(name: Name, body: CopyBody, service: ServiceDep, response: Response) -> dict[str, Any]:
+    stored = service.copy_motion(name, body.to)
     response.headers["Location"] = f"/api/motions/{stored.name}"
     response.headers["ETag"] = stored.etag
     return _data(stored)
@@ -173,8 +173,8 @@ def copy_motion(name: Name, body: CopyBody, session: SessionDep, response: Respo
 
 @api.delete("/{name}", response_model=Deleted, responses=errors(404, 412, 422),
             summary="Delete a workspace motion (its template, if any, shows again)")
-def delete_motion(name: Name, session: SessionDep, if_match: IfMatch = None) -> dict[str, Any]:
-    template_left = session.storage.delete_motion(name, if_match=if_match)
+def delete_motion(name: Name, service: ServiceDep, if_match: IfMatch = None) -> dict[str, Any]:
+    template_left = service.delete_motion(name, if_match=if_match)
     return {"name": name, "deleted": True, "template": template_left}
 
 
@@ -192,8 +192,8 @@ async def _body(request: Request, route: str) -> bytes | None:
          response_class=Response,
          responses={200: {"content": {"application/xml": {"schema": {"type": "string"}}},
                           "description": "the motion file"}, **errors(404, 422)})
-def get_xml(name: Name, session: SessionDep) -> Response:
-    stored = session.storage.read_motion(name)
+def get_xml(name: Name, service: ServiceDep) -> Response:
+    stored = service.read_motion(name)
     return Response(stored.raw, media_type="application/xml",
                     headers={"ETag": stored.etag,
                              "Content-Disposition": f'attachment; filename="{stored.name}.xml"'})
@@ -204,13 +204,13 @@ def get_xml(name: Name, session: SessionDep) -> Response:
          responses={201: {"model": MotionData, "description": "created"}, **errors(400, 412, 413, 422)},
          openapi_extra={"requestBody": {"required": True,
                                         "content": {"application/xml": {"schema": {"type": "string"}}}}})
-async def put_xml(name: Name, request: Request, session: SessionDep, response: Response,
+async def put_xml(name: Name, request: Request, service: ServiceDep, response: Response,
                   if_match: IfMatch = None, if_none_match: IfNoneMatch = None) -> dict[str, Any] | Response:
     check_name(name)
     raw = await _body(request, f"PUT /api/motions/{name}/xml")
     if raw is None:
         return Response(status_code=400)
-    stored, created = await run_in_threadpool(session.storage.save_motion_xml, name, raw,
+    stored, created = await run_in_threadpool(service.save_motion_xml, name, raw,
                                               if_match=if_match, if_none_match=if_none_match)
     return _answer(response, stored, created)
 
@@ -221,7 +221,7 @@ async def put_xml(name: Name, request: Request, session: SessionDep, response: R
          responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}},
                           "description": "the motion in Webots' format (its robot's motor names)"},
                     **errors(404, 422)})
-def get_webots(name: Name, session: SessionDep,
+def get_webots(name: Name, service: ServiceDep,
                interp: Annotated[str | None, Query(description="the interpolation the motion plays with "
                                                    "here (default the one it records, else simple); Webots "
                                                    "plays straight lines, so any other is written as its via "
@@ -233,7 +233,7 @@ def get_webots(name: Name, session: SessionDep,
     if interp is not None and interp not in METHODS:
         raise InvalidInput(f"interp: unknown interpolation {interp!r}; choose one of {', '.join(METHODS)}",
                            field="interp")
-    stored = session.storage.read_motion(name)
+    stored = service.read_motion(name)
     return Response(webots_motion_bytes(stored.motion, interp=interp), media_type="text/plain",
                     headers={"Content-Disposition": f'attachment; filename="{stored.name}.motion"'})
 
@@ -243,7 +243,7 @@ def get_webots(name: Name, session: SessionDep,
          responses={201: {"model": MotionData, "description": "created"}, **errors(400, 412, 413, 422)},
          openapi_extra={"requestBody": {"required": True,
                                         "content": {"text/plain": {"schema": {"type": "string"}}}}})
-async def put_webots(name: Name, request: Request, session: SessionDep, response: Response,
+async def put_webots(name: Name, request: Request, service: ServiceDep, response: Response,
                      robot: Annotated[str | None, Query(description="the robot (default: the one whose "
                                                         "motor names the header uses)",
                                                         json_schema_extra={"enum": list(ROBOT_NAMES)})] = None,
@@ -258,6 +258,6 @@ async def put_webots(name: Name, request: Request, session: SessionDep, response
     if raw is None:
         return Response(status_code=400)
     motion = await run_in_threadpool(parse_webots_motion, raw, robot=robot, source=f"{name}.motion")
-    stored, created = await run_in_threadpool(session.storage.save_motion, name, motion,
+    stored, created = await run_in_threadpool(service.save_motion, name, motion,
                                               if_match=if_match, if_none_match=if_none_match)
     return _answer(response, stored, created)

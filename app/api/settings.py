@@ -11,10 +11,10 @@ from typing import Any
 from fastapi import Request, Response
 from pydantic import BaseModel, Field, field_validator
 
-from app.api.deps import SessionDep, given_fields, router
+from app.api.deps import ServiceDep, given_fields, router
 from app.api.schemas import LEFT_OUT, Environment, RobotState, SessionState, Settings, SettingsBody, errors
 from app.api.schemas import STRICT as _STRICT
-from app.errors import InvalidInput, NotFound
+from app.errors import NotFound
 from app.store.names import NAME_REGEX
 from sim.environment import MAX_PUSH_N, MAX_PUSH_S, MAX_PUSHES, MAX_SLOPE_RAD, MAX_WIND, WIND_MODES
 from sim.robots import ROBOT_NAMES, robot_spec
@@ -98,50 +98,39 @@ def get_robot(name: str) -> dict[str, Any]:
 
 
 @api.get("/settings", response_model=Settings, summary="Correction settings")
-def get_settings(session: SessionDep) -> dict[str, Any]:
-    return session.settings.to_dict()
+def get_settings(service: ServiceDep) -> dict[str, Any]:
+    return service.settings.to_dict()
 
 
 @api.put("/settings", response_model=Settings, responses=errors(413, 422),
          summary="Change correction settings (fields left out are kept)")
-def put_settings(body: SettingsBody, session: SessionDep) -> dict[str, Any]:
-    return session.set_settings(given_fields(body)).to_dict()
+def put_settings(body: SettingsBody, service: ServiceDep) -> dict[str, Any]:
+    return service.set_settings(given_fields(body)).to_dict()
 
 
 @api.get("/environment", response_model=Environment, summary="Wind and slope")
-def get_environment(session: SessionDep) -> dict[str, Any]:
-    return session.environment.to_dict()
+def get_environment(service: ServiceDep) -> dict[str, Any]:
+    return service.environment.to_dict()
 
 
 @api.put("/environment", response_model=Environment, responses=errors(413, 422),
          summary="Change wind and slope (fields left out are kept)")
-def put_environment(body: EnvironmentBody, session: SessionDep) -> dict[str, Any]:
-    return session.set_environment(given_fields(body)).to_dict()
+def put_environment(body: EnvironmentBody, service: ServiceDep) -> dict[str, Any]:
+    return service.set_environment(given_fields(body)).to_dict()
 
 
 @api.get("/session", response_model=SessionState, summary="The loaded motion, environment and settings")
-async def get_session_state(session: SessionDep, request: Request) -> Response:
+async def get_session_state(service: ServiceDep, request: Request) -> Response:
     # what every open view polls: on the event loop, the state encoded once per change of it
-    revision = session.revision
+    revision = service.revision
     cached = getattr(request.app.state, "session_answer", None)
-    if cached is None or cached[0] is not session or cached[1] != revision:
-        body = SessionState.model_validate(session.to_dict()).model_dump_json(by_alias=True).encode()
-        request.app.state.session_answer = cached = (session, revision, body)
+    if cached is None or cached[0] is not service or cached[1] != revision:
+        body = SessionState.model_validate(service.state()).model_dump_json(by_alias=True).encode()
+        request.app.state.session_answer = cached = (service, revision, body)
     return Response(cached[2], media_type="application/json")
 
 
 @api.put("/session", response_model=SessionState, responses=errors(404, 413, 422),
          summary="Load a motion (or a robot) into the session")
-def put_session_state(body: SessionBody, session: SessionDep) -> dict[str, Any]:
-    if body.motion is None and body.robot is None:
-        raise InvalidInput("give a motion or a robot to load", field="motion")
-    if body.motion is not None:
-        if body.robot is not None and session.storage.exists(body.motion):
-            robot = session.storage.read_motion(body.motion).motion.robot
-            if robot != body.robot:
-                raise InvalidInput(f"robot: motion {body.motion!r} is for robot {robot}, not "
-                                   f"{body.robot}", field="robot")
-        session.load_motion(body.motion)
-    else:
-        session.set_robot(body.robot)
-    return session.to_dict()
+def put_session_state(body: SessionBody, service: ServiceDep) -> dict[str, Any]:
+    return service.load(body.motion, body.robot)
