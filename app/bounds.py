@@ -33,6 +33,7 @@ from pathlib import Path
 import httpx
 
 from app.latency import _free_port
+from app.probe import Health, children, gone, job_end, rss_peak_mb, timed, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ("writes", "sweep_size", "sweep_push", "sweep_stop", "trace", "small", "workers")
@@ -94,102 +95,14 @@ def hold_motion(seconds: float, seq: str = "HOLD") -> str:
             '</MOTION_DEF></GLOBAL_DEF>\n')
 
 
-class Health:
-    """Polls ``GET /api/health`` every 20 ms on its own thread; ``worst()`` [ms] since ``reset()``."""
-
-    def __init__(self, url: str) -> None:
-        self._http = httpx.Client(base_url=url, timeout=30)
-        self._worst = 0.0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            t0 = time.perf_counter()
-            try:
-                self._http.get("/api/health")
-            except httpx.HTTPError:
-                pass
-            self._worst = max(self._worst, (time.perf_counter() - t0) * 1000.0)
-            self._stop.wait(0.02)
-
-    def reset(self) -> None:
-        self._worst = 0.0
-
-    def worst(self) -> float:
-        return round(self._worst, 1)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(5)
-        self._http.close()
-
-
-def _rss_peak_mb(pid: int | None) -> float | None:
-    """The process's peak resident memory [MB] (VmHWM), None if it cannot be read."""
-    if pid is None:
-        return None
-    try:
-        with open(f"/proc/{pid}/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
-
-
-def _timed(fn):
-    t0 = time.perf_counter()
-    r = fn()
-    return r, round((time.perf_counter() - t0) * 1000.0, 1)
-
-
-def _wait(predicate, timeout: float, every: float = 0.05):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(every)
-    raise SystemExit(f"timed out waiting for {predicate}")
-
-
-def _end(http: httpx.Client, job: int, timeout: float = 600) -> dict:
-    return _wait(lambda: (j := http.get(f"/api/jobs/{job}").json())["state"] in ("done", "failed", "cancelled") and j,
-                 timeout, 0.1)
-
-
-def children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (from /proc; the tests use it too)."""
-    out = []
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open(f"/proc/{entry}/stat") as fh:
-                if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
-                    out.append(int(entry))
-        except OSError:
-            pass
-    return out
-
-
-def _gone(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
-    except OSError:
-        return True
-
-
 def case_writes(http: httpx.Client, ctx: dict) -> dict:
     out = {}
     webots = starred_webots_motion(value="0")
-    r, ms = _timed(lambda: http.put("/api/motions/p/webots", content=webots))
+    r, ms = timed(lambda: http.put("/api/motions/p/webots", content=webots))
     out["webots_put"] = {"sent_bytes": len(webots), "status": r.status_code, "ms": ms, "detail": r.json().get("detail")}
     out["webots_put"]["delete_after"] = http.delete("/api/motions/p").status_code
     starred = starred_webots_motion()  # the issue's own file: 1.94 MB of XML, its export 2.37 MB
-    r, ms = _timed(lambda: http.put("/api/motions/p/webots", content=starred))
+    r, ms = timed(lambda: http.put("/api/motions/p/webots", content=starred))
     out["webots_put_starred"] = {"sent_bytes": len(starred), "status": r.status_code, "ms": ms,
                                  "read_back": http.get("/api/motions/p").status_code,
                                  "delete_after": http.delete("/api/motions/p").status_code}
@@ -197,12 +110,12 @@ def case_writes(http: httpx.Client, ctx: dict) -> dict:
     body = {"joints": list(QRIO_JOINTS), "sequences": [{"id": "S", "times": [round(0.0005 * (k + 1), 6) for k in range(n)],
                                                         "values": {j: [0] * n for j in QRIO_JOINTS}}]}
     sent = json.dumps(body).encode()
-    r, ms = _timed(lambda: http.put("/api/motions/stand", content=sent, headers={"Content-Type": "application/json"}))
+    r, ms = timed(lambda: http.put("/api/motions/stand", content=sent, headers={"Content-Type": "application/json"}))
     out["json_put_stand"] = {"sent_bytes": len(sent), "status": r.status_code, "ms": ms, "detail": r.json().get("detail"),
                              "job_without_motion_after": http.post("/api/jobs", json={"kind": "regular"}).status_code,
                              "robot_back_to_qrio": http.put("/api/session", json={"robot": "qrio"}).status_code}
     up = http.put("/api/motions/compact/xml", content=compact_motion_xml(n))
-    r, ms = _timed(lambda: http.patch("/api/motions/compact/sequences/S/joints/back_1/points/0", json={"value": 0.1}))
+    r, ms = timed(lambda: http.patch("/api/motions/compact/sequences/S/joints/back_1/points/0", json={"value": 0.1}))
     out["patch_grows"] = {"upload_bytes": len(compact_motion_xml(n)), "upload_status": up.status_code,
                           "status": r.status_code, "ms": ms, "detail": r.json().get("detail"),
                           "etag_unchanged": http.get("/api/motions/compact").headers.get("etag") == up.headers.get("etag")}
@@ -211,7 +124,7 @@ def case_writes(http: httpx.Client, ctx: dict) -> dict:
         path = Path(ctx["workspace"]) / "motions" / "big.xml"
         path.write_bytes(b"x" * 11_200_000)
         etag = http.get("/api/motions/big").headers.get("etag")
-        r, ms = _timed(lambda: http.delete("/api/motions/big", headers={"If-Match": etag or "*"}))
+        r, ms = timed(lambda: http.delete("/api/motions/big", headers={"If-Match": etag or "*"}))
         out["delete_oversized"] = {"file_bytes": 11_200_000, "get_status": 422, "etag_given": etag is not None,
                                    "status": r.status_code, "ms": ms, "gone": not path.exists()}
     return out
@@ -224,10 +137,10 @@ def case_sweep_size(http: httpx.Client, ctx: dict) -> dict:
                                        "iterations": list(range(1, 11)), "joints": [["back_1"], ["back_2"]] * 5}}
     raw = json.dumps(body, separators=(",", ":")).encode()
     ctx["health"].reset()
-    rss = _rss_peak_mb(ctx.get("pid"))
-    r, ms = _timed(lambda: http.post("/api/jobs", content=raw, headers={"Content-Type": "application/json"}))
+    rss = rss_peak_mb(ctx.get("pid"))
+    r, ms = timed(lambda: http.post("/api/jobs", content=raw, headers={"Content-Type": "application/json"}))
     time.sleep(0.1)
-    after = _rss_peak_mb(ctx.get("pid"))
+    after = rss_peak_mb(ctx.get("pid"))
     return {"body_bytes": len(raw), "cells": 10 ** 6, "status": r.status_code, "ms": ms, "detail": r.json()["detail"],
             "health_max_ms": ctx["health"].worst(),
             "rss_growth_mb": round(after - rss, 1) if rss is not None and after is not None else None}
@@ -242,10 +155,10 @@ def _store_hold(http: httpx.Client, name: str, seconds: float) -> None:
 def case_sweep_push(http: httpx.Client, ctx: dict) -> dict:
     _store_hold(http, "hold2", 2.0)
     push = {"start_s": 0.3, "body": "body", "force": [300.0, 0.0, 0.0], "duration_s": 0.2}
-    calm = _end(http, http.post("/api/jobs", json={"kind": "regular", "motion": "hold2"}).json()["id"])
-    pushed = _end(http, http.post("/api/jobs", json={"kind": "regular", "motion": "hold2",
+    calm = job_end(http, http.post("/api/jobs", json={"kind": "regular", "motion": "hold2"}).json()["id"])
+    pushed = job_end(http, http.post("/api/jobs", json={"kind": "regular", "motion": "hold2",
                                                        "environment": {"pushes": [push]}}).json()["id"])
-    sweep = _end(http, http.post("/api/jobs", json={"kind": "sweep", "motion": "hold2", "environment": {"pushes": [push]},
+    sweep = job_end(http, http.post("/api/jobs", json={"kind": "sweep", "motion": "hold2", "environment": {"pushes": [push]},
                                                      "sweep": {"slope": [0.0, 0.01]}}).json()["id"])
     rows = http.get(f"/api/jobs/{sweep['id']}/files/result.json").json()["rows"]
     return {"regular_without_push_fell": calm["summary"]["fell"], "regular_with_push_fell": pushed["summary"]["fell"],
@@ -256,9 +169,9 @@ def case_sweep_push(http: httpx.Client, ctx: dict) -> dict:
 
 def _sweep_running(http: httpx.Client) -> tuple[int, int, list[int]]:
     job = http.post("/api/jobs", json={"kind": "sweep", "motion": "hold60", "sweep": {"slope": [0.0, 0.01]}}).json()["id"]
-    _wait(lambda: http.get(f"/api/jobs/{job}").json()["state"] == "running", 120)
+    wait_for(lambda: http.get(f"/api/jobs/{job}").json()["state"] == "running", 120)
     worker = http.get("/api/health").json()["worker"]["pid"]
-    cells = _wait(lambda: children(worker), 120)
+    cells = wait_for(lambda: children(worker), 120)
     time.sleep(1.0)  # the cells are well into their runs
     return job, worker, cells
 
@@ -269,17 +182,17 @@ def case_sweep_stop(http: httpx.Client, ctx: dict) -> dict:
     job, worker, cells = _sweep_running(http)
     t0 = time.monotonic()
     http.post(f"/api/jobs/{job}/cancel")
-    _wait(lambda: http.get(f"/api/jobs/{job}").json()["state"] == "cancelled", 60, 0.01)
+    wait_for(lambda: http.get(f"/api/jobs/{job}").json()["state"] == "cancelled", 60, 0.01)
     cancelled = time.monotonic() - t0
-    _wait(lambda: all(_gone(p) for p in cells), 60, 0.01)
+    wait_for(lambda: all(gone(p) for p in cells), 60, 0.01)
     out["cancel"] = {"cancelled_s": round(cancelled, 2), "cells_gone_s": round(time.monotonic() - t0, 2),
                      "worker_kept": http.get("/api/health").json()["worker"]["pid"] == worker}
     job, worker, cells = _sweep_running(http)
     t0 = time.monotonic()
     os.kill(worker, signal.SIGKILL)
-    _wait(lambda: all(_gone(p) for p in cells), 60, 0.01)
+    wait_for(lambda: all(gone(p) for p in cells), 60, 0.01)
     out["worker_killed"] = {"cells_gone_s": round(time.monotonic() - t0, 2),
-                            "job": _end(http, job)["state"]}
+                            "job": job_end(http, job)["state"]}
     proc = ctx.get("proc")
     if proc is not None:
         job, worker, cells = _sweep_running(http)
@@ -287,31 +200,31 @@ def case_sweep_stop(http: httpx.Client, ctx: dict) -> dict:
         proc.send_signal(signal.SIGTERM)
         code = proc.wait(60)
         out["server_sigterm"] = {"exit_s": round(time.monotonic() - t0, 2), "exit_code": code,
-                                 "cells_gone": all(_gone(p) for p in cells) or bool(_wait(lambda: all(_gone(p) for p in cells), 10)),
-                                 "worker_gone": _gone(worker) or bool(_wait(lambda: _gone(worker), 10))}
+                                 "cells_gone": all(gone(p) for p in cells) or bool(wait_for(lambda: all(gone(p) for p in cells), 10)),
+                                 "worker_gone": gone(worker) or bool(wait_for(lambda: gone(worker), 10))}
         ctx["stopped"] = True
     return out
 
 
 def case_trace(http: httpx.Client, ctx: dict) -> dict:
     _store_hold(http, "hold119", 119.0)
-    job = _end(http, http.post("/api/jobs", json={"kind": "regular", "motion": "hold119"}).json()["id"])
+    job = job_end(http, http.post("/api/jobs", json={"kind": "regular", "motion": "hold119"}).json()["id"])
     out = {"steps": job["summary"]["steps"]}
     for n in (1, 2):
         ctx["health"].reset()
-        rss = _rss_peak_mb(ctx.get("pid"))
+        rss = rss_peak_mb(ctx.get("pid"))
         answers: list = []
 
         def one(answers: list = answers) -> None:
             with httpx.Client(base_url=ctx["url"], timeout=600) as c:
-                answers.append(_timed(lambda: c.get(f"/api/jobs/{job['id']}/trace")))
+                answers.append(timed(lambda: c.get(f"/api/jobs/{job['id']}/trace")))
 
         threads = [threading.Thread(target=one) for _ in range(n)]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
-        after = _rss_peak_mb(ctx.get("pid"))
+        after = rss_peak_mb(ctx.get("pid"))
         r, ms = answers[0]
         # only the answer's head is decoded: 18 MB of JSON decoded here would hold this process's
         # interpreter, and with it the health poller's timing, for a fifth of a second
@@ -320,7 +233,7 @@ def case_trace(http: httpx.Client, ctx: dict) -> dict:
         out[f"{n}_at_once"] = {"status": r.status_code, "mb": round(len(r.content) / 1e6, 1), "stride": head.get("stride"),
                                "ms": max(a[1] for a in answers), "health_max_ms": ctx["health"].worst(),
                                "rss_growth_mb": round(after - rss, 1) if rss is not None and after is not None else None}
-    r, ms = _timed(lambda: http.get(f"/api/jobs/{job['id']}/files/trace.csv"))
+    r, ms = timed(lambda: http.get(f"/api/jobs/{job['id']}/files/trace.csv"))
     out["file"] = {"status": r.status_code, "mb": round(len(r.content) / 1e6, 1), "ms": ms}
     r = http.get(f"/api/jobs/{job['id']}/trace", params={"stride": 1})
     out["stride_1"] = {"status": r.status_code, "detail": r.json().get("detail")}
@@ -350,7 +263,7 @@ def case_small(http: httpx.Client, ctx: dict) -> dict:
     out["bad_index_stale_etag"] = r.status_code
     push = {"start_s": 0.2, "body": "body", "force": [1.0, 0.0, 0.0], "duration_s": 0.1}
     raw = json.dumps({"pushes": [push] * 5000}).encode()
-    r, ms = _timed(lambda: http.put("/api/environment", content=raw, headers={"Content-Type": "application/json"}))
+    r, ms = timed(lambda: http.put("/api/environment", content=raw, headers={"Content-Type": "application/json"}))
     out["5000_pushes"] = {"status": r.status_code, "ms": ms, "detail": r.json()["detail"]}
     slope = http.put("/api/environment", json={"slope": -0.0}).json()["slope"]
     out["minus_zero_slope"] = repr(slope)
@@ -397,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
 
         reader = threading.Thread(target=read_log, daemon=True)
         reader.start()
-        _wait(lambda: _alive(url), 120, 0.2)
+        wait_for(lambda: _alive(url), 120, 0.2)
     ctx["url"] = url
     ctx["health"] = Health(url)
     results: dict = {}

@@ -48,53 +48,9 @@ def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> 
         return g.reshape([len(sweep.axes[k].values) for k in varied])
 
     if len(varied) == 2:
-        ya, xa = (sweep.axes[k] for k in varied)
-        fig, axes = plt.subplots(2, len(parts), figsize=(5.2 * len(parts), 8.4), squeeze=False)
-        for col, part in enumerate(parts):
-            fell = grid(f"{part}_fell")
-            for r, (metric, label) in enumerate((("fzmp_episodes", "FZMP episodes"), ("edge_time_s", "edge time [s]"))):
-                ax = axes[r][col]
-                data = grid(f"{part}_{metric}")
-                im = ax.imshow(data, origin="lower", aspect="auto", cmap="viridis",
-                               extent=_extent(xa.values, ya.values))
-                fig.colorbar(im, ax=ax, label=label)
-                xs, ys = np.meshgrid(_centres(xa.values), _centres(ya.values))
-                down = fell == 1.0
-                ax.scatter(xs[down], ys[down], marker="x", color="red", s=40, label="fell")
-                if down.any() and (~down).any() and min(fell.shape) > 1:
-                    ax.contour(xs, ys, np.nan_to_num(fell, nan=1.0), levels=[0.5], colors="red", linewidths=1.5)
-                for (i, j), v in np.ndenumerate(data):
-                    if np.isfinite(v) and metric == "fzmp_episodes":
-                        ax.text(xs[i, j], ys[i, j], f"{v:.0f}", ha="center", va="center", fontsize=7, color="white")
-                ax.set_xticks(_centres(xa.values), [tick(v) for v in xa.values], rotation=45, fontsize=7)
-                ax.set_yticks(_centres(ya.values), [tick(v) for v in ya.values], fontsize=7)
-                ax.set_xlabel(_label(xa.name))
-                ax.set_ylabel(_label(ya.name))
-                ax.set_title(f"{part}: {label}")
-                if down.any():
-                    ax.legend(loc="upper right", fontsize=7)
+        fig = _heat_maps(plt, grid, [sweep.axes[k] for k in varied], parts)
     elif len(varied) == 1:
-        xa = sweep.axes[varied[0]]
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), squeeze=False)
-        numeric = all(isinstance(v, (int, float)) for v in xa.values)
-        values = [float(v) for v in xa.values] if numeric else list(range(len(xa.values)))
-        for part, style in zip(parts, ("o-", "s-")):
-            fell = grid(f"{part}_fell")
-            best = survived(values, fell) if numeric else None
-            axes[0][0].plot(values, grid(f"{part}_fzmp_episodes"), style,
-                            label=f"{part} (survives up to {best if best is not None else 'none'})")
-            axes[0][1].plot(values, grid(f"{part}_edge_time_s"), style, label=part)
-            down = fell == 1.0
-            axes[0][0].scatter(np.array(values)[down], grid(f"{part}_fzmp_episodes")[down], marker="x",
-                               color="red", s=60, zorder=3)
-        axes[0][0].set_ylabel("FZMP episodes (x: fell)")
-        axes[0][1].set_ylabel("edge time [s]")
-        for ax in axes[0]:
-            if not numeric:
-                ax.set_xticks(values, [tick(v) for v in xa.values], fontsize=8)
-            ax.set_xlabel(_label(xa.name))
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
+        fig = _lines(plt, grid, sweep.axes[varied[0]], parts)
     else:
         raise ValueError("a robustness map needs one or two axes with several values")
     fig.suptitle(title)
@@ -107,6 +63,63 @@ def robustness_map(sweep: sw.Sweep, rows: Sequence[Mapping[str, Any]], path) -> 
         fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _heat_maps(plt: Any, grid: Any, varied: list, parts: list[str]) -> Any:
+    """Two varied axes (rows, columns): per run part, heat maps of FZMP episodes and edge time,
+    falls crossed out and their boundary drawn."""
+    ya, xa = varied
+    fig, axes = plt.subplots(2, len(parts), figsize=(5.2 * len(parts), 8.4), squeeze=False)
+    for col, part in enumerate(parts):
+        fell = grid(f"{part}_fell")
+        for r, (metric, label) in enumerate((("fzmp_episodes", "FZMP episodes"), ("edge_time_s", "edge time [s]"))):
+            ax = axes[r][col]
+            data = grid(f"{part}_{metric}")
+            im = ax.imshow(data, origin="lower", aspect="auto", cmap="viridis",
+                           extent=_extent(xa.values, ya.values))
+            fig.colorbar(im, ax=ax, label=label)
+            xs, ys = np.meshgrid(_centres(xa.values), _centres(ya.values))
+            down = fell == 1.0
+            ax.scatter(xs[down], ys[down], marker="x", color="red", s=40, label="fell")
+            if down.any() and (~down).any() and min(fell.shape) > 1:
+                ax.contour(xs, ys, np.nan_to_num(fell, nan=1.0), levels=[0.5], colors="red", linewidths=1.5)
+            for (i, j), v in np.ndenumerate(data):
+                if np.isfinite(v) and metric == "fzmp_episodes":
+                    ax.text(xs[i, j], ys[i, j], f"{v:.0f}", ha="center", va="center", fontsize=7, color="white")
+            ax.set_xticks(_centres(xa.values), [tick(v) for v in xa.values], rotation=45, fontsize=7)
+            ax.set_yticks(_centres(ya.values), [tick(v) for v in ya.values], fontsize=7)
+            ax.set_xlabel(_label(xa.name))
+            ax.set_ylabel(_label(ya.name))
+            ax.set_title(f"{part}: {label}")
+            if down.any():
+                ax.legend(loc="upper right", fontsize=7)
+    return fig
+
+
+def _lines(plt: Any, grid: Any, xa: Any, parts: list[str]) -> Any:
+    """One varied axis: per run part, FZMP episodes and edge time along it, falls crossed out,
+    the largest disturbance survived in the legend."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), squeeze=False)
+    numeric = all(isinstance(v, (int, float)) for v in xa.values)
+    values = [float(v) for v in xa.values] if numeric else list(range(len(xa.values)))
+    for part, style in zip(parts, ("o-", "s-")):
+        fell = grid(f"{part}_fell")
+        best = survived(values, fell) if numeric else None
+        axes[0][0].plot(values, grid(f"{part}_fzmp_episodes"), style,
+                        label=f"{part} (survives up to {best if best is not None else 'none'})")
+        axes[0][1].plot(values, grid(f"{part}_edge_time_s"), style, label=part)
+        down = fell == 1.0
+        axes[0][0].scatter(np.array(values)[down], grid(f"{part}_fzmp_episodes")[down], marker="x",
+                           color="red", s=60, zorder=3)
+    axes[0][0].set_ylabel("FZMP episodes (x: fell)")
+    axes[0][1].set_ylabel("edge time [s]")
+    for ax in axes[0]:
+        if not numeric:
+            ax.set_xticks(values, [tick(v) for v in xa.values], fontsize=8)
+        ax.set_xlabel(_label(xa.name))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return fig
 
 
 def _centres(values) -> np.ndarray:

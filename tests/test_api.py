@@ -13,8 +13,8 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from fastapi.testclient import TestClient
 
-from app.bounds import children
 from app.main import create_app
+from app.probe import children
 from app.store.history import History
 from sim.motion import MAX_FILE_BYTES, parse_motion
 from tests.test_api_support import (

@@ -12,7 +12,7 @@ import time
 import httpx
 import pytest
 
-from app.bounds import children
+from app.probe import children
 from tests.test_api_support import LONG, ROOT, SHORT, SUMMARY_KEYS, free_port, wait_job, wait_running
 
 

@@ -127,7 +127,7 @@ def test_a_trace_names_its_robots_joints(tmp_path):
 NAMED_ROBOTS_ALLOWED = {
     "sim/experiments.py": "the presets of each robot",
     "sim/models/build_hoap2.py": "HOAP-2's model generator names its document",
-    "app/bench_cmd.py": "the benchmark's learning joints are QRIO's by name",
+    "app/cli/bench.py": "the benchmark's learning joints are QRIO's by name",
     "app/bounds.py": "the API probe switches the session between the two robots",
 }
 

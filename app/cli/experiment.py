@@ -81,11 +81,9 @@ def _line(d: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Play the preset(s) or the motion as experiments; print each result's line (or JSON)."""
+    from app.jobs.batch_runners import ProcessRunner
     from sim.counterbalance import CorrectionConfig
-    from sim.environment import Environment
-    from sim.experiments import CHAPTER5, presets
-    from sim.motion import read_motion
-    from sim.spec import RunSpec
 
     if args.jacobian not in JACOBIAN_MODES:
         raise UsageError(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
@@ -94,18 +92,48 @@ def run(args: argparse.Namespace) -> int:
                                 method=args.method).with_changes(_settings(args))
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    batches: Any = None  # where the optimiser's populations run (None: this machine's threads)
+    batches = _batches(args)
+    runs = _runs(args, base)
+    results: list[dict] = []
+    if args.out and not extras.has(extras.FIGURES):
+        print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)
+    try:
+        _run_all(runs, args, batches, results)
+    finally:
+        if isinstance(batches, ProcessRunner):
+            batches.close()
+    if args.json:
+        print(dumps(results[0] if len(results) == 1 else results, indent=2))
+    else:
+        for d in results:
+            print(_line(d))
+    return 0
+
+
+def _batches(args: argparse.Namespace) -> Any:
+    """Where the optimiser's populations run (``--backend``; None: this machine's threads)."""
     from app.jobs.batch_runners import ProcessRunner
 
     if args.backend == "processes":
-        batches = ProcessRunner()  # its workers start with the first population
-    elif args.backend == "ray":
+        return ProcessRunner()  # its workers start with the first population
+    if args.backend == "ray":
         from app.jobs.batch_runners import RayRunner
 
         try:
-            batches = RayRunner(args.ray_address)
+            return RayRunner(args.ray_address)
         except RuntimeError as exc:
             raise UsageError(str(exc)) from None
+    return None
+
+
+def _runs(args: argparse.Namespace, base) -> list[tuple]:
+    """The (spec, motion) pairs to play: ``--motion`` with ``--joints``, or the named preset(s)
+    on the ``base`` settings."""
+    from sim.environment import Environment
+    from sim.experiments import CHAPTER5, presets
+    from sim.motion import read_motion
+    from sim.spec import RunSpec
+
     if args.motion:
         if args.name:
             raise UsageError("give a preset name or --motion, not both")
@@ -123,36 +151,21 @@ def run(args: argparse.Namespace) -> int:
                                 "interp": motion.interp or base.interp}))  # a .motion plays linear
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        runs = [(spec, motion)]
-    elif args.push:
+        return [(spec, motion)]
+    if args.push:
         raise UsageError("--push goes with --motion (a preset plays its own environment)")
+    table = presets(args.robot)
+    names: tuple[str, ...]
+    if args.name == "all":
+        names = CHAPTER5
+    elif args.name in table:
+        names = (args.name,)
     else:
-        table = presets(args.robot)
-        names: tuple[str, ...]
-        if args.name == "all":
-            names = CHAPTER5
-        elif args.name in table:
-            names = (args.name,)
-        else:
-            raise UsageError(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
-        try:
-            runs = [(table[n].spec(base), read_motion(table[n].motion_path)) for n in names]
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-    results: list[dict] = []
-    if args.out and not extras.has(extras.FIGURES):
-        print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)
+        raise UsageError(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
     try:
-        _run_all(runs, args, batches, results)
-    finally:
-        if isinstance(batches, ProcessRunner):
-            batches.close()
-    if args.json:
-        print(dumps(results[0] if len(results) == 1 else results, indent=2))
-    else:
-        for d in results:
-            print(_line(d))
-    return 0
+        return [(table[n].spec(base), read_motion(table[n].motion_path)) for n in names]
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _run_all(runs, args, batches, results: list) -> None:

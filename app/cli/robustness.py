@@ -155,6 +155,7 @@ def _interrupt(signum, frame):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Play the suite's cases not yet done, print (or write) the table; 1 if a case failed or got worse."""
     from app.jobs.backends import backend as make_backend
     from sim.checks import SpecError
     from sim.robustness import SUITE, load_suite
@@ -183,24 +184,7 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, previous)
     wall = time.monotonic() - start
     baseline = _baseline(Path(args.baseline)) if args.baseline else {}
-    if args.doc:
-        from sim.files import atomic_write
-
-        compare = {}
-        for item in args.compare:
-            label, sep, path = item.partition("=")
-            if not sep:
-                raise UsageError(f"--compare {item!r}: give LABEL=FILE.json")
-            compare[label] = _baseline(Path(path))
-        text = markdown(rows, baseline, suite.name, " ".join(["counterbalance robustness"] + sys.argv[2:]),
-                        compare)
-        atomic_write(Path(args.doc), text.encode(), mode=0o644)
-        print(f"table: {args.doc}", file=sys.stderr)
-    if args.record:
-        from sim.files import atomic_write
-
-        atomic_write(Path(args.record), (json.dumps(record(rows), indent=1, sort_keys=True) + "\n").encode(),
-                     mode=0o644)
+    _write_files(args, rows, baseline, suite.name)
     worse = regressions(rows, _baseline(Path(args.against))) if args.against else []
     for line in worse:
         print(f"worse: {line}", file=sys.stderr)
@@ -217,6 +201,25 @@ def run(args: argparse.Namespace) -> int:
         print(f"counterbalance: {len(worse)} case(s) worse than {args.against}", file=sys.stderr)
         return 1
     return 0 if all(r["status"] == "done" for r in rows) else 1
+
+
+def _write_files(args: argparse.Namespace, rows: list[dict], baseline: dict[str, dict], suite: str) -> None:
+    """The docs' table (``--doc``, beside each ``--compare`` record) and the record (``--record``)."""
+    from sim.files import atomic_write
+
+    if args.doc:
+        compare = {}
+        for item in args.compare:
+            label, sep, path = item.partition("=")
+            if not sep:
+                raise UsageError(f"--compare {item!r}: give LABEL=FILE.json")
+            compare[label] = _baseline(Path(path))
+        text = markdown(rows, baseline, suite, " ".join(["counterbalance robustness"] + sys.argv[2:]), compare)
+        atomic_write(Path(args.doc), text.encode(), mode=0o644)
+        print(f"table: {args.doc}", file=sys.stderr)
+    if args.record:
+        atomic_write(Path(args.record), (json.dumps(record(rows), indent=1, sort_keys=True) + "\n").encode(),
+                     mode=0o644)
 
 
 RANK = {"met": 3, "rescued": 2, "clean": 2, "improved": 1, "unchanged": 0, "fell": 0}
@@ -276,6 +279,32 @@ def _fig(r: dict, part: str) -> str:
             f"{r[f'{part}_max_sole_tilt_deg']:.2f} / {end}")
 
 
+def _intro(suite: str, command: str, compare: list[str]) -> list[str]:
+    """docs/robustness.md's heading and what its table shows (lines)."""
+    return [
+        "# The robustness suite",
+        "",
+        f"Every disturbed walk of `sim/suites/{suite}` played as an experiment (regular run, the "
+        "correction, actual run) on the default settings. Made by one command:",
+        "",
+        f"    {command}",
+        "",
+        "Each run: FZMP episodes / edge time [s] / largest loaded-sole tilt [deg] / distance walked, or "
+        "the time of the fall. Outcomes (`sim.robustness.outcome`): **met** (no fall, >= 90% fewer "
+        "episodes, >= 80% less edge time, tilt no larger than the regular run's + 0.05 deg), "
+        "**rescued** (the regular run falls, the actual run does not, a target missed), **improved** "
+        "(no fall, and the judge `better` ranks it above the regular run), **clean** (nothing to "
+        "correct), **unchanged** (no fall, no gain), **fell** (the actual run falls).",
+        "",
+        "The f962740 column is the thesis loop of commit f962740 (before the held lean's size was "
+        "changed), run on the cases that commit can play (QRIO without pushes) by "
+        "`python docs/robustness/at_commit.py f962740`, its corrected motions replayed here with "
+        "today's yardstick; n/a where it cannot run the case. \"now\" is the thesis loop today"
+        + ("; " + ", ".join(f"\"{label}\" the record {label}" for label in compare) if compare else "") + ".",
+        "",
+    ]
+
+
 def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: str,
              compare: dict[str, dict[str, dict]] | None = None) -> str:
     """docs/robustness.md: the suite's table (regular, the baseline's corrected run, today's, and
@@ -317,26 +346,7 @@ def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: s
     more = "".join(f" Rescued by {label}: **{rescued[label]}** of the {len(falling)}; met by {label}: "
                    f"{met[label]} of {len(rows)}." for label in compare)
     head = [
-        "# The robustness suite",
-        "",
-        f"Every disturbed walk of `sim/suites/{suite}` played as an experiment (regular run, the "
-        "correction, actual run) on the default settings. Made by one command:",
-        "",
-        f"    {command}",
-        "",
-        "Each run: FZMP episodes / edge time [s] / largest loaded-sole tilt [deg] / distance walked, or "
-        "the time of the fall. Outcomes (`sim.robustness.outcome`): **met** (no fall, >= 90% fewer "
-        "episodes, >= 80% less edge time, tilt no larger than the regular run's + 0.05 deg), "
-        "**rescued** (the regular run falls, the actual run does not, a target missed), **improved** "
-        "(no fall, and the judge `better` ranks it above the regular run), **clean** (nothing to "
-        "correct), **unchanged** (no fall, no gain), **fell** (the actual run falls).",
-        "",
-        "The f962740 column is the thesis loop of commit f962740 (before the held lean's size was "
-        "changed), run on the cases that commit can play (QRIO without pushes) by "
-        "`python docs/robustness/at_commit.py f962740`, its corrected motions replayed here with "
-        "today's yardstick; n/a where it cannot run the case. \"now\" is the thesis loop today"
-        + ("; " + ", ".join(f"\"{label}\" the record {label}" for label in compare) if compare else "") + ".",
-        "",
+        *_intro(suite, command, list(compare)),
         f"Falling regular walks: {len(falling)} of {len(rows)}; rescued now: **{rescued_now}**; rescued by "
         f"f962740: **{rescued_base}** of the {sum(1 for r in with_base if r.get('regular_fell'))} it can run "
         f"(now: {both} of those).{more} "

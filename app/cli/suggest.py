@@ -28,21 +28,38 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the ranking and the verification as JSON")
 
 
-def _measured_key(row: dict) -> tuple:
-    """Better first: did not fall, fewer FZMP episodes, fewer flagged steps."""
-    return (bool(row["actual_fell"]), row["actual_fzmp_episodes"], row["actual_fzmp_steps"])
-
-
 def run(args: argparse.Namespace) -> int:
+    """Rank the joint sets, verify the best, print both (a table, or JSON with ``--json``)."""
     from app.cli.common import motion_name
-    from app.jobs.backends import LocalBackend
+    from app.jobs.suggestions import progress_line, rank, report, verify_best
+
+    motion, xml, env, settings, sets = _inputs(args)
+    if args.verify < 0:
+        raise UsageError("--verify must be 0 or more")
+    need, ranked = rank(motion, env, settings, sets)
+    if not ranked:
+        print(f"no flagged steps: the run ({need.run.summary.fzmp_episodes} FZMP episodes, fell "
+              f"{need.run.summary.fell}) asks for no correction, so there is nothing to rank")
+        return 0
+    print(f"{len(need.dp)} flagged steps ask for corrections; {len(sets)} joint sets scored", file=sys.stderr)
+    found = verify_best(need, ranked, motion, xml, motion_name(args.motion), env, settings, verify=args.verify,
+                        workers=args.workers, on_verified=progress_line)
+    if found.verified:
+        print(file=sys.stderr)
+    out = {"motion": args.motion, "wind": list(args.wind), "slope": args.slope, **report(found, args.verify)}
+    if args.json:
+        print(dumps(out, indent=2))
+        return 0
+    _print_tables(found, out, args.iterations)
+    return 0
+
+
+def _inputs(args: argparse.Namespace) -> tuple:
+    """The motion, its XML, the environment, the settings and the joint sets the flags give."""
     from sim import suggest as sg
-    from sim import sweep as sw
     from sim.counterbalance import CorrectionConfig
     from sim.environment import Environment
     from sim.motion import parse_motion
-    from sim.runner import RunConfig
-    from sim.spec import RunSpec
 
     try:
         xml = Path(args.motion).read_text(encoding="utf-8")
@@ -57,67 +74,21 @@ def run(args: argparse.Namespace) -> int:
         sets = sg.candidate_sets(candidates, args.max_joints, motion.robot)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    if args.verify < 0:
-        raise UsageError("--verify must be 0 or more")
-    need = sg.demand(motion, RunConfig(environment=env), settings)
-    ranked = sg.rank(need, sets, settings.max_step, settings.legs)
-    if not ranked:
-        print(f"no flagged steps: the run ({need.run.summary.fzmp_episodes} FZMP episodes, fell "
-              f"{need.run.summary.fell}) asks for no correction, so there is nothing to rank")
-        return 0
-    print(f"{len(need.dp)} flagged steps ask for corrections; {len(sets)} joint sets scored", file=sys.stderr)
-    verify = [r.joints for r in ranked[:args.verify]]
-    from sim.robots import robot_spec
+    return motion, xml, env, settings, sets
 
-    thesis = robot_spec(motion.robot).role("torso")  # the thesis' choice: the torso's joints
-    if args.verify and thesis not in verify:
-        verify.append(thesis)
-    measured: dict[tuple, dict] = {}
-    if verify:
-        base = RunSpec(motion=motion_name(args.motion), environment=env, robot=motion.robot,
-                       settings=settings.with_changes({"joints": thesis}))
-        sweep = sw.Sweep("experiment", base, (sw.Axis("joints", tuple(verify)),), motion_xml=xml)
-        cells = sweep.cells()
-        by_key = {c.key("experiment", xml): c for c in cells}
-        tasks = [(k, ("experiment", c.spec.to_dict(), None, xml)) for k, c in by_key.items()]
 
-        def done(key, result, error):
-            cell = by_key[key]
-            measured[cell.values["joints"]] = sw.row(cell, "experiment", result, error)
-            print(f"\rverified {len(measured)}/{len(cells)}", end="", file=sys.stderr, flush=True)
-
-        LocalBackend(args.workers).map(tasks, done)
-        print(file=sys.stderr)
-    ok = [s for s in verify if measured.get(s, {}).get("status") == "done"]
-    order = sorted(ok, key=lambda s: _measured_key(measured[s]))
-    predicted = {r.joints: k + 1 for k, r in enumerate(ranked)}
-    scores = {r.joints: r for r in ranked}
-    report = {
-        "motion": args.motion, "wind": list(args.wind), "slope": args.slope, "flagged_steps": len(need.dp),
-        "regular": need.run.summary.to_dict(),
-        "ranking": [{"joints": list(r.joints), "score": round(r.score, 4), "residual": round(r.residual, 4),
-                     "conditioning": round(r.conditioning, 4), "headroom": round(r.headroom, 4)}
-                    for r in ranked[:max(10, args.verify)]],
-        "verified": [{"joints": list(s), "predicted_rank": predicted[s], "score": round(scores[s].score, 4),
-                      "measured_rank": order.index(s) + 1 if s in order else None,
-                      "actual_fzmp_episodes": measured[s].get("actual_fzmp_episodes"),
-                      "actual_fell": measured[s].get("actual_fell"), "error": measured[s].get("error") or None}
-                     for s in verify if s in measured],
-    }
-    if args.json:
-        print(dumps(report, indent=2))
-        return 0
-    reg = need.run.summary
+def _print_tables(found, out: dict, iterations: int) -> None:
+    """The ranking's best 10 and the verification as text tables."""
+    reg = found.need.run.summary
     print(f"regular run: {reg.fzmp_episodes} FZMP episodes, fell {reg.fell}; score = share of the asked-for ZMP "
           "correction a set can deliver within max_step and its joint limits")
     print(f"{'rank':>4}  {'joints':<34} {'score':>6} {'resid':>6} {'cond':>6} {'room':>5}")
-    for k, r in enumerate(ranked[:10], 1):
+    for k, r in enumerate(found.ranked[:10], 1):
         print(f"{k:>4}  {','.join(r.joints):<34} {r.score:6.3f} {r.residual:6.3f} {r.conditioning:6.3f} {r.headroom:5.2f}")
-    if verify:
-        print(f"\nverified (the whole counterbalance, {args.iterations} iterations at most):")
+    if found.verified:
+        print(f"\nverified (the whole counterbalance, {iterations} iterations at most):")
         print(f"{'joints':<34} {'predicted':>9} {'measured':>8}  actual episodes, fell")
-        for v in report["verified"]:
+        for v in out["verified"]:
             m = v["measured_rank"] if v["measured_rank"] is not None else "failed"
             print(f"{','.join(v['joints']):<34} {v['predicted_rank']:>9} {m:>8}  "
                   f"{v['actual_fzmp_episodes']}, {v['actual_fell']}" + (f"  ({v['error']})" if v["error"] else ""))
-    return 0

@@ -109,44 +109,8 @@ def build_sweep(args: argparse.Namespace) -> tuple[sw.Sweep, dict]:
     for k in opt:
         if getattr(args, k, None) is not None:
             opt[k] = getattr(args, k)
-    axes_raw = dict(conf.get("axes", {}))
-    types = {axis: typ for _, axis, typ in _SCALARS}
-    for _, axis, _ in _SCALARS:
-        if getattr(args, axis) is not None:
-            axes_raw[axis] = getattr(args, axis)
-    if args.joints is not None:
-        axes_raw["joints"] = args.joints
-    if args.jacobian is not None:
-        axes_raw["jacobian"] = args.jacobian
-    if args.method is not None:
-        axes_raw["method"] = args.method
-    axes = []
-    for name, raw in axes_raw.items():
-        if name not in sw.AXES:
-            raise UsageError(f"axes: {name!r} is not a field a sweep can vary ({', '.join(sw.AXES)})")
-        axes.append(sw.Axis(name, _axis_values(name, raw, types.get(name, float))))
-    motion_path = args.motion or conf.get("motion")
-    gait_text = args.gait if args.gait is not None else conf.get("gait")
-    if motion_path and gait_text is not None:
-        raise UsageError("give --motion or --gait, not both")
-    gait = None
-    motion_xml = ""
-    name = "walk"
-    robot = DEFAULT_ROBOT
-    if gait_text is not None:
-        gait = _gait(gait_text)
-        name = "gait"
-    else:
-        motion_path = motion_path or str(Path(__file__).resolve().parents[2] / "motions" / "walk.xml")
-        try:
-            motion_xml = Path(motion_path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise UsageError(f"{motion_path}: {exc.strerror}") from None
-        from app.cli.common import motion_name
-        from sim.motion import parse_motion
-
-        name = motion_name(motion_path)
-        robot = parse_motion(motion_xml, source=motion_path).robot  # a bad file fails here, not in every cell
+    axes = _axes(args, conf)
+    name, robot, motion_xml, gait = _played(args, conf)
     settings = dict(conf.get("settings", {}))
     try:
         from sim.robots import robot_spec
@@ -163,6 +127,48 @@ def build_sweep(args: argparse.Namespace) -> tuple[sw.Sweep, dict]:
     except (SpecError, ValueError, TypeError) as exc:
         raise UsageError(str(exc)) from None
     return sweep, {**opt, "cells": cells}
+
+
+def _axes(args: argparse.Namespace, conf: dict) -> list[sw.Axis]:
+    """The swept axes: the config's ``[axes]`` with the flags' values over them."""
+    axes_raw = dict(conf.get("axes", {}))
+    types = {axis: typ for _, axis, typ in _SCALARS}
+    for _, axis, _ in _SCALARS:
+        if getattr(args, axis) is not None:
+            axes_raw[axis] = getattr(args, axis)
+    if args.joints is not None:
+        axes_raw["joints"] = args.joints
+    if args.jacobian is not None:
+        axes_raw["jacobian"] = args.jacobian
+    if args.method is not None:
+        axes_raw["method"] = args.method
+    axes = []
+    for name, raw in axes_raw.items():
+        if name not in sw.AXES:
+            raise UsageError(f"axes: {name!r} is not a field a sweep can vary ({', '.join(sw.AXES)})")
+        axes.append(sw.Axis(name, _axis_values(name, raw, types.get(name, float))))
+    return axes
+
+
+def _played(args: argparse.Namespace, conf: dict) -> tuple[str, str, str, dict | None]:
+    """What every cell plays: (its name, the robot, the motion's XML or "", the gait's parameters
+    or None): ``--motion`` (default motions/walk.xml) or ``--gait``."""
+    motion_path = args.motion or conf.get("motion")
+    gait_text = args.gait if args.gait is not None else conf.get("gait")
+    if motion_path and gait_text is not None:
+        raise UsageError("give --motion or --gait, not both")
+    if gait_text is not None:
+        return "gait", DEFAULT_ROBOT, "", _gait(gait_text)
+    motion_path = motion_path or str(Path(__file__).resolve().parents[2] / "motions" / "walk.xml")
+    try:
+        motion_xml = Path(motion_path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"{motion_path}: {exc.strerror}") from None
+    from app.cli.common import motion_name
+    from sim.motion import parse_motion
+
+    robot = parse_motion(motion_xml, source=motion_path).robot  # a bad file fails here, not in every cell
+    return motion_name(motion_path), robot, motion_xml, None
 
 
 def _gait(text) -> dict:
