@@ -8,6 +8,7 @@ manager. A job comes back as a frozen :class:`JobRecord`; a motion as the store'
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,14 +18,23 @@ from app.errors import Conflict, InvalidInput, NotFound
 from app.jobs import kinds
 from app.jobs.manager import JobManager
 from app.jobs.worker import STAGING
-from app.session import Session
+from app.session import Session, body_names
 from app.store.storage import TERMINAL_STATES, MotionInfo, Storage, StoredMotion
 from sim.counterbalance import CorrectionConfig
 from sim.environment import Environment
 from sim.motion import Motion
 
-CORRECTING_KINDS = ("compensate", "pipeline", "experiment")
+CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
 """Job kinds whose folder holds a corrected motion (corrected.xml) for the actual run."""
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """A sweep job's cells so far: its definition (the folder's sweep.json; None until the job
+    has written it) and the rows its journal holds, in the order the cells ended."""
+
+    definition: dict[str, Any] | None
+    rows: tuple[dict[str, Any], ...]
 
 
 @dataclass(frozen=True)
@@ -280,6 +290,46 @@ class Service:
         folder = self._storage.job_dir(job_id)
         staging = folder / STAGING
         return staging if state not in TERMINAL_STATES and staging.is_dir() else folder
+
+    def sweep_progress(self, job_id: int, state: str) -> SweepProgress:
+        """The cells a sweep job in ``state`` has run so far (read from its folder: the staging
+        folder while it runs)."""
+        folder = self.progress_folder(job_id, state)
+        try:
+            definition = json.loads((folder / "sweep.json").read_text())
+        except (OSError, ValueError):
+            return SweepProgress(None, ())
+        rows = []
+        try:
+            for line in (folder / "journal.jsonl").read_text().splitlines():
+                try:
+                    rows.append(json.loads(line)["row"])
+                except (ValueError, KeyError):
+                    continue  # a line being written
+        except OSError:
+            pass
+        return SweepProgress(definition, tuple(rows))
+
+    def generations(self, job_id: int) -> str | None:
+        """The text of an optimising job's generations journal (``kinds.GENERATIONS_JOURNAL``):
+        the staged one while it runs, else its folder's; None if it has none."""
+        folder = self._storage.job_dir(job_id)
+        for where in (folder / STAGING, folder):
+            try:
+                return (where / kinds.GENERATIONS_JOURNAL).read_text(encoding="utf-8")
+            except OSError:
+                continue
+        return None
+
+    @staticmethod
+    def presets() -> tuple[str, ...]:
+        """The experiment preset names."""
+        return kinds.presets()
+
+    @staticmethod
+    def body_names(robot: str) -> tuple[str, ...]:
+        """The robot model's bodies (what a push may name)."""
+        return body_names(robot)
 
     def play_corrected(self) -> tuple[str, JobRecord]:
         """Save the corrected motion of the newest correcting job that is done as
