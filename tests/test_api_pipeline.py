@@ -114,7 +114,7 @@ def test_an_exp3_job_records_replays_and_reports_what_ran(client):
     assert len(result["iterations"]) <= 4
     # and so does the replay the view draws (tilted ground, from the job's record)
     from sim.trace_io import read_trace
-    from web.view import Replay
+    from web.replay import Replay
 
     path = client.app.state.session.storage.job_dir(job["id"]) / "trace.csv"
     replay = Replay(job, read_trace(path))

@@ -143,7 +143,7 @@ def _tick(page, label: str) -> None:
 
 _LIVE_JS = """() => {
   // viser's websocket lives in a worker, which hands each decoded batch of messages to the page:
-  // keep every live line (web.view.View.show_live) the page was given, as it arrives.
+  // keep every live line (web.live.LiveStream.show) the page was given, as it arrives.
   const Native = window.Worker;
   window.__live = [];
   window.Worker = function (...args) {

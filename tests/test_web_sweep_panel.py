@@ -143,7 +143,7 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
 @pytest.mark.slow
 def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
     from sim.trace_io import cached_arrays as read_arrays
-    from web.view import Replay
+    from web.replay import Replay
 
     view = live_view
     view.session.load_motion("walk")

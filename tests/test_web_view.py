@@ -13,7 +13,8 @@ from sim.motion import read_motion
 from sim.runner import RunConfig, run
 from sim.trace_io import read_trace, write_trace_csv
 from web.controls import Tabs
-from web.view import FRAME_S, Replay, frame_pause
+from web.frame_loop import FRAME_S, frame_pause
+from web.replay import Replay
 
 USER = SimpleNamespace(client=object())  # an event from a browser (not our own assignment)
 
@@ -80,7 +81,7 @@ def test_a_trace_replays_one_atomic_update_per_frame(view, tmp_path, motions_dir
 
 
 def test_the_followed_camera_keeps_its_offset_and_the_framing_is_the_initial_view():
-    from web.view import CAMERA_LOOK_AT, CAMERA_POSITION, follow_camera, framing
+    from web.camera import CAMERA_LOOK_AT, CAMERA_POSITION, follow_camera, framing
 
     pos, look = follow_camera((1.0, -1.0, 0.6), (0.2, 0.0, 0.15), (0.7, 0.1, 0.3))
     assert np.allclose(look, (0.7, 0.1, 0.15)) and np.allclose(pos - look, (0.8, -1.0, 0.45))
@@ -148,7 +149,7 @@ def test_a_run_that_fell_in_the_settle_or_outran_its_motors_is_named_so():
 
 def test_the_frame_loop_pauses_the_rest_of_the_period_and_never_less_than_a_frame_took():
     # viser sends nothing while a thread is inside an atomic block: a slow frame is followed by
-    # a pause as long as itself, so the sender gets half the time (web.view.frame_pause)
+    # a pause as long as itself, so the sender gets half the time (web.frame_loop.frame_pause)
     assert frame_pause(0.004) == pytest.approx(FRAME_S - 0.004)
     assert frame_pause(FRAME_S / 2) == pytest.approx(FRAME_S / 2)
     assert frame_pause(0.05) == pytest.approx(0.05)

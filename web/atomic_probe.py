@@ -1,4 +1,4 @@
-"""What viser sends while a thread makes atomic updates back to back (``web.view.frame_pause``).
+"""What viser sends while a thread makes atomic updates back to back (``web.frame_loop.frame_pause``).
 
     python -m web.atomic_probe [--block-ms 20] [--pause-ms 0] [--seconds 6]
 

@@ -76,7 +76,7 @@ class TabControls:
     """One tab's controls and what they do.
 
     Args:
-        view: The ``View`` (its session, guard, shared panels and replay state).
+        view: The ``View`` (its session, guard, shared panels and replay, ``View.playback``).
         gui: The tab's GUI (``client.gui``; without a browser, ``server.gui`` will do).
         slots: The shared GUI's containers, by the names in ``SLOTS`` (``View.slots``).
         number: The tab's number, in the order the tabs opened (1: the first).
@@ -214,15 +214,16 @@ class TabControls:
                                                     initial_value=0.0))
         self.g_ghost_on = self._changes(gui.add_checkbox("Ghost", True, hint="draw another run as a stick "
                                                                              "figure, in step"))
-        self.g_ghost = self._changes(gui.add_dropdown("Ghost run", (self.view.ghost_choice,),
-                                                      initial_value=self.view.ghost_choice,
+        playback = self.view.playback
+        self.g_ghost = self._changes(gui.add_dropdown("Ghost run", (playback.ghost_choice,),
+                                                      initial_value=playback.ghost_choice,
                                                       hint="the regular run of the job shown, or an earlier job"))
-        view = self.view
-        self.g_play.on_update(lambda e: self._replay(e, lambda: view.set_replay(playing=self.g_play.value)))
-        self.g_speed.on_update(lambda e: self._replay(e, lambda: view.set_replay(speed=float(self.g_speed.value))))
-        self.g_scrub.on_update(lambda e: self._replay(e, lambda: view.seek(float(self.g_scrub.value))))
-        self.g_ghost_on.on_update(lambda e: self._replay(e, lambda: view.set_replay(ghost_on=self.g_ghost_on.value)))
-        self.g_ghost.on_update(lambda e: self._replay(e, lambda: view.choose_ghost(self.g_ghost.value, e)))
+        self.g_play.on_update(lambda e: self._replay(e, lambda: playback.set_replay(playing=self.g_play.value)))
+        self.g_speed.on_update(lambda e: self._replay(e, lambda: playback.set_replay(speed=float(self.g_speed.value))))
+        self.g_scrub.on_update(lambda e: self._replay(e, lambda: playback.seek(float(self.g_scrub.value))))
+        self.g_ghost_on.on_update(lambda e: self._replay(
+            e, lambda: playback.set_replay(ghost_on=self.g_ghost_on.value)))
+        self.g_ghost.on_update(lambda e: self._replay(e, lambda: playback.choose_ghost(self.g_ghost.value, e)))
 
     # -- edits ----------------------------------------------------------------------------------
 
@@ -315,22 +316,22 @@ class TabControls:
 
     def show_replay(self) -> None:
         """The view's replay: whether it plays, its speed, its length and time, the ghost."""
-        view = self.view
-        self.g_play.value = view.playing
-        self.g_speed.value = view.speed
-        duration = view.replay.duration if view.replay is not None else 1.0
+        playback = self.view.playback
+        self.g_play.value = playback.playing
+        self.g_speed.value = playback.speed
+        duration = playback.replay.duration if playback.replay is not None else 1.0
         self.g_scrub.max = max(duration, 0.001)
         # the replayed job's pushes as marks on its timeline
-        env = (view.replay.job.get("environment") or {}) if view.replay is not None else {}
+        env = (playback.replay.job.get("environment") or {}) if playback.replay is not None else {}
         marks = _slider_marks(timeline_marks(env.get("pushes") or []))
         if self.g_scrub._marks != marks:
             # viser sets a slider's marks only when it is made; its synced prop is ``_marks``
             self.g_scrub._marks = marks
-        self.show_time(view.replay_t)
-        self.g_ghost_on.value = view.ghost_on
-        if tuple(self.g_ghost.options) != tuple(view.ghost_options):
-            self.g_ghost.options = view.ghost_options
-        self.g_ghost.value = view.ghost_choice
+        self.show_time(playback.t)
+        self.g_ghost_on.value = playback.ghost_on
+        if tuple(self.g_ghost.options) != tuple(playback.ghost_options):
+            self.g_ghost.options = playback.ghost_options
+        self.g_ghost.value = playback.ghost_choice
 
     def show_time(self, t: float) -> None:
         """The replay's time [s] on the scrubber."""

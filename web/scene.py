@@ -204,6 +204,19 @@ class RobotScene:
 
     # -- drawing --------------------------------------------------------------------------------
 
+    def waist(self) -> np.ndarray:
+        """Where the robot's waist (its base body) is now, world frame [m]."""
+        return self.data.xpos[self.robot.base].copy()
+
+    def draw(self, trail_xy, **overlay) -> None:
+        """Send the posed robot, the overlays (``overlays.build_overlay``'s ground-frame inputs)
+        and the ZMP trail (k, 2) [m] in one atomic update."""
+        rot = self.rotation
+        trail = None
+        if len(trail_xy) >= 2:
+            trail = np.column_stack([trail_xy, np.full(len(trail_xy), ov.LIFT)]) @ rot.T
+        self.show(ov.build_overlay(rotation=rot, **overlay), trail)
+
     def show(self, overlay: ov.Overlay | None, trail: np.ndarray | None = None) -> None:
         """Send the posed robot and ``overlay`` to every client in one atomic update."""
         assert self.mj is not None  # _load (__init__) made it
