@@ -23,11 +23,14 @@ first holds control, the others watch) and reports what each receives and shows.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import socket
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
@@ -192,7 +195,8 @@ class BrowserTab:
                 self.page.evaluate("window.__poses") / elapsed)
 
 
-def main() -> int:
+def _parse_args() -> argparse.Namespace:
+    """The command line, checked (``parser.error``: status 2)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--mode", choices=("replay", "stream"), default="replay")
@@ -213,15 +217,13 @@ def main() -> int:
         parser.error("--no-browser needs --mode stream (a replay is started from the page)")
     if args.tabs < 1 or (args.no_browser and args.tabs != 1):
         parser.error(f"--tabs must be at least 1, and 1 with --no-browser; got {args.tabs}")
-    # the bench extra: the receive-only client always, the browser unless --no-browser
-    needed = ("msgspec", "zstandard", "websockets") + (() if args.no_browser else ("playwright",))
-    missing = missing_package(needed)
-    if missing:
-        print(f"python -m web.measure_fps needs the package {missing!r}, which is not installed: "
-              f"{BENCH_INSTALL}", file=sys.stderr)
-        return 2
+    return args
 
-    api, view = _free_port(), _free_port()
+
+@contextlib.contextmanager
+def _serve(api: int, view: int) -> Iterator[None]:
+    """``counterbalance serve`` on a fresh workspace, its API on port ``api`` and its view on
+    ``view``, from when both are up (it prints their URLs) to the end of the block."""
     with tempfile.TemporaryDirectory() as ws:
         proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--api-port", str(api),
                                  "--view-port", str(view), "--workspace", ws], cwd=ROOT,
@@ -234,64 +236,119 @@ def main() -> int:
                 if not line:
                     raise SystemExit("serve ended early")
                 seen += line.startswith("counterbalance ")
-            http = httpx.Client(base_url=f"http://127.0.0.1:{api}", timeout=10)
-            if args.no_browser:
-                print(_stream_without_browser(http, f"ws://127.0.0.1:{view}/", args))
-                return 0
-            from playwright.sync_api import sync_playwright
-
-            with sync_playwright() as p:
-                browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
-                url = f"http://127.0.0.1:{view}/"
-                tabs = [BrowserTab(browser, url, args.size) for _ in range(args.tabs)]
-                page = tabs[0].page  # the tab holding control
-                listener = Listener(f"ws://127.0.0.1:{view}/")
-                if args.mode == "replay":
-                    job = http.post("/api/jobs", json={"kind": "regular", "motion": args.motion}).json()
-                    page.get_by_text(f"regular job {job['id']} ({args.motion})").wait_for(timeout=120000)
-                    page.wait_for_timeout(1000)
-                    page.evaluate(_TICK_PLAY_JS)
-                    page.wait_for_timeout(1000)
-                else:
-                    # a short run first: each page draws the overlays once (software WebGL stalls
-                    # a page for seconds on their first frame)
-                    warm = http.post("/api/jobs", json={"kind": "regular", "motion": args.motion}).json()
-                    for tab in tabs:
-                        tab.page.get_by_text(f"regular job {warm['id']} ({args.motion})").wait_for(timeout=120000)
-                    page.wait_for_timeout(1000)
-                    job = http.post("/api/jobs", json={"kind": "pipeline", "motion": args.motion,
-                                                       "settings": STREAM_SETTINGS}).json()
-                    # from its first frames (the pages may show them later: software WebGL)
-                    while _seq(http, job["id"]) < 2:
-                        time.sleep(0.05)
-                for tab in tabs:
-                    tab.start(args.mode, count=not args.no_pose_counter)
-                start, l0 = time.monotonic(), len(listener.counts)
-                seq0 = _seq(http, job["id"])
-                while time.monotonic() - start < args.seconds and (
-                        args.mode == "replay" or http.get(f"/api/jobs/{job['id']}").json()["state"] == "running"):
-                    page.wait_for_timeout(100)  # a stream is counted while its job runs
-                elapsed = time.monotonic() - start
-                made = (_seq(http, job["id"]) - seq0) / elapsed
-                ws_client = sum(listener.counts[l0:]) / elapsed
-                listener.close()
-                got = [tab.rates(elapsed) for tab in tabs]
-                sent = page.evaluate("""() => [...document.querySelectorAll('p')]
-                    .map(e => e.textContent).find(t => t.startsWith('sending')) || '?'""")
-                browser.close()
-            if args.mode == "stream":
-                state = http.get(f"/api/jobs/{job['id']}").json()["state"]
-                sent += f" (the worker streamed {made:.1f} frames/s; job {state} at the end)"
-            print(f"{args.mode}: server: {sent}; a receive-only websocket client got {ws_client:.1f} "
-                  f"robot poses/s (over {elapsed:.1f} s, motion {args.motion}, {args.tabs} tab(s) of "
-                  f"{args.size[0]}x{args.size[1]})")
-            for k, (ws_rate, in_rate, poses) in enumerate(got):
-                role = "holds control" if k == 0 else "watches"
-                print(f"  tab {k + 1} ({role}): {ws_rate:.1f} websocket messages/s carrying {in_rate:.1f} "
-                      f"robot poses/s; its frame text changed {poses:.1f} times/s")
+            yield
         finally:
             proc.terminate()
             proc.wait(20)
+
+
+def _start_job(http, tabs: list[BrowserTab], args) -> dict:
+    """Start what is measured, from when the pages show it: ``replay``, a regular run ticked to
+    Play in the first page; ``stream``, after a warm-up run, a pipeline job's first frames."""
+    page = tabs[0].page  # the tab holding control
+    if args.mode == "replay":
+        job = http.post("/api/jobs", json={"kind": "regular", "motion": args.motion}).json()
+        page.get_by_text(f"regular job {job['id']} ({args.motion})").wait_for(timeout=120000)
+        page.wait_for_timeout(1000)
+        page.evaluate(_TICK_PLAY_JS)
+        page.wait_for_timeout(1000)
+        return job
+    # a short run first: each page draws the overlays once (software WebGL stalls a page for
+    # seconds on their first frame)
+    warm = http.post("/api/jobs", json={"kind": "regular", "motion": args.motion}).json()
+    for tab in tabs:
+        tab.page.get_by_text(f"regular job {warm['id']} ({args.motion})").wait_for(timeout=120000)
+    page.wait_for_timeout(1000)
+    job = http.post("/api/jobs", json={"kind": "pipeline", "motion": args.motion,
+                                       "settings": STREAM_SETTINGS}).json()
+    # from its first frames (the pages may show them later: software WebGL)
+    while _seq(http, job["id"]) < 2:
+        time.sleep(0.05)
+    return job
+
+
+@dataclass
+class Counts:
+    """What was measured over ``elapsed`` [s]."""
+
+    elapsed: float
+    made: float
+    """Frames the worker streamed [1/s] (``stream``)."""
+    ws_client: float
+    """Robot poses the receive-only client got [1/s]."""
+    tabs: list[tuple[float, float, float]]
+    """Each page's ``BrowserTab.rates``."""
+    sent: str
+    """The view's own line on what it sends ("sending N frames/s")."""
+
+
+def _count(http, tabs: list[BrowserTab], listener: Listener, job: dict, args) -> Counts:
+    """Count for ``--seconds`` (a stream: while its job runs) what each page and the listener get."""
+    page = tabs[0].page
+    for tab in tabs:
+        tab.start(args.mode, count=not args.no_pose_counter)
+    start, l0 = time.monotonic(), len(listener.counts)
+    seq0 = _seq(http, job["id"])
+    while time.monotonic() - start < args.seconds and (
+            args.mode == "replay" or http.get(f"/api/jobs/{job['id']}").json()["state"] == "running"):
+        page.wait_for_timeout(100)  # a stream is counted while its job runs
+    elapsed = time.monotonic() - start
+    made = (_seq(http, job["id"]) - seq0) / elapsed
+    ws_client = sum(listener.counts[l0:]) / elapsed
+    listener.close()
+    got = [tab.rates(elapsed) for tab in tabs]
+    sent = page.evaluate("""() => [...document.querySelectorAll('p')]
+        .map(e => e.textContent).find(t => t.startsWith('sending')) || '?'""")
+    return Counts(elapsed, made, ws_client, got, sent)
+
+
+def _in_browser(http, view: int, args) -> tuple[dict, Counts]:
+    """Open ``--tabs`` pages on the view and a listener beside them, start the job and count."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
+        url = f"http://127.0.0.1:{view}/"
+        tabs = [BrowserTab(browser, url, args.size) for _ in range(args.tabs)]
+        listener = Listener(f"ws://127.0.0.1:{view}/")
+        job = _start_job(http, tabs, args)
+        counts = _count(http, tabs, listener, job, args)
+        browser.close()
+    return job, counts
+
+
+def _report(http, job: dict, c: Counts, args) -> None:
+    """Print what the server sent, what the listener got and what each page received and showed."""
+    sent = c.sent
+    if args.mode == "stream":
+        state = http.get(f"/api/jobs/{job['id']}").json()["state"]
+        sent += f" (the worker streamed {c.made:.1f} frames/s; job {state} at the end)"
+    print(f"{args.mode}: server: {sent}; a receive-only websocket client got {c.ws_client:.1f} "
+          f"robot poses/s (over {c.elapsed:.1f} s, motion {args.motion}, {args.tabs} tab(s) of "
+          f"{args.size[0]}x{args.size[1]})")
+    for k, (ws_rate, in_rate, poses) in enumerate(c.tabs):
+        role = "holds control" if k == 0 else "watches"
+        print(f"  tab {k + 1} ({role}): {ws_rate:.1f} websocket messages/s carrying {in_rate:.1f} "
+              f"robot poses/s; its frame text changed {poses:.1f} times/s")
+
+
+def main() -> int:
+    args = _parse_args()
+    # the bench extra: the receive-only client always, the browser unless --no-browser
+    needed = ("msgspec", "zstandard", "websockets") + (() if args.no_browser else ("playwright",))
+    missing = missing_package(needed)
+    if missing:
+        print(f"python -m web.measure_fps needs the package {missing!r}, which is not installed: "
+              f"{BENCH_INSTALL}", file=sys.stderr)
+        return 2
+    api, view = _free_port(), _free_port()
+    with _serve(api, view):
+        http = httpx.Client(base_url=f"http://127.0.0.1:{api}", timeout=10)
+        if args.no_browser:
+            print(_stream_without_browser(http, f"ws://127.0.0.1:{view}/", args))
+            return 0
+        job, counts = _in_browser(http, view, args)
+        _report(http, job, counts, args)
     return 0
 
 

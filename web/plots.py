@@ -1,6 +1,6 @@
 """The view's charts as data: uPlot arrays and series options, from traces and results (pure).
 
-Each function returns a :class:`Chart`; ``web.view`` hands it to viser's ``add_uplot`` /
+Each function returns a :class:`Chart`; ``web.charts_panel`` hands it to viser's ``add_uplot`` /
 ``GuiUplotHandle``. Nothing here touches viser or the session, so the charts are tested
 without a browser.
 
