@@ -59,7 +59,7 @@ class View:
     (``tabs.holder``, shown in every tab), the others watch with their controls disabled.
 
     The view wires its parts: the replay (``playback``), the live frames (``live``), the jobs it
-    follows (``jobs``), the shared panels (``charts``, ``results``, ``sweeps``, ``optimize``).
+    follows (``follower``), the shared panels (``charts``, ``results``, ``sweeps``, ``optimize``).
     """
 
     def __init__(self, session, host: str = "127.0.0.1", port: int = 8080) -> None:
@@ -77,7 +77,7 @@ class View:
         self.playback = Playback(session, self.scene, self._lock, self._each_tab, self._notify,
                                  self.g_replay_info, self._follow)
         self.live = LiveStream(session, self.scene, self._lock, self.g_replay_info, self.charts, self._follow)
-        self.jobs = JobFollower(session, self._lock, self.status, self.progress, self._notify,
+        self.follower = JobFollower(session, self._lock, self.status, self.progress, self._notify,
                                 seen=self._job_seen, ended=self._job_done)
         self.frames = FrameLoop(self.scene, self._frame_step, self.g_rate, self.status, self._stop)
         self._sync_from_session(force=True)
@@ -230,7 +230,7 @@ class View:
     def _submit(self, event, kind: str, *, tab: TabControls | None = None, **options) -> None:
         def go() -> None:
             job = self.session.submit(kind, **options)
-            self.jobs.watch(job)
+            self.follower.watch(job)
             self._notify("Job queued", f"{kind} job {job['id']}", event)
 
         self._guard(event, go, tab=tab)
@@ -250,7 +250,7 @@ class View:
             name = f"{job['motion']}_corrected"[:60]
             self.session.storage.save_motion_xml(name, raw)
             job = self.session.submit("actual", motion=name)
-            self.jobs.watch(job)
+            self.follower.watch(job)
             self._notify("Job queued", f"actual run of {name} (job {job['id']})", event)
 
         self._guard(event, go, tab=tab)
@@ -300,7 +300,7 @@ class View:
                 self.status.content = f"**view error:** {type(exc).__name__}: {exc}"
 
     def _follow_jobs(self) -> None:
-        self.jobs.follow()
+        self.follower.follow()
 
     def _job_seen(self, job: dict[str, Any]) -> None:
         """A watched job at a poll: the panels that follow it while it runs."""
