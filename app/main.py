@@ -163,7 +163,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         warm: Start the worker process at start-up rather than at the first job.
         cancel_grace_s: Time a cancelled job may take before its worker is killed.
         max_body_bytes: Largest request body.
-        view: Also start the browser view on the same session: keyword arguments of
+        view: Also start the browser view on the same service: keyword arguments of
             ``web.view.start_view`` (``host``, ``port``, ``default_motion``); None: the API alone.
         quota_bytes: Keep the ended jobs' files within this (``app.jobs.retention``: the oldest go
             first after each job, each removal logged); None: keep them all.
@@ -186,7 +186,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         try:
             if view is not None:
                 from web.view import start_view
-                app.state.view = start_view(session, **view)
+                app.state.view = start_view(service, **view)
             yield
         finally:
             if app.state.view is not None:

@@ -24,13 +24,14 @@ def motions_dir() -> Path:
 def view(tmp_path):
     """The browser view on a fresh workspace's session (jobs never started: no worker process),
     with one tab's controls made without a browser; that tab holds control."""
+    from app.service import Service
     from app.session import Session
     from app.store.storage import Storage
     from web.view import View
 
     session = Session(Storage(tmp_path / "ws"))
     session.storage.acquire()
-    v = View(session, port=0)
+    v = View(Service(session), port=0)
     v.open_tab(v.server.gui, "no browser")
     yield v
     v.close()

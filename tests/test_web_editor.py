@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from app.service import Service
 from app.session import Session
 from app.store.storage import Storage
 from web import plots
@@ -20,7 +21,7 @@ def view(tmp_path):
     session = Session(Storage(tmp_path / "ws"))  # jobs never started: no worker process
     session.storage.acquire()
     session.load_motion("sway")
-    v = View(session, port=0)
+    v = View(Service(session), port=0)
     v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser
     v._sync_from_session(force=True)
     yield v

@@ -10,6 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from app.service import Service
 from app.session import Session
 from app.store.storage import Storage
 from sim.spec import RunSpec
@@ -23,7 +24,7 @@ def live_view(tmp_path):
     session = Session(Storage(tmp_path / "ws"))
     session.storage.acquire()
     session.jobs.start()
-    v = View(session, port=0)
+    v = View(Service(session), port=0)
     v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser
     yield v
     v.close()

@@ -36,8 +36,8 @@ class ChartsPanel:
         notify: The view's notifier (a job whose charts cannot be drawn).
     """
 
-    def __init__(self, gui, session, notify: Callable[..., None]) -> None:
-        self.session, self._notify = session, notify
+    def __init__(self, gui, service, notify: Callable[..., None]) -> None:
+        self.service, self._notify = service, notify
         self.tabs = gui.add_tab_group()
         empty: tuple[Any, Any] = ((np.zeros(2), np.zeros(2)), ({"label": "t [s]"}, {"label": "-"}))
         opts: dict[str, Any] = {"scales": plots.SCALES}
@@ -55,7 +55,7 @@ class ChartsPanel:
                                                aspect=1.3, **opts)
             self.g_iter_plot = gui.add_uplot(*empty, title="FZMP per iteration", aspect=1.5, **opts)
         with self.tabs.add_tab("Per generation"):  # the optimiser's (method optimize)
-            self.optimize = OptimizePanel(gui, session, set_chart)
+            self.optimize = OptimizePanel(gui, service, set_chart)
 
     def show_live(self, columns: trace_io.Columns, label: str) -> None:
         """The ZMP charts of a streaming run's live columns (``sim.trace_io.LIVE_CELLS``)."""
@@ -67,7 +67,7 @@ class ChartsPanel:
         """Fill the charts from a finished job: its trace and, for a correcting job, its regular
         run, adjustments and result."""
         files = job.get("files") or []
-        path = lambda name: self.session.storage.job_file(job["id"], name, files)  # noqa: E731
+        path = lambda name: self.service.job_file(job["id"], name, files)  # noqa: E731
         label = f"{job['kind']} job {job['id']}"
         for handle, axis in ((self.g_zmp_x, "x"), (self.g_zmp_y, "y")):
             chart = plots.zmp_chart(columns, axis)

@@ -17,7 +17,6 @@ from collections.abc import Hashable, Iterator
 from typing import Any
 
 from app.errors import AppError
-from app.jobs import kinds
 from sim.counterbalance import JACOBIAN_MODES, CorrectionConfig
 from sim.counterbalance.config import CORRECTORS
 from sim.environment import WIND_MODES, Environment
@@ -83,7 +82,7 @@ class TabControls:
     """
 
     def __init__(self, view, gui, slots: dict[str, Any], number: int) -> None:
-        self.view, self.session, self.number = view, view.session, number
+        self.view, self.service, self.number = view, view.service, number
         self.in_control = False
         self._changing: list = []  # the handles disabled while this tab watches
         self._guard = functools.partial(view._guard, tab=self)
@@ -96,7 +95,7 @@ class TabControls:
         with slots["Motion"]:
             self._build_motion(gui)
         with slots["Via point"]:
-            self.editor = ViaPointEditor(gui, self.session, self._guard, view._notify, view._lock)
+            self.editor = ViaPointEditor(gui, self.service, self._guard, view._notify, view._lock)
         with slots["Correction joints"]:
             self._build_joints(gui)
         with slots["Environment"]:
@@ -125,11 +124,11 @@ class TabControls:
 
     def _build_motion(self, gui) -> None:
         hint = "; ".join(f"{r}: {robot_spec(r).title}" for r in ROBOT_NAMES)
-        self.g_robot = self._changes(gui.add_dropdown("Robot", ROBOT_NAMES, initial_value=self.session.robot,
+        self.g_robot = self._changes(gui.add_dropdown("Robot", ROBOT_NAMES, initial_value=self.service.robot,
                                                       hint=hint))
         self.g_robot.on_update(self._on_robot)
-        self.g_motion = self._changes(gui.add_dropdown("Motion", [self.session.motion],
-                                                       initial_value=self.session.motion))
+        self.g_motion = self._changes(gui.add_dropdown("Motion", [self.service.motion],
+                                                       initial_value=self.service.motion))
         self.g_motion.on_update(self._on_motion)
         self.g_format = gui.add_dropdown("File format", tuple(FORMATS), initial_value=next(iter(FORMATS)))
         self.g_download = gui.add_button("Download motion", hint="the session's motion, as a file")
@@ -165,9 +164,7 @@ class TabControls:
         self.g_slope = gui.add_number("Slope [rad]", 0.0, min=-0.3, max=0.3, step=0.001)
         for handle in (self.g_wind, self.g_wind_mode, self.g_slope):
             self._changes(handle).on_update(self._on_environment)
-        from app.session import body_names
-
-        self.pushes = PushControls(gui, self.session, self._guard, body_names, self._changes)
+        self.pushes = PushControls(gui, self.service, self._guard, self.service.body_names, self._changes)
 
     def _build_settings(self, gui) -> None:
         self.g_alpha = gui.add_number("Alpha", 0.5, min=0.01, max=1.0, step=0.01)
@@ -198,7 +195,7 @@ class TabControls:
         self.g_actual.on_click(lambda e: view.play_corrected(e, tab=self))
         self.g_pipeline = self._changes(gui.add_button("Full pipeline"))
         self.g_pipeline.on_click(lambda e: self._submit(e, "pipeline"))
-        presets = kinds.presets() or ("exp1",)
+        presets = self.service.presets() or ("exp1",)
         self.g_preset = self._changes(gui.add_dropdown("Experiment", presets, initial_value=presets[0]))
         self.g_experiment = self._changes(gui.add_button("Run experiment"))
         self.g_experiment.on_click(lambda e: self._submit(e, "experiment", preset=self.g_preset.value))
@@ -233,14 +230,14 @@ class TabControls:
             change()
 
     def _on_motion(self, event) -> None:
-        self._guard(event, lambda: self.session.load_motion(self.g_motion.value))
+        self._guard(event, lambda: self.service.load_motion(self.g_motion.value))
 
     def _on_download(self, event) -> None:
         if event.client is None:
             return
         try:
-            name, data = motion_download(self.session.storage, self.session.motion, self.g_format.value,
-                                         interp=self.session.settings.interp)
+            name, data = motion_download(self.service, self.service.motion, self.g_format.value,
+                                         interp=self.service.settings.interp)
         except (AppError, MotionError) as exc:
             self.view._notify("Download", str(exc), event, color="red")
             return
@@ -248,28 +245,28 @@ class TabControls:
 
     def _on_upload(self, event) -> None:
         upload = self.g_upload.value
-        self._guard(event, lambda: self.session.load_motion(
-            store_upload(self.session.storage, upload.name, upload.content)))
+        self._guard(event, lambda: self.service.load_motion(
+            store_upload(self.service, upload.name, upload.content)))
 
     def _on_robot(self, event) -> None:
-        self._guard(event, lambda: self.session.set_robot(self.g_robot.value))
+        self._guard(event, lambda: self.service.set_robot(self.g_robot.value))
 
     def _on_joint_box(self, event) -> None:
-        table = robot_spec(self.session.robot).by_name
+        table = robot_spec(self.service.robot).by_name
         joints = [n for n, box in self.g_joints.items() if box.value and n in table]
-        self._guard(event, lambda: self.session.set_settings({"joints": joints}))
+        self._guard(event, lambda: self.service.set_settings({"joints": joints}))
 
     def _on_environment(self, event) -> None:
         changes = {"wind": [float(w) for w in self.g_wind.value], "wind_mode": self.g_wind_mode.value,
                    "slope": float(self.g_slope.value)}
-        self._guard(event, lambda: self.session.set_environment(changes))
+        self._guard(event, lambda: self.service.set_environment(changes))
 
     def _on_settings(self, event) -> None:
         changes = {"alpha": float(self.g_alpha.value), "zeta": float(self.g_zeta.value),
                    "iterations": int(self.g_iterations.value), "interp": self.g_interp.value,
                    "jacobian": self.g_jacobian.value, "method": self.g_method.value,
                    "budget": int(self.g_budget.value)}
-        self._guard(event, lambda: self.session.set_settings(changes))
+        self._guard(event, lambda: self.service.set_settings(changes))
 
     # -- the view's state -> this tab -------------------------------------------------------------
 

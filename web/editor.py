@@ -49,8 +49,8 @@ class ViaPointEditor:
         lock: The view's lock (edits and the poller's refresh do not interleave).
     """
 
-    def __init__(self, gui, session, guard: Callable, notify: Callable, lock: threading.RLock) -> None:
-        self.session = session
+    def __init__(self, gui, service, guard: Callable, notify: Callable, lock: threading.RLock) -> None:
+        self.service = service
         self._guard = guard
         self._notify = notify
         self._lock = lock
@@ -101,7 +101,7 @@ class ViaPointEditor:
 
     def _motion(self):
         try:
-            return self.session.storage.read_motion(self.session.motion).motion
+            return self.service.read_motion(self.service.motion).motion
         except AppError:
             return None
 
@@ -154,7 +154,7 @@ class ViaPointEditor:
         from app.motion_json import speed_of
 
         try:
-            s = speed_of(motion, self.session.settings.interp)
+            s = speed_of(motion, self.service.settings.interp)
         except (ValueError, MotionError):
             return
         verdict = (f"**over** its motor's {s['limit_rad_s']:g} rad/s ({s['over_joints']} joint(s) over theirs: "
@@ -165,7 +165,7 @@ class ViaPointEditor:
     def _draw(self, motion, index: int) -> None:
         try:
             chart = plots.curve_chart(motion, self.g_seq.value, self.g_joint.value, index,
-                                      interp=self.session.settings.interp)
+                                      interp=self.service.settings.interp)
         except (ValueError, MotionError):
             return
         data, scales = chart.uplot()
@@ -179,10 +179,10 @@ class ViaPointEditor:
     def _edit(self, event, change: Callable, what: str) -> None:
         """Apply ``change(motion) -> motion`` to the session's motion and remember how to undo it."""
         def go() -> None:
-            name = self.session.motion
+            name = self.service.motion
             with self._lock:
-                before = self.session.storage.read_motion(name).raw
-                stored = self.session.storage.update_motion(name, change)
+                before = self.service.read_motion(name).raw
+                stored = self.service.update_motion(name, change)
                 self._undo.append(_Edit(name, before, stored.etag, what))
                 del self._undo[:-UNDO_DEPTH]
                 self._show_undo()
@@ -241,7 +241,7 @@ class ViaPointEditor:
                     raise Conflict("nothing to undo")
                 last = self._undo[-1]
                 # refused (412) if the file changed since this edit: nothing is lost
-                self.session.storage.save_motion_xml(last.motion, last.before, if_match=last.etag_after)
+                self.service.save_motion_xml(last.motion, last.before, if_match=last.etag_after)
                 self._undo.pop()
                 self._show_undo()
             self._notify("Undone", last.what, event)
@@ -252,8 +252,8 @@ class ViaPointEditor:
         to = self.g_save_name.value.strip()
 
         def go() -> None:
-            self.session.storage.copy_motion(self.session.motion, to)
-            self.session.load_motion(to)
+            self.service.copy_motion(self.service.motion, to)
+            self.service.load_motion(to)
             self._notify("Saved as", f"{to} (now the session's motion)", event)
 
         self._guard(event, go)

@@ -10,12 +10,8 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from app.jobs import kinds
-from app.store.storage import TERMINAL_STATES
+from app.service import TERMINAL_STATES
 from web.results_panel import outcome_text, speed_text
-
-CORRECTING_KINDS = tuple(name for name, k in kinds.KINDS.items() if k.corrects)
-"""Job kinds whose folder holds a corrected motion (corrected.xml) for the actual run."""
 
 
 def ended_text(job: dict[str, Any]) -> str:
@@ -32,15 +28,15 @@ def ended_text(job: dict[str, Any]) -> str:
     return body
 
 
-def apply_suggestion(session, job: dict[str, Any], notify: Callable[..., None]) -> None:
+def apply_suggestion(service, job: dict[str, Any], notify: Callable[..., None]) -> None:
     """Tick the best joint set of a finished suggest job."""
-    path = session.storage.job_file(job["id"], "result.json", job.get("files") or [])
+    path = service.job_file(job["id"], "result.json", job.get("files") or [])
     ranking = json.loads(path.read_text()).get("ranking") or []
     if not ranking:
         notify("Suggest joints", "the run has no flagged step: nothing to correct", color="yellow")
         return
     best = ranking[0]
-    session.set_settings({"joints": best["joints"]})
+    service.set_settings({"joints": best["joints"]})
     notify("Suggest joints", f"{', '.join(best['joints'])} (score {best['score']:.3f}; "
            f"next {', '.join('+'.join(r['joints']) for r in ranking[1:3])})", color="green")
 
@@ -58,9 +54,9 @@ class JobFollower:
         ended: ``ended(job)`` once a watched job has ended, after its line and notification.
     """
 
-    def __init__(self, session, lock: threading.RLock, status, progress, notify: Callable[..., None],
+    def __init__(self, service, lock: threading.RLock, status, progress, notify: Callable[..., None],
                  seen: Callable[[dict[str, Any]], None], ended: Callable[[dict[str, Any]], None]) -> None:
-        self.session, self._lock = session, lock
+        self.service, self._lock = service, lock
         self._status, self._progress, self._notify = status, progress, notify
         self._seen, self._ended = seen, ended
         self._watched: dict[int, str] = {}
@@ -72,14 +68,14 @@ class JobFollower:
 
     def follow(self) -> None:
         """Show the watched jobs' progress; those that ended are shown so and no longer watched."""
-        running = self.session.jobs.status().get("running")
+        running = self.service.running_job()
         with self._lock:
             if running is not None and running not in self._watched:
                 self._watched[running] = "running"
             watched = dict(self._watched)
         shown = None
         for job_id in sorted(watched):
-            job = self.session.jobs.get(job_id)
+            job = self.service.job(job_id).to_dict()
             self._seen(job)
             if job["state"] in TERMINAL_STATES:
                 with self._lock:

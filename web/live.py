@@ -83,9 +83,9 @@ class LiveStream:
         drawn: Called after each frame is drawn (the followed cameras move).
     """
 
-    def __init__(self, session, scene: RobotScene, lock: threading.RLock, line, charts: ChartsPanel,
+    def __init__(self, service, scene: RobotScene, lock: threading.RLock, line, charts: ChartsPanel,
                  drawn: Callable[[], None]) -> None:
-        self.session, self.scene, self._lock = session, scene, lock
+        self.service, self.scene, self._lock = service, scene, lock
         self._line, self._charts, self._drawn = line, charts, drawn
         self.state = LiveState()
         self.frames = 0
@@ -94,20 +94,20 @@ class LiveStream:
     def _job_wind_mode(self, job_id: Any) -> str:
         """The wind mode a job ran with (its record), "force" if it cannot be read."""
         try:
-            return (self.session.jobs.get(int(job_id)).get("environment") or {}).get("wind_mode", "force")
+            return (self.service.job(int(job_id)).spec["environment"] or {}).get("wind_mode", "force")
         except (AppError, TypeError, ValueError):
             return "force"
 
     def _job_pushes(self, job_id: Any) -> list:
         """A job's pushes as (start, end, body, force), from its record."""
         try:
-            return push_spans(self.session.jobs.get(int(job_id)).get("environment") or {})
+            return push_spans(self.service.job(int(job_id)).spec["environment"] or {})
         except (AppError, TypeError, ValueError):
             return []
 
     def _job_robot(self, job_id: Any) -> str:
         try:
-            return self.session.jobs.get(int(job_id)).get("robot") or DEFAULT_ROBOT
+            return self.service.job(int(job_id)).spec["robot"] or DEFAULT_ROBOT
         except (AppError, TypeError, ValueError):
             return self.scene.robot_name
 
@@ -115,7 +115,7 @@ class LiveStream:
         """Job ``running``'s newest frame if it is one not shown yet."""
         if running is None:
             return None
-        frame = self.session.jobs.frame(running)
+        frame = self.service.frame(running)
         if frame is None or (frame.get("job"), frame.get("seq")) == (self.state.job, self.state.seq):
             return None
         self.state.seq = frame.get("seq")

@@ -1,5 +1,5 @@
 """The view's "Per generation" tab: the optimiser's cost per generation, live while a job runs
-(from the generations.jsonl its worker appends to, ``app.kinds.GENERATIONS_JOURNAL``) and from
+(from the generations.jsonl its worker appends to, ``app.jobs.kinds.GENERATIONS_JOURNAL``, read by ``Service.generations``) and from
 result.json once it ends, and the offset curves the search kept (adjustments.csv's ``best_``
 columns). Shared by every tab, like the other charts.
 """
@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from app.jobs.kinds import GENERATIONS_JOURNAL
 from web import plots
 
 
@@ -36,8 +35,8 @@ class OptimizePanel:
         set_chart: ``set_chart(handle, chart)``, the view's way of filling a uPlot handle.
     """
 
-    def __init__(self, gui, session, set_chart) -> None:
-        self.session, self._set_chart = session, set_chart
+    def __init__(self, gui, service, set_chart) -> None:
+        self.service, self._set_chart = service, set_chart
         self._lock = threading.Lock()
         self._shown: tuple[int, int] | None = None  # (job id, generations shown)
         empty = ((np.zeros(2), np.zeros(2)), ({"label": "generation"}, {"label": "-"}))
@@ -47,15 +46,8 @@ class OptimizePanel:
                                        scales=plots.SCALES)
 
     def _staged(self, job: dict[str, Any]) -> list[dict]:
-        from app.jobs.worker import STAGING
-
-        folder = self.session.storage.job_dir(job["id"])
-        for where in (folder / STAGING, folder):
-            try:
-                return read_journal((where / GENERATIONS_JOURNAL).read_text(encoding="utf-8"))
-            except OSError:
-                continue
-        return []
+        text = self.service.generations(job["id"])
+        return read_journal(text) if text is not None else []
 
     def follow(self, job: dict[str, Any]) -> bool:
         """Show a running job's generations so far; False if it has none (not an optimiser's job)."""
@@ -73,7 +65,7 @@ class OptimizePanel:
         if "adjustments.csv" in files:
             from sim.trace_io import cached_arrays as read_arrays
 
-            columns = read_arrays(self.session.storage.job_file(job["id"], "adjustments.csv", files))
+            columns = read_arrays(self.service.job_file(job["id"], "adjustments.csv", files))
             self._set_chart(self.g_offsets, plots.offsets_chart(columns))
         return True
 

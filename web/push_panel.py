@@ -42,16 +42,16 @@ class PushControls:
         changes: Registers a handle as one that changes something (disabled while watching).
     """
 
-    def __init__(self, gui, session, guard: Callable, bodies: Callable[[str], Sequence[str]],
+    def __init__(self, gui, service, guard: Callable, bodies: Callable[[str], Sequence[str]],
                  changes: Callable[[Any], Any]) -> None:
-        self.session, self._guard, self._bodies = session, guard, bodies
+        self.service, self._guard, self._bodies = service, guard, bodies
         self._pushes: list[dict[str, Any]] = []
         with gui.add_folder("Pushes", expand_by_default=False):
             self.g_list = changes(gui.add_dropdown("Push", (NEW,), initial_value=NEW,
                                                    hint="a scheduled push to change or remove, or a new one"))
             self.g_start = changes(gui.add_number("Start [s]", 3.0, min=0.0, max=120.0, step=0.01,
                                                   hint="in the motion's time"))
-            bodies_now = tuple(bodies(session.robot))
+            bodies_now = tuple(bodies(service.robot))
             self.g_body = changes(gui.add_dropdown("Body", bodies_now, initial_value=_default_body(bodies_now),
                                                    hint="the body pushed, at its centre of mass"))
             self.g_force = changes(gui.add_vector3("Force [N]", (5.0, 0.0, 0.0), step=0.01,
@@ -89,7 +89,7 @@ class PushControls:
         self._write(event, pushes)
 
     def _write(self, event, pushes: list[dict[str, Any]]) -> None:
-        self._guard(event, lambda: self.session.set_environment({"pushes": pushes}))
+        self._guard(event, lambda: self.service.set_environment({"pushes": pushes}))
 
     def _on_pick(self, event) -> None:
         k = self._chosen()

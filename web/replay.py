@@ -104,10 +104,10 @@ class Playback:
         drawn: Called after each frame is drawn (the followed cameras move).
     """
 
-    def __init__(self, session, scene: RobotScene, lock: threading.RLock,
+    def __init__(self, service, scene: RobotScene, lock: threading.RLock,
                  each_tab: Callable[[Callable[[Any], Any]], None], notify: Callable[..., None],
                  line, drawn: Callable[[], None]) -> None:
-        self.session, self.scene, self._lock = session, scene, lock
+        self.service, self.scene, self._lock = service, scene, lock
         self._each_tab, self._notify, self._line, self._drawn = each_tab, notify, line, drawn
         self.replay: Replay | None = None
         self.ghost: Replay | None = None  # another run drawn in step with the replay
@@ -126,19 +126,19 @@ class Playback:
     def load(self, job: dict[str, Any]) -> Replay:
         """Load a finished job's trace (its regular run, if any, as the ghost) and show its
         first frame."""
-        path = self.session.storage.job_file(job["id"], "trace.csv", job.get("files") or [])
+        path = self.service.job_file(job["id"], "trace.csv", job.get("files") or [])
         replay = Replay(job, read_trace(path))
         files = job.get("files") or []
         ghost = None
         if "regular.csv" in files:  # a correcting job: its regular run is the default ghost
-            ghost = Replay(job, read_trace(self.session.storage.job_file(job["id"], "regular.csv", files)))
+            ghost = Replay(job, read_trace(self.service.job_file(job["id"], "regular.csv", files)))
         with self._lock:
             self.replay = replay
             self.ghost = ghost
             self._ghost_regular = ghost
-            earlier = [f"job {j['id']} ({j['kind']}, {j['motion']})" for j in self.session.jobs.list(limit=50)
-                       if j["state"] == "done" and j["id"] != job["id"] and "trace.csv" in (j.get("files") or [])
-                       and j.get("robot", DEFAULT_ROBOT) == replay.robot]
+            earlier = [f"job {j.id} ({j.kind}, {j.spec['motion']})" for j in self.service.jobs(limit=50)
+                       if j.state == "done" and j.id != job["id"] and "trace.csv" in j.files
+                       and (j.spec["robot"] or DEFAULT_ROBOT) == replay.robot]
             self.ghost_options, self.ghost_choice = (GHOST_REGULAR, *earlier), GHOST_REGULAR
             self.scene.set_robot(replay.robot)
             self.scene.set_slope(replay.slope)
@@ -188,8 +188,8 @@ class Playback:
             if choice == GHOST_REGULAR:
                 ghost = self._ghost_regular
             else:
-                job = self.session.jobs.get(int(choice.split()[1]))
-                ghost = Replay(job, read_trace(self.session.storage.job_file(job["id"], "trace.csv", job["files"])))
+                job = self.service.job(int(choice.split()[1])).to_dict()
+                ghost = Replay(job, read_trace(self.service.job_file(job["id"], "trace.csv", job["files"])))
             if ghost is not None and self.replay is not None and ghost.robot != self.replay.robot:
                 raise ValueError(f"it ran on {ghost.robot}, the replay on {self.replay.robot}: "
                                  "a ghost must be the same robot")

@@ -103,8 +103,8 @@ class ResultsPanel:
         session: The app session (the job's files are read through its storage).
     """
 
-    def __init__(self, gui, session) -> None:
-        self.session = session
+    def __init__(self, gui, service) -> None:
+        self.service = service
         self.job: dict[str, Any] | None = None
         self.g_table = gui.add_markdown("no job finished yet")
 
@@ -113,7 +113,7 @@ class ResultsPanel:
         result = None
         if "result.json" in self.files(job):
             try:
-                result = json.loads(self.session.storage.job_file(job["id"], "result.json",
+                result = json.loads(self.service.job_file(job["id"], "result.json",
                                                                   job["files"]).read_text())
             except (OSError, ValueError):
                 result = None
@@ -128,7 +128,7 @@ class ResultsPanel:
         """The content of one of the shown job's files."""
         if self.job is None:
             raise ValueError("no job shown")
-        return self.session.storage.job_file(self.job["id"], name, self.job.get("files") or []).read_bytes()
+        return self.service.job_file(self.job["id"], name, self.job.get("files") or []).read_bytes()
 
 
 class Downloads:

@@ -38,8 +38,8 @@ class SweepPanel:
         session: The app session (the sweep job's files are read through its storage).
     """
 
-    def __init__(self, gui, session) -> None:
-        self.session = session
+    def __init__(self, gui, service) -> None:
+        self.service = service
         self._lock = threading.Lock()
         self.job: dict[str, Any] | None = None  # the sweep shown
         self._shown_rows = -1
@@ -71,25 +71,8 @@ class SweepPanel:
         self._cells(sweep, rows)
 
     def _read(self, job: dict[str, Any]) -> tuple[list[dict], dict | None]:
-        from app.jobs.worker import STAGING
-
-        folder = self.session.storage.job_dir(job["id"])
-        if job["state"] not in ("done", "failed", "cancelled") and (folder / STAGING).is_dir():
-            folder = folder / STAGING  # a running job writes there (the server moves it at the end)
-        try:
-            definition = json.loads((folder / "sweep.json").read_text())
-        except (OSError, ValueError):
-            return [], None
-        rows = []
-        try:
-            for line in (folder / "journal.jsonl").read_text().splitlines():
-                try:
-                    rows.append(json.loads(line)["row"])
-                except (ValueError, KeyError):
-                    continue  # a line being written
-        except OSError:
-            pass
-        return rows, definition
+        progress = self.service.sweep_progress(job["id"], job["state"])
+        return list(progress.rows), progress.definition
 
     def _cells(self, sweep: sw.Sweep, rows: list[dict]) -> None:
         """One button group per value of the first axis; a button per value of the second."""

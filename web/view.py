@@ -1,9 +1,10 @@
 """The browser view (viser): shows the session and forwards edits to it; the session does the work.
 
-``View(session, host, port)`` binds a viser server to the app's ``Session`` (the same one the API
-drives). Edits made here go through the session's own validated paths (via points: the
-``web.editor`` panel, on ``storage.update_motion`` as ``/api/motions/...``; settings and
-environment: ``set_settings`` / ``set_environment``; jobs: ``submit``); a poller thread brings
+``View(service, host, port)`` binds a viser server to the app's ``app.service.Service`` (the
+same one the API's routers call; the view calls nothing else of app). Edits made here go through
+the service's validated paths (via points: the ``web.editor`` panel, on ``update_motion`` as
+``/api/motions/...``; settings and environment: ``set_settings`` / ``set_environment``; jobs:
+``submit``); a poller thread brings
 changes made through the API back into the GUI, follows the jobs (``web.job_follower``: progress
 bar, a notification when one ends) and, when a job ends, loads its trace for replay
 (``web.replay``) and its files into the charts (``web.charts_panel``).
@@ -33,12 +34,13 @@ from typing import Any, Literal
 import viser
 
 from app.errors import AppError, Conflict
+from app.service import CORRECTING_KINDS, Service
 from sim.errors import MotionError
 from web import camera
 from web.charts_panel import ChartsPanel
 from web.controls import SLOTS, TabControls, Tabs
 from web.frame_loop import FrameLoop
-from web.job_follower import CORRECTING_KINDS, JobFollower, apply_suggestion
+from web.job_follower import JobFollower, apply_suggestion
 from web.live import LiveStream
 from web.replay import Playback, Replay
 from web.results_panel import ResultsPanel
@@ -62,11 +64,12 @@ class View:
     follows (``follower``), the shared panels (``charts``, ``results``, ``sweeps``, ``optimize``).
     """
 
-    def __init__(self, session, host: str = "127.0.0.1", port: int = 8080) -> None:
-        self.session = session
+    def __init__(self, service: Service, host: str = "127.0.0.1", port: int = 8080) -> None:
+        self.service = service
+        self.session = service.session  # the working state the service runs on (tests look at it)
         self.server = viser.ViserServer(host=host, port=port, label="counterbalance", verbose=False)
         self.server.gui.configure_theme(control_width="large")
-        self.scene = RobotScene(self.server, slope=session.environment.slope, robot=session.robot)
+        self.scene = RobotScene(self.server, slope=service.environment.slope, robot=service.robot)
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._last_state: dict[str, Any] | None = None
@@ -74,10 +77,10 @@ class View:
         self._motions: tuple[str, ...] = ()
         self.tabs = Tabs()
         self.slots = self._build_shared()
-        self.playback = Playback(session, self.scene, self._lock, self._each_tab, self._notify,
+        self.playback = Playback(service, self.scene, self._lock, self._each_tab, self._notify,
                                  self.g_replay_info, self._follow)
-        self.live = LiveStream(session, self.scene, self._lock, self.g_replay_info, self.charts, self._follow)
-        self.follower = JobFollower(session, self._lock, self.status, self.progress, self._notify,
+        self.live = LiveStream(service, self.scene, self._lock, self.g_replay_info, self.charts, self._follow)
+        self.follower = JobFollower(service, self._lock, self.status, self.progress, self._notify,
                                 seen=self._job_seen, ended=self._job_done)
         self.frames = FrameLoop(self.scene, self._frame_step, self.g_rate, self.status, self._stop)
         self._sync_from_session(force=True)
@@ -120,17 +123,17 @@ class View:
         for name in ("Motion", "Via point", "Correction joints", "Environment", "Counterbalance", "Run"):
             slots[name] = gui.add_folder(name)
         with gui.add_folder("Results") as slots["Results"]:
-            self.results = ResultsPanel(gui, self.session)
+            self.results = ResultsPanel(gui, self.service)
         slots["Camera"] = gui.add_folder("Camera")
         with gui.add_folder("Replay") as slots["Replay"]:
             self.g_replay_info = gui.add_markdown("no run loaded")
             self.g_rate = gui.add_markdown("")
         with gui.add_folder("Plots"):
-            self.charts = ChartsPanel(gui, self.session, self._notify)
+            self.charts = ChartsPanel(gui, self.service, self._notify)
             self.optimize = self.charts.optimize
             with self.charts.tabs.add_tab("Sweep"):
                 slots["Sweep"] = gui.add_folder(None)
-                self.sweeps = SweepPanel(gui, self.session)
+                self.sweeps = SweepPanel(gui, self.service)
                 slots["Sweep cells"] = gui.add_folder(None)
         assert tuple(slots) == SLOTS
         return slots
@@ -229,7 +232,7 @@ class View:
 
     def _submit(self, event, kind: str, *, tab: TabControls | None = None, **options) -> None:
         def go() -> None:
-            job = self.session.submit(kind, **options)
+            job = self.service.submit(kind, **options).to_dict()
             self.follower.watch(job)
             self._notify("Job queued", f"{kind} job {job['id']}", event)
 
@@ -239,28 +242,18 @@ class View:
         """Save the corrected motion of the newest correcting job as ``<motion>_corrected`` and
         play it (the Actual run button)."""
         def go() -> None:
-            for job in self.session.jobs.list(limit=200):
-                files = job.get("files") or []
-                if job["state"] == "done" and job["kind"] in CORRECTING_KINDS and "corrected.xml" in files:
-                    break
-            else:
-                raise Conflict("no corrected motion yet: run compensation iterations, the "
-                               "pipeline or an experiment first")
-            raw = self.session.storage.job_file(job["id"], "corrected.xml", files).read_bytes()
-            name = f"{job['motion']}_corrected"[:60]
-            self.session.storage.save_motion_xml(name, raw)
-            job = self.session.submit("actual", motion=name)
-            self.follower.watch(job)
-            self._notify("Job queued", f"actual run of {name} (job {job['id']})", event)
+            name, job = self.service.play_corrected()
+            self.follower.watch(job.to_dict())
+            self._notify("Job queued", f"actual run of {name} (job {job.id})", event)
 
         self._guard(event, go, tab=tab)
 
     def cancel_running(self, event, *, tab: TabControls | None = None) -> None:
         def go() -> None:
-            running = self.session.jobs.status().get("running")
+            running = self.service.running_job()
             if running is None:
                 raise Conflict("no job is running")
-            self.session.jobs.cancel(running)
+            self.service.cancel(running)
             self._notify("Cancelling", f"job {running}", event)
 
         self._guard(event, go, tab=tab)
@@ -271,15 +264,15 @@ class View:
         """Show the session's state in every tab's controls when it changed (or ``force``), and
         the motion's via points when its file changed."""
         with self._lock:
-            state = self.session.to_dict()
+            state = self.service.to_dict()
             try:
-                etag = self.session.storage.current_etag(state["motion"])
+                etag = self.service.motion_etag(state["motion"])
             except AppError:
                 etag = None
             changed = force or state != self._last_state
             if changed:
                 self._last_state = state
-                self._motions = tuple(m.name for m in self.session.storage.list_motions())
+                self._motions = tuple(m.name for m in self.service.motions())
                 if self.replay is None or self.replay.robot == state["robot"]:
                     self.scene.set_robot(state["robot"])
                 if self.replay is None:
@@ -320,7 +313,7 @@ class View:
             self.results.show(job)
             self._each_tab(lambda tab: tab.downloads.show())
         if job["state"] == "done" and job["kind"] == "suggest":
-            apply_suggestion(self.session, job, self._notify)
+            apply_suggestion(self.service, job, self._notify)
         if job["state"] == "done" and "trace.csv" in (job.get("files") or []) and job["kind"] != "suggest":
             self.load_replay(job)
 
@@ -359,7 +352,7 @@ class View:
 
     def _frame_step(self, dt: float) -> None:
         """One frame: the running job's newest frame, else the replay on by ``dt`` [s] if it plays."""
-        running = self.session.jobs.status().get("running")
+        running = self.service.running_job()
         frame = self.live.newest(running)
         if frame is not None:
             self.live.show(frame, ghost_on=self.playback.ghost_on)
@@ -367,16 +360,16 @@ class View:
             self.playback.advance(dt)
 
 
-def start_view(session, host: str = "127.0.0.1", port: int = 8080,
+def start_view(service: Service, host: str = "127.0.0.1", port: int = 8080,
                default_motion: str | None = "walk") -> View:
-    """Start the view on ``session`` and print its URL. A workspace whose saved session names no
+    """Start the view on ``service`` and print its URL. A workspace whose saved session names no
     motion yet loads ``default_motion``."""
-    if default_motion and "motion" not in session.storage.load_session_state():
+    if default_motion and "motion" not in service.saved_state():
         try:
-            session.load_motion(default_motion)
+            service.load_motion(default_motion)
         except AppError:
             pass
-    view = View(session, host=host, port=port)
+    view = View(service, host=host, port=port)
     shown = f"[{host}]" if ":" in host else host
     print(f"counterbalance view: http://{shown}:{view.port}", flush=True)
     return view
