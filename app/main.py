@@ -23,9 +23,10 @@ from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.api import health, jobs, motions, settings
-from app.jobs import DEFAULT_MAX_QUEUE, JobManager
+from app.jobs.manager import DEFAULT_MAX_QUEUE, JobManager
+from app.service import Service
 from app.session import Session
-from app.storage import DEFAULT_WORKSPACE, TEMPLATES_DIR, Storage
+from app.store.storage import DEFAULT_WORKSPACE, TEMPLATES_DIR, Storage
 from sim.motion import MAX_FILE_BYTES
 
 MAX_BODY_BYTES = MAX_FILE_BYTES
@@ -153,7 +154,7 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
                max_queue: int = DEFAULT_MAX_QUEUE, warm: bool = False,
                cancel_grace_s: float = 3.0, max_body_bytes: int = MAX_BODY_BYTES,
                view: dict[str, Any] | None = None, quota_bytes: int | None = None) -> FastAPI:
-    """The API app on ``workspace`` (see ``app.storage`` for its layout).
+    """The API app on ``workspace`` (see ``app.store.storage`` for its layout).
 
     Args:
         workspace: Workspace directory (created if missing).
@@ -162,33 +163,35 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         warm: Start the worker process at start-up rather than at the first job.
         cancel_grace_s: Time a cancelled job may take before its worker is killed.
         max_body_bytes: Largest request body.
-        view: Also start the browser view on the same session: keyword arguments of
+        view: Also start the browser view on the same service: keyword arguments of
             ``web.view.start_view`` (``host``, ``port``, ``default_motion``); None: the API alone.
-        quota_bytes: Keep the ended jobs' files within this (``app.retention``: the oldest go
+        quota_bytes: Keep the ended jobs' files within this (``app.jobs.retention``: the oldest go
             first after each job, each removal logged); None: keep them all.
     """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         storage = Storage(Path(workspace), templates=templates)
-        from app.retention import Policy
+        from app.jobs.retention import Policy
 
         retention = Policy(max_bytes=int(quota_bytes)) if quota_bytes is not None else None
         session = Session(storage, JobManager(storage, max_queue=max_queue,
                                               cancel_grace_s=cancel_grace_s, retention=retention))
-        session.start(warm=warm)
-        app.state.session = session
+        service = Service(session)
+        service.start(warm=warm)
+        app.state.service = service
+        app.state.session = session  # the working state the service runs on (tests look at it)
         app.openapi()  # made now, not by the first /openapi.json or OPTIONS on the event loop (0.2 s)
         app.state.view = None
         try:
             if view is not None:
                 from web.view import start_view
-                app.state.view = start_view(session, **view)
+                app.state.view = start_view(service, **view)
             yield
         finally:
             if app.state.view is not None:
                 app.state.view.close()
-            session.close()
+            service.close()
 
     app = FastAPI(title="counterbalance", version="0.1.0", lifespan=lifespan,
                   description="Headless API of the ZMP counterbalance workbench: motions, "

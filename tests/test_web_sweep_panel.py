@@ -10,8 +10,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from app.service import Service
 from app.session import Session
-from app.storage import Storage
+from app.store.storage import Storage
 from sim.spec import RunSpec
 from web.view import View
 
@@ -23,7 +24,7 @@ def live_view(tmp_path):
     session = Session(Storage(tmp_path / "ws"))
     session.storage.acquire()
     session.jobs.start()
-    v = View(session, port=0)
+    v = View(Service(session), port=0)
     v.open_tab(v.server.gui, "no browser")  # a tab's controls, without a browser
     yield v
     v.close()
@@ -143,7 +144,7 @@ def test_the_results_panel_shows_a_pipelines_numbers_and_its_files_download(live
 @pytest.mark.slow
 def test_the_ghost_is_the_regular_run_posed_in_step_with_the_replay(live_view):
     from sim.trace_io import cached_arrays as read_arrays
-    from web.view import Replay
+    from web.replay import Replay
 
     view = live_view
     view.session.load_motion("walk")

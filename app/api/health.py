@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app import kinds
-from app.api.deps import SessionDep, router
+from app.api.deps import ServiceDep, router
 from app.api.schemas import Health
 
 api = router(prefix="/api", tags=["health"])
@@ -13,8 +12,7 @@ api = router(prefix="/api", tags=["health"])
 
 @api.get("/health", response_model=Health,
          summary="Liveness, queue, worker and the job kinds (name -> description)")
-async def health(session: SessionDep) -> dict[str, Any]:
+async def health(service: ServiceDep) -> dict[str, Any]:
     # on the event loop: what it reads is in memory (a liveness probe that waits for a thread
     # measures the thread pool, not the server)
-    return {"status": "ok", "workspace": str(session.storage.root), **session.jobs.status(),
-            "kinds": {name: k.description for name, k in kinds.KINDS.items()}}
+    return service.health()

@@ -20,7 +20,7 @@ Measured in one process (the experiments in two worker processes), as ratios whe
   (regular, warm start, probe, generations, actual), over its wall time; ``optimize_wall_s``
   that time; ``optimize_population_speedup``: one population (13 candidates of exp2's curves)
   on 2 threads against 1; ``optimize_population_speedup_processes`` the same population on 2
-  kept worker processes (``app.batch_runners.ProcessRunner``, started before) against 1 thread;
+  kept worker processes (``app.jobs.batch_runners.ProcessRunner``, started before) against 1 thread;
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
@@ -58,20 +58,20 @@ from app.jsonsafe import dumps
 if TYPE_CHECKING:  # mujoco and numpy are imported where they are used: `counterbalance --help`
     import numpy as np  # loads this module
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("bench", help="measure the per-step cost, experiment wall times, view and API rates")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quick", action="store_true", help="a reduced run that only checks the keys")
-    from app.cli import add_robot_argument
+    from app.cli.common import add_robot_argument
 
     add_robot_argument(p)
 
 
 def _motion(quick: bool, robot: str | None = None):
-    from app.cli import default_motion
+    from app.cli.common import default_motion
     from sim.motion import PlayItem, read_motion
 
     walk = read_motion(default_motion(robot))
@@ -176,7 +176,7 @@ def _optimize(quick: bool, robot: str | None) -> dict:
         t0 = time.perf_counter()
         LocalRunner(threads).scores(items)
         times[threads] = time.perf_counter() - t0
-    from app.batch_runners import ProcessRunner
+    from app.jobs.batch_runners import ProcessRunner
 
     with ProcessRunner(2) as processes:
         processes.scores(items[:2])  # started and warm, as through an optimisation

@@ -22,7 +22,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+from app.cli.common import UsageError
+
+ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "robustness.md"
 BASELINE = ROOT / "docs" / "robustness" / "f962740.json"
 COLUMNS = ("fzmp_episodes", "edge_time_s", "edge_events", "max_sole_tilt_deg", "fell", "duration_s", "distance_m")
@@ -56,11 +58,11 @@ def add_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
 
 
-def _settings(pairs: list[str], usage_error) -> dict[str, Any]:
+def _settings(pairs: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for pair in pairs:
         if "=" not in pair:
-            raise usage_error(f"--set {pair!r}: give FIELD=VALUE")
+            raise UsageError(f"--set {pair!r}: give FIELD=VALUE")
         key, value = pair.split("=", 1)
         try:
             out[key.strip()] = json.loads(value)
@@ -91,8 +93,8 @@ def row(case, result: dict | None, error: str | None) -> dict[str, Any]:
 
 def execute(cases, out: Path, backend, definition: dict, *, log=sys.stderr) -> tuple[list[dict], bool]:
     """Run the cases not yet in ``out``'s journal; returns (rows in suite order, complete)."""
-    from app.sweep_cmd import Tally
-    from app.sweep_store import SweepStore
+    from app.jobs.sweep_run import Tally
+    from app.store.sweep_store import SweepStore
     from sim.robustness import outcome, summary_of
 
     store = SweepStore(out, definition)
@@ -152,24 +154,25 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def run(args: argparse.Namespace, usage_error) -> int:
-    from app.sweep_backends import backend as make_backend
+def run(args: argparse.Namespace) -> int:
+    """Play the suite's cases not yet done, print (or write) the table; 1 if a case failed or got worse."""
+    from app.jobs.backends import backend as make_backend
     from sim.checks import SpecError
     from sim.robustness import SUITE, load_suite
 
     suite = Path(args.suite) if args.suite else SUITE
     try:
-        cases = load_suite(suite, _settings(args.set, usage_error))
+        cases = load_suite(suite, _settings(args.set))
     except SpecError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     if args.only:
         cases = tuple(c for c in cases if any(text in c.name for text in args.only))
         if not cases:
-            raise usage_error(f"--only: no case's name contains {' or '.join(map(repr, args.only))}")
+            raise UsageError(f"--only: no case's name contains {' or '.join(map(repr, args.only))}")
     try:
         backend = make_backend(args.backend, workers=args.workers, address=args.ray_address)
     except RuntimeError as exc:
-        raise usage_error(str(exc)) from None
+        raise UsageError(str(exc)) from None
     out = Path(args.out)
     print(f"robustness: {len(cases)} cases of {suite.name}, backend {backend.name}, folder {out}", file=sys.stderr)
     definition = {"suite": "robustness", "format": 1}  # the journal's keys carry each case's spec
@@ -181,24 +184,7 @@ def run(args: argparse.Namespace, usage_error) -> int:
         signal.signal(signal.SIGTERM, previous)
     wall = time.monotonic() - start
     baseline = _baseline(Path(args.baseline)) if args.baseline else {}
-    if args.doc:
-        from sim.files import atomic_write
-
-        compare = {}
-        for item in args.compare:
-            label, sep, path = item.partition("=")
-            if not sep:
-                raise usage_error(f"--compare {item!r}: give LABEL=FILE.json")
-            compare[label] = _baseline(Path(path))
-        text = markdown(rows, baseline, suite.name, " ".join(["counterbalance robustness"] + sys.argv[2:]),
-                        compare)
-        atomic_write(Path(args.doc), text.encode(), mode=0o644)
-        print(f"table: {args.doc}", file=sys.stderr)
-    if args.record:
-        from sim.files import atomic_write
-
-        atomic_write(Path(args.record), (json.dumps(record(rows), indent=1, sort_keys=True) + "\n").encode(),
-                     mode=0o644)
+    _write_files(args, rows, baseline, suite.name)
     worse = regressions(rows, _baseline(Path(args.against))) if args.against else []
     for line in worse:
         print(f"worse: {line}", file=sys.stderr)
@@ -215,6 +201,25 @@ def run(args: argparse.Namespace, usage_error) -> int:
         print(f"counterbalance: {len(worse)} case(s) worse than {args.against}", file=sys.stderr)
         return 1
     return 0 if all(r["status"] == "done" for r in rows) else 1
+
+
+def _write_files(args: argparse.Namespace, rows: list[dict], baseline: dict[str, dict], suite: str) -> None:
+    """The docs' table (``--doc``, beside each ``--compare`` record) and the record (``--record``)."""
+    from sim.files import atomic_write
+
+    if args.doc:
+        compare = {}
+        for item in args.compare:
+            label, sep, path = item.partition("=")
+            if not sep:
+                raise UsageError(f"--compare {item!r}: give LABEL=FILE.json")
+            compare[label] = _baseline(Path(path))
+        text = markdown(rows, baseline, suite, " ".join(["counterbalance robustness"] + sys.argv[2:]), compare)
+        atomic_write(Path(args.doc), text.encode(), mode=0o644)
+        print(f"table: {args.doc}", file=sys.stderr)
+    if args.record:
+        atomic_write(Path(args.record), (json.dumps(record(rows), indent=1, sort_keys=True) + "\n").encode(),
+                     mode=0o644)
 
 
 RANK = {"met": 3, "rescued": 2, "clean": 2, "improved": 1, "unchanged": 0, "fell": 0}
@@ -274,6 +279,32 @@ def _fig(r: dict, part: str) -> str:
             f"{r[f'{part}_max_sole_tilt_deg']:.2f} / {end}")
 
 
+def _intro(suite: str, command: str, compare: list[str]) -> list[str]:
+    """docs/robustness.md's heading and what its table shows (lines)."""
+    return [
+        "# The robustness suite",
+        "",
+        f"Every disturbed walk of `sim/suites/{suite}` played as an experiment (regular run, the "
+        "correction, actual run) on the default settings. Made by one command:",
+        "",
+        f"    {command}",
+        "",
+        "Each run: FZMP episodes / edge time [s] / largest loaded-sole tilt [deg] / distance walked, or "
+        "the time of the fall. Outcomes (`sim.robustness.outcome`): **met** (no fall, >= 90% fewer "
+        "episodes, >= 80% less edge time, tilt no larger than the regular run's + 0.05 deg), "
+        "**rescued** (the regular run falls, the actual run does not, a target missed), **improved** "
+        "(no fall, and the judge `better` ranks it above the regular run), **clean** (nothing to "
+        "correct), **unchanged** (no fall, no gain), **fell** (the actual run falls).",
+        "",
+        "The f962740 column is the thesis loop of commit f962740 (before the held lean's size was "
+        "changed), run on the cases that commit can play (QRIO without pushes) by "
+        "`python docs/robustness/at_commit.py f962740`, its corrected motions replayed here with "
+        "today's yardstick; n/a where it cannot run the case. \"now\" is the thesis loop today"
+        + ("; " + ", ".join(f"\"{label}\" the record {label}" for label in compare) if compare else "") + ".",
+        "",
+    ]
+
+
 def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: str,
              compare: dict[str, dict[str, dict]] | None = None) -> str:
     """docs/robustness.md: the suite's table (regular, the baseline's corrected run, today's, and
@@ -315,26 +346,7 @@ def markdown(rows: list[dict], baseline: dict[str, dict], suite: str, command: s
     more = "".join(f" Rescued by {label}: **{rescued[label]}** of the {len(falling)}; met by {label}: "
                    f"{met[label]} of {len(rows)}." for label in compare)
     head = [
-        "# The robustness suite",
-        "",
-        f"Every disturbed walk of `sim/suites/{suite}` played as an experiment (regular run, the "
-        "correction, actual run) on the default settings. Made by one command:",
-        "",
-        f"    {command}",
-        "",
-        "Each run: FZMP episodes / edge time [s] / largest loaded-sole tilt [deg] / distance walked, or "
-        "the time of the fall. Outcomes (`sim.robustness.outcome`): **met** (no fall, >= 90% fewer "
-        "episodes, >= 80% less edge time, tilt no larger than the regular run's + 0.05 deg), "
-        "**rescued** (the regular run falls, the actual run does not, a target missed), **improved** "
-        "(no fall, and the judge `better` ranks it above the regular run), **clean** (nothing to "
-        "correct), **unchanged** (no fall, no gain), **fell** (the actual run falls).",
-        "",
-        "The f962740 column is the thesis loop of commit f962740 (before the held lean's size was "
-        "changed), run on the cases that commit can play (QRIO without pushes) by "
-        "`python docs/robustness/at_commit.py f962740`, its corrected motions replayed here with "
-        "today's yardstick; n/a where it cannot run the case. \"now\" is the thesis loop today"
-        + ("; " + ", ".join(f"\"{label}\" the record {label}" for label in compare) if compare else "") + ".",
-        "",
+        *_intro(suite, command, list(compare)),
         f"Falling regular walks: {len(falling)} of {len(rows)}; rescued now: **{rescued_now}**; rescued by "
         f"f962740: **{rescued_base}** of the {sum(1 for r in with_base if r.get('regular_fell'))} it can run "
         f"(now: {both} of those).{more} "
