@@ -204,3 +204,11 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         app.include_router(module.api)
     app.openapi = _document(app)  # type: ignore[method-assign]
     return app
+
+
+def view_update_rate(frames: int) -> float:
+    """The view's scene drawing rate [frames/s] (``web.scene_rate``), for ``counterbalance bench``:
+    this module is the one of app that imports web."""
+    from web.scene_rate import scene_update_rate
+
+    return scene_update_rate(frames)

@@ -23,3 +23,9 @@ class ModelError(SimError, ValueError):
 
 class Diverged(SimError):
     """The simulation became numerically unstable."""
+
+
+class RobotRegistrationError(SimError, ImportError):
+    """A robot registered from outside the tree (``sim.robots``) could not be: the message names
+    its module. Defined here, not in ``sim.robots``, so a command line can catch it without
+    importing the registry that raises it."""

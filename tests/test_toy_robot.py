@@ -147,4 +147,13 @@ def test_a_bad_registration_is_one_line_naming_the_module(tmp_path, modules, mes
     out = subprocess.run([sys.executable, "-c", "import sim.robots"], capture_output=True, text=True,
                          cwd=ROOT, env=env, timeout=60)
     assert out.returncode != 0
-    assert out.stderr.strip().splitlines()[-1].startswith("sim.robots.RobotRegistrationError: " + message), out.stderr
+    assert out.stderr.strip().splitlines()[-1].startswith("sim.errors.RobotRegistrationError: " + message), out.stderr
+
+
+def test_the_command_line_says_a_bad_registration_in_one_line():
+    out = subprocess.run([sys.executable, "-m", "app", "run", "--help"], capture_output=True, text=True,
+                         cwd=ROOT, env=toy_env("no_such_robot_module"), timeout=60)
+    assert out.returncode == 2
+    assert out.stderr.splitlines() == ["counterbalance: error: robot module 'no_such_robot_module' (from "
+                                       "COUNTERBALANCE_ROBOTS) failed to import: ModuleNotFoundError: No "
+                                       "module named 'no_such_robot_module'"]

@@ -43,7 +43,6 @@ smoke run whose figures are not the benchmark's. ``measure`` times, ``figures`` 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import subprocess
 import sys
@@ -189,31 +188,9 @@ def _optimize(quick: bool, robot: str | None) -> dict:
 
 
 def _view_fps(frames: int) -> float:
-    import numpy as np
-    import viser
+    from app.main import view_update_rate  # the composition root: the one app module that knows web
 
-    from web import overlays as ov
-    from web.scene import RobotScene
-
-    with contextlib.redirect_stdout(sys.stderr):  # viser prints a banner; keep stdout JSON
-        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    try:
-        scene = RobotScene(server)
-        q = scene._initial()
-        poly = [(-0.05, -0.08), (0.05, -0.08), (0.05, 0.08), (-0.05, 0.08)]
-        t0 = time.perf_counter()
-        for k in range(frames):
-            qk = q.copy()
-            qk[0] += 0.001 * (k % 50)
-            scene.pose(qk)
-            overlay = ov.build_overlay(zmp=(0.01, 0.0), com=(0.005, 0.0, 0.31), cop=(0.01, 0.0),
-                                       fzmp=(0.01, 0.0), flag=bool(k % 2), polygon=poly,
-                                       contacts=poly, wind=(-1.0, 0.0, 0.0), trunk=(0.0, 0.0, 0.42))
-            scene.show(overlay, np.array([[0.0, 0.0], [0.01, 0.0]]))
-        return frames / (time.perf_counter() - t0)
-    finally:
-        with contextlib.redirect_stdout(sys.stderr):
-            server.stop()
+    return view_update_rate(frames)
 
 
 def _api_p99(requests: int) -> float:

@@ -22,7 +22,7 @@ import importlib
 import importlib.metadata
 import os
 
-from sim.errors import SimError
+from sim.errors import RobotRegistrationError
 from sim.robots.description import REPO_MOTIONS, PresetDisturbances, RobotSpec
 
 __all__ = ["DEFAULT_ROBOT", "ENTRY_POINT_GROUP", "ENV_VAR", "REPO_MOTIONS", "ROBOT_NAMES",
@@ -35,10 +35,6 @@ ENTRY_POINT_GROUP = "counterbalance.robots"
 """Entry points naming such modules (an installed package's robots)."""
 
 _BUILT_IN = {"qrio": "sim.robots.qrio", "hoap2": "sim.robots.hoap2"}
-
-
-class RobotRegistrationError(SimError, ImportError):
-    """A robot registered from outside the tree could not be: the message names its module."""
 
 
 def _registered_modules() -> list[tuple[str, str]]:
