@@ -132,8 +132,6 @@ NAMED_ROBOTS_ALLOWED = {
 # Where a joint's name may still be written outside sim/robots, and why. Anything else reads the
 # joints from the robot's description (its table, its roles).
 NAMED_JOINTS_ALLOWED = {
-    "sim/counterbalance/config.py": "CorrectionConfig's default joints are QRIO's torso (back_1, back_2), "
-                                    "the thesis' exp1 (sim/counterbalance is being split on another branch)",
     "app/bounds.py": "the API probe drives the server from outside with QRIO's joint names, as a client would",
     "app/load.py": "the load test's pipeline job corrects QRIO's elbows, which cannot help, so every "
                    "iteration runs",

@@ -13,7 +13,7 @@ from typing import Any
 
 from sim.checks import SpecError, choice, flag, integer, non_negative, number, with_changes
 from sim.interpolate import METHODS
-from sim.robots import all_joint_names, robot_spec
+from sim.robots import DEFAULT_ROBOT, all_joint_names, robot_spec
 
 JACOBIAN_MODES = ("table-analytic", "table-rollout", "online-analytic", "online-rollout",
                   "regression-analytic", "regression-rollout")
@@ -48,8 +48,9 @@ class CorrectionConfig:
     """Settings of the ZMP Jacobian Counterbalance (thesis section 4.4) and of the motion's
     interpolation. ``describe()`` gives each field's one-line meaning (the API's schema)."""
 
-    joints: tuple[str, ...] = _opt(("back_1", "back_2"), "joints used for correction (names of the "
-                                   "robot's joint table; QRIO's are Table 3.3's)",
+    joints: tuple[str, ...] = _opt(robot_spec(DEFAULT_ROBOT).role("torso"), "joints used for correction "
+                                   "(names of the robot's joint table; QRIO's are Table 3.3's); the "
+                                   "default robot's torso, as in the thesis' exp1",
                                    minItems=1, uniqueItems=True, items={"enum": sorted(all_joint_names())})
     alpha: float = _opt(0.5, "fraction of each correction taken, in (0, 1] (section 4.4.2)",
                         exclusiveMinimum=0, maximum=1)
