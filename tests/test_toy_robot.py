@@ -102,12 +102,13 @@ def test_a_real_server_switches_to_the_toy_and_runs_a_job_on_it(tmp_path):
 def test_the_views_robot_selector_offers_the_toy(tmp_path):
     out = python(f"""
         import json
+        from app.service import Service
         from app.session import Session
-        from app.storage import Storage
+        from app.store.storage import Storage
         from web.view import View
         session = Session(Storage({str(tmp_path / "ws")!r}))
         session.storage.acquire()
-        view = View(session, port=0)
+        view = View(Service(session), port=0)
         tab = view.open_tab(view.server.gui, "no browser")
         print("ROBOTS", json.dumps(list(tab.g_robot.options)))
         view.close()

@@ -532,7 +532,9 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
                     note.first.wait_for(timeout=SLOW_MS)
                 else:  # ... and not after it
                     _wait(lambda note=note: note.count() == 0, SLOW_S, "the push to stop acting")
-                shots[t] = _steady_shot(page, box)
+                # at 9 s the scene must have moved on from 3.35 s: the push's note (a GUI message)
+                # can go before the scene's update is drawn
+                shots[t] = _steady_shot(page, box, unlike=shots.get(3.35), pixels=200)
                 _tick(page, "Ghost")  # off: the view changes where the ghost was (it is drawn)
                 off = _steady_shot(page, box, unlike=shots[t], pixels=200)
                 _tick(page, "Ghost")  # on again
