@@ -34,15 +34,18 @@ def _check_size(size: int, source: str, what: str) -> None:
                      "(MAX_FILE_BYTES)")
 
 
-def _to_bytes(data: bytes | str, source: str) -> bytes:
-    """The raw document bytes. A str is encoded as UTF-8 (its declared encoding is set to match)."""
+def _to_bytes(data: bytes | str, source: str, *, reader: str = "parse_motion", xml: bool = True) -> bytes:
+    """The raw document bytes, within the size limit. A str is encoded as UTF-8 (an XML
+    document's declared encoding is set to match); ``reader`` names the caller in a TypeError."""
     if isinstance(data, str):
         _check_size(len(data), source, "input")  # each char is at least one byte
-        data = _DECL_ENCODING.sub(r"\1\2UTF-8\2", data, count=1).encode("utf-8", "surrogatepass")
+        if xml:
+            data = _DECL_ENCODING.sub(r"\1\2UTF-8\2", data, count=1)
+        data = data.encode("utf-8", "surrogatepass")
     elif isinstance(data, (bytes, bytearray, memoryview)):
         data = bytes(data)
     else:
-        raise TypeError(f"parse_motion needs bytes or str, got {type(data).__name__}")
+        raise TypeError(f"{reader} needs bytes or str, got {type(data).__name__}")
     _check_size(len(data), source, "input")
     return data
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 import re
 
 from sim.motion.errors import _error, _quote
-from sim.motion.safe_input import _check_size
+from sim.motion.safe_input import _to_bytes as to_bytes
 
 WEBOTS_HEADER = "#WEBOTS_MOTION"
 """First field of a .motion file (motion.c ``HEADER``)."""
@@ -56,15 +56,7 @@ def _fields(line: str) -> list[str]:
 
 
 def _to_bytes(data: bytes | str, source: str) -> bytes:
-    if isinstance(data, str):
-        _check_size(len(data), source, "input")
-        data = data.encode("utf-8", "surrogatepass")
-    elif isinstance(data, (bytes, bytearray, memoryview)):
-        data = bytes(data)
-    else:
-        raise TypeError(f"parse_webots_motion needs bytes or str, got {type(data).__name__}")
-    _check_size(len(data), source, "input")
-    return data
+    return to_bytes(data, source, reader="parse_webots_motion", xml=False)
 
 
 def _lines(raw: bytes, source: str) -> list[str]:
