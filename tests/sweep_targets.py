@@ -22,3 +22,16 @@ def slow(x: int, log_dir: str) -> int:
     (Path(log_dir) / f"{x}.pid").write_text(str(os.getpid()))
     time.sleep(60)
     return x
+
+
+def counting(limit: int, emit, cancelled) -> int:
+    """Emits 0, 1, 2, ... (one each 5 ms) until ``limit`` or a cancel; returns how many it sent
+    (a task of a worker with events: ``app.jobs.pool``)."""
+    import time
+
+    sent = 0
+    while sent < limit and not cancelled():
+        emit(sent)
+        sent += 1
+        time.sleep(0.005)
+    return sent

@@ -258,16 +258,16 @@ def test_the_last_step_of_a_run_always_gets_a_frame(tmp_path):
     assert steps == [0, result.summary.steps - 1]
 
 
-def test_a_spent_worker_handle_leaves_no_queue_feeder_thread_holding_its_semaphores():
-    # a feeder thread that outlived the handle would release the queue's semaphores itself,
-    # maybe as the server exits: unlinked but never unregistered (the resource tracker's
-    # "leaked semaphore" warning at a server's shutdown)
+def test_the_job_worker_says_it_is_ready_and_a_spent_handle_reaps_it_and_closes_its_pipes():
     from app.jobs.worker import WorkerHandle
 
     handle = WorkerHandle()
-    handle.submit({"job_id": 0, "kind": "none"})  # a put: the tasks queue starts its feeder thread
-    feeder = handle.tasks._thread
-    assert feeder is not None and feeder.is_alive()
+    msg = None
+    while msg is None:  # the worker's imports take a second or two
+        msg = handle.poll(1.0)
+        assert msg is not None or handle.alive()
+    assert msg == {"type": "ready", "pid": handle.pid}
     handle.kill()
-    assert not feeder.is_alive()
     assert not handle.alive() and handle.exitcode is not None
+    assert handle._worker.proc.stdout.closed and handle._worker.proc.stdin.closed
+    assert handle.poll(0.0) is None

@@ -3,32 +3,27 @@ one map function.
 
 ``backend.map(tasks, on_result, should_stop=None)`` runs ``sim.sweep.run_cell(*args)`` for every
 (key, args) task and calls ``on_result(key, result, error)`` from the caller's thread as each one
-ends (``error`` is None or one line saying why it failed). A task whose worker dies (a crash, not
-an exception) is run once more on a fresh worker, then reported as failed; an exception fails it
-at once (the cell is deterministic: it would fail again). The sweep goes on either way. It
+ends (``error`` is None or one line saying why it failed). A task whose worker dies goes to a
+fresh worker or fails by the one rule the server's jobs follow too (``app.jobs.pool.run_again``:
+a crash once more, a deliberate kill not); an exception fails it at once (the cell is
+deterministic: it would fail again). The sweep goes on either way. It
 returns True once every task has ended, False if ``should_stop()`` (asked every ``POLL_S``)
 said to stop: then the running cells are ended at once, mid-cell, and the others never start.
 
-Cells end with what runs them: a local worker process watches its parent as the job worker does
-(``app.jobs.worker``) and ends within ``PARENT_CHECK_S`` when it is gone (a killed job worker, a
-stopped server), ignores Ctrl-C (the sweep that started it stops it: a cell's traceback in the
-log is no news) and leaves quietly if nobody reads its result any more.
+Local cells run on the pool's worker processes (``app.jobs.pool``), the kind the server's job
+runs on: each watches its parent and ends within ``app.jobs.pool.PARENT_CHECK_S`` when it is gone (a killed
+job worker, a stopped server), ignores Ctrl-C (the sweep that started it stops it: a cell's
+traceback in the log is no news) and leaves quietly if nobody reads its result any more.
 """
 
 from __future__ import annotations
 
 import os
-import pickle
 import select
-import signal
-import struct
-import subprocess
-import sys
-import threading
-import time
-import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
+
+from app.jobs.pool import ROOT, Worker, _resolve, exit_reason, run_again
 
 Task = tuple[str, tuple]
 OnResult = Callable[[str, Any, "str | None"], None]
@@ -37,109 +32,18 @@ ShouldStop = Callable[[], bool]
 POLL_S = 0.1
 """How often a map asks ``should_stop`` and looks at its workers [s] (a cancel reaches a running
 cell within about this)."""
-PARENT_CHECK_S = 0.25
-"""How often a cell process checks that its parent is alive [s]."""
 
 
 def _call(target: str, args: tuple) -> Any:
-    module, name = target.split(":")
-    import importlib
-
-    return getattr(importlib.import_module(module), name)(*args)
+    """A Ray task: ``target(*args)``."""
+    return _resolve(target)(*args)
 
 
-def _send(fh, obj) -> None:
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    fh.write(struct.pack("<Q", len(data)) + data)
-    fh.flush()
-
-
-def _recv(fh):
-    head = fh.read(8)
-    if len(head) < 8:
-        raise EOFError
-    size = struct.unpack("<Q", head)[0]
-    data = fh.read(size)
-    if len(data) < size:
-        raise EOFError
-    return pickle.loads(data)
-
-
-def _watch_parent(ppid: int) -> None:
-    """End this process at once when the process that started it is gone (its parent changes)."""
-    while True:
-        time.sleep(PARENT_CHECK_S)
-        if os.getppid() != ppid:
-            os._exit(0)  # nobody reads the result: nothing to flush or keep
-
-
-def serve(target: str) -> None:
-    """A local worker's loop (``python -m app.jobs.backends TARGET``): run each task read from
-    stdin, write (key, result, error) to stdout."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle: it ends us
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), name="parent-watch", daemon=True).start()
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
-    sys.stdout = sys.stderr  # what the cells print must not corrupt the results' stream
-    while True:
-        try:
-            msg = _recv(inp)
-        except (EOFError, OSError):
-            return
-        if msg is None:
-            return
-        key, args = msg
-        try:
-            reply: tuple[Any, Any, str | None] = (key, _call(target, args), None)
-        except Exception as exc:  # reported as the cell's failure, the worker goes on
-            last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-            reply = (key, None, last)
-        try:
-            _send(out, reply)
-        except (BrokenPipeError, OSError):  # the sweep has stopped: leave without a traceback
-            os._exit(0)
-
-
-class _Worker:
-    """One worker process and its pipes."""
-
-    def __init__(self, target: str) -> None:
-        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # holds app/
-        env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        # a cell never renders: without a GL backend MuJoCo's import starts no GLFW probe
-        # process (0.14 s less a start, and no orphan printing to a closed pipe when a cell is
-        # stopped while it imports)
-        env.setdefault("MUJOCO_GL", "disable")
-        # a plain subprocess, not multiprocessing: a job's worker is itself a daemonic process,
-        # which multiprocessing does not let have children
-        self.proc = subprocess.Popen([sys.executable, "-m", "app.jobs.backends", target], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, env=env)
-        self.task: Task | None = None
-
-    def fileno(self) -> int:
-        assert self.proc.stdout is not None  # a pipe (Popen above)
-        return self.proc.stdout.fileno()
-
-    def stop(self) -> None:
-        """End the process: an idle one is told to (it leaves at once), a busy one's cell is
-        abandoned (SIGTERM now, SIGKILL if it has not gone within a second)."""
-        if self.task is not None:
-            self.proc.terminate()
-        else:
-            try:
-                _send(self.proc.stdin, None)
-            except (OSError, ValueError):
-                pass
-        for stream in (self.proc.stdin, self.proc.stdout):
-            assert stream is not None  # pipes (Popen above)
-            try:
-                stream.close()
-            except (OSError, ValueError):
-                pass
-        try:
-            self.proc.wait(timeout=1.0)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+def _died(attempts: int, code: int | None) -> str:
+    """Why a cell whose worker died failed."""
+    if attempts > 1:
+        return f"the worker died twice (exit code {code})"
+    return f"the worker {exit_reason(code)}"
 
 
 CELL_BASE_BYTES = 200_000_000
@@ -210,7 +114,7 @@ class LocalBackend:
     def __init__(self, workers: int | None = None, target: str = "sim.sweep:run_cell", *,
                  cell_memory: int | None = None, keep: bool = False) -> None:
         self.keep = keep
-        self._pool: list[_Worker] = []  # with ``keep``: the idle workers between maps
+        self._pool: list[Worker] = []  # with ``keep``: the idle workers between maps
         if workers:
             self.workers = max(1, int(workers))
         elif cell_memory:
@@ -224,39 +128,37 @@ class LocalBackend:
         tries: dict[str, int] = {}
         if self.keep:  # the workers of the last map, and more if this one has work for them
             workers = self._pool
-            workers.extend(_Worker(self.target) for _ in range(min(self.workers, len(pending)) - len(workers)))
+            workers.extend(Worker(self.target) for _ in range(min(self.workers, len(pending)) - len(workers)))
         else:
-            workers = [_Worker(self.target) for _ in range(min(self.workers, len(pending)))]
+            workers = [Worker(self.target) for _ in range(min(self.workers, len(pending)))]
         try:
             while pending or any(w.task is not None for w in workers):
                 if should_stop is not None and should_stop():
                     return False  # the workers (and their cells) end in ``finally``
                 for w in workers:
                     if w.task is None and pending:
-                        w.task = pending.pop()
-                        tries[w.task[0]] = tries.get(w.task[0], 0) + 1
-                        try:
-                            _send(w.proc.stdin, w.task)
-                        except (BrokenPipeError, OSError):
-                            pass  # it died: seen below
+                        task = pending.pop()
+                        tries[task[0]] = tries.get(task[0], 0) + 1
+                        w.hand(task)
                 busy = [w for w in workers if w.task is not None]
                 ready, _, _ = select.select(busy, [], [], POLL_S)
                 for k, w in enumerate(workers):
                     if w.task is None or (w not in ready and w.proc.poll() is None):
                         continue
                     try:
-                        key, result, error = _recv(w.proc.stdout)
+                        msg = w.read()
                     except EOFError:  # the worker died with the task
                         key, args = w.task
                         code = w.proc.wait()
-                        workers[k] = _Worker(self.target)
-                        if tries[key] < 2:
-                            pending.append((key, args))  # once more, on a fresh worker
+                        w.kill()  # reaped: its pipes closed
+                        workers[k] = Worker(self.target)
+                        if run_again(tries[key], w.started, code):
+                            pending.append((key, args))  # on a fresh worker
                         else:
-                            on_result(key, None, f"the worker died twice (exit code {code})")
+                            on_result(key, None, _died(tries[key], code))
                         continue
-                    w.task = None
-                    on_result(key, result, error)
+                    if msg[0] == "result":
+                        on_result(msg[1], msg[2], msg[3])
             return True
         finally:
             for w in [w for w in workers if not self.keep or w.task is not None]:
@@ -289,8 +191,7 @@ class RayBackend:
         self.target = target
         if not ray.is_initialized():
             # Ray's workers import this project as the driver does: installed, or from this tree
-            root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # holds app/
-            env = {"env_vars": {"PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}}
+            env = {"env_vars": {"PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}}
             try:
                 ray.init(address=address, runtime_env=env, log_to_driver=False, include_dashboard=False)
             except ConnectionError:
@@ -333,7 +234,3 @@ def backend(name: str, *, workers: int | None = None, address: str = "auto",
     if name == "ray":
         return RayBackend(address, target)
     raise ValueError(f"unknown backend {name!r}; choose local or ray")
-
-
-if __name__ == "__main__":
-    serve(sys.argv[1])

@@ -34,6 +34,7 @@ from typing import Any
 from app.errors import Conflict, NotFound, QueueFull
 from app.jobs.frames import FrameListeners
 from app.jobs.listing import Listing
+from app.jobs.pool import run_again
 from app.jobs.records import Job, JobRequest, snapshot_of_row
 from app.jobs.worker import STAGING, WorkerHandle
 from app.store.names import atomic_write
@@ -43,9 +44,6 @@ LOG = logging.getLogger("counterbalance.jobs")
 DEFAULT_MAX_QUEUE = 8
 KEEP_ENDED = 100
 """Ended jobs kept in memory (older ones are read back from the history)."""
-MAX_ATTEMPTS = 2
-"""A job is handed to a worker at most this often: again only if the worker died before it
-started the job."""
 INTERRUPTED = "interrupted: the server stopped before the job finished"
 """The error of a job that a server shut down (or a crashed server left) queued or running."""
 
@@ -298,13 +296,15 @@ class JobManager:
                 msg = self._drain(worker, job)
                 if msg is not None and self._handle(job, msg):
                     return
-                if not job.started_by_worker and job.attempts < MAX_ATTEMPTS and not job.cancel_requested:
-                    # the worker died before it took the job up (e.g. killed while idle): the job
-                    # never ran, so it runs on a fresh worker
+                if run_again(job.attempts, job.started_by_worker, worker.exitcode, cancelled=job.cancel_requested):
+                    # the pool's one rule: the worker died before it took the job up (killed
+                    # while idle, say), or it crashed; the job starts over on a fresh worker
                     with self._cond:
                         self._discard_worker()
                         worker = self._ensure_worker()
+                        shutil.rmtree(self.storage.job_dir(job.id) / STAGING, ignore_errors=True)
                     job.attempts += 1
+                    job.started_by_worker = False
                     worker.submit(self._task(job))
                     continue
                 with self._cond:
