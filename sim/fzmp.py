@@ -15,57 +15,82 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.zmp import cross3
-
 
 def spin_inertia(ximat: np.ndarray, inertia: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """(3, 3) sum of the links' own inertia tensors in the ground frame [kg m^2], from their
-    orientations ``ximat`` (nb, 9) and principal inertias ``inertia`` (nb, 3)."""
-    rmat = ximat.reshape(-1, 3, 3)
-    world = (rmat * inertia[:, None, :]) @ rmat.transpose(0, 2, 1)
-    return rot.T @ world.sum(axis=0) @ rot
+    """(..., 3, 3) sum of the links' own inertia tensors in the ground frame [kg m^2], from their
+    orientations ``ximat`` (..., nb, 9) and principal inertias ``inertia`` (nb, 3)."""
+    rmat = ximat.reshape(*ximat.shape[:-1], 3, 3)
+    world = (rmat * inertia[:, None, :]) @ np.swapaxes(rmat, -1, -2)
+    return rot.T @ world.sum(axis=-3) @ rot
 
 
 def held_flat_point(c, alpha, omega, centre, moment, force, rot, roll_stop_s, links, mass
                     ) -> tuple[float, float]:
-    """The FZMP of a tipping anchor foot (module docstring), ground frame.
+    """:func:`held_flat_points` of one step: (3,) vectors in, the FZMP (x, y) out; ``links()``
+    -> the links' CoMs (nb, 3) world [m] and their spin inertia (3, 3) ground [kg m^2]."""
+    def one(rows):
+        xipos, spin = links()
+        return xipos[None], spin[None]
+
+    c, alpha, omega, centre, moment, force = (np.asarray(v, dtype=float)[None]
+                                              for v in (c, alpha, omega, centre, moment, force))
+    p = held_flat_points(c, alpha, omega, centre, moment, force, rot, roll_stop_s, one, mass)
+    return (float(p[0, 0]), float(p[0, 1]))
+
+
+def held_flat_points(c, alpha, omega, centre, moment, force, rot, roll_stop_s, links, mass) -> np.ndarray:
+    """The FZMP of m steps whose anchor foot tips (module docstring), ground frame. One call for
+    a block's rows: per row, a dozen small numpy calls held the GIL for most of an optimiser's
+    candidate run (exp2: 0.58 of 1.58 s), and the threads of a population waited on it.
 
     Args:
-        c: (3,) the pivot: the anchor foot's CoP on the plane [m].
-        alpha, omega: (3,) world-frame angular acceleration [rad/s^2] and velocity [rad/s] of the
-            anchor foot.
-        centre: (3,) its sole's centre, ground frame [m].
-        moment, force: (3,) the ground's wrench of the actual motion (about the origin) [N m, N].
-        rot: The ground frame's rotation.
+        c: (m, 3) the pivot: the anchor foot's CoP on the plane [m].
+        alpha, omega: (m, 3) world-frame angular acceleration [rad/s^2] and velocity [rad/s] of
+            the anchor foot.
+        centre: (m, 3) its sole's centre, ground frame [m].
+        moment, force: (m, 3) the ground's wrench of the actual motion (about the origin) [N m, N].
+        rot: (3, 3) the ground frame's rotation.
         roll_stop_s: ``BalanceConfig.roll_stop_s`` [s].
-        links: ``links()`` -> the links' CoMs (nb, 3) world [m] and their spin inertia (3, 3)
-            ground [kg m^2]; called only if the foot lifts its sole (it may cost a kinematics pass).
+        links: ``links(rows)`` -> the links' CoMs (k, nb, 3) world [m] and their spin inertias
+            (k, 3, 3) ground [kg m^2] at the steps ``rows`` (k indices into m): only the steps
+            whose foot lifts its sole (it may cost a kinematics pass each).
         mass: (nb,) the links' masses [kg].
+
+    Returns:
+        (m, 2) the FZMP on the ground plane [m].
     """
-    alpha = np.asarray(alpha) @ rot
-    alpha = np.array((alpha[0], alpha[1], 0.0))
-    omega = np.asarray(omega) @ rot
-    omega = np.array((omega[0], omega[1], 0.0))
+    alpha = alpha @ rot
+    alpha[:, 2] = 0.0
+    omega = omega @ rot
+    omega[:, 2] = 0.0
+    r = centre - c
     # Only a rotation that lifts the sole off the ground is a tip: the sole's centre must
     # accelerate away from the plane. A foot rocking back down onto its sole (or braking a
     # rock) rotates the other way, and holding it flat would put the FZMP on the sole's own
     # side, hundreds of millimetres off (measured on walk.xml before this check).
     # A steady roll that lifts the sole is a tip as well (its acceleration may be nil): it
     # counts as the acceleration that would stop it within roll_stop_s.
-    if float(cross3(omega, centre - c)[2]) > 0.0:
-        alpha = alpha + omega / roll_stop_s
-    if float(cross3(alpha, centre - c)[2]) <= 0.0:
-        return (-float(moment[1]) / float(force[2]), float(moment[0]) / float(force[2]))
-    xipos, spin = links()
-    rho = xipos @ rot - c
+    rolls = omega[:, 0] * r[:, 1] - omega[:, 1] * r[:, 0] > 0.0
+    alpha[rolls] += omega[rolls] / roll_stop_s
+    tips = alpha[:, 0] * r[:, 1] - alpha[:, 1] * r[:, 0] > 0.0
+    fz = force[:, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.stack((-moment[:, 1] / fz, moment[:, 0] / fz), axis=1)
+    rows = np.flatnonzero(tips)
+    if len(rows) == 0:
+        return out
+    xipos, spin = links(rows)
+    c, force, alpha = c[rows], force[rows], alpha[rows]
+    rho = xipos @ rot - c[:, None, :]  # (k, nb, 3)
     # Whole-robot inertia about the pivot: sum of m (|rho|^2 E - rho rho^T) + link spin inertias.
-    mrr = (rho.T * mass) @ rho
-    inertia = np.trace(mrr) * np.eye(3) - mrr + spin
-    n_c = moment - cross3(c, force)
-    n_flat = n_c - inertia @ alpha
+    mrr = (np.swapaxes(rho, 1, 2) * mass) @ rho
+    inertia = np.trace(mrr, axis1=1, axis2=2)[:, None, None] * np.eye(3) - mrr + spin
+    n_flat = moment[rows] - np.cross(c, force) - (inertia @ alpha[:, :, None])[:, :, 0]
     # First order: the normal force of the actual motion. (Dividing by the held-flat normal
     # force instead sent the FZMP kilometres away whenever a jolt made it near zero.)
-    fz = float(force[2])
-    if not fz > 1e-6:
-        return (float(c[0]), float(c[1]))
-    return (float(c[0] - n_flat[1] / fz), float(c[1] + n_flat[0] / fz))
+    fz = force[:, 2]
+    loaded = fz > 1e-6
+    with np.errstate(invalid="ignore", divide="ignore"):
+        held = np.stack((c[:, 0] - n_flat[:, 1] / fz, c[:, 1] + n_flat[:, 0] / fz), axis=1)
+    out[rows] = np.where(loaded[:, None], held, c[:, :2])
+    return out

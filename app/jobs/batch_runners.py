@@ -5,9 +5,9 @@
 ``LocalRunner``'s.
 
 ``ProcessRunner`` keeps local worker processes for a whole optimisation: the runs' Python parts
-(the tipping foot's held-flat point, the stance schedule) hold the GIL for about 60% of a run
-(profiled: QRIO exp2's candidates), so two threads play a population only 1.1-1.3x faster than
-one, where two processes play it about twice as fast.
+(the stance schedule, the gait figures, the tipping foot's held-flat point) hold the GIL for about
+a third of a run (profiled: QRIO exp2's candidates), so two threads play a population 1.6-1.7x
+faster than one, where two processes play it 1.8-2.0x faster.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ import numpy as np
 from sim.balance import ALPHA_WINDOW, NAN2, BalanceConfig
 from sim.engine.contacts import wrenches_and_contacts
 from sim.engine.supports import SupportStage
-from sim.fzmp import held_flat_point, spin_inertia
+from sim.fzmp import held_flat_points, spin_inertia
 from sim.record import Trace
 from sim.sensors import CONTACT_SLOTS, FEET, SensorLayout
 from sim.zmp import GroundFrame, MultibodyZmp
@@ -117,47 +117,55 @@ class ArrayMeter:
 
     def _tipping(self, start, anchor, time, qpos, sensordata, m_ext, f_ext, all_pts, valid) -> None:
         """The held-flat FZMP of the block's rows whose anchor foot tips on an edge (``anchor``
-        >= 0), and the foot's angular velocities kept for the next block."""
-        omega = np.stack([self.layout.get(sensordata, f"{f}_foot_angvel") for f in FEET], axis=1)  # (n, 2, 3)
+        >= 0; ``BalanceMeter._held_flat_point`` for each, in one batch), and the foot's angular
+        velocities kept for the next block. The links' poses come from the recorded
+        start-of-step state by ``mj_kinematics``."""
+        lay = self.layout
+        omega = np.stack([lay.get(sensordata, f"{f}_foot_angvel") for f in FEET], axis=1)  # (n, 2, 3)
         hist_t = np.concatenate((self._hist_t, time))
         hist_w = np.concatenate((self._hist_w, omega))
         lead = len(self._hist_t)
-        fzmp = self.trace.columns["fzmp"]
-        for i in np.flatnonzero(anchor >= 0).tolist():
-            fzmp[start + i] = self._held_flat_point(i, lead, hist_t, hist_w, qpos[i], sensordata[i],
-                                                    m_ext[i], f_ext[i], int(anchor[i]), all_pts, valid)
         self._hist_t = hist_t[-ALPHA_WINDOW:]
         self._hist_w = hist_w[-ALPHA_WINDOW:]
+        rows = np.flatnonzero(anchor >= 0)
+        if len(rows) == 0:
+            return
+        foot = anchor[rows]
+        sd = sensordata[rows]
+        # the pivot: the anchor foot's CoP, over its valid contact slots
+        cols = foot[:, None] * CONTACT_SLOTS + np.arange(CONTACT_SLOTS)
+        keep = valid[rows[:, None], cols]
+        pts = np.where(keep[:, :, None], all_pts[rows[:, None], cols], 0.0)
+        normal = np.where(keep, np.where(foot[:, None] == 0, lay.contacts(sd, 0)[:, :, 1],
+                                         lay.contacts(sd, 1)[:, :, 1]), 0.0)
+        total = normal.sum(axis=1)
+        c = np.zeros((len(rows), 3))
+        some = total > 1e-9
+        c[some, :2] = np.einsum("ms,msk->mk", normal[some], pts[some]) / total[some, None]
+        # the foot's angular acceleration over the last ALPHA_WINDOW steps (the first step: its own)
+        h = lead + rows
+        first = np.maximum(0, h - ALPHA_WINDOW)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            alpha = (hist_w[h, foot] - hist_w[first, foot]) / (hist_t[h] - hist_t[first])[:, None]
+        at_start = h == 0
+        if at_start.any():
+            acc = np.stack([lay.get(sd, f"{f}_foot_angacc") for f in FEET], axis=1)
+            alpha[at_start] = acc[at_start, foot[at_start]]
+        pos = np.stack([lay.get(sd, f"{f}_sole_pos") for f in FEET], axis=1)
+        centre = pos[np.arange(len(rows)), foot] @ self.rot
 
-    def _held_flat_point(self, i, lead, hist_t, hist_w, qpos, sensors, moment, force, anchor,
-                         all_pts, valid) -> tuple[float, float]:
-        """``BalanceMeter._held_flat_point`` for block row ``i`` (rare: a foot tipping on an
-        edge); the links' poses come from the recorded start-of-step state by ``mj_kinematics``."""
-        rot, lay = self.rot, self.layout
-        cols = slice(anchor * CONTACT_SLOTS, (anchor + 1) * CONTACT_SLOTS)
-        keep = valid[i, cols]
-        pts = all_pts[i, cols][keep]
-        slot = lay.contacts(sensors[None], anchor)[0]
-        n = slot[keep, 1]
-        total = float(n.sum())
-        c2 = n @ pts / total if total > 1e-9 else np.zeros(2)
-        c = np.array((c2[0], c2[1], 0.0))
-        h = lead + i  # this step in the history arrays
-        first = max(0, h - ALPHA_WINDOW)
-        if h == 0:  # the run's first step: the foot's acceleration itself
-            alpha = sensors[lay.columns[f"{FEET[anchor]}_foot_angacc"]]
-        else:
-            alpha = (hist_w[h, anchor] - hist_w[first, anchor]) / (hist_t[h] - hist_t[first])
-        centre = sensors[lay.columns[f"{FEET[anchor]}_sole_pos"]] @ rot
+        def links(tipping):  # the links' poses at those steps' starts, from their recorded states
+            d, k = self._scratch, len(tipping)
+            xipos, ximat = np.empty((k, self.model.nbody - 1, 3)), np.empty((k, self.model.nbody - 1, 9))
+            for j, q in enumerate(qpos[rows[tipping]]):
+                d.qpos[:] = q
+                mujoco.mj_kinematics(self.model, d)
+                xipos[j], ximat[j] = d.xipos[1:], d.ximat[1:]
+            return xipos, spin_inertia(ximat, self.inertia, self.rot)
 
-        def links():  # the links' poses at the step's start, from its recorded state
-            d = self._scratch
-            d.qpos[:] = qpos
-            mujoco.mj_kinematics(self.model, d)
-            return d.xipos[1:], spin_inertia(d.ximat[1:], self.inertia, rot)
-
-        return held_flat_point(c, alpha, hist_w[h, anchor], centre, moment, force, rot,
-                               self.config.roll_stop_s, links, self.model.body_mass[1:])
+        self.trace.columns["fzmp"][start + rows] = held_flat_points(
+            c, alpha, hist_w[h, foot], centre, m_ext[rows], f_ext[rows], self.rot, self.config.roll_stop_s,
+            links, self.model.body_mass[1:])
 
 
 def _point(moment: np.ndarray, fz: np.ndarray) -> np.ndarray:
