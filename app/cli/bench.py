@@ -20,7 +20,9 @@ Measured in one process (the experiments in two worker processes), as ratios whe
   (regular, warm start, probe, generations, actual), over its wall time; ``optimize_wall_s``
   that time; ``optimize_population_speedup``: one population (13 candidates of exp2's curves)
   on 2 threads against 1; ``optimize_population_speedup_processes`` the same population on 2
-  kept worker processes (``app.jobs.batch_runners.ProcessRunner``, started before) against 1 thread;
+  kept worker processes (``app.jobs.batch_runners.ProcessRunner``, started before) against 1
+  thread; each the median of ``POPULATION_REPEATS`` timings, the three ways taken in turn (one
+  timing of a few seconds swings by 20% on this machine);
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
@@ -149,6 +151,9 @@ def _experiment(args) -> float:
     return time.perf_counter() - t0
 
 
+POPULATION_REPEATS = 5
+
+
 def _optimize(quick: bool, robot: str | None) -> dict:
     """The optimiser's figures of the module docstring."""
     import numpy as np
@@ -170,21 +175,25 @@ def _optimize(quick: bool, robot: str | None) -> dict:
     curves = OffsetCurves(traj, spec.settings.joints, choose_form("auto", spans, float(traj.times[-1])), 8, motion.robot)
     xs = np.random.default_rng(0).normal(0.0, 0.005, (4 if quick else 13, curves.size))
     items = [(as_played(curves.trajectory(x), spans, motion)[0], spec.run_config()) for x in xs]
-    times = {}
-    for threads in (1, 2):
-        t0 = time.perf_counter()
-        LocalRunner(threads).scores(items)
-        times[threads] = time.perf_counter() - t0
     from app.jobs.batch_runners import ProcessRunner
 
+    def timed(runner) -> float:
+        t0 = time.perf_counter()
+        runner.scores(items)
+        return time.perf_counter() - t0
+
+    one, two, procs = [], [], []
     with ProcessRunner(2) as processes:
         processes.scores(items[:2])  # started and warm, as through an optimisation
-        t0 = time.perf_counter()
-        processes.scores(items)
-        in_processes = time.perf_counter() - t0
+        for _ in range(1 if quick else POPULATION_REPEATS):
+            one.append(timed(LocalRunner(1)))
+            two.append(timed(LocalRunner(2)))
+            procs.append(timed(processes))
+    speedup = [a / b for a, b in zip(one, two, strict=True)]
+    in_processes = [a / b for a, b in zip(one, procs, strict=True)]
     return {"optimize_runs_per_s": round(res.runs / wall, 2), "optimize_wall_s": round(wall, 1),
-            "optimize_population_speedup": round(times[1] / times[2], 2),
-            "optimize_population_speedup_processes": round(times[1] / in_processes, 2)}
+            "optimize_population_speedup": round(float(np.median(speedup)), 2),
+            "optimize_population_speedup_processes": round(float(np.median(in_processes)), 2)}
 
 
 def _view_fps(frames: int) -> float:
