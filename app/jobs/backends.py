@@ -23,7 +23,7 @@ import select
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from app.jobs.pool import ROOT, Worker, _resolve, exit_reason, run_again
+from app.jobs.pool import ROOT, Worker, exit_reason, resolve, run_again
 
 Task = tuple[str, tuple]
 OnResult = Callable[[str, Any, "str | None"], None]
@@ -36,7 +36,7 @@ cell within about this)."""
 
 def _call(target: str, args: tuple) -> Any:
     """A Ray task: ``target(*args)``."""
-    return _resolve(target)(*args)
+    return resolve(target)(*args)
 
 
 def _died(attempts: int, code: int | None) -> str:

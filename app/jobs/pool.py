@@ -102,7 +102,8 @@ def _recv(fh):
     return pickle.loads(_read(fh, struct.unpack("<Q", _read(fh, 8))[0]))
 
 
-def _resolve(target: str):
+def resolve(target: str):
+    """The function ``module:function`` names."""
     import importlib
 
     module, name = target.split(":")
@@ -131,7 +132,7 @@ def serve(target: str, *, events: bool = False, warm: tuple[str, ...] = ()) -> N
     threading.Thread(target=_watch_parent, args=(os.getppid(),), name="parent-watch", daemon=True).start()
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # what the tasks print must not corrupt the messages' stream
-    fn = _resolve(target)
+    fn = resolve(target)
     for module in warm:  # the first task does not pay for these imports
         importlib.import_module(module)
     lock = threading.Lock()  # the task's thread and this one both write
@@ -208,7 +209,7 @@ class Worker:
         # unbuffered: a buffered reader could read ahead a message that select() then never sees
         self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, bufsize=0)
         self.pid: int = self.proc.pid
-        self.task: tuple[str, tuple] | Any = None  # the task handed to it, until its result
+        self.task: tuple[Any, tuple] | None = None  # the task (key, args) handed to it, until its result
         self.started = False  # whether it said it started that task
         self._spent = False
 
@@ -227,7 +228,7 @@ class Worker:
         """How the process ended, for a task's error message."""
         return exit_reason(self.proc.poll())
 
-    def hand(self, task: tuple[str, tuple]) -> None:
+    def hand(self, task: tuple[Any, tuple]) -> None:
         """Give it a task (key, args). A worker that died meanwhile is seen at its next read."""
         self.task, self.started = task, False
         self._write(task)
