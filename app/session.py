@@ -250,7 +250,7 @@ class Session:
                settings: Mapping[str, Any] | None = None,
                options: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """Queue a job on :meth:`spec`'s specification and return its snapshot (``state``
-        queued). ``options``: a sweep job's {"kind", "axes"}, a suggest job's {"max_joints"}
+        queued). ``options``: a sweep job's {"kind", "axes"}, a suggest job's {"max_joints", "verify"}
         (other kinds take none). Raises InvalidInput (422), NotFound (404), QueueFull (429)."""
         spec, xml = self.spec(kind, motion=motion, preset=preset, environment=environment,
                               settings=settings)
@@ -264,6 +264,9 @@ class Session:
             k = options.get("max_joints", 2)
             if not isinstance(k, int) or isinstance(k, bool) or not 1 <= k <= 3:
                 raise InvalidInput(f"suggest.max_joints: 1, 2 or 3, got {k!r}", field="suggest.max_joints")
+            n = options.get("verify", 0)
+            if not isinstance(n, int) or isinstance(n, bool) or not 0 <= n <= 10:
+                raise InvalidInput(f"suggest.verify: 0 to 10, got {n!r}", field="suggest.verify")
         elif options:
             raise InvalidInput(f"{kind} jobs take no sweep or suggest options", field="kind")
         return self.jobs.submit(JobRequest(kind=kind, spec=spec, motion_xml=xml, options=options or None))

@@ -746,6 +746,8 @@ def test_sweep_and_suggest_bodies_are_checked(client):
         assert r.status_code == 422 and why in r.json()["detail"], (body, r.text)
     r = client.post("/api/jobs", json={"kind": "suggest", "suggest": {"max_joints": 4}})
     assert r.status_code == 422
+    r = client.post("/api/jobs", json={"kind": "suggest", "suggest": {"verify": 11}})
+    assert r.status_code == 422 and "verify" in r.text
 
 
 def test_a_sweep_of_a_million_cells_is_refused_by_its_size_alone(client):

@@ -271,3 +271,26 @@ def test_the_job_worker_says_it_is_ready_and_a_spent_handle_reaps_it_and_closes_
     assert not handle.alive() and handle.exitcode is not None
     assert handle._worker.proc.stdout.closed and handle._worker.proc.stdin.closed
     assert handle.poll(0.0) is None
+
+
+@pytest.mark.slow
+def test_a_suggest_job_verifies_the_best_sets_by_running_them(tmp_path):
+    # the walk's first seconds flag steps, so the ranking has sets; the best one and the torso
+    # joints run as experiments on the pool's workers, as `counterbalance suggest --verify 1` does
+    from pathlib import Path
+
+    from sim.robots import robot_spec
+
+    task = _task(tmp_path, "suggest")
+    task["motion_xml"] = Path("motions/walk.xml").read_bytes()
+    task["spec"] = dict(task["spec"], motion="walk")
+    task["spec"]["options"] = {"max_joints": 1, "verify": 1}
+    messages = []
+    final = execute(task, messages.append, lambda: False)
+    assert final["type"] == "done", final
+    result = json.loads((tmp_path / "out" / "result.json").read_text())
+    best = result["ranking"][0]["joints"]
+    torso = list(robot_spec("qrio").role("torso"))
+    assert [v["joints"] for v in result["verified"]] == [best, torso]
+    assert all(v["error"] is None and isinstance(v["actual_fzmp_episodes"], int) for v in result["verified"])
+    assert sorted(v["measured_rank"] for v in result["verified"]) == [1, 2]

@@ -63,6 +63,8 @@ class SuggestBody(BaseModel):
 
     model_config = ConfigDict(extra="forbid", strict=True)
     max_joints: int = Field(2, ge=1, le=3, description="largest joint set ranked")
+    verify: int = Field(0, ge=0, le=10, description="best sets run as experiments, with the robot's torso "
+                        "joints (0: rank only)")
 
 
 class JobBody(BaseModel):

@@ -203,18 +203,28 @@ class _Quiet:
 
 
 def run_suggest(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
-    """Rank joint sets for correction on the spec's motion and environment (``sim.suggest``);
-    the ranking in result.json, the regular run as the job's run."""
+    """Rank joint sets for correction on the spec's motion and environment (``sim.suggest``),
+    and with the option ``verify`` N run the best N and the robot's torso joints as experiments
+    (``app.jobs.suggestions.verify_best``, as ``counterbalance suggest`` does); the ranking and
+    the verification in result.json, the regular run as the job's run."""
+    from app.jobs import suggestions
     from sim import suggest as sg
+    from sim.motion import motion_to_bytes
 
     max_joints = int(ctx.options.get("max_joints", 2))
+    verify = int(ctx.options.get("verify", 0))
     need = sg.demand(motion, spec.run_config(), spec.settings)
-    ranked = sg.rank(need, sg.candidate_sets(sg.default_candidates(motion.robot), max_joints, motion.robot), spec.settings.max_step,
-                     spec.settings.legs)
+    ranked = tuple(sg.rank(need, sg.candidate_sets(sg.default_candidates(motion.robot), max_joints, motion.robot),
+                           spec.settings.max_step, spec.settings.legs))
+    episodes = need.run.summary.fzmp_episodes
+    found = suggestions.verify_best(
+        need, ranked, motion, motion_to_bytes(motion).decode("utf-8"), spec.motion, spec.environment, spec.settings,
+        verify=verify, on_verified=lambda done, total: ctx.progress(done / total, 0, episodes))
     ranking = [{"joints": list(r.joints), "score": r.score, "residual": r.residual,
-                "conditioning": r.conditioning, "headroom": r.headroom} for r in ranked[:10]]
+                "conditioning": r.conditioning, "headroom": r.headroom} for r in ranked[:max(10, verify)]]
     return Outcome(need.run.summary, need.run.trace, {"spec": spec.to_dict(), "ranking": ranking,
-                                                      "flagged_steps": int(len(need.dp))})
+                                                      "flagged_steps": int(len(need.dp)),
+                                                      "verified": suggestions.report(found, verify)["verified"]})
 
 
 KINDS: dict[str, Kind] = {k.name: k for k in (

@@ -108,7 +108,9 @@ def report(suggestion: Suggestion, verify: int) -> dict[str, Any]:
         "ranking": [{"joints": list(r.joints), "score": round(r.score, 4), "residual": round(r.residual, 4),
                      "conditioning": round(r.conditioning, 4), "headroom": round(r.headroom, 4)}
                     for r in suggestion.ranked[:max(10, verify)]],
-        "verified": [{"joints": list(s), "predicted_rank": predicted[s], "score": round(scores[s].score, 4),
+        # the torso's joints may be no ranked set (more joints than max_joints): no rank, no score
+        "verified": [{"joints": list(s), "predicted_rank": predicted.get(s),
+                      "score": round(scores[s].score, 4) if s in scores else None,
                       "measured_rank": order.index(s) + 1 if s in order else None,
                       "actual_fzmp_episodes": measured[s].get("actual_fzmp_episodes"),
                       "actual_fell": measured[s].get("actual_fell"), "error": measured[s].get("error") or None}
