@@ -34,14 +34,21 @@ def flat_schedule(model: mujoco.MjModel, targets: np.ndarray, qpos_index: np.nda
     steps: int = targets.shape[0]
     data = mujoco.MjData(model)
     rows = np.arange(0, steps, max(1, int(stride)))
-    flat = np.ones((len(rows), 2), dtype=bool)
     left, right = sole_sites
-    for k, row in enumerate(rows):
-        data.qpos[qpos_index] = targets[row]
+    sites = [left, right]
+    pos, mat = np.empty((len(rows), 2, 3)), np.empty((len(rows), 2, 9))
+    qpos, xpos, xmat = data.qpos, data.site_xpos, data.site_xmat  # views, read once
+    picked = targets[rows]
+    # The kinematics per row, as little Python around it as may be (a population's threads
+    # share the GIL: this loop is a tenth of a candidate's run); the heights in one pass.
+    for k in range(len(rows)):
+        qpos[qpos_index] = picked[k]
         mujoco.mj_kinematics(model, data)
-        # Height of each sole above the other sole's plane.
-        d = data.site_xpos[right] - data.site_xpos[left]
-        h_right = float(d @ data.site_xmat[left].reshape(3, 3)[:, 2])
-        h_left = float(-d @ data.site_xmat[right].reshape(3, 3)[:, 2])
-        flat[k] = (h_left <= tolerance, h_right <= tolerance)
+        pos[k] = xpos[sites]
+        mat[k] = xmat[sites]
+    # Height of each sole above the other sole's plane (a sole's normal: column 2 of its frame).
+    d = pos[:, 1] - pos[:, 0]
+    h_right = (d * mat[:, 0, 2::3]).sum(axis=1)
+    h_left = (-d * mat[:, 1, 2::3]).sum(axis=1)
+    flat = np.stack((h_left <= tolerance, h_right <= tolerance), axis=1)
     return np.repeat(flat, np.diff(np.append(rows, steps)), axis=0)
