@@ -22,7 +22,7 @@ DATA_DIRS = ("results", "robustness", "screenshots")
 """Folders of docs/ that hold data other tools write (figures, records, screenshots), not pages."""
 
 SERVE = "pip install -e . && counterbalance serve"
-TEST = "pip install -e '.[test]' && python -m pytest -q"
+TEST = "pip install -e '.[test]' && python -m pytest -q -n 2"
 
 
 def _pages() -> list[Path]:
