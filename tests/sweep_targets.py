@@ -35,3 +35,11 @@ def counting(limit: int, emit, cancelled) -> int:
         sent += 1
         time.sleep(0.005)
     return sent
+
+
+def noisy(x: int) -> int:
+    """x, after writing to the process's standard output at the descriptor level (as C code's
+    printf would)."""
+    os.write(1, b"printed by the task\n")
+    print("and by Python")
+    return x

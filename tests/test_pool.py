@@ -71,3 +71,14 @@ def test_a_task_that_raises_fails_alone_and_a_killed_worker_reads_as_gone():
     finally:
         w.kill()
     assert not w.alive() and w.proc.stdout.closed
+
+
+def test_what_a_task_prints_goes_to_stderr_not_into_the_messages(capfd):
+    w = Worker("tests.sweep_targets:noisy")
+    try:
+        w.hand(("n", (5,)))
+        assert _until(w, "result")[1:] == ("n", 5, None)
+    finally:
+        w.stop()
+    # the worker's stderr is the test's (inherited); the messages' pipe carried only messages
+    assert "printed by the task" in capfd.readouterr().err

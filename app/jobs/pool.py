@@ -130,8 +130,13 @@ def serve(target: str, *, events: bool = False, warm: tuple[str, ...] = ()) -> N
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_watch_parent, args=(os.getppid(),), name="parent-watch", daemon=True).start()
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
-    sys.stdout = sys.stderr  # what the tasks print must not corrupt the messages' stream
+    inp = sys.stdin.buffer
+    # The messages keep a descriptor of their own; fd 1 goes to stderr, so that nothing a task
+    # prints (C code's printf included) can corrupt their stream.
+    out = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
+    sys.stdout.flush()
+    os.dup2(sys.stderr.fileno(), sys.stdout.fileno())
+    sys.stdout = sys.stderr
     fn = resolve(target)
     for module in warm:  # the first task does not pay for these imports
         importlib.import_module(module)
