@@ -217,9 +217,9 @@ def run_suggest(spec: RunSpec, motion: Motion, ctx: JobContext) -> Outcome:
     ranked = tuple(sg.rank(need, sg.candidate_sets(sg.default_candidates(motion.robot), max_joints, motion.robot),
                            spec.settings.max_step, spec.settings.legs))
     episodes = need.run.summary.fzmp_episodes
-    found = suggestions.verify_best(
-        need, ranked, motion, motion_to_bytes(motion).decode("utf-8"), spec.motion, spec.environment, spec.settings,
-        verify=verify, on_verified=lambda done, total: ctx.progress(done / total, 0, episodes))
+    xml = motion_to_bytes(motion).decode("utf-8") if verify else ""  # the experiments' motion, if any run
+    found = suggestions.verify_best(need, ranked, motion, xml, spec.motion, spec.environment, spec.settings,
+                                    verify=verify, on_verified=lambda done, total: ctx.progress(done / total, 0, episodes))
     ranking = [{"joints": list(r.joints), "score": r.score, "residual": r.residual,
                 "conditioning": r.conditioning, "headroom": r.headroom} for r in ranked[:max(10, verify)]]
     return Outcome(need.run.summary, need.run.trace, {"spec": spec.to_dict(), "ranking": ranking,
