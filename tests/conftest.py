@@ -1,5 +1,8 @@
 """Shared fixtures: the real robot model, the shipped motions, and the view with one tab."""
 
+import contextlib
+import fcntl
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -18,6 +21,20 @@ def robot() -> Robot:
 @pytest.fixture(scope="session")
 def motions_dir() -> Path:
     return MOTIONS
+
+
+@contextlib.contextmanager
+def one_ray(tmp_path_factory) -> Iterator[None]:
+    """Hold the machine's one local Ray: a Ray started with address "auto" joins a Ray another test
+    process started, which can shut it down under it (the suite runs on pytest-xdist's workers)."""
+    # the parent of the base temp folder is shared by the xdist workers of one run
+    lock = tmp_path_factory.getbasetemp().parent / "ray.lock"
+    with lock.open("a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 @pytest.fixture

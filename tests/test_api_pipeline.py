@@ -17,11 +17,17 @@ def client(tmp_path_factory):
         yield c
 
 
-def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
+@pytest.fixture(scope="module")
+def short_walk(client) -> str:
+    """The first step of walk.xml, one steady step and the closing step (5.5 s, 4 episodes),
+    stored as ``short_walk`` (a fixture: pytest-xdist may run this module's tests on two workers)."""
     walk = read_motion(TEMPLATES / "walk.xml")
-    # The first step of walk.xml, one steady step and the closing step: 5.5 s, 4 episodes.
     short = replace(walk, play=(PlayItem("FIRST_STEP"), PlayItem("WALK_LEFT"), PlayItem("LAST_STEP")))
     assert client.put("/api/motions/short_walk/xml", content=motion_to_bytes(short)).status_code == 201
+    return "short_walk"
+
+
+def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client, short_walk):
     r = client.put("/api/settings", json={"joints": ["back_1", "back_2"], "iterations": 3, "alpha": 0.5})
     assert r.status_code == 200, r.text
     r = client.post("/api/jobs", json={"kind": "pipeline", "motion": "short_walk"})
@@ -47,8 +53,8 @@ def test_a_pipeline_job_on_a_short_walk_reduces_its_fzmp_count(client):
 
 
 @pytest.mark.slow
-def test_a_pipeline_job_with_method_optimize_runs_the_search_and_journals_its_generations(client):
-    # the short walk of the test above; the search's settings as this job's overrides
+def test_a_pipeline_job_with_method_optimize_runs_the_search_and_journals_its_generations(client, short_walk):
+    # the search's settings as this job's overrides
     overrides = {"method": "optimize", "budget": 30, "knots": 3, "step": 0.01, "warm_start": False,
                  "add_joints": 0, "joints": ["back_1", "back_2"]}
     r = client.post("/api/jobs", json={"kind": "pipeline", "motion": "short_walk", "settings": overrides})

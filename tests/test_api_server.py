@@ -102,11 +102,15 @@ def test_a_second_server_on_the_same_workspace_is_refused(server, workspace):
 
 
 def test_an_edit_and_a_result_survive_a_restart(server, workspace):
+    # its own motion and done job: pytest-xdist may have run the tests above on another worker
+    for name, xml in (("short", SHORT), ("long", LONG)):
+        assert server.http.put(f"/api/motions/{name}/xml", content=xml).status_code in (200, 201)
+    done = wait_job(server.http, server.http.post("/api/jobs", json={"kind": "regular", "motion": "short"}).json()["id"])
+    assert done["state"] == "done", done
     etag = server.http.get("/api/motions/short").headers["etag"]
     r = server.http.patch("/api/motions/short/sequences/HOLD/joints/back_1/points/0",
                           json={"value": 0.02}, headers={"If-Match": etag})
     assert r.status_code == 200
-    done = [j for j in server.http.get("/api/jobs").json() if j["state"] == "done"][0]
     # a job running, with a client watching its event stream, while the server is stopped
     running = server.http.post("/api/jobs", json={"kind": "regular", "motion": "long"}).json()["id"]
     wait_running(server.http, running)

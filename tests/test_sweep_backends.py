@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from app.jobs.backends import LocalBackend, RayBackend, backend
+from tests.conftest import one_ray
 
 TARGET = "tests.sweep_targets:work"
 
@@ -50,10 +51,11 @@ def test_an_unknown_backend_is_refused():
 
 
 @pytest.fixture(scope="module")
-def ray_backend():
-    b = RayBackend("auto", target=TARGET)
-    yield b
-    b._ray.shutdown()
+def ray_backend(tmp_path_factory):
+    with one_ray(tmp_path_factory):
+        b = RayBackend("auto", target=TARGET)
+        yield b
+        b._ray.shutdown()
 
 
 @pytest.mark.slow

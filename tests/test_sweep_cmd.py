@@ -15,6 +15,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from tests.conftest import one_ray
 from tests.test_api_support import hold_motion
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -93,13 +94,14 @@ def test_bad_flags_exit_2_with_one_line():
 
 
 @pytest.mark.slow
-def test_the_ray_backend_gives_the_local_rows(tmp_path):
+def test_the_ray_backend_gives_the_local_rows(tmp_path, tmp_path_factory):
     motion = tmp_path / "hold.xml"
     motion.write_text(hold_motion(1.0))
     rows = {}
     for name in ("local", "ray"):
-        res = _sweep("--motion", str(motion), "--kind", "regular", "--wind=-2,0", "--slope", "0,0.02",
-                     "--backend", name, "--out", str(tmp_path / name), "--json")
+        with one_ray(tmp_path_factory):
+            res = _sweep("--motion", str(motion), "--kind", "regular", "--wind=-2,0", "--slope", "0,0.02",
+                         "--backend", name, "--out", str(tmp_path / name), "--json")
         assert res.returncode == 0, res.stderr
         rows[name] = [{k: v for k, v in r.items() if k != "wall_s"} for r in json.loads(res.stdout)]
     assert len(rows["local"]) == 4 and rows["local"] == rows["ray"]
