@@ -12,6 +12,7 @@ import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from app.errors import Conflict, InvalidInput, NotFound
@@ -35,6 +36,24 @@ class SweepProgress:
 
     definition: dict[str, Any] | None
     rows: tuple[dict[str, Any], ...]
+
+
+def _frozen(value: Any) -> Any:
+    """``value`` read-only all the way down: mappings as MappingProxyType, lists as tuples."""
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: _frozen(v) for k, v in value.items()})
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+def _plain(value: Any) -> Any:
+    """A :func:`_frozen` value as JSON-ready dicts and lists again."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 @dataclass(frozen=True)
@@ -62,10 +81,11 @@ class JobRecord:
 
     @classmethod
     def of(cls, snapshot: Mapping[str, Any]) -> JobRecord:
-        """The record of a job manager's snapshot."""
+        """The record of a job manager's snapshot (a deep copy, read-only: a change to it raises)."""
         return cls(id=snapshot["id"], kind=snapshot["kind"], state=snapshot["state"],
-                   spec={k: snapshot[k] for k in ("motion", "preset", "robot", "environment", "settings")},
-                   files=tuple(snapshot["files"]), summary=snapshot["summary"], progress=snapshot["progress"],
+                   spec=_frozen({k: snapshot[k] for k in ("motion", "preset", "robot", "environment", "settings")}),
+                   files=tuple(snapshot["files"]), summary=_frozen(snapshot["summary"]),
+                   progress=_frozen(snapshot["progress"]),
                    error=snapshot["error"], created=snapshot["created"], started=snapshot["started"],
                    finished=snapshot["finished"], cancel_requested=snapshot["cancel_requested"],
                    version=snapshot["version"])
@@ -77,9 +97,9 @@ class JobRecord:
     def to_dict(self) -> dict[str, Any]:
         """The job as the API answers it (the snapshot's keys, in its order)."""
         return {"id": self.id, "kind": self.kind, "motion": self.spec["motion"], "preset": self.spec["preset"],
-                "robot": self.spec["robot"], "state": self.state, "progress": dict(self.progress),
-                "summary": self.summary, "error": self.error, "files": list(self.files),
-                "environment": self.spec["environment"], "settings": self.spec["settings"],
+                "robot": self.spec["robot"], "state": self.state, "progress": _plain(self.progress),
+                "summary": _plain(self.summary), "error": self.error, "files": list(self.files),
+                "environment": _plain(self.spec["environment"]), "settings": _plain(self.spec["settings"]),
                 "created": self.created, "started": self.started, "finished": self.finished,
                 "cancel_requested": self.cancel_requested, "version": self.version}
 

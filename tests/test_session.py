@@ -107,6 +107,23 @@ def test_the_queue_is_bounded_and_a_queued_job_can_be_cancelled(session):
         session.storage.read_motion("stand").raw
 
 
+def test_a_job_record_is_read_only_all_the_way_down_and_answers_the_snapshot(session):
+    from app.service import JobRecord
+
+    snapshot = session.submit("regular", motion="stand", environment={"wind": [0.5, 0.0, 0.0]})
+    record = JobRecord.of(snapshot)
+    with pytest.raises(TypeError):
+        record.spec["environment"]["wind"] = [1.0, 0.0, 0.0]
+    with pytest.raises(TypeError):
+        record.progress["fraction"] = 1.0
+    assert record.spec["environment"]["wind"] == (0.5, 0.0, 0.0)
+    snapshot["environment"]["wind"][0] = 9.0  # a later change of the snapshot reaches no record
+    assert record.spec["environment"]["wind"][0] == 0.5
+    answer = record.to_dict()
+    assert answer["environment"]["wind"] == [0.5, 0.0, 0.0] and type(answer["settings"]) is dict
+    answer["environment"]["wind"][0] = 9.0  # the answer is the caller's own copy
+    assert record.to_dict()["environment"]["wind"] == [0.5, 0.0, 0.0]
+
 
 def test_a_motion_that_records_its_interpolation_plays_with_it(session):
     """A Webots .motion (stored as XML recording interp="linear") and HOAP-2's walks play linear
