@@ -71,6 +71,14 @@ def test_the_toy_walks_from_the_command_line():
     assert 0.10 < summary["distance_m"] < 0.13  # 4 steps of 0.03 m and the closing step
 
 
+def test_bench_refuses_a_robot_without_the_presets_it_times_in_one_line():
+    out = subprocess.run([sys.executable, "-m", "app", "bench", "--robot", "toy", "--quick"], capture_output=True,
+                         text=True, cwd=ROOT, env=toy_env(), timeout=180)
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.strip().splitlines() == [
+        "counterbalance: error: bench times the presets exp1, exp2, exp3, exp4, and robot 'toy' has none"]
+
+
 def test_a_real_server_switches_to_the_toy_and_runs_a_job_on_it(tmp_path):
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--no-view", "--api-port", str(port),

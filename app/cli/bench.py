@@ -321,7 +321,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
                          source="stand", robot=desc.name)
     memory = {"walk": _peak_mb(motion), "long_60s": _peak_mb(stand)}
     iterations = 1 if quick else 5
-    names = ("exp1", "exp2", "exp3", "exp4")
+    names = BENCHED_PRESETS
     exp1 = _experiment(("exp1", iterations, desc.name))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:
@@ -345,7 +345,19 @@ def _hold_xml(seconds: float, joint: str, angle: float) -> str:
             '</MOTION_DEF></GLOBAL_DEF>\n')
 
 
+BENCHED_PRESETS = ("exp1", "exp2", "exp3", "exp4")
+"""The presets bench times (exp2's curves for the optimiser): a robot must have them all."""
+
+
 def run(args: argparse.Namespace) -> int:
+    from app.cli.common import UsageError
+    from sim.experiments import presets
+    from sim.robots import DEFAULT_ROBOT
+
+    have = presets(args.robot)
+    if any(name not in have for name in BENCHED_PRESETS):  # before minutes of timing, not after
+        raise UsageError(f"bench times the presets {', '.join(BENCHED_PRESETS)}, and robot "
+                         f"{args.robot or DEFAULT_ROBOT!r} has {', '.join(have) or 'none'}")
     out = figures(measure(quick=args.quick, robot_name=args.robot))
     if args.json:
         print(dumps(out, indent=2))
