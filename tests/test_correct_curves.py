@@ -5,7 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.correct.curves import RAMP_S, CurveForm, OffsetCurves, basis, choose_form, gait_cycle, limit_speed, ramp
+from sim.correct.curves import (
+    RAMP_S,
+    CurveForm,
+    OffsetCurves,
+    basis,
+    choose_form,
+    gait_cycle,
+    limit_speed,
+    ramp,
+    stands,
+    via_form,
+)
 from sim.counterbalance.shaping import motion_trajectory
 from sim.environment import Push
 from sim.motion import read_motion
@@ -95,3 +106,43 @@ def test_parameters_carry_to_more_joints_and_not_to_fewer(walk):
     assert wide.joints == ("back_1", "back_2") and x.tolist() == [0.1, 0.2, 0.3, 0.4, 0, 0, 0, 0]
     assert wide.carry(x, small).tolist() == [0.1, 0.2, 0.3, 0.4]
     assert wide.carry(np.r_[x[:4], 0, 0, 0, 0.01], small) is None
+
+
+def test_stands_are_the_runs_of_a_mask_with_their_durations():
+    t = np.arange(10) * 0.001
+    on, long = stands(t, np.array([0, 1, 1, 0, 0, 1, 0, 1, 1, 1], dtype=bool))
+    assert on == pytest.approx([0.001, 0.005, 0.007]) and long == pytest.approx([0.002, 0.001, 0.003])
+    assert stands(t, np.zeros(10, dtype=bool))[0].size == 0
+
+
+def test_the_via_form_takes_the_via_points_just_before_the_heaviest_events(walk):
+    _, traj, spans = walk  # cycle 2 s from 2.0 s, via points every 0.1 s or so
+    cycle = gait_cycle(spans)
+    phases = np.round(np.mod(traj.times[(traj.times >= 2.0) & (traj.times < 10.0)] - 2.0, 2.0), 9)
+    # events in every cycle just after two phases, a heavier one and a lighter one, and one
+    # before the cycles start (ignored)
+    heavy, light = float(phases[3]), float(phases[7])
+    events = [2.0 + c * 2.0 + p + 0.001 for c in range(4) for p in (heavy, light)] + [0.5]
+    weights = [0.010, 0.002] * 4 + [1.0]
+    form = via_form(spans, traj.times, np.array(events), np.array(weights), 1)
+    assert form.kind == "via" and form.cycle == cycle and form.points == (heavy,)
+    both = via_form(spans, traj.times, np.array(events), np.array(weights), 4)
+    assert both.points == (heavy, light)  # only two phases have events
+    assert "2 via points of the 2 s cycle" in both.describe()
+    with pytest.raises(ValueError, match="no episode or edge stand"):
+        via_form(spans, traj.times, np.array([0.5]), np.array([1.0]), 4)
+    with pytest.raises(ValueError, match="no repeating pattern"):
+        via_form(spans[:2], traj.times, np.array(events), np.array(weights), 4)
+
+
+def test_a_via_parameter_moves_its_via_point_of_every_cycle_and_nothing_else(walk):
+    motion, traj, spans = walk
+    cycle = gait_cycle(spans)
+    point = float(np.round(np.mod(traj.times[traj.times >= 2.0][3] - 2.0, 2.0), 9))
+    form = CurveForm("via", cycle=cycle, points=(point,))
+    curves = OffsetCurves(traj, ("back_1",), form, 1, motion.robot)
+    moved = curves.applied(np.array([0.01, 0.5]))[:, 0]  # the lean (0.5) does nothing in this form
+    at = np.isclose(np.mod(traj.times - 2.0, 2.0), point, atol=1e-6)
+    assert at.sum() >= 4  # the via point of each of the 4 cycles (and any of the same phase outside)
+    assert moved[at] == pytest.approx(0.01 * ramp(traj.times[at]))
+    assert np.all(moved[~at] == 0.0)

@@ -183,3 +183,26 @@ def test_the_perturbed_environments_add_to_the_runs_own():
     assert [c.environment.wind for c in configs[1:]] == [(-1.3, 0.0, 0.0), (-1.0, 0.3, 0.0), (-1.0, 0.0, 0.0)]
     assert [c.environment.slope for c in configs[1:]] == [0.01, 0.01, 0.015]
     assert all(c.interp == "akima" for c in configs)
+
+
+@pytest.mark.slow
+def test_the_via_form_searches_single_via_points_before_the_regular_runs_events(short_walk, motions_dir):
+    settings = replace(SETTINGS, curve="via", knots=2, budget=30, step=0.01, warm_start=False)
+    stand = correct(RunSpec(motion="stand", settings=settings), read_motion(motions_dir / "stand.xml"))
+    assert "nothing to correct" in stand.stop  # no event to place a via point by, and no error
+    with pytest.raises(ValueError, match="no repeating pattern"):  # one left step: no gait cycle
+        correct(RunSpec(motion="short", settings=settings), short_walk)
+    walk = replace(short_walk, play=(PlayItem("FIRST_STEP"),) + (PlayItem("WALK_LEFT"), PlayItem("WALK_RIGHT")) * 2
+                   + (PlayItem("LAST_STEP"),))
+    res = correct(RunSpec(motion="two-cycles", settings=settings), walk)
+    assert res.form.startswith("via: 2 via points of the 2 s cycle WALK_LEFT+WALK_RIGHT"), res.form
+    assert res.cost < res.regular_cost and res.runs <= settings.budget + 1
+    # the corrected motion differs from the walk only at via points of those two phases
+    from sim.counterbalance.shaping import motion_trajectory
+
+    before, _ = motion_trajectory(walk, settings.interp)
+    after, _ = motion_trajectory(res.corrected, settings.interp)
+    changed = np.flatnonzero(np.any(np.abs(after.values - before.values) > 1e-9, axis=1))
+    phases = {round(float(p), 6) for p in res.form.split("phases ")[1].rstrip(" s)").split(", ")}
+    assert changed.size >= 4  # both via points, in both cycles at least
+    assert {round(float((t - 2.0) % 2.0), 6) for t in before.times[changed]} <= phases

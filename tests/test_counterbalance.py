@@ -118,7 +118,9 @@ def test_experiment_command_refuses_bad_input():
                        (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode"),
                        (["experiment", "exp1", "--method", "guess"], "method: unknown value 'guess'"),
                        (["experiment", "exp1", "--method", "optimize", "--set", "curve=spiral"], "curve"),
-                       (["experiment", "exp1", "--set", "knots"], "FIELD=VALUE")):
+                       (["experiment", "exp1", "--set", "knots"], "FIELD=VALUE"),
+                       (["experiment", "exp1", "--set", 'joints=["back_2"]'], "a preset corrects its own joints"),
+                       (["experiment", "exp1", "--joints", "back_2"], "a preset corrects its own joints")):
         proc = subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
         assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 

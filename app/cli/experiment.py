@@ -154,6 +154,9 @@ def _runs(args: argparse.Namespace, base) -> list[tuple]:
         return [(spec, motion)]
     if args.push:
         raise UsageError("--push goes with --motion (a preset plays its own environment)")
+    if args.joints or any(item.partition("=")[0].strip() == "joints" for item in args.set):
+        # a preset's joints are its experiment's (Preset.spec): a user's would be dropped unseen
+        raise UsageError("a preset corrects its own joints: --joints and --set joints go with --motion")
     table = presets(args.robot)
     names: tuple[str, ...]
     if args.name == "all":

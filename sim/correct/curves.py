@@ -9,7 +9,11 @@ Two forms of curve (``CorrectionConfig.curve``):
   the whole motion: every step of a periodic walk gets the same correction, so a few knots
   describe the whole walk;
 - ``time``: over the motion's time, either across the whole motion (free ends) or, for one-off
-  events such as pushes, over a window around them (zero at the window's ends and outside it).
+  events such as pushes, over a window around them (zero at the window's ends and outside it);
+- ``via``: periodic over the gait cycle like ``phase``, but each parameter moves one via point of
+  the cycle alone (the same via point of every cycle): the via point at or just before a phase
+  where the regular run had an FZMP episode or stood on an edge. A kink or a jolt at one via point
+  of a linear walk is what a smooth curve cannot undo (HOAP-2's walk, docs/results.md).
 
 The offsets are linear in the parameters (``basis @ x``), so the basis is computed once and a
 candidate costs one matrix product; the clip and the speed limit act on the sum afterwards.
@@ -81,8 +85,15 @@ class CurveForm:
     cycle: Cycle | None = None
     window: tuple[float, float] = (0.0, 0.0)
     local: bool = False
+    points: tuple[float, ...] = ()
+    """``via``: the via points' phases in the cycle [s] (0 <= phase < period)."""
 
     def describe(self) -> str:
+        if self.kind == "via":
+            c = self.cycle
+            assert c is not None  # a via form has its cycle (via_form)
+            return (f"via: {len(self.points)} via points of the {c.period:g} s cycle {'+'.join(c.seqs)} "
+                    f"(phases {', '.join(f'{p:g}' for p in self.points)} s)")
         if self.kind == "phase":
             c = self.cycle
             assert c is not None  # a phase form has its cycle (choose_form)
@@ -108,6 +119,46 @@ def choose_form(curve: str, spans, duration: float, pushes: Sequence = ()) -> Cu
     return CurveForm("time", window=(0.0, duration))
 
 
+def stands(times: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The runs of true in ``mask`` (n,) bool at ``times`` (n,) [s]: (e,) their onsets [s] and (e,)
+    their durations [s] (steps of ``times[1] - times[0]``)."""
+    m = np.asarray(mask, dtype=bool)
+    t = np.asarray(times, dtype=float)
+    edges = np.diff(np.concatenate(([0], m.astype(np.int8), [0])))
+    start, end = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    return t[start], (end - start) * dt
+
+
+def via_form(spans, via_times: np.ndarray, events: np.ndarray, weights: np.ndarray, count: int) -> CurveForm:
+    """The ``via`` form: the ``count`` via points of the gait cycle (of ``via_times`` (m,) [s],
+    the motion's) with the most weight of events that each is the last one at or before;
+    ``events`` (e,) [s] and ``weights`` (e,) [s]: onsets and durations of the regular run's FZMP
+    episodes and edge stands (:func:`stands`). Ties go to the earlier phase.
+
+    Raises:
+        ValueError: if the motion has no gait cycle, or no event falls in its cycles.
+    """
+    cycle = gait_cycle(spans)
+    if cycle is None:
+        raise ValueError("curve 'via': the motion has no repeating pattern of SEQs (a gait cycle)")
+    t = np.asarray(via_times, dtype=float)
+    end = cycle.start + cycle.count * cycle.period
+    phases = np.unique(np.round(np.mod(t[(t >= cycle.start) & (t < end)] - cycle.start, cycle.period), 9))
+    weight: dict[float, float] = {}
+    for e, w in zip(np.asarray(events, dtype=float), np.asarray(weights, dtype=float), strict=True):
+        if not cycle.start <= e < end:
+            continue
+        u = (e - cycle.start) % cycle.period
+        before = phases[phases <= u + 1e-9]
+        p = float(before[-1]) if len(before) else float(phases[-1])  # before the first: the cycle's last
+        weight[p] = weight.get(p, 0.0) + float(w)
+    if not weight:
+        raise ValueError("curve 'via': the regular run has no episode or edge stand within the gait cycles")
+    chosen = sorted(weight, key=lambda p: (-round(weight[p], 9), p))[:count]
+    return CurveForm("via", cycle=cycle, points=tuple(sorted(chosen)))
+
+
 def ramp(times: np.ndarray, ramp_s: float = RAMP_S) -> np.ndarray:
     """(m,) the smoothstep 0 -> 1 over [0, ``ramp_s``] [s] every offset is multiplied by."""
     u = np.clip(np.asarray(times, dtype=float) / ramp_s, 0.0, 1.0) if ramp_s > 0 else np.ones(len(times))
@@ -125,6 +176,14 @@ def _shapes(t: np.ndarray, form: CurveForm, knots: int) -> np.ndarray:
     cols = np.zeros((len(t), knots + 1))
     cols[:, -1] = 1.0
     eye = np.eye(knots)
+    if form.kind == "via":
+        c = form.cycle
+        assert c is not None and len(form.points) == knots  # via_form, and OffsetCurves' knots
+        cols[:, -1] = 0.0  # no lean: a constant lean of the leg joints tipped every candidate
+        u = np.mod(t - c.start, c.period)
+        for k, p in enumerate(form.points):  # that via point of every cycle, nothing between
+            cols[:, k] = np.isclose(u, p, atol=1e-6) | np.isclose(u, p + c.period, atol=1e-6)
+        return cols
     if form.kind == "phase":
         c = form.cycle
         assert c is not None  # a phase form has its cycle (choose_form)

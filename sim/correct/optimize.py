@@ -34,7 +34,7 @@ from collections.abc import Callable
 import numpy as np
 
 from sim.correct.cost import CostModel, clean, score_of
-from sim.correct.curves import OffsetCurves, choose_form
+from sim.correct.curves import OffsetCurves, choose_form, stands, via_form
 from sim.correct.probe import add_joints, probe
 from sim.correct.result import Generation, OptimizeResult
 from sim.correct.runners import BatchRunner, LocalRunner
@@ -99,8 +99,16 @@ def _regular(motion: Motion, config: RunConfig, settings: CorrectionConfig, runs
     full_steps = int(round((search.traj.times[-1] + config.tail_s) / dt)) + 1
     search.cost = cost = CostModel(steps=full_steps, dt=dt, tilt_limit=tilt_limit, distance=reg.distance_m)
     regular_cost = cost(score_of(regular, dt))
-    form = choose_form(settings.curve, search.spans, float(search.traj.times[-1]), config.environment.pushes)
-    curves = OffsetCurves(search.traj, tuple(settings.joints), form, settings.knots, motion.robot)
+    if settings.curve == "via" and not clean(reg):  # a clean run has no event to place them by
+        tr = regular.trace
+        (a, wa), (b, wb) = stands(tr.t, tr.flag), stands(tr.t, tr.edge)
+        form = via_form(search.spans, search.traj.times, np.concatenate((a, b)), np.concatenate((wa, wb)),
+                        settings.knots)
+    else:
+        form = choose_form("auto" if settings.curve == "via" else settings.curve, search.spans,
+                           float(search.traj.times[-1]), config.environment.pushes)
+    knots = len(form.points) if form.kind == "via" else settings.knots
+    curves = OffsetCurves(search.traj, tuple(settings.joints), form, knots, motion.robot)
     search.best = Best(regular_cost, np.zeros(curves.size), curves, motion, reg)
     return SearchState(motion=motion, config=config, settings=settings, evaluator=search, robot=robot, dt=dt,
                        regular=regular, regular_cost=regular_cost, cost=cost, form=form, curves=curves,
@@ -124,7 +132,7 @@ def _warm_start(st: SearchState) -> bool:
                "cost": thesis_cost, "used": used}
     if used:
         search.rebase(thesis.corrected)
-        st.curves = OffsetCurves(search.traj, st.curves.joints, st.form, st.settings.knots, st.motion.robot)
+        st.curves = OffsetCurves(search.traj, st.curves.joints, st.form, st.curves.knots, st.motion.robot)
     if thesis_cost < st.regular_cost:  # x = 0 of these curves: the search starts from their base
         search.best = Best(thesis_cost, np.zeros(st.curves.size), st.curves, thesis.corrected,
                            thesis.actual.summary)

@@ -25,9 +25,10 @@ MAX_ITERATIONS = 50
 MAX_LEAN_TRIES = 8
 CORRECTORS = ("thesis", "optimize")
 """The correctors (``sim.correct``): the thesis' Figure 4.5 loop, or a search over the whole motion."""
-CURVES = ("auto", "phase", "time")
-"""How the optimiser's offsets vary (``sim.correct.curves``): over the gait cycle, over time, or
-whichever fits the run (the cycle for a periodic walk, time around a push)."""
+CURVES = ("auto", "phase", "time", "via")
+"""How the optimiser's offsets vary (``sim.correct.curves``): over the gait cycle, over time,
+whichever fits the run (the cycle for a periodic walk, time around a push), or at single via
+points of the gait cycle (those just before the regular run's episodes and edge stands)."""
 MAX_BUDGET = 5000
 
 
@@ -102,10 +103,12 @@ class CorrectionConfig:
     population: int = _opt(0, "optimize: candidates per generation, one batch (0: CMA-ES's default, "
                               "4 + 3 ln(parameters))", minimum=0, maximum=256)
     curve: str = _opt("auto", "optimize: offsets periodic over the gait cycle (phase), over time "
-                              "(time), or auto (phase for a periodic walk, time around a push)",
+                              "(time), auto (phase for a periodic walk, time around a push), or at "
+                              "single via points of the cycle, each just before an episode or edge "
+                              "stand of the regular run (via)",
                       enum=list(CURVES))
     knots: int = _opt(8, "optimize: cubic-spline knots of each joint's offset curve (plus a constant "
-                         "lean), 2..32", minimum=2, maximum=32)
+                         "lean), 2..32; for curve via the most via points", minimum=2, maximum=32)
     step: float = _opt(0.0, "optimize: initial step of the search [rad] (0: each joint's from a "
                             "sensitivity probe)", **_upto(0.5))
     seed: int = _opt(0, "optimize: seed of the search's random numbers", minimum=0, maximum=2**31 - 1)
