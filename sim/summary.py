@@ -90,13 +90,19 @@ EDGE_EVENT_S = 0.005
 the contact solver settling a corner."""
 
 
+def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The maximal runs of True in ``mask`` (steps,) bool: (r,) their first steps and (r,) their
+    lengths [steps]."""
+    e = np.asarray(mask, dtype=bool)
+    change = np.flatnonzero(np.diff(np.concatenate(([False], e, [False])).astype(np.int8)))
+    return change[::2], change[1::2] - change[::2]
+
+
 def edge_events(edge: np.ndarray, dt: float) -> tuple[int, float]:
     """(events, time [s]) of maximal runs of ``edge`` (steps,) that last at least EDGE_EVENT_S."""
-    e = np.asarray(edge, dtype=bool)
-    if not e.size:
+    if not np.asarray(edge).size:
         return 0, 0.0
-    change = np.flatnonzero(np.diff(np.concatenate(([False], e, [False])).astype(np.int8)))
-    lengths = change[1::2] - change[::2]
+    _, lengths = runs(edge)
     least = int(round(EDGE_EVENT_S / dt))
     kept = lengths[lengths >= least]
     return int(len(kept)), round(float(kept.sum()) * dt, 6)

@@ -29,6 +29,7 @@ from scipy.interpolate import CubicSpline
 
 from sim.interpolate import Trajectory
 from sim.robots import robot_spec
+from sim.summary import runs
 
 RAMP_S = 0.5
 """Every offset grows from 0 at t = 0 to its full value at this time [s] (a smoothstep): the run
@@ -119,15 +120,14 @@ def choose_form(curve: str, spans, duration: float, pushes: Sequence = ()) -> Cu
     return CurveForm("time", window=(0.0, duration))
 
 
-def stands(times: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The runs of true in ``mask`` (n,) bool at ``times`` (n,) [s]: (e,) their onsets [s] and (e,)
-    their durations [s] (steps of ``times[1] - times[0]``)."""
-    m = np.asarray(mask, dtype=bool)
+def stands(times: np.ndarray, mask: np.ndarray, least_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The runs of true in ``mask`` (n,) bool at ``times`` (n,) [s] that last at least ``least_s``
+    [s]: (e,) their onsets [s] and (e,) their durations [s] (steps of ``times[1] - times[0]``)."""
     t = np.asarray(times, dtype=float)
-    edges = np.diff(np.concatenate(([0], m.astype(np.int8), [0])))
-    start, end = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    first, length = runs(mask)
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    return t[start], (end - start) * dt
+    keep = length * dt >= least_s - 1e-12
+    return t[first[keep]], length[keep] * dt
 
 
 def via_form(spans, via_times: np.ndarray, events: np.ndarray, weights: np.ndarray, count: int) -> CurveForm:

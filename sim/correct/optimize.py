@@ -45,6 +45,7 @@ from sim.counterbalance.observer import Corrections
 from sim.counterbalance.shaping import as_played, motion_trajectory
 from sim.motion import Motion
 from sim.runner import RunConfig, run
+from sim.summary import EDGE_EVENT_S
 
 BOUND = 0.6
 """Every curve parameter stays within +-BOUND [rad] (the joints' ranges clip the sum anyway)."""
@@ -101,7 +102,8 @@ def _regular(motion: Motion, config: RunConfig, settings: CorrectionConfig, runs
     regular_cost = cost(score_of(regular, dt))
     if settings.curve == "via" and not clean(reg):  # a clean run has no event to place them by
         tr = regular.trace
-        (a, wa), (b, wb) = stands(tr.t, tr.flag), stands(tr.t, tr.edge)
+        # the episodes, and the edge stands the summary counts (EDGE_EVENT_S and longer)
+        (a, wa), (b, wb) = stands(tr.t, tr.flag), stands(tr.t, tr.edge, EDGE_EVENT_S)
         form = via_form(search.spans, search.traj.times, np.concatenate((a, b)), np.concatenate((wa, wb)),
                         settings.knots)
     else:
