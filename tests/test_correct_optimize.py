@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sim.correct import LocalRunner, correct, method_of
-from sim.correct.probe import candidate_groups, probe_groups, twin
+from sim.correct.probe import VIA_LEANS, candidate_groups, probe_groups, twin
 from sim.counterbalance import CorrectionConfig, better
 from sim.motion import PlayItem, motion_to_bytes, read_motion
 from sim.runner import run
@@ -83,7 +83,7 @@ def test_the_result_document_has_the_loops_keys_and_the_searchs(optimized):
     for key in ("generation", "runs", "best_cost", "median_cost", "fzmp_episodes", "edge_time_s", "fell"):
         assert key in g
     assert d["curve"].startswith("time")  # FIRST_STEP, WALK_LEFT, LAST_STEP: no cycle repeats
-    assert set(d["initial_steps_rad"]) == {"back_1", "back_2"}
+    assert set(d["initial_steps_rad"]) == {"back_1", "back_2"} and d["initial_via_steps_rad"] == {}
     json.dumps(d, allow_nan=False)  # strict JSON: every number finite
 
 
@@ -187,7 +187,7 @@ def test_the_perturbed_environments_add_to_the_runs_own():
 
 @pytest.mark.slow
 def test_the_via_form_searches_single_via_points_before_the_regular_runs_events(short_walk, motions_dir):
-    settings = replace(SETTINGS, curve="via", knots=2, budget=30, step=0.01, warm_start=False)
+    settings = replace(SETTINGS, curve="via", knots=2, budget=30, warm_start=False)
     stand = correct(RunSpec(motion="stand", settings=settings), read_motion(motions_dir / "stand.xml"))
     assert "nothing to correct" in stand.stop  # no event to place a via point by, and no error
     with pytest.raises(ValueError, match="no repeating pattern"):  # one left step: no gait cycle
@@ -197,6 +197,13 @@ def test_the_via_form_searches_single_via_points_before_the_regular_runs_events(
     res = correct(RunSpec(motion="two-cycles", settings=settings), walk)
     assert res.form.startswith("via: 2 via points of the 2 s cycle WALK_LEFT+WALK_RIGHT"), res.form
     assert res.cost < res.regular_cost and res.runs <= settings.budget + 1
+    # the probe moved single via points: each joint's step is half the largest offset that kept
+    # the regular run's tier, or an eighth of the smallest
+    possible = {v / 2 for v in VIA_LEANS} | {VIA_LEANS[0] / 8}
+    assert set(res.steps.values()) <= possible, res.steps
+    # ... and each via point its own: none larger than what all of them together allow
+    assert set(res.point_steps) == set(res.joints) and all(len(v) == 2 for v in res.point_steps.values())
+    assert all(set(v) <= possible and min(v) >= 0 and res.steps[n] <= max(v) for n, v in res.point_steps.items())
     # the corrected motion differs from the walk only at via points of those two phases
     from sim.counterbalance.shaping import motion_trajectory
 
@@ -206,3 +213,27 @@ def test_the_via_form_searches_single_via_points_before_the_regular_runs_events(
     phases = {round(float(p), 6) for p in res.form.split("phases ")[1].rstrip(" s)").split(", ")}
     assert changed.size >= 4  # both via points, in both cycles at least
     assert {round(float((t - 2.0) % 2.0), 6) for t in before.times[changed]} <= phases
+
+
+def test_the_via_forms_probe_moves_one_via_point_of_one_joint_at_a_time(motions_dir):
+    from sim.correct.curves import CurveForm, OffsetCurves, gait_cycle
+    from sim.correct.probe import _via_points, probe_leans, probe_runs
+    from sim.counterbalance.shaping import motion_trajectory
+
+    walk = read_motion(motions_dir / "walk.xml")
+    traj, spans = motion_trajectory(walk)
+    form = CurveForm("via", cycle=gait_cycle(spans), points=(0.1, 0.5, 1.2))
+    cv = OffsetCurves(traj, ("back_1", "left_hip_1", "right_hip_1"), form, 3, walk.robot)
+    groups = probe_groups(cv.joints, walk.robot)  # back_1 alone, the hip yaws a pair
+    leans = probe_leans("via")
+    xs, index = _via_points(cv, groups, leans)
+    assert len(xs) == probe_runs(cv, groups, leans) == 3 * 3 * len(leans) * 2
+    moved = {(int(np.flatnonzero(x)[0]), float(x[np.flatnonzero(x)[0]])) for x in xs}
+    assert all(np.count_nonzero(x) == 1 for x in xs) and len(moved) == len(xs)  # each a different one
+    leans_col = {j * (cv.knots + 1) + cv.knots for j in range(3)}
+    assert not {i for i, _ in moved} & leans_col  # the via form has no lean to move
+    assert {abs(v) for _, v in moved} == set(leans) and [g for g, _, _ in index].count(("back_1",)) == 3 * len(leans) * 2
+    # each run is labelled with the joint and via point it moves
+    for x, (_, s, (name, k)) in zip(xs, index):
+        assert np.flatnonzero(x)[0] == cv.joints.index(name) * (cv.knots + 1) + k and abs(x).max() == s
+    assert probe_leans("via", candidate=True) != leans and probe_leans("phase") != leans

@@ -5,7 +5,9 @@
 Each row: the regular run, the thesis' loop (``--method thesis``, files in docs/results[/hoap2]/)
 and the optimiser (``--method optimize``, docs/results/optimize/<robot>/), each as FZMP episodes /
 edge time [s] / largest loaded-sole tilt [deg], and the case's outcome by the robustness suite's
-rule (``sim.robustness.outcome``).
+rule (``sim.robustness.outcome``). A second table per robot: the optimiser's ``via`` form
+(``--method optimize --set curve=via --set knots=4 --set add_joints=4``, files in
+docs/results/optimize-via/<robot>/), on the presets it was run on.
 """
 
 from __future__ import annotations
@@ -65,6 +67,23 @@ def table(robot: str) -> str:
     return "\n".join(rows)
 
 
+def via_table(robot: str) -> str | None:
+    """The via form's rows (None if it was run on none of ``robot``'s presets)."""
+    rows = ["| preset | regular | optimiser, curve via | outcome | ran | via points |", "|---|---|---|---|---|---|"]
+    for name in PRESETS:
+        op = _load(HERE / "optimize-via" / robot / name / "result.json")
+        if op is None:
+            continue
+        reg = summary_of(op["regular"])
+        rows.append(" | ".join([
+            f"| {name}", _cell(op["regular"]), _cell(op["actual"]), f"**{outcome(reg, summary_of(op['actual']))}**",
+            _optimize_detail(op), op["curve"].split("(")[-1].rstrip(")") + " |"]))
+    return "\n".join(rows) if len(rows) > 2 else None
+
+
 if __name__ == "__main__":
     for robot in ROBOTS:
         print(f"### {robot}\n\n{table(robot)}\n")
+        via = via_table(robot)
+        if via:
+            print(f"{robot}, the optimiser's via form:\n\n{via}\n")

@@ -78,8 +78,9 @@ def optimize(motion: Motion, config: RunConfig | None = None, settings: Correcti
         return _finish(st, "clean: the thesis loop's correction (the warm start)")
     probe(st, st.curves, st.curves.joints)
     # the given joints cannot do it: none of their leans improved what the judge counts (or, if
-    # the regular run falls, kept it from falling)
-    if settings.add_joints and st.probe and not any(st.probe.values()):
+    # the regular run falls, kept it from falling); on the via form the probe chooses which
+    # joints' via points to move, so the candidates are probed at once
+    if settings.add_joints and st.probe and (st.form.kind == "via" or not any(st.probe.values())):
         st.curves = add_joints(st, st.curves) or st.curves
     return _finish(st, _search(st, journal))
 
@@ -176,7 +177,8 @@ def _strategy(st: SearchState, restart: int, popsize: int):
     x0 = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
     assert x0 is not None  # curves only widen: the best's joints are all among them
     lam = min(MAX_POPULATION, popsize or int(4 + 3 * math.log(curves.size)))
-    stds = np.repeat([st.steps[n] for n in curves.joints], curves.knots + 1)
+    stds = np.concatenate([np.append(st.point_steps.get(n, [st.steps[n]] * curves.knots), st.steps[n])
+                           for n in curves.joints])
     es = cma.CMAEvolutionStrategy(np.clip(x0, -BOUND, BOUND), 1.0, {
         "seed": st.settings.seed * 1000 + restart + 1, "popsize": lam, "CMA_stds": stds, "bounds": [-BOUND, BOUND],
         "verbose": -9, "tolfun": 0, "tolfunhist": 0, "tolflatfitness": 10 ** 9, "tolstagnation": 10 ** 9,
@@ -245,4 +247,4 @@ def _finish(st: SearchState, stop: str) -> OptimizeResult:
         corrections=Corrections(cv.joints, original.times.copy(), offsets), settings=settings,
         generations=st.generations, added=st.added, offsets=offsets, params=x, cost=float(best.cost),
         regular_cost=st.regular_cost, runs=search.used, stop=stop, form=cv.form.describe(),
-        steps=st.steps, warm=st.warm, probe=st.probe, wall_s=time.perf_counter() - st.started)
+        steps=st.steps, point_steps=st.point_steps, warm=st.warm, probe=st.probe, wall_s=time.perf_counter() - st.started)

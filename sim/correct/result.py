@@ -53,6 +53,7 @@ class OptimizeResult:
         stop: Why the search ended.
         form: The curves' form (``CurveForm.describe``).
         steps: Joint -> its initial step [rad].
+        point_steps: On the via form, joint -> its initial step at each via point [rad].
         warm: The thesis loop's warm start: its actual summary, iterations, cost and whether the
             offsets were added to its motion, or None.
         probe: Joint -> whether a probe lean changed what the judge counts.
@@ -75,6 +76,7 @@ class OptimizeResult:
     stop: str = ""
     form: str = ""
     steps: dict = field(default_factory=dict)
+    point_steps: dict = field(default_factory=dict)
     warm: dict | None = None
     probe: dict = field(default_factory=dict)
     wall_s: float = 0.0
@@ -119,6 +121,7 @@ class OptimizeResult:
             "stop": self.stop,
             "curve": self.form,
             "initial_steps_rad": dict(self.steps),
+            "initial_via_steps_rad": {n: list(v) for n, v in self.point_steps.items()},
             "probe_effective": dict(self.probe),
             "warm_start": self.warm,
             "search_wall_s": round(self.wall_s, 3),

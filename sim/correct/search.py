@@ -115,6 +115,8 @@ class SearchState:
         generations: The search's generations so far.
         warm, steps, probe, added: What the warm start found, each joint's initial step [rad],
             whether a probe lean changed what the judge counts, the joints added.
+        point_steps: On the via form, each probed joint's initial step per via point [rad]
+            (``steps`` holds the one of all its via points together).
         started: ``time.perf_counter()`` at the start [s].
     """
 
@@ -135,6 +137,7 @@ class SearchState:
     generations: list[Generation] = field(default_factory=list)
     warm: dict | None = None
     steps: dict = field(default_factory=dict)
+    point_steps: dict = field(default_factory=dict)
     probe: dict = field(default_factory=dict)
     added: tuple[str, ...] = ()
 
