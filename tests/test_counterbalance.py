@@ -125,6 +125,26 @@ def test_experiment_command_refuses_bad_input():
         assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
+def test_experiment_command_plays_an_explicit_interpolation_over_the_one_the_motion_records():
+    from app.cli import build_parser
+    from app.cli.experiment import _runs, _settings
+
+    def specs(*argv):
+        args = build_parser().parse_args(["experiment", *argv])
+        base = CorrectionConfig().with_changes(_settings(args))
+        return [spec for spec, _ in _runs(args, base, _settings(args).get("interp"))]
+
+    # HOAP-2's walks record linear (Webots' playback): that is the default, a user's choice wins
+    assert [s.settings.interp for s in specs("exp1", "--robot", "hoap2")] == ["linear"]
+    assert [s.settings.interp for s in specs("exp1", "--robot", "hoap2", "--set", "interp=simple")] == ["simple"]
+    assert {s.settings.interp for s in specs("all", "--robot", "hoap2", "--set", "interp=akima")} == {"akima"}
+    walk = ROOT / "motions" / "hoap2" / "walk.xml"
+    assert specs("--motion", str(walk), "--joints", "back_1")[0].settings.interp == "linear"
+    assert specs("--motion", str(walk), "--joints", "back_1", "--set", "interp=simple")[0].settings.interp == "simple"
+    # a motion that records none plays the settings' (QRIO's walk: the default, simple)
+    assert specs("exp1")[0].settings.interp == "simple"
+
+
 def test_lean_offsets_every_via_point_within_limits():
     traj = Trajectory(np.array([0.0, 1.0]), np.zeros((2, 22)))
     out = lean(traj, ("back_1", "back_2"), np.array([-0.3, 0.9]))

@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     batches = _batches(args)
-    runs = _runs(args, base)
+    runs = _runs(args, base, _settings(args).get("interp"))
     results: list[dict] = []
     if args.out and not extras.has(extras.FIGURES):
         print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)
@@ -126,9 +126,13 @@ def _batches(args: argparse.Namespace) -> Any:
     return None
 
 
-def _runs(args: argparse.Namespace, base) -> list[tuple]:
+def _runs(args: argparse.Namespace, base, interp: str | None = None) -> list[tuple]:
     """The (spec, motion) pairs to play: ``--motion`` with ``--joints``, or the named preset(s)
-    on the ``base`` settings."""
+    on the ``base`` settings. The interpolation is ``interp`` if the user set one (``--set
+    interp=...``), else the one the motion records (HOAP-2's walks, a Webots .motion: linear), else
+    ``base``'s: an explicit choice wins, as it does in the API's overrides and ``counterbalance run``."""
+    from dataclasses import replace
+
     from sim.environment import Environment
     from sim.experiments import CHAPTER5, presets
     from sim.motion import read_motion
@@ -148,7 +152,7 @@ def _runs(args: argparse.Namespace, base) -> list[tuple]:
                                                    pushes=pushes_of(args.push)),
                            settings=base.with_changes(
                                {"joints": [j.strip() for j in args.joints.split(",") if j.strip()],
-                                "interp": motion.interp or base.interp}))  # a .motion plays linear
+                                "interp": interp or motion.interp or base.interp}))  # a .motion plays linear
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         return [(spec, motion)]
@@ -166,7 +170,10 @@ def _runs(args: argparse.Namespace, base) -> list[tuple]:
     else:
         raise UsageError(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
     try:
-        return [(table[n].spec(base), read_motion(table[n].motion_path)) for n in names]
+        specs = [table[n].spec(base) for n in names]
+        if interp is not None:  # Preset.spec takes the recorded one
+            specs = [replace(sp, settings=sp.settings.with_changes({"interp": interp})) for sp in specs]
+        return [(sp, read_motion(table[n].motion_path)) for sp, n in zip(specs, names, strict=True)]
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
