@@ -116,7 +116,8 @@ class CorrectionConfig:
                                   "standing, is what the offsets are added to (and, if clean, the "
                                   "result); if better but falling, the candidate to beat")
     add_joints: int = _opt(2, "optimize: joints of sim.suggest's ranking (with their left/right twins) "
-                              "the search may add when the given joints cannot do it (0: never), 0..6",
+                              "the search may add when the given joints cannot do it (on curve via: "
+                              "chosen by the probe at once) (0: never), 0..6",
                            minimum=0, maximum=6)
     patience: int = _opt(4, "optimize: stop (or restart) after this many generations in which only the "
                             "offset-size term improved, 1..50", minimum=1, maximum=50)
