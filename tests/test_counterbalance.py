@@ -132,7 +132,7 @@ def test_experiment_command_plays_an_explicit_interpolation_over_the_one_the_mot
     def specs(*argv):
         args = build_parser().parse_args(["experiment", *argv])
         base = CorrectionConfig().with_changes(_settings(args))
-        return [spec for spec, _ in _runs(args, base, _settings(args).get("interp"))]
+        return [spec for spec, _ in _runs(args, base, _settings(args))]
 
     # HOAP-2's walks record linear (Webots' playback): that is the default, a user's choice wins
     assert [s.settings.interp for s in specs("exp1", "--robot", "hoap2")] == ["linear"]

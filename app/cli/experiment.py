@@ -87,13 +87,14 @@ def run(args: argparse.Namespace) -> int:
 
     if args.jacobian not in JACOBIAN_MODES:
         raise UsageError(f"unknown Jacobian mode {args.jacobian!r}; choose one of {', '.join(JACOBIAN_MODES)}")
+    changes = _settings(args)
     try:
         base = CorrectionConfig(iterations=args.iterations, alpha=args.alpha, jacobian=args.jacobian,
-                                method=args.method).with_changes(_settings(args))
+                                method=args.method).with_changes(changes)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     batches = _batches(args)
-    runs = _runs(args, base, _settings(args).get("interp"))
+    runs = _runs(args, base, changes)
     results: list[dict] = []
     if args.out and not extras.has(extras.FIGURES):
         print(extras.skipped(extras.FIGURES, "the figures (PNG)"), file=sys.stderr)
@@ -126,11 +127,11 @@ def _batches(args: argparse.Namespace) -> Any:
     return None
 
 
-def _runs(args: argparse.Namespace, base, interp: str | None = None) -> list[tuple]:
+def _runs(args: argparse.Namespace, base, changes: dict | None = None) -> list[tuple]:
     """The (spec, motion) pairs to play: ``--motion`` with ``--joints``, or the named preset(s)
-    on the ``base`` settings. The interpolation is ``interp`` if the user set one (``--set
-    interp=...``), else the one the motion records (HOAP-2's walks, a Webots .motion: linear), else
-    ``base``'s: an explicit choice wins, as it does in the API's overrides and ``counterbalance run``."""
+    on the ``base`` settings, the user's ``changes`` (``--set``, ``--budget``) on top of what the
+    preset or the motion sets: an explicit ``--set interp`` wins over the interpolation the motion
+    records (HOAP-2's walks, a Webots .motion: linear), as the API's overrides do."""
     from dataclasses import replace
 
     from sim.environment import Environment
@@ -152,7 +153,7 @@ def _runs(args: argparse.Namespace, base, interp: str | None = None) -> list[tup
                                                    pushes=pushes_of(args.push)),
                            settings=base.with_changes(
                                {"joints": [j.strip() for j in args.joints.split(",") if j.strip()],
-                                "interp": interp or motion.interp or base.interp}))  # a .motion plays linear
+                                "interp": (changes or {}).get("interp") or motion.interp or base.interp}))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         return [(spec, motion)]
@@ -170,9 +171,8 @@ def _runs(args: argparse.Namespace, base, interp: str | None = None) -> list[tup
     else:
         raise UsageError(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
     try:
-        specs = [table[n].spec(base) for n in names]
-        if interp is not None:  # Preset.spec takes the recorded one
-            specs = [replace(sp, settings=sp.settings.with_changes({"interp": interp})) for sp in specs]
+        specs = [table[n].spec(base) for n in names]  # its joints and recorded interpolation
+        specs = [replace(sp, settings=sp.settings.with_changes(changes or {})) for sp in specs]
         return [(sp, read_motion(table[n].motion_path)) for sp, n in zip(specs, names, strict=True)]
     except ValueError as exc:
         raise UsageError(str(exc)) from None
