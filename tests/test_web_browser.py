@@ -42,6 +42,11 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow,
                                  reason=f"no Chromium at {CHROMIUM} (apt-get install chromium)")]
 
 
+# Software WebGL (SwiftShader) draws every pixel on the CPU, beside the suite's other tests: an
+# 800x600 page costs about half the CPU of a 1280x900 one (measured: the four tests alone, 276 ->
+# 171 CPU-s). The docs' screenshots keep their 1280x900.
+VIEWPORT = {"width": 1280, "height": 900} if SAVE_SHOTS else {"width": 800, "height": 600}
+
 SLOW_S = 240.0
 """The longest a step of these tests waits for what it expects to see [s]. Every step waits for
 an event (a text shown, a state reached, a record in the API), never a fixed time; this bound
@@ -168,7 +173,7 @@ _TWO_FRAMES_JS = "() => new Promise(done => requestAnimationFrame(() => requestA
 
 def _new_page(browser, **viewport):
     """A new page whose every locator action waits up to ``SLOW_S`` for its element."""
-    page = browser.new_page(viewport=viewport or {"width": 1280, "height": 900})
+    page = browser.new_page(viewport=viewport or VIEWPORT)
     page.set_default_timeout(SLOW_MS)
     page.add_init_script(f"({_LIVE_JS})()")
     received = page.ws_received = [0]  # websocket messages from the view, for a failed wait's report
@@ -181,7 +186,7 @@ def _new_page(browser, **viewport):
 
 
 def _open_view(browser, url: str):
-    """A new 1280x900 page on the view, once its GUI is up and drawn."""
+    """A new ``VIEWPORT`` page on the view, once its GUI is up and drawn."""
     page = _new_page(browser)
     page.goto(url)
     page.get_by_text("Apply via point").wait_for(timeout=SLOW_MS)
@@ -286,7 +291,7 @@ def test_view_drives_the_session_in_a_real_browser(served, tmp_path):
             # one compensation iteration, from the GUI
             _type(_control(page, "Iterations"), "1")
             _wait(lambda: http.get("/api/settings").json()["iterations"] == 1, SLOW_S, "iterations=1")
-            other = _new_page(browser, width=1000, height=700)  # a second tab
+            other = _new_page(browser, width=720, height=540)  # a second tab, of another size
             other.goto(url)
             other.get_by_text("Apply via point").wait_for(timeout=SLOW_MS)
             other.get_by_text("Watching — tab 1 has control").wait_for(timeout=SLOW_MS)  # set up in full
