@@ -13,11 +13,12 @@ from sim.correct.curves import (
     choose_form,
     gait_cycle,
     limit_speed,
+    played_seq,
     ramp,
     stands,
     via_form,
 )
-from sim.counterbalance.shaping import motion_trajectory
+from sim.counterbalance.shaping import as_played, motion_trajectory
 from sim.environment import Push
 from sim.motion import read_motion
 from sim.robots import robot_spec
@@ -38,6 +39,19 @@ def test_the_walks_gait_cycle_is_its_left_and_right_steps(walk, motions_dir):
     hoap2 = read_motion(motions_dir / "hoap2" / "walk_tuned.xml")
     assert gait_cycle(motion_trajectory(hoap2)[1]).seqs == ("WALK_LEFT", "WALK_RIGHT")
     assert gait_cycle(spans[:2]) is None  # FIRST_STEP, WALK_LEFT: nothing repeats
+
+
+def test_a_corrected_walk_has_the_gait_cycle_of_the_walk_it_corrects(walk):
+    """A corrected motion writes each played step apart (WALK_LEFT, WALK_LEFT_2, ...): its cycle
+    is still the walk's, so the optimiser can work on its own result again."""
+    motion, traj, spans = walk
+    corrected, played = as_played(traj, spans, motion)
+    ids = [item.seq for item in corrected.play_order()]
+    assert ids[:5] == ["FIRST_STEP", "WALK_LEFT", "WALK_RIGHT", "WALK_LEFT_2", "WALK_RIGHT_2"]
+    again = gait_cycle(motion_trajectory(corrected)[1])
+    assert again == gait_cycle(spans)
+    # only a later play of an id that is played itself counts as it; other numbered ids are their own
+    assert played_seq(["A", "A_2", "B_2", "A_1", "A_x"]) == ["A", "A", "B_2", "A_1", "A_x"]
 
 
 def test_auto_picks_the_cycle_for_a_walk_and_a_window_around_a_push(walk):

@@ -111,18 +111,24 @@ def test_experiment_command_runs_the_optimiser(tmp_path):
         assert (out / name).stat().st_size > 30, name
 
 
-@pytest.mark.slow
-def test_experiment_command_refuses_bad_input():
-    for args, word in ((["experiment", "exp9"], "unknown experiment"),
-                       (["experiment", "--motion", "motions/walk.xml"], "--joints"),
+def test_experiment_command_refuses_bad_input(capsys, monkeypatch):
+    from app.cli import main
+
+    monkeypatch.chdir(ROOT)  # the relative paths, as from the repository
+    # the installed entry once, as a process: its status and its one line on stderr
+    proc = subprocess.run([sys.executable, "-m", "app", "experiment", "exp9"], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2 and "unknown experiment" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    # the rest in this process (the same main; a process costs ~1.5 s of imports)
+    for args, word in ((["experiment", "--motion", "motions/walk.xml"], "--joints"),
                        (["experiment", "exp1", "--jacobian", "x"], "Jacobian mode"),
                        (["experiment", "exp1", "--method", "guess"], "method: unknown value 'guess'"),
                        (["experiment", "exp1", "--method", "optimize", "--set", "curve=spiral"], "curve"),
                        (["experiment", "exp1", "--set", "knots"], "FIELD=VALUE"),
                        (["experiment", "exp1", "--set", 'joints=["back_2"]'], "a preset corrects its own joints"),
                        (["experiment", "exp1", "--joints", "back_2"], "a preset corrects its own joints")):
-        proc = subprocess.run([sys.executable, "-m", "app", *args], cwd=ROOT, capture_output=True, text=True)
-        assert proc.returncode == 2 and word in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert word in err and len(err.strip().splitlines()) == 1, (args, err)
 
 
 def test_experiment_command_plays_an_explicit_interpolation_over_the_one_the_motion_records():

@@ -25,9 +25,13 @@ def test_on_exp3_the_top_suggestion_is_within_the_top_three_measured():
     assert report["regular"]["fell"] and verified[tuple(top)]["actual_fell"] is False
 
 
-def test_bad_input_exits_2_with_one_line():
+def test_bad_input_exits_2_with_one_line(capsys, monkeypatch):
+    from app.cli import main
+
+    monkeypatch.chdir(ROOT)  # the relative paths, as from the repository
+    # in this process (the same main as `counterbalance suggest`; a process costs ~1.5 s of imports)
     for args, why in ((["nope.xml"], "nope.xml"), (["motions/walk.xml", "--candidates", "tail"], "unknown joint"),
                       (["motions/walk.xml", "--max-joints", "0"], "max_joints")):
-        out = subprocess.run([sys.executable, "-m", "app", "suggest", *args], cwd=ROOT, capture_output=True,
-                             text=True, timeout=120)
-        assert out.returncode == 2 and why in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+        assert main(["suggest", *args]) == 2, args
+        err = capsys.readouterr().err
+        assert why in err and len(err.strip().splitlines()) == 1, (args, err)

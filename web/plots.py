@@ -25,6 +25,7 @@ import numpy as np
 from sim import trace_io
 from sim.motion import Motion
 from sim.robots import robot_spec
+from sim.summary import count_episodes
 
 PLOT_DT = 0.01
 """Sampling period of the time charts [s]: 10 ms keeps a 12 s walk at ~1200 points a series."""
@@ -135,8 +136,7 @@ def zmp_chart(columns: trace_io.Columns, axis: str, title: str | None = None,
         on[bins] = _column(columns, f"zmp_{axis}")[hits[first]]
         data.append(on)
         series.append(_marks("on an edge", "#f39c12", 3.0))
-    n_ep = int(np.count_nonzero(np.diff(np.concatenate(([0], flag.astype(int)))) == 1))
-    return Chart(title or f"ZMP {axis} over time ({n_ep} FZMP episodes)", tuple(data), tuple(series))
+    return Chart(title or f"ZMP {axis} over time ({count_episodes(flag)} FZMP episodes)", tuple(data), tuple(series))
 
 
 def three_zmps_chart(columns: trace_io.Columns, axis: str, dt: float = PLOT_DT) -> tuple[Chart, Chart]:
