@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import pickle
+import re
 import struct
 import time
 from pathlib import Path
@@ -60,6 +61,25 @@ def _write(tmp_path: Path, text: str | bytes, name: str = "m.xml") -> Path:
     path = tmp_path / name
     path.write_bytes(text.encode() if isinstance(text, str) else text)
     return path
+
+
+def test_every_number_form_and_star_read_as_python_reads_them_and_a_late_bad_token_is_named():
+    """The parser checks a whole valid list at once (sim.motion.xml_elements): the values are
+    Python's floats of the tokens, and a bad token, however far in, is still found and named."""
+    tokens = "+0.1 -.15 1. 2e-1 .25E+0 *\t0\n-0"
+    times = " ".join(f"{0.1 * (k + 1):.1f}" for k in range(8))
+    m = parse_motion(_doc(_seq(joints=f'<JOINT id="left_knee"> {tokens} </JOINT>',
+                               time_def=f'<TIME_DEF type="explicit"> {times} </TIME_DEF>')))
+    assert m.sequence("S").values["left_knee"] == (0.1, -0.15, 1.0, 0.2, 0.25, None, 0.0, -0.0)
+    many = " ".join(["0.5"] * 5000)
+    for bad, says in (("0.1x", "non-numeric value '0.1x' at position 5000"),
+                      ("1e999", "non-finite value '1e999' at position 5000"),
+                      ("2.7", "value 2.7 at via point 5000 is outside the limits")):
+        times = " ".join(str(k + 1) for k in range(5001))
+        doc = _doc(_seq(joints=f'<JOINT id="left_knee"> {many} {bad} </JOINT>',
+                        time_def=f'<TIME_DEF type="explicit"> {times} </TIME_DEF>'))
+        with pytest.raises(MotionError, match=re.escape(says)):
+            parse_motion(doc)
 
 
 def _sample_motion() -> Motion:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
+from typing import cast
 
 from sim.motion.errors import _error, _quote, _unknown_joint
 from sim.motion.sequence import PlayItem, Sequence, _interval_times, _known_ids, play_order
@@ -181,7 +182,11 @@ def _check_joint_values(
         raise _error(source, f"has {len(values)} values but TIME_DEF gives {k} via points",
                      seq=seq_id, joint=name)
     spec = robot.by_name[name]
-    for i, v in enumerate(values):
+    numbers = [v for v in values if v is not None] if None in values else cast("tuple[float, ...]", values)
+    if not numbers or (spec.lower <= min(numbers) and max(numbers) <= spec.upper
+                       and not any(map(math.isnan, numbers))):
+        return  # all good, checked in C (on a 1.3 MB motion the loop below took 0.4 s of a 1.7 s profile)
+    for i, v in enumerate(values):  # the first bad value, named
         if v is None:
             continue
         if not math.isfinite(v):

@@ -13,7 +13,13 @@ from lxml import etree
 
 from sim.motion.errors import _error, _quote
 
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+_NUMBER_RE = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_NUMBER = re.compile(_NUMBER_RE + r"\Z")
+# A whole list at once, whitespace between the tokens: a valid list is checked in one match, not
+# two per token. Measured with the joint check's fast path (sim.motion.validation): the API's
+# 1.3 MB size-test motion (25,000 via points) parses in 380-390 ms, 600-690 ms before.
+_NUMBERS = re.compile(rf"\s*(?:{_NUMBER_RE}(?:\s+{_NUMBER_RE})*)?\s*\Z")
+_NUMBERS_STAR = re.compile(rf"\s*(?:(?:{_NUMBER_RE}|\*)(?:\s+(?:{_NUMBER_RE}|\*))*)?\s*\Z")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.IGNORECASE)
 _UINT = re.compile(r"[0-9]+\Z")
 
@@ -93,7 +99,16 @@ def _parse_floats(
 ) -> tuple[float | None, ...]:
     """Whitespace-separated decimal numbers (and, with ``star``, ``*`` tokens, read as None: not
     commanded). Non-numeric and non-finite tokens are errors."""
-    out: list[float | None] = []
+    if (_NUMBERS_STAR if star else _NUMBERS).match(text):
+        tokens = text.split()
+        if star and "*" in text:
+            fast: list[float | None] = [None if token == "*" else float(token) for token in tokens]
+            numbers = [v for v in fast if v is not None]
+        else:
+            fast = numbers = list(map(float, tokens))  # type: ignore[assignment]  # all floats
+        if math.inf not in map(abs, numbers):  # the syntax has no nan or inf: only an overflow
+            return tuple(fast)
+    out: list[float | None] = []  # a bad token (or an overflow): found and named one by one
     for i, token in enumerate(text.split()):
         if star and token == "*":
             out.append(None)
