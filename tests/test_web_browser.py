@@ -44,8 +44,10 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow,
 
 # Software WebGL (SwiftShader) draws every pixel on the CPU, beside the suite's other tests: an
 # 800x600 page costs about half the CPU of a 1280x900 one (measured: the four tests alone, 276 ->
-# 171 CPU-s). The docs' screenshots keep their 1280x900.
-VIEWPORT = {"width": 1280, "height": 900} if SAVE_SHOTS else {"width": 800, "height": 600}
+# 171 CPU-s). The docs' screenshots keep their 1280x900, and so does the ghost test, which
+# measures the robot's move in the 3D view's pixels (``FULL``).
+FULL = {"width": 1280, "height": 900}
+VIEWPORT = FULL if SAVE_SHOTS else {"width": 800, "height": 600}
 
 SLOW_S = 240.0
 """The longest a step of these tests waits for what it expects to see [s]. Every step waits for
@@ -185,9 +187,9 @@ def _new_page(browser, **viewport):
     return page
 
 
-def _open_view(browser, url: str):
-    """A new ``VIEWPORT`` page on the view, once its GUI is up and drawn."""
-    page = _new_page(browser)
+def _open_view(browser, url: str, **viewport):
+    """A new page (``VIEWPORT`` unless given) on the view, once its GUI is up and drawn."""
+    page = _new_page(browser, **viewport)
     page.goto(url)
     page.get_by_text("Apply via point").wait_for(timeout=SLOW_MS)
     page.evaluate(_TWO_FRAMES_JS)
@@ -507,7 +509,7 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = _open_view(browser, url)
+            page = _open_view(browser, url, **FULL)  # the pixel box below is this page's 3D view
             # the push, in the Environment folder's push editor
             page.get_by_text("Pushes", exact=True).click()
             page.get_by_text("Start [s]", exact=True).wait_for(timeout=SLOW_MS)
