@@ -13,12 +13,11 @@ from sim.correct.curves import (
     choose_form,
     gait_cycle,
     limit_speed,
-    played_seq,
     ramp,
     stands,
     via_form,
 )
-from sim.counterbalance.shaping import as_played, motion_trajectory
+from sim.counterbalance.shaping import as_played, motion_trajectory, played_seq
 from sim.environment import Push
 from sim.motion import read_motion
 from sim.robots import robot_spec

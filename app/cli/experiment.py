@@ -127,7 +127,7 @@ def _batches(args: argparse.Namespace) -> Any:
     return None
 
 
-def _runs(args: argparse.Namespace, base, changes: dict | None = None) -> list[tuple]:
+def _runs(args: argparse.Namespace, base, changes: dict) -> list[tuple]:
     """The (spec, motion) pairs to play: ``--motion`` with ``--joints``, or the named preset(s)
     on the ``base`` settings, the user's ``changes`` (``--set``, ``--budget``) on top of what the
     preset or the motion sets: an explicit ``--set interp`` wins over the interpolation the motion
@@ -153,7 +153,7 @@ def _runs(args: argparse.Namespace, base, changes: dict | None = None) -> list[t
                                                    pushes=pushes_of(args.push)),
                            settings=base.with_changes(
                                {"joints": [j.strip() for j in args.joints.split(",") if j.strip()],
-                                "interp": (changes or {}).get("interp") or motion.interp or base.interp}))
+                                "interp": changes.get("interp") or motion.interp or base.interp}))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         return [(spec, motion)]
@@ -172,7 +172,7 @@ def _runs(args: argparse.Namespace, base, changes: dict | None = None) -> list[t
         raise UsageError(f"unknown experiment {args.name!r}; presets are {', '.join(table)}, or 'all'")
     try:
         specs = [table[n].spec(base) for n in names]  # its joints and recorded interpolation
-        specs = [replace(sp, settings=sp.settings.with_changes(changes or {})) for sp in specs]
+        specs = [replace(sp, settings=sp.settings.with_changes(changes)) for sp in specs]
         return [(sp, read_motion(table[n].motion_path)) for sp, n in zip(specs, names, strict=True)]
     except ValueError as exc:
         raise UsageError(str(exc)) from None

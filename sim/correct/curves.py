@@ -21,13 +21,13 @@ candidate costs one matrix product; the clip and the speed limit act on the sum 
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from sim.counterbalance.shaping import played_seq
 from sim.interpolate import Trajectory
 from sim.robots import robot_spec
 from sim.summary import runs
@@ -58,7 +58,7 @@ def gait_cycle(spans) -> Cycle | None:
     repeats, each repeat of equal duration; None if the motion has no repeating pattern.
 
     Among patterns covering equally much time the shortest wins (L R L R: the cycle is L R).
-    A corrected motion's later plays of a SEQ count as that SEQ (``played_seq``)."""
+    A corrected motion's later plays of a SEQ count as that SEQ (``shaping.played_seq``)."""
     ids = played_seq([s.seq for s in spans])
     best: tuple[float, int, Cycle] | None = None
     for p in range(1, len(ids) // 2 + 1):
@@ -77,19 +77,6 @@ def gait_cycle(spans) -> Cycle | None:
             if best is None or key > best[:2]:
                 best = (key[0], key[1], Cycle(spans[start].t_start, durations[0], count, tuple(pattern)))
     return best[2] if best else None
-
-
-def played_seq(ids: Sequence[str]) -> list[str]:
-    """The SEQ each id of a PLAY list plays. A corrected motion (``to_motion`` of
-    ``sim.counterbalance.shaping``) writes each play of a SEQ apart, the k-th play of "S" as "S_k"
-    (k >= 2); such an id counts as "S" when "S" is played too, so that the corrected walk has the
-    gait cycle of the walk it corrects, and can be optimised again. Other ids are their own."""
-    played = set(ids)
-    out = []
-    for sid in ids:
-        m = re.fullmatch(r"(.+)_([0-9]+)", sid)
-        out.append(m.group(1) if m and int(m.group(2)) >= 2 and m.group(1) in played else sid)
-    return out
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ the held lean, and the corrected motion as a Figure 4.1 file that plays exactly 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -109,7 +110,7 @@ def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
     count: dict[str, int] = {}
     for span in spans:
         count[span.seq] = count.get(span.seq, 0) + 1
-        sid = span.seq if count[span.seq] == 1 else f"{span.seq}_{count[span.seq]}"
+        sid = played_id(span.seq, count[span.seq])
         sel = (times > span.t_start + 1e-9) & (times <= span.t_end + 1e-9)
         rel = tuple(float(round(t - span.t_start, 9)) for t in times[sel])
         vals = {name: tuple(values[sel, k]) for k, name in enumerate(names)}
@@ -119,6 +120,28 @@ def to_motion(traj: Trajectory, spans, template: Motion) -> Motion:
     start = {name: values[0, k] for k, name in enumerate(names) if values[0, k] is None or values[0, k] != q0[k]}
     return Motion(joints=names, sequences=tuple(seqs), play=tuple(PlayItem(s) for s in play_ids),
                   start_pose=start or None, robot=spec.name, interp=template.interp)
+
+
+def played_id(seq: str, k: int) -> str:
+    """The SEQ id :func:`to_motion` writes for the ``k``-th play (1, 2, ...) of SEQ ``seq``: the
+    first keeps its id, a later one is "seq_k"."""
+    return seq if k == 1 else f"{seq}_{k}"
+
+
+_PLAYED_ID = re.compile(r"(.+)_([0-9]+)")
+
+
+def played_seq(ids) -> list[str]:
+    """The SEQ each id of a PLAY list plays, undoing :func:`played_id`: "S_k" (k >= 2) counts as
+    "S" when "S" is played too, so that a corrected walk has the gait cycle of the walk it
+    corrects (``sim.correct.curves.gait_cycle``) and can be optimised again. Other ids are their
+    own."""
+    played = set(ids)
+    out = []
+    for sid in ids:
+        m = _PLAYED_ID.fullmatch(sid)
+        out.append(m.group(1) if m and int(m.group(2)) >= 2 and m.group(1) in played else sid)
+    return out
 
 
 def as_played(traj: Trajectory, spans, template: Motion) -> tuple[Motion, Trajectory]:
