@@ -48,6 +48,11 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow,
 # measures the robot's move in the 3D view's pixels (``FULL``).
 FULL = {"width": 1280, "height": 900}
 VIEWPORT = FULL if SAVE_SHOTS else {"width": 800, "height": 600}
+# viser's own URL option (``fixedDpr``): the 3D view drawn at half the page's resolution each way
+# and scaled up; the GUI keeps the page's. The ghost test's 3D view stays whole (its pixels are
+# what it measures). Measured, the four tests alone: 180-184 -> 155 CPU-s; an idle open view
+# 0.30 -> 0.13 cores.
+LOW_DPR = "" if SAVE_SHOTS else "?fixedDpr=0.5"
 
 SLOW_S = 240.0
 """The longest a step of these tests waits for what it expects to see [s]. Every step waits for
@@ -114,7 +119,7 @@ def served(tmp_path):
         assert any(f":{api}" in x and "API" in x for x in urls), urls
         http = httpx.Client(base_url=f"http://127.0.0.1:{api}", timeout=10)
         http.server_err = err  # for the diagnostics of a failed wait
-        yield http, f"http://127.0.0.1:{view}/"
+        yield http, f"http://127.0.0.1:{view}/{LOW_DPR}"  # the ghost test takes the query off
         http.close()
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -509,7 +514,8 @@ def test_a_push_added_in_the_view_marks_the_timeline_acts_at_its_time_and_the_gh
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
-            page = _open_view(browser, url, **FULL)  # the pixel box below is this page's 3D view
+            # the pixel box below is this page's 3D view, drawn at the page's resolution
+            page = _open_view(browser, url.split("?")[0], **FULL)
             # the push, in the Environment folder's push editor
             page.get_by_text("Pushes", exact=True).click()
             page.get_by_text("Start [s]", exact=True).wait_for(timeout=SLOW_MS)

@@ -504,6 +504,25 @@ def test_value_outside_the_limits_names_the_joint_and_line(tmp_path):
     assert "outside the limits [-0.2, 2.5]" in msg and msg.endswith("(line 3)")
 
 
+def test_number_forms_and_the_limits_themselves_are_read_and_a_late_bad_field_named():
+    """The reader's fast path (a number within the limits) and its checks agree: the values are
+    Python's float of the fields, left_knee's limits [-0.2, 2.5] are themselves accepted, and a
+    field the fast path does not take, after many it did, is named with its line."""
+    forms = ["+0.1", " .5", "1.", "2e-1", "-0", "2.5", "-0.2", "*"]
+    text = H + "00:00:000,p,0,0\n" + "".join(f"00:00:{40 * (i + 1):03d},q{i},{f},*\n"
+                                             for i, f in enumerate(forms))
+    seq = parse_webots_motion(text, source="f.motion").sequences[0]
+    assert list(seq.values["left_knee"]) == [None if f == "*" else float(f) for f in forms]
+    assert list(seq.values["neck"]) == [None] * len(forms)
+    many = "".join(f"00:{i // 1000:02d}:{i % 1000:03d},q,0.1,0\n" for i in range(40, 39_000, 40))
+    for bad, words in [("2.5000001", "outside the limits [-0.2, 2.5]"), ("0.1x", "non-numeric value '0.1x'"),
+                       ("1e999", "non-finite value '1e999'")]:
+        with pytest.raises(MotionError) as err:
+            parse_webots_motion(H + "00:00:000,p,0,0\n" + many + f"00:39:000,q,{bad},0\n", source="f.motion")
+        line = 3 + many.count("\n")  # after the header, the first pose and the many
+        assert words in str(err.value) and str(err.value).endswith(f"(line {line})"), str(err.value)
+
+
 def test_hoap2_value_outside_the_limits_names_joint_motor_and_line():
     with pytest.raises(MotionError) as err:
         parse_webots_motion("#WEBOTS_MOTION,V1.0,lleg_joint_4\n0,p,0.1\n40,q,3.0\n", source="h.motion")
