@@ -54,7 +54,6 @@ line of the file, ``(line N)``.
 from __future__ import annotations
 
 import difflib
-import enum
 import math
 import os
 import re
@@ -138,21 +137,16 @@ def _resolve_robot(
                  line=1)
 
 
-class _Check(enum.Enum):
-    """``_fast_value``'s answer for a field it does not accept: ``_parse_value`` checks and names it."""
-
-    CHECK = 0
-
-
-def _fast_value(field: str, lower: float, upper: float) -> float | _Check:
-    """A field that is a number within [lower, upper] [rad], else ``_Check.CHECK``: the common
-    case without building each field's error note (a 2 MB upload has 850,000 fields)."""
+def _fast_value(field: str, lower: float, upper: float) -> float | None:
+    """A field (not ``*``) that is a number within [lower, upper] [rad], else None: then
+    ``_parse_value`` checks and names it. The common case without building each field's error
+    note (a 2 MB upload has 850,000 fields)."""
     text = field.strip(_SSCANF_SPACE)
     if _NUMBER.match(text):
         value = float(text)  # an overflow (1e999) is inf, outside any limits: the slow path names it
         if lower <= value <= upper:
             return value
-    return _Check.CHECK
+    return None
 
 
 def _parse_value(field: str, motor: str, joint: str, spec: RobotSpec, source: str,
@@ -201,7 +195,6 @@ def parse_webots_motion(
     joints = [inverse[m] for m in motors]
     lower = [spec.by_name[j].lower for j in joints]
     upper = [spec.by_name[j].upper for j in joints]
-    check = _Check.CHECK
     n = len(motors)
     poses: list[tuple[int, int, list[float | None]]] = []  # (line, ms, values)
     blank: int | None = None
@@ -227,7 +220,7 @@ def parse_webots_motion(
                          f"expected {n + 2} (time, pose name "
                          f"and one value for each of the header's {n} motors; empty fields are "
                          "skipped, as Webots does)", line=number)
-        values = [None if f == "*" else v if (v := _fast_value(f, lo, hi)) is not check
+        values = [None if f == "*" else v if (v := _fast_value(f, lo, hi)) is not None
                   else _parse_value(f, m, j, spec, source, number)
                   for f, m, j, lo, hi in zip(fields[2:], motors, joints, lower, upper)]
         poses.append((number, ms, values))
