@@ -78,7 +78,21 @@ def job_end(http: httpx.Client, job: int, timeout: float = 600) -> dict:
 
 
 def children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (from /proc; the tests use it too)."""
+    """The processes ``pid`` started (from /proc; the tests use it too): its children, and in
+    place of its workers' zygote (``app.jobs.zygote``) the workers the zygote forked for it."""
+    out = []
+    for child in _kids(pid):
+        try:
+            with open(f"/proc/{child}/cmdline", "rb") as fh:
+                zygote = b"app.jobs.zygote" in fh.read()
+        except OSError:
+            continue
+        out.extend(_kids(child) if zygote else [child])
+    return out
+
+
+def _kids(pid: int) -> list[int]:
+    """The processes whose parent is ``pid``."""
     out = []
     for entry in filter(str.isdigit, os.listdir("/proc")):
         try:

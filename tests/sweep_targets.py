@@ -43,3 +43,14 @@ def noisy(x: int) -> int:
     os.write(1, b"printed by the task\n")
     print("and by Python")
     return x
+
+
+def where() -> dict:
+    """What a worker process runs with: its directory, a marker of its environment, its parent,
+    and whether the simulation's compiled kernels are loaded before its first run."""
+    import sys
+
+    modules = [sys.modules.get(f"sim.engine.{name}") for name in ("contacts", "supports")]
+    kernels = [v for m in modules if m is not None for v in vars(m).values() if hasattr(v, "signatures")]
+    return {"cwd": os.getcwd(), "mark": os.environ.get("COUNTERBALANCE_TEST_MARK"), "ppid": os.getppid(),
+            "kernels_loaded": sum(1 for k in kernels if k.signatures)}

@@ -231,9 +231,13 @@ def test_a_client_that_leaves_mid_upload_costs_one_log_line(tmp_path):
 
 
 def _sweep_cells(s: Server) -> tuple[int, list[int]]:
-    """Queue a sweep of 60 s holds; (its worker's pid, its cell processes) once they run."""
+    """Queue a sweep of 60 s holds; (its worker's pid, its cell processes) once they run.
+
+    More cells than cores (one cell process each): the cell processes still run when the first
+    row has come (``wait_running``), however close together the first cells end."""
     assert s.http.put("/api/motions/long/xml", content=LONG).status_code in (200, 201)
-    job = s.http.post("/api/jobs", json={"kind": "sweep", "motion": "long", "sweep": {"slope": [0.0, 0.01]}})
+    slopes = [0.001 * k for k in range(min(len(os.sched_getaffinity(0)) + 2, 100))]
+    job = s.http.post("/api/jobs", json={"kind": "sweep", "motion": "long", "sweep": {"slope": slopes}})
     assert job.status_code == 202, job.text
     wait_running(s.http, job.json()["id"])
     worker = s.http.get("/api/health").json()["worker"]["pid"]

@@ -13,7 +13,7 @@ from app.cli.bench import Timings, figures
 KEYS = ["mj_step_per_s", "mj_step_bare_per_s", "regular_ratio", "regular_ratio_bare", "learning_ratio",
         "batch_speedup", "batch_steps_per_s", "run_memory_mb", "exp1_wall_s", "all_experiments_wall_s",
         "optimize_runs_per_s", "optimize_wall_s", "optimize_population_speedup",
-        "optimize_population_speedup_processes", "view_fps", "api_p99_ms",
+        "optimize_population_speedup_processes", "worker_start_ms", "view_fps", "api_p99_ms",
         "api_load", "api_view_load", "robot"]
 
 
@@ -23,7 +23,7 @@ def _timings(**changes) -> Timings:
                 memory_mb={"walk": 12.34, "long_60s": 40.06}, exp1_s=20.123, all_experiments_s=61.005,
                 optimize={"optimize_runs_per_s": 2.5, "optimize_wall_s": 80.0, "optimize_population_speedup": 1.3,
                           "optimize_population_speedup_processes": 1.7},
-                view_fps=512.34, api_p99_ms=3.456, api_load={"p99_ms": 9.0}, api_view_load={"served_share": 1.0})
+                worker_start_ms={"forked": 25.0, "plain": 1400.0}, view_fps=512.34, api_p99_ms=3.456, api_load={"p99_ms": 9.0}, api_view_load={"served_share": 1.0})
     return Timings(**{**t.__dict__, **changes})
 
 

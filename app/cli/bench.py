@@ -23,6 +23,10 @@ Measured in one process (the experiments in two worker processes), as ratios whe
   kept worker processes (``app.jobs.batch_runners.ProcessRunner``, started before) against 1
   thread; each the median of ``POPULATION_REPEATS`` timings, the three ways taken in turn (one
   timing of a few seconds swings by 20% on this machine);
+- ``worker_start_ms``: from asking for a job-pool worker (``app.jobs.pool.Worker``) to the result
+  of its first task, ``app.jobs.zygote.warm_up`` (the imports of a job and 20 steps: ready to
+  run at full speed): ``forked`` by this process's zygote (started before; median of 5),
+  ``plain`` a fresh interpreter (median of 3);
 - ``view_fps``: scene updates per second the viser server sustains for our scene and overlays
   (pose + one ``server.atomic()`` with every overlay, no client connected, no frame pacing);
 - ``api_p99_ms``: GET /api/jobs/{id} latency while a walk job runs (``python -m app.latency``);
@@ -196,6 +200,31 @@ def _optimize(quick: bool, robot: str | None) -> dict:
             "optimize_population_speedup_processes": round(float(np.median(in_processes)), 2)}
 
 
+def _worker_start(quick: bool) -> dict[str, float]:
+    """``worker_start_ms`` of the module docstring."""
+    import statistics
+
+    from app.jobs.pool import Worker
+
+    def started(fork: bool) -> float:
+        t0 = time.perf_counter()
+        w = Worker("app.jobs.zygote:warm_up", fork=fork)
+        try:
+            w.hand(("warm", ()))
+            while (msg := w.read())[0] != "result":
+                pass
+            if msg[3] is not None:
+                raise RuntimeError(f"a worker's first task failed: {msg[3]}")
+            return (time.perf_counter() - t0) * 1000.0
+        finally:
+            w.stop()
+
+    started(True)  # this process's zygote started and warm
+    forked = [started(True) for _ in range(2 if quick else 5)]
+    plain = [started(False) for _ in range(1 if quick else 3)]
+    return {"forked": round(statistics.median(forked), 1), "plain": round(statistics.median(plain), 1)}
+
+
 def _view_fps(frames: int) -> float:
     from app.main import view_update_rate  # the composition root: the one app module that knows web
 
@@ -257,6 +286,7 @@ class Timings:
     all_experiments_s: float
     optimize: dict[str, float]
     """``_optimize``'s figures, as they come."""
+    worker_start_ms: dict[str, float]
     view_fps: float
     api_p99_ms: float
     api_load: dict
@@ -278,6 +308,7 @@ def figures(t: Timings) -> dict:
         "exp1_wall_s": round(t.exp1_s, 2),
         "all_experiments_wall_s": round(t.all_experiments_s, 2),
         **t.optimize,
+        "worker_start_ms": t.worker_start_ms,
         "view_fps": round(t.view_fps, 1),
         "api_p99_ms": round(t.api_p99_ms, 2),
         "api_load": t.api_load,
@@ -331,7 +362,7 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
         robot=desc.name, steps=len(q) + settle, raw_s=raw, bare_s=bare, regular_s=min(regular),
         learning_s=learning, batch_speedup=speedup, batch_steps_per_s=batch_rate, memory_mb=memory,
         exp1_s=exp1, all_experiments_s=all_wall, optimize=_optimize(quick, desc.name),
-        view_fps=_view_fps(60 if quick else 600), api_p99_ms=_api_p99(20 if quick else 200),
+        worker_start_ms=_worker_start(quick), view_fps=_view_fps(60 if quick else 600), api_p99_ms=_api_p99(20 if quick else 200),
         api_load=_api_load(quick), api_view_load=_api_view_load(quick))
 
 

@@ -15,8 +15,10 @@ event, ``cancelled()`` is True once a cancel has come for it. Without, ``target(
 
 A worker ignores Ctrl-C (whoever started it ends it), ends within ``PARENT_CHECK_S`` when the
 process that started it is gone, mid-task too, and leaves quietly when nobody reads its output.
-A plain subprocess, not multiprocessing: a job's worker starts a sweep's cell workers, and
-multiprocessing lets a daemonic process have no children.
+A process of its own, not multiprocessing's: a job's worker starts a sweep's cell workers, and
+multiprocessing lets a daemonic process have no children. On Linux it is forked by the starting
+process's zygote (``app.jobs.zygote``: the imports and the first run's cost paid once, not per
+worker), elsewhere started as a fresh interpreter.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ import threading
 import time
 import traceback
 from typing import Any
+
+from app.jobs.zygote import launch
 
 PARENT_CHECK_S = 0.25
 """How often a worker looks whether the process that started it is still there [s]."""
@@ -197,22 +201,23 @@ class Worker:
         target: ``module:function`` each task calls.
         events: Tasks send events and can be cancelled (``--events``).
         warm: Modules the worker imports before it says it is ready.
+        fork: Forked by this process's zygote where it can be (``app.jobs.zygote``); False: a
+            fresh interpreter.
     """
 
-    def __init__(self, target: str, *, events: bool = False, warm: tuple[str, ...] = ()) -> None:
+    def __init__(self, target: str, *, events: bool = False, warm: tuple[str, ...] = (), fork: bool = True) -> None:
         env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
         # A worker never renders. Without a GL backend MuJoCo's import starts no GLFW version
         # probe (a `python -c` child; 0.14 s less a start, and no orphan printing a
         # BrokenPipeError to the server's stderr when a worker is killed as it imports). A
         # user's MUJOCO_GL is kept.
         env.setdefault("MUJOCO_GL", "disable")
-        argv = [sys.executable, "-m", "app.jobs.pool", target]
+        argv = [target]
         if events:
             argv.append("--events")
         if warm:
             argv += ["--warm", ",".join(warm)]
-        # unbuffered: a buffered reader could read ahead a message that select() then never sees
-        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env, bufsize=0)
+        self.proc = launch(argv, env, fork=fork)  # forked ready-imported where it can be (app.jobs.zygote)
         self.pid: int = self.proc.pid
         self.task: tuple[Any, tuple] | None = None  # the task (key, args) handed to it, until its result
         self.started = False  # whether it said it started that task
