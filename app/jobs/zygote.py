@@ -191,8 +191,11 @@ class Zygote:
     def __init__(self, env: dict[str, str]) -> None:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self._sock = ours
+        # Its stdout is nobody's: a worker gets its own pipes, and the zygote does not hold the
+        # starting process's stdout open (a reader waiting for its end would wait for it too).
         self.proc = subprocess.Popen([sys.executable, "-m", "app.jobs.zygote", str(theirs.fileno())],
-                                     pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL, env=env)
+                                     pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL,
+                                     stdout=subprocess.DEVNULL, env=env)
         theirs.close()
         self.owner = os.getpid()
         self._cond = threading.Condition()
