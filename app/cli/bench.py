@@ -362,7 +362,8 @@ def measure(quick: bool = False, robot_name: str | None = None) -> Timings:
         robot=desc.name, steps=len(q) + settle, raw_s=raw, bare_s=bare, regular_s=min(regular),
         learning_s=learning, batch_speedup=speedup, batch_steps_per_s=batch_rate, memory_mb=memory,
         exp1_s=exp1, all_experiments_s=all_wall, optimize=_optimize(quick, desc.name),
-        worker_start_ms=_worker_start(quick), view_fps=_view_fps(60 if quick else 600), api_p99_ms=_api_p99(20 if quick else 200),
+        worker_start_ms=_worker_start(quick), view_fps=_view_fps(60 if quick else 600),
+        api_p99_ms=_api_p99(20 if quick else 200),
         api_load=_api_load(quick), api_view_load=_api_view_load(quick))
 
 

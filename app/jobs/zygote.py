@@ -38,6 +38,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 import traceback
 from typing import Any
 
@@ -267,19 +268,14 @@ class Zygote:
 
 def _wait_ended(pid: int, timeout: float | None) -> bool:
     """Whether process ``pid`` has ended (gone, or a zombie) within ``timeout`` s."""
-    import time
+    from app.probe import gone  # only once a zygote has died
 
     deadline = None if timeout is None else time.monotonic() + timeout
-    while True:
-        try:
-            with open(f"/proc/{pid}/stat") as fh:
-                if fh.read().rsplit(")", 1)[1].split()[0] in ("Z", "X"):
-                    return True
-        except OSError:
-            return True
+    while not gone(pid):
         if deadline is not None and time.monotonic() >= deadline:
             return False
         time.sleep(0.02)
+    return True
 
 
 class ForkedProcess:
