@@ -41,6 +41,7 @@ class SweepPanel:
     def __init__(self, gui, service) -> None:
         self.service = service
         self._lock = threading.Lock()
+        self._following = threading.Lock()  # held through a whole ``follow``
         self.job: dict[str, Any] | None = None  # the sweep shown
         self._shown_rows = -1
         self.cells: dict[tuple[int, str], dict] = {}
@@ -50,7 +51,14 @@ class SweepPanel:
         self.g_map = gui.add_image(np.full((8, 8, 3), 255, dtype=np.uint8), label="robustness map")
 
     def follow(self, job: dict[str, Any]) -> None:
-        """Show ``job`` (a sweep job, running or ended): redraw the map when a cell has finished."""
+        """Show ``job`` (a sweep job, running or ended): redraw the map when a cell has finished.
+
+        One call at a time (the view's poll and a direct call): each reads the folder after the
+        one before has drawn, so an older read never draws over a newer one."""
+        with self._following:
+            self._follow(job)
+
+    def _follow(self, job: dict[str, Any]) -> None:
         rows, definition = self._read(job)
         if definition is None:
             return
