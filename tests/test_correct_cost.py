@@ -84,3 +84,16 @@ def test_among_clean_runs_the_smaller_correction_and_the_kept_distance_win():
     assert MODEL(Score(a, 0.0)) < MODEL(Score(b, 0.0))
     assert 0.0 <= MODEL.tie(Score(a, 1e9), 1e9, 1e9) < 1.0
     assert MODEL(Score(a, 0.0)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_ranked_by_the_targets_less_edge_time_wins_over_fewer_edge_events():
+    """HOAP-2 exp3's case: 18 short edge touches (0.177 s) against 7 long stands (0.546 s)."""
+    touches = Score(_summary(edge_steps=177, edge_events=18), 0.0)
+    stands = Score(_summary(edge_steps=546, edge_events=7), 0.0)
+    tip = Score(_summary(episodes=1, flagged=3, edge_steps=10, edge_events=1), 0.0)
+    targets = CostModel(steps=STEPS, dt=DT, tilt_limit=1.4, distance=0.5, rank="targets")
+    assert better(stands.summary, touches.summary) and MODEL(stands) < MODEL(touches)  # the judge's order
+    assert targets(touches) < targets(stands)  # the targets': the edge time decides
+    assert targets(stands) < targets(tip) and targets.tier(targets(tip)) == "kept"  # an episode first
+    fell = Score(_summary(fell=True, steps=9000, edge_events=3), 0.0)
+    assert targets(fell) > targets(tip) and targets.tier(targets(fell)) == "fell"

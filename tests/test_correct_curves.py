@@ -139,9 +139,12 @@ def test_the_via_form_takes_the_via_points_just_before_the_heaviest_events(walk)
     weights = [0.010, 0.002] * 4 + [1.0]
     form = via_form(spans, traj.times, np.array(events), np.array(weights), 1)
     assert form.kind == "via" and form.cycle == cycle and form.points == (heavy,)
-    both = via_form(spans, traj.times, np.array(events), np.array(weights), 4)
-    assert both.points == (heavy, light)  # only two phases have events
-    assert "2 via points of the 2 s cycle" in both.describe()
+    two = via_form(spans, traj.times, np.array(events), np.array(weights), 2)
+    assert two.points == (heavy, light) and "2 via points of the 2 s cycle" in two.describe()
+    # four asked, two phases with events: the other two are the heavier one's neighbours
+    four = via_form(spans, traj.times, np.array(events), np.array(weights), 4)
+    assert four.points == (float(phases[2]), heavy, float(phases[4]), light), four.points
+    assert "4 via points of the 2 s cycle" in four.describe()
     with pytest.raises(ValueError, match="no episode or edge stand"):
         via_form(spans, traj.times, np.array([0.5]), np.array([1.0]), 4)
     with pytest.raises(ValueError, match="no repeating pattern"):

@@ -215,6 +215,28 @@ def test_the_via_form_searches_single_via_points_before_the_regular_runs_events(
     assert {round(float((t - 2.0) % 2.0), 6) for t in before.times[changed]} <= phases
 
 
+@pytest.mark.slow
+def test_the_pattern_search_moves_one_via_point_at_a_time_and_halves_its_steps(short_walk):
+    walk = replace(short_walk, play=(PlayItem("FIRST_STEP"),) + (PlayItem("WALK_LEFT"), PlayItem("WALK_RIGHT")) * 2
+                   + (PlayItem("LAST_STEP"),))
+    settings = replace(SETTINGS, curve="via", knots=2, budget=40, warm_start=False, search="pattern",
+                       rank="targets", step=0.2, patience=4)
+    journal: list = []
+    res = correct(RunSpec(motion="two-cycles", settings=settings), walk, journal=journal.append)
+    assert res.form.startswith("via: 2 via points") and res.runs <= settings.budget + 1
+    assert res.cost <= res.regular_cost and res.generations and len(journal) == len(res.generations)
+    # every generation: each of the 2 joints' 2 via points moved alone, up and down (no lean)
+    assert all(g.population == 2 * 2 * 2 for g in res.generations)
+    scales = [g.sigma for g in res.generations]  # 0.2 rad moves make things worse at first: halved
+    assert scales[0] == 1.0 and min(scales) < 1.0 and all(b in (a, a / 2) for a, b in zip(scales, scales[1:]))
+    # the parameters found are sums of single moves: multiples of the smallest step taken
+    blocks = np.asarray(res.params).reshape(2, 3)
+    assert np.all(blocks[:, 2] == 0.0)  # the leans never moved
+    unit = 0.2 * min(scales)
+    assert np.allclose(blocks[:, :2] / unit, np.round(blocks[:, :2] / unit), atol=1e-9)
+    assert res.cost == pytest.approx(min(g.best_so_far for g in res.generations)) and res.cost < res.regular_cost
+
+
 def test_the_via_forms_probe_moves_one_via_point_of_one_joint_at_a_time(motions_dir):
     from sim.correct.curves import CurveForm, OffsetCurves, gait_cycle
     from sim.correct.probe import _via_points, probe_leans, probe_runs

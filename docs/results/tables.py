@@ -7,7 +7,9 @@ and the optimiser (``--method optimize``, docs/results/optimize/<robot>/), each 
 edge time [s] / largest loaded-sole tilt [deg], and the case's outcome by the robustness suite's
 rule (``sim.robustness.outcome``). A second table per robot: the optimiser's ``via`` form
 (``--method optimize --set curve=via --set knots=4 --set add_joints=4``, files in
-docs/results/optimize-via/<robot>/), on the presets it was run on.
+docs/results/optimize-via/<robot>/), on the presets it was run on. A third: optimiser runs in
+stages (docs/results/optimize-pattern/<robot>/<preset>/1-..., 2-...: each corrects the one
+before's corrected.xml), every stage's outcome against the preset's regular run.
 """
 
 from __future__ import annotations
@@ -81,9 +83,32 @@ def via_table(robot: str) -> str | None:
     return "\n".join(rows) if len(rows) > 2 else None
 
 
+def stages_table(robot: str) -> str | None:
+    """The staged runs' rows (None if there are none for ``robot``)."""
+    rows = ["| preset | stage | regular | stage's actual run | outcome | ran |", "|---|---|---|---|---|---|"]
+    for name in PRESETS:
+        folder = HERE / "optimize-pattern" / robot / name
+        stages = sorted(folder.glob("*/result.json")) if folder.is_dir() else []
+        if not stages:
+            continue
+        first = _load(stages[0])
+        assert first is not None  # globbed
+        reg = summary_of(first["regular"])  # the preset's regular run: stage 1 corrects the preset
+        for path in stages:
+            d = _load(path)
+            assert d is not None
+            rows.append(" | ".join([
+                f"| {name}", path.parent.name, _cell(first["regular"]), _cell(d["actual"]),
+                f"**{outcome(reg, summary_of(d['actual']))}**", _optimize_detail(d) + " |"]))
+    return "\n".join(rows) if len(rows) > 2 else None
+
+
 if __name__ == "__main__":
     for robot in ROBOTS:
         print(f"### {robot}\n\n{table(robot)}\n")
         via = via_table(robot)
         if via:
             print(f"{robot}, the optimiser's via form:\n\n{via}\n")
+        staged = stages_table(robot)
+        if staged:
+            print(f"{robot}, the optimiser in stages:\n\n{staged}\n")

@@ -86,12 +86,17 @@ class CostModel:
         tilt_limit: The judge's tilt limit [deg] (the regular run's largest tilt + slack; inf
             when the regular run fell).
         distance: The regular run's distance [m] (the reference of the distance term).
+        rank: "judge": E counts the judge's imbalance events (the ordering of the module
+            docstring); "targets": E counts only the FZMP episodes, so that less time on an edge
+            is a gain even when it comes as more, shorter edge events
+            (``CorrectionConfig.rank``).
     """
 
     steps: int
     dt: float
     tilt_limit: float
     distance: float
+    rank: str = "judge"
 
     def tie(self, score: Score, applied_rms: float = 0.0, clipped_rms: float = 0.0) -> float:
         """The continuous terms, squashed to [0, 1)."""
@@ -118,7 +123,7 @@ class CostModel:
     def value(self, s: Summary, tie: float) -> float:
         """The cost of summary ``s`` with tie term ``tie`` in [0, 1) (module docstring)."""
         m = self.steps + 1
-        e = min(events(s), self.steps)
+        e = min(events(s) if self.rank == "judge" else int(s.fzmp_episodes), self.steps)
         edge = min(int(round(s.edge_time_s / self.dt)), self.steps)
         flagged = min(int(s.fzmp_steps), self.steps)
         over = s.max_sole_tilt_deg > self.tilt_limit

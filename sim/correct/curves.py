@@ -134,7 +134,8 @@ def stands(times: np.ndarray, mask: np.ndarray, least_s: float = 0.0) -> tuple[n
 
 def via_form(spans, via_times: np.ndarray, events: np.ndarray, weights: np.ndarray, count: int) -> CurveForm:
     """The ``via`` form: the ``count`` via points of the gait cycle (of ``via_times`` (m,) [s],
-    the motion's) with the most weight of events that each is the last one at or before;
+    the motion's) with the most weight of events that each is the last one at or before (if
+    fewer carry any weight, the rest are their neighbours: :func:`_neighbours`);
     ``events`` (e,) [s] and ``weights`` (e,) [s]: onsets and durations of the regular run's FZMP
     episodes and edge stands (:func:`stands`). Ties go to the earlier phase.
 
@@ -158,7 +159,28 @@ def via_form(spans, via_times: np.ndarray, events: np.ndarray, weights: np.ndarr
     if not weight:
         raise ValueError("curve 'via': the regular run has no episode or edge stand within the gait cycles")
     chosen = sorted(weight, key=lambda p: (-round(weight[p], 9), p))[:count]
-    return CurveForm("via", cycle=cycle, points=tuple(sorted(chosen)))
+    return CurveForm("via", cycle=cycle, points=tuple(sorted(chosen + _neighbours(phases, weight, count - len(chosen)))))
+
+
+def _neighbours(phases: np.ndarray, weight: dict[float, float], count: int) -> list[float]:
+    """``count`` via points of ``phases`` (sorted, the cycle's) next to the weighted ones: a via
+    point ``d`` places before or after a weighted one scores its weight / (1 + d) (the best of
+    them if several), so the heaviest event gets the most of its neighbours; ties go to the
+    earlier phase. How an event develops over the via points around it (the landing before a
+    stand, the push-off after it) is then searched too, where the events alone name fewer via
+    points than ``count``."""
+    if count <= 0:
+        return []
+    n, index = len(phases), {float(p): i for i, p in enumerate(phases)}
+    score: dict[float, float] = {}
+    for p, w in weight.items():
+        i = index[p]
+        for d in range(1, n):
+            for j in ((i - d) % n, (i + d) % n):
+                q = float(phases[j])
+                if q not in weight:
+                    score[q] = max(score.get(q, 0.0), w / (1 + d))
+    return sorted(score, key=lambda q: (-round(score[q], 9), q))[:count]
 
 
 def ramp(times: np.ndarray, ramp_s: float = RAMP_S) -> np.ndarray:

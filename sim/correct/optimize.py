@@ -2,9 +2,10 @@
 
 The correction is one offset curve per chosen joint (``sim.correct.curves``: cubic-spline knots
 and a constant lean, over the gait cycle or over time), added at the motion's via points and
-clipped to the joints' ranges. CMA-ES (pycma) searches the curves' parameters; each generation is
-one batch of runs (``sim.correct.runners``: local threads, or Ray), ranked by a cost that orders
-runs as the judge ``better`` does (``sim.correct.cost``).
+clipped to the joints' ranges. CMA-ES (pycma), or a compass search (``sim.correct.pattern``),
+searches the curves' parameters; each generation is one batch of runs (``sim.correct.runners``:
+local threads, or Ray), ranked by a cost that orders runs as the judge ``better`` does, or by
+the targets (``rank``; ``sim.correct.cost``).
 
 1. regular run (the run the correction must beat; it streams to the monitor: the live ghost);
    a clean regular run (no fall, no episode, nothing on an edge) needs nothing.
@@ -20,7 +21,10 @@ runs as the judge ``better`` does (``sim.correct.cost``).
    terms (the offsets' size) improved, or when CMA-ES itself stops (a collapsed search): stop if
    the best run is clean; else restart from the best point, first with joints added from
    ``sim.suggest``'s ranking (their left/right twins too) when ``add_joints`` allows, then with a
-   doubled population. The budget (runs, everything included) ends it in any case;
+   doubled population. Or (``search`` "pattern") the compass search of ``sim.correct.pattern``
+   from the best point, on the same steps; on the via form, a pass that ends better but not
+   clean is followed by another from its best motion, with the via points placed anew by that
+   motion's events. The budget (runs, everything included) ends it in any case;
 5. actual run: the best candidate's motion, written as a Figure 4.1 file and read back, played
    once more (with the monitor): it equals the candidate's run, and corrected.xml replays it.
 """
@@ -35,6 +39,7 @@ import numpy as np
 
 from sim.correct.cost import CostModel, clean, score_of
 from sim.correct.curves import OffsetCurves, choose_form, stands, via_form
+from sim.correct.pattern import pattern_search
 from sim.correct.probe import add_joints, probe
 from sim.correct.result import Generation, OptimizeResult
 from sim.correct.runners import BatchRunner, LocalRunner
@@ -99,14 +104,11 @@ def _regular(motion: Motion, config: RunConfig, settings: CorrectionConfig, runs
     reg = regular.summary
     tilt_limit = math.inf if reg.fell else reg.max_sole_tilt_deg + TILT_SLACK_DEG
     full_steps = int(round((search.traj.times[-1] + config.tail_s) / dt)) + 1
-    search.cost = cost = CostModel(steps=full_steps, dt=dt, tilt_limit=tilt_limit, distance=reg.distance_m)
+    search.cost = cost = CostModel(steps=full_steps, dt=dt, tilt_limit=tilt_limit, distance=reg.distance_m,
+                                   rank=settings.rank)
     regular_cost = cost(score_of(regular, dt))
     if settings.curve == "via" and not clean(reg):  # a clean run has no event to place them by
-        tr = regular.trace
-        # the episodes, and the edge stands the summary counts (EDGE_EVENT_S and longer)
-        (a, wa), (b, wb) = stands(tr.t, tr.flag), stands(tr.t, tr.edge, EDGE_EVENT_S)
-        form = via_form(search.spans, search.traj.times, np.concatenate((a, b)), np.concatenate((wa, wb)),
-                        settings.knots)
+        form = _via_of(search, regular, settings.knots)
     else:
         form = choose_form("auto" if settings.curve == "via" else settings.curve, search.spans,
                            float(search.traj.times[-1]), config.environment.pushes)
@@ -116,6 +118,14 @@ def _regular(motion: Motion, config: RunConfig, settings: CorrectionConfig, runs
     return SearchState(motion=motion, config=config, settings=settings, evaluator=search, robot=robot, dt=dt,
                        regular=regular, regular_cost=regular_cost, cost=cost, form=form, curves=curves,
                        progress=progress, monitor=monitor, started=started)
+
+
+def _via_of(search: Evaluator, result, knots: int):
+    """The via form of the motion searched (``search``'s base) placed by ``result``'s events: its
+    episodes, and the edge stands the summary counts (EDGE_EVENT_S and longer)."""
+    tr = result.trace
+    (a, wa), (b, wb) = stands(tr.t, tr.flag), stands(tr.t, tr.edge, EDGE_EVENT_S)
+    return via_form(search.spans, search.traj.times, np.concatenate((a, b)), np.concatenate((wa, wb)), knots)
 
 
 def _warm_start(st: SearchState) -> bool:
@@ -147,6 +157,8 @@ def _search(st: SearchState, journal: Callable[[dict], None] | None) -> str:
     """4.: CMA-ES from the best point seen, restarted until the stop rule or the budget ends it;
     why it stopped. A restart that is not clean adds joints first (once, when ``add_joints``
     allows and finds any), else doubles the population."""
+    if st.settings.search == "pattern":
+        return _patterns(st, journal)
     restart, popsize = 0, st.settings.population
     while True:
         es, lam = _strategy(st, restart, popsize)
@@ -166,6 +178,35 @@ def _search(st: SearchState, journal: Callable[[dict], None] | None) -> str:
         popsize = 2 * lam
 
 
+def _patterns(st: SearchState, journal: Callable[[dict], None] | None) -> str:
+    """4. with ``search`` "pattern": compass searches (``sim.correct.pattern``); why they stopped.
+    A pass that ends better but not clean on the via form is followed by another from its best
+    motion, on via points placed anew by that motion's run (a stand fixed moves the next one to
+    other via points), until a pass finds nothing better or the budget ends."""
+    search, restart = st.evaluator, 0
+    while True:
+        start = search.best
+        why = pattern_search(st, _steps(st), BOUND, journal, restart=restart)
+        best = search.best
+        assert best is not None and start is not None  # the regular run's at least
+        if why is None:
+            return "budget"
+        if clean(best.summary):
+            return f"clean; {why}"
+        if st.form.kind != "via" or best is start or (st.budget - search.used) < 2:
+            return why
+        # the best motion as the new base (its offsets kept in the result: against the original)
+        search.rebase(best.motion)
+        again = run(best.motion, st.config, robot=st.robot)
+        search.used += 1
+        st.form = _via_of(search, again, st.settings.knots)
+        st.curves = OffsetCurves(search.traj, st.curves.joints, st.form, len(st.form.points), st.motion.robot)
+        st.point_steps = {}  # the probe's were for the old via points: each joint's own step now
+        search.best = Best(st.cost(score_of(again, st.dt)), np.zeros(st.curves.size), st.curves, best.motion,
+                           again.summary)
+        restart += 1
+
+
 def _strategy(st: SearchState, restart: int, popsize: int):
     """A CMA-ES (pycma) from the best point, carried onto the curves searched, with per-parameter
     steps from the probe; its population ``popsize`` (0: pycma's default for the size), at most
@@ -177,13 +218,19 @@ def _strategy(st: SearchState, restart: int, popsize: int):
     x0 = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
     assert x0 is not None  # curves only widen: the best's joints are all among them
     lam = min(MAX_POPULATION, popsize or int(4 + 3 * math.log(curves.size)))
-    stds = np.concatenate([np.append(st.point_steps.get(n, [st.steps[n]] * curves.knots), st.steps[n])
-                           for n in curves.joints])
     es = cma.CMAEvolutionStrategy(np.clip(x0, -BOUND, BOUND), 1.0, {
-        "seed": st.settings.seed * 1000 + restart + 1, "popsize": lam, "CMA_stds": stds, "bounds": [-BOUND, BOUND],
+        "seed": st.settings.seed * 1000 + restart + 1, "popsize": lam, "CMA_stds": _steps(st), "bounds": [-BOUND, BOUND],
         "verbose": -9, "tolfun": 0, "tolfunhist": 0, "tolflatfitness": 10 ** 9, "tolstagnation": 10 ** 9,
         "tolx": 1e-6, "maxiter": 10 ** 9})
     return es, lam
+
+
+def _steps(st: SearchState) -> np.ndarray:
+    """(size,) each parameter's initial step [rad]: the probe's per via point, else its joint's
+    (the lean's is the joint's)."""
+    curves = st.curves
+    return np.concatenate([np.append(st.point_steps.get(n, [st.steps[n]] * curves.knots), st.steps[n])
+                           for n in curves.joints])
 
 
 def _generations(st: SearchState, es, lam: int, restart: int,

@@ -29,6 +29,12 @@ CURVES = ("auto", "phase", "time", "via")
 """How the optimiser's offsets vary (``sim.correct.curves``): over the gait cycle, over time,
 whichever fits the run (the cycle for a periodic walk, time around a push), or at single via
 points of the gait cycle (those just before the regular run's episodes and edge stands)."""
+RANKS = ("judge", "targets")
+"""How the optimiser ranks candidates (``sim.correct.cost``): as the judge ``better`` does (imbalance
+events, FZMP episodes plus edge events, first), or by the issue's targets (FZMP episodes first,
+then the time on an edge)."""
+SEARCHES = ("cma", "pattern")
+"""The optimiser's search (``sim.correct``): CMA-ES, or a compass (pattern) search."""
 MAX_BUDGET = 5000
 
 
@@ -124,6 +130,13 @@ class CorrectionConfig:
     perturb: int = _opt(0, "optimize: also score every candidate under this many perturbed "
                            "environments (head and side wind, slope), the worst counting, 0..4",
                         minimum=0, maximum=4)
+    rank: str = _opt("judge", "optimize: rank candidates as the judge does (fewer imbalance events, "
+                              "FZMP episodes plus edge events, first) or by the targets (fewer FZMP "
+                              "episodes, then less time on an edge: many short edge touches instead "
+                              "of a few long stands count as a gain)", enum=list(RANKS))
+    search: str = _opt("cma", "optimize: CMA-ES, or a compass search (each generation every "
+                              "parameter moved alone by +-its step; the best kept, else the steps "
+                              "halved) that suits via points and a ranking in tiers", enum=list(SEARCHES))
 
     def __post_init__(self) -> None:
         joints = self.joints
@@ -157,6 +170,8 @@ class CorrectionConfig:
         flag(self.live, "live")
         choice(self.method, CORRECTORS, "method")
         choice(self.curve, CURVES, "curve")
+        choice(self.rank, RANKS, "rank")
+        choice(self.search, SEARCHES, "search")
         flag(self.warm_start, "warm_start")
         limits = CorrectionConfig.constraints()
         for name in ("budget", "population", "knots", "seed", "add_joints", "patience", "perturb"):

@@ -1,0 +1,79 @@
+"""The optimiser's second search (``CorrectionConfig.search`` "pattern"): a compass search.
+
+Each generation moves every parameter alone by + and - its step, all of them one batch; the
+best of them is kept if it costs less than the best so far, else every step is halved. Where
+the cost comes in tiers (events counted), most random moves of many parameters at once land in
+a worse tier and CMA-ES learns little from its ranks; moves of one via point at a time find the
+few that help (HOAP-2 exp3, ``docs/results.md``). Parameters that move nothing (a via form's
+lean, a step of 0) are not polled.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from sim.correct.result import Generation
+from sim.correct.search import SearchState, least_progress
+
+SHRINK_STOP = 1.0 / 8.0
+"""The search ends when the steps have been halved to this share of their start (three halvings)."""
+
+
+def pattern_search(st: SearchState, steps: np.ndarray, bound: float,
+                   journal: Callable[[dict], None] | None, *, restart: int = 0) -> str | None:
+    """Compass search from the best point seen, on ``st.curves``; why it stopped, or None (the
+    budget).
+
+    Args:
+        st: The search state (its evaluator holds the best point).
+        steps: (size,) each parameter's initial step [rad].
+        bound: Every parameter stays within +-bound [rad].
+        journal: Called with each generation's ``Generation.to_dict()``.
+        restart: The pass's number, recorded in its generations.
+    """
+    search, curves, cost = st.evaluator, st.curves, st.cost
+    best = search.best
+    assert best is not None  # the regular run's at least
+    x = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
+    assert x is not None  # curves only widen: the best's joints are all among them
+    x = np.clip(np.asarray(x, dtype=float), -bound, bound)
+    moving = np.flatnonzero((np.asarray(steps) > 0) & np.any(curves.basis != 0.0, axis=0)[
+        np.tile(np.arange(curves.knots + 1), len(curves.joints))])
+    if not moving.size:
+        return "no parameter moves the motion"
+    scale = 1.0
+    key_best, key_gen = cost.counts(best.summary), len(st.generations)
+    while (st.budget - search.used) // len(search.configs) >= 2 * moving.size:
+        xs = []
+        for i in moving:
+            for sign in (1.0, -1.0):
+                y = x.copy()
+                y[i] = np.clip(y[i] + sign * scale * steps[i], -bound, bound)
+                xs.append(y)
+        before = best.cost
+        evaluated = search.evaluate(curves, xs)
+        best = search.best
+        assert best is not None  # kept by the evaluator
+        costs = [c for c, _ in evaluated]
+        k = int(np.argmin(costs))
+        st.generations.append(Generation(
+            index=len(st.generations) + 1, runs=search.used, best_cost=costs[k],
+            median_cost=float(np.median(costs)), best=evaluated[k][1], sigma=scale, restart=restart,
+            joints=curves.joints, population=len(xs), best_so_far=best.cost, best_tier=cost.tier(costs[k])))
+        if journal is not None:
+            journal(st.generations[-1].to_dict())
+        st.tell()
+        if best.cost < before:
+            x = best.x.copy()
+        else:
+            scale /= 2.0
+            if scale < SHRINK_STOP:
+                return f"the steps shrank to {SHRINK_STOP:g} of their start with no better point"
+        key = cost.counts(best.summary)
+        if key < key_best - least_progress(cost, key_best):
+            key_best, key_gen = key, len(st.generations)
+        if len(st.generations) - key_gen >= st.settings.patience:
+            return f"only the offset size improved for {st.settings.patience} generations"
+    return None
