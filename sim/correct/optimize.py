@@ -41,9 +41,9 @@ from sim.correct.cost import CostModel, clean, score_of
 from sim.correct.curves import OffsetCurves, choose_form, stands, via_form
 from sim.correct.pattern import pattern_search
 from sim.correct.probe import add_joints, probe
-from sim.correct.result import Generation, OptimizeResult
+from sim.correct.result import OptimizeResult
 from sim.correct.runners import BatchRunner, LocalRunner
-from sim.correct.search import Best, Evaluator, ProgressFn, SearchState, least_progress
+from sim.correct.search import Best, Evaluator, ProgressFn, SearchState, Stall
 from sim.counterbalance.config import CorrectionConfig
 from sim.counterbalance.judge import TILT_SLACK_DEG
 from sim.counterbalance.observer import Corrections
@@ -238,38 +238,17 @@ def _generations(st: SearchState, es, lam: int, restart: int,
     """The generations of one strategy while the budget has room for a population: why the stop
     rule ended them (only the tie terms improved for ``patience`` generations, or CMA-ES itself
     stopped), or None (the budget)."""
-    search, cost = st.evaluator, st.cost
-    assert search.best is not None  # the regular run's at least
-    key_best, key_gen = cost.counts(search.best.summary), len(st.generations)
+    search, stall = st.evaluator, Stall(st)
     while (st.budget - search.used) // len(search.configs) >= lam:
-        _generation(st, es, lam, restart, journal)
-        key = cost.counts(search.best.summary)
-        if key < key_best - least_progress(cost, key_best):
-            key_best, key_gen = key, len(st.generations)
-        if len(st.generations) - key_gen >= st.settings.patience:
+        xs = es.ask()  # one generation: asked of CMA-ES, played as one batch, told back
+        evaluated = search.evaluate(st.curves, xs)
+        es.tell(xs, [c for c, _ in evaluated])
+        st.record(evaluated, sigma=float(es.sigma), restart=restart, journal=journal)
+        if stall.stalled(st):
             return f"only the offset size improved for {st.settings.patience} generations"
         if es.stop():
             return "the search collapsed (" + ", ".join(sorted(es.stop())) + ")"
     return None
-
-
-def _generation(st: SearchState, es, lam: int, restart: int, journal: Callable[[dict], None] | None) -> None:
-    """One generation: a population asked of CMA-ES, played as one batch, told back; recorded
-    (``Generation``), journalled and reported."""
-    search, curves = st.evaluator, st.curves
-    assert search.best is not None  # the regular run's at least
-    xs = es.ask()
-    evaluated = search.evaluate(curves, xs)
-    costs = [c for c, _ in evaluated]
-    es.tell(xs, costs)
-    i = int(np.argmin(costs))
-    st.generations.append(Generation(
-        index=len(st.generations) + 1, runs=search.used, best_cost=costs[i], median_cost=float(np.median(costs)),
-        best=evaluated[i][1], sigma=float(es.sigma), restart=restart, joints=curves.joints, population=lam,
-        best_so_far=search.best.cost, best_tier=st.cost.tier(costs[i])))
-    if journal is not None:
-        journal(st.generations[-1].to_dict())
-    st.tell()
 
 
 def _finish(st: SearchState, stop: str) -> OptimizeResult:

@@ -14,8 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sim.correct.result import Generation
-from sim.correct.search import SearchState, least_progress
+from sim.correct.search import SearchState, Stall
 
 SHRINK_STOP = 1.0 / 8.0
 """The search ends when the steps have been halved to this share of their start (three halvings)."""
@@ -33,7 +32,7 @@ def pattern_search(st: SearchState, steps: np.ndarray, bound: float,
         journal: Called with each generation's ``Generation.to_dict()``.
         restart: The pass's number, recorded in its generations.
     """
-    search, curves, cost = st.evaluator, st.curves, st.cost
+    search, curves = st.evaluator, st.curves
     best = search.best
     assert best is not None  # the regular run's at least
     x = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
@@ -43,8 +42,7 @@ def pattern_search(st: SearchState, steps: np.ndarray, bound: float,
     moving = np.flatnonzero((np.asarray(steps) > 0) & np.any(curves.basis != 0.0, axis=0)[column])
     if not moving.size:
         return "no parameter moves the motion"
-    scale = 1.0
-    key_best, key_gen = cost.counts(best.summary), len(st.generations)
+    scale, stall = 1.0, Stall(st)
     while (st.budget - search.used) // len(search.configs) >= 2 * moving.size:
         xs = []
         for i in moving:
@@ -53,27 +51,15 @@ def pattern_search(st: SearchState, steps: np.ndarray, bound: float,
                 y[i] = np.clip(y[i] + sign * scale * steps[i], -bound, bound)
                 xs.append(y)
         before = best.cost
-        evaluated = search.evaluate(curves, xs)
+        st.record(search.evaluate(curves, xs), sigma=scale, restart=restart, journal=journal)
         best = search.best
         assert best is not None  # kept by the evaluator
-        costs = [c for c, _ in evaluated]
-        k = int(np.argmin(costs))
-        st.generations.append(Generation(
-            index=len(st.generations) + 1, runs=search.used, best_cost=costs[k],
-            median_cost=float(np.median(costs)), best=evaluated[k][1], sigma=scale, restart=restart,
-            joints=curves.joints, population=len(xs), best_so_far=best.cost, best_tier=cost.tier(costs[k])))
-        if journal is not None:
-            journal(st.generations[-1].to_dict())
-        st.tell()
         if best.cost < before:
             x = best.x.copy()
         else:
             scale /= 2.0
             if scale < SHRINK_STOP:
                 return f"the steps shrank to {SHRINK_STOP:g} of their start with no better point"
-        key = cost.counts(best.summary)
-        if key < key_best - least_progress(cost, key_best):
-            key_best, key_gen = key, len(st.generations)
-        if len(st.generations) - key_gen >= st.settings.patience:
+        if stall.stalled(st):
             return f"only the offset size improved for {st.settings.patience} generations"
     return None

@@ -153,6 +153,43 @@ class SearchState:
                       fzmp_count=self.evaluator.best.summary.fzmp_episodes)
 
 
+    def record(self, evaluated: list[tuple[float, Summary]], *, sigma: float, restart: int,
+               journal: Callable[[dict], None] | None) -> None:
+        """One generation's batch (``Evaluator.evaluate``'s (cost, summary) each) as a
+        ``Generation``: kept, journalled and reported."""
+        best = self.evaluator.best
+        assert best is not None  # the evaluator keeps one
+        costs = [c for c, _ in evaluated]
+        i = int(np.argmin(costs))
+        self.generations.append(Generation(
+            index=len(self.generations) + 1, runs=self.evaluator.used, best_cost=costs[i],
+            median_cost=float(np.median(costs)), best=evaluated[i][1], sigma=sigma, restart=restart,
+            joints=self.curves.joints, population=len(evaluated), best_so_far=best.cost,
+            best_tier=self.cost.tier(costs[i])))
+        if journal is not None:
+            journal(self.generations[-1].to_dict())
+        self.tell()
+
+
+class Stall:
+    """The stop rule of ``patience``: generations since the counts of the best run last improved
+    (by ``least_progress``), counted from the generation the rule starts at."""
+
+    def __init__(self, st: SearchState) -> None:
+        best = st.evaluator.best
+        assert best is not None  # the regular run's at least
+        self.key, self.at = st.cost.counts(best.summary), len(st.generations)
+
+    def stalled(self, st: SearchState) -> bool:
+        """After a generation: whether only the tie terms improved for ``patience`` of them."""
+        best = st.evaluator.best
+        assert best is not None  # the regular run's at least
+        key = st.cost.counts(best.summary)
+        if key < self.key - least_progress(st.cost, self.key):
+            self.key, self.at = key, len(st.generations)
+        return len(st.generations) - self.at >= st.settings.patience
+
+
 def least_progress(model: CostModel, counts: float) -> float:
     """The least improvement of the counts' cost (``CostModel.counts``) that is progress: any in a
     tier that does not fall; among falls, falling 1% of the run later (or 1% of the run's steps
