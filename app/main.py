@@ -164,7 +164,8 @@ def create_app(workspace: str | os.PathLike[str] = DEFAULT_WORKSPACE, *,
         cancel_grace_s: Time a cancelled job may take before its worker is killed.
         max_body_bytes: Largest request body.
         view: Also start the browser view on the same service: keyword arguments of
-            ``web.view.start_view`` (``host``, ``port``, ``default_motion``); None: the API alone.
+            ``web.view.start_view`` (``host``, ``port``, ``default_motion``,
+            ``environment_map``); None: the API alone.
         quota_bytes: Keep the ended jobs' files within this (``app.jobs.retention``: the oldest go
             first after each job, each removal logged); None: keep them all.
     """

@@ -2,6 +2,12 @@
 
 import contextlib
 import fcntl
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -11,6 +17,48 @@ from sim.robot import Robot
 
 ROOT = Path(__file__).resolve().parents[1]
 MOTIONS = ROOT / "motions"
+
+WARMED = "COUNTERBALANCE_TEST_KERNELS_DONE"
+"""The file that says sim's numba kernels are compiled into their on-disk cache (the
+environment variable names it for the test processes)."""
+_WARM = ("import sys; from pathlib import Path\n"
+         "try:\n    from app.jobs.zygote import warm_up; warm_up()\n"
+         "finally:\n    Path(sys.argv[1]).write_text('')\n")
+
+
+def pytest_configure(config) -> None:
+    """The run's first process compiles sim's numba kernels once, in a process of its own, while
+    the test processes collect. In a clean clone they are not in their cache yet, and every process
+    that played a run before one had written them compiled them again: 12.5 CPU-s each (measured),
+    the suite's two workers and the servers their first tests start."""
+    if hasattr(config, "workerinput") or WARMED in os.environ:
+        return
+    folder = Path(tempfile.mkdtemp(prefix="counterbalance-kernels-"))
+    os.environ[WARMED] = str(folder / "done")  # the workers xdist starts inherit it
+    config._kernels = (subprocess.Popen([sys.executable, "-c", _WARM, os.environ[WARMED]], cwd=ROOT), folder)
+
+
+def pytest_unconfigure(config) -> None:
+    proc, folder = getattr(config, "_kernels", (None, None))
+    if proc is not None:
+        proc.kill()
+        proc.wait()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _kernels_compiled(request) -> None:
+    """Every test process starts its tests once the kernels are compiled (or after 5 minutes: a
+    warm-up that died leaves each process to compile them itself, as before)."""
+    proc, _ = getattr(request.config, "_kernels", (None, None))
+    if proc is not None:  # a run without workers: the warm-up is this process's own child
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(300)
+        return
+    done = os.environ.get(WARMED)
+    deadline = time.monotonic() + 300
+    while done and not os.path.exists(done) and time.monotonic() < deadline:
+        time.sleep(0.05)
 
 
 @pytest.fixture(scope="session")

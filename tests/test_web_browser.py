@@ -53,6 +53,10 @@ VIEWPORT = FULL if SAVE_SHOTS else {"width": 800, "height": 600}
 # what it measures). Measured, the four tests alone: 180-184 -> 155 CPU-s; an idle open view
 # 0.30 -> 0.13 cores.
 LOW_DPR = "" if SAVE_SHOTS else "?fixedDpr=0.5"
+# The server lights the scene without its environment map (``serve --no-environment-map``): with
+# SwiftShader the map cost 7-8 CPU-s after each of the six page loads, the rest of a page under 1
+# (the four tests alone: 137 -> 89 CPU-s). The docs' screenshots keep it.
+SERVE_FLAGS = [] if SAVE_SHOTS else ["--no-environment-map"]
 
 SLOW_S = 240.0
 """The longest a step of these tests waits for what it expects to see [s]. Every step waits for
@@ -105,7 +109,7 @@ def served(tmp_path):
     with out.open("w") as out_fh, err.open("w") as err_fh:
         proc = subprocess.Popen(
             [sys.executable, "-m", "app", "serve", "--api-port", str(api), "--view-port", str(view),
-             "--workspace", str(tmp_path / "ws")],
+             "--workspace", str(tmp_path / "ws"), *SERVE_FLAGS],
             cwd=ROOT, stdout=out_fh, stderr=err_fh, text=True)
     try:
         def announced() -> list[str]:

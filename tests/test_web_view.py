@@ -154,3 +154,37 @@ def test_the_frame_loop_pauses_the_rest_of_the_period_and_never_less_than_a_fram
     assert frame_pause(FRAME_S / 2) == pytest.approx(FRAME_S / 2)
     assert frame_pause(0.05) == pytest.approx(0.05)
     assert frame_pause(0.05) > FRAME_S - 0.05  # where the old pause was none
+
+
+def test_serve_without_the_environment_map_lights_the_scene_without_it(tmp_path, monkeypatch):
+    """``serve --no-environment-map`` reaches viser: the scene's environment map is set to none
+    (the default keeps viser's own)."""
+    import viser
+
+    from app.cli.parser import build_parser
+    from app.service import Service
+    from app.session import Session
+    from app.store.storage import Storage
+    from web.view import View
+
+    assert build_parser().parse_args(["serve", "--no-environment-map"]).environment_map is False
+    assert build_parser().parse_args(["serve"]).environment_map is True
+    calls: list[object] = []
+    real = viser.ViserServer
+
+    class Spied(real):  # type: ignore[misc, valid-type]
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            monkeypatch.setattr(self.scene, "configure_environment_map", lambda hdri, **kw: calls.append(hdri))
+
+    monkeypatch.setattr(viser, "ViserServer", Spied)
+    for environment_map, expected in ((True, []), (False, [None])):
+        calls.clear()
+        session = Session(Storage(tmp_path / f"ws{environment_map}"))
+        session.storage.acquire()
+        v = View(Service(session), port=0, environment_map=environment_map)
+        try:
+            assert calls == expected
+        finally:
+            v.close()
+            session.storage.release()

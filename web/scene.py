@@ -43,10 +43,18 @@ class RobotScene:
         server: The viser server.
         slope: Ground slope [rad] (downhill along +x).
         robot: Which robot (``sim.robots``; QRIO if None).
+        environment_map: Light the scene with viser's environment map (image-based lighting, an
+            HDR image) as well as its default lights. Without it a page drawn by software WebGL
+            (a browser with no GPU) comes up at once: measured in headless Chromium with
+            SwiftShader, the map cost 7-8 CPU-s (4 s on two cores) after each page load, the rest
+            of the scene under 1.
     """
 
-    def __init__(self, server: viser.ViserServer, slope: float = 0.0, robot: str | None = None) -> None:
+    def __init__(self, server: viser.ViserServer, slope: float = 0.0, robot: str | None = None, *,
+                 environment_map: bool = True) -> None:
         self.server = server
+        if not environment_map:
+            server.scene.configure_environment_map(None)
         self.mj: ViserMujocoScene | None = None
         self._load(Robot.load(slope, robot))
         self.updates = 0

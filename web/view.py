@@ -62,14 +62,17 @@ class View:
 
     The view wires its parts: the replay (``playback``), the live frames (``live``), the jobs it
     follows (``follower``), the shared panels (``charts``, ``results``, ``sweeps``, ``optimize``).
+    ``environment_map``: ``web.scene.RobotScene``'s (False: the default lights only).
     """
 
-    def __init__(self, service: Service, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(self, service: Service, host: str = "127.0.0.1", port: int = 8080, *,
+                 environment_map: bool = True) -> None:
         self.service = service
         self.session = service.session  # the working state the service runs on (tests look at it)
         self.server = viser.ViserServer(host=host, port=port, label="counterbalance", verbose=False)
         self.server.gui.configure_theme(control_width="large")
-        self.scene = RobotScene(self.server, slope=service.environment.slope, robot=service.robot)
+        self.scene = RobotScene(self.server, slope=service.environment.slope, robot=service.robot,
+                                environment_map=environment_map)
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._last_state: dict[str, Any] | None = None
@@ -361,15 +364,15 @@ class View:
 
 
 def start_view(service: Service, host: str = "127.0.0.1", port: int = 8080,
-               default_motion: str | None = "walk") -> View:
+               default_motion: str | None = "walk", environment_map: bool = True) -> View:
     """Start the view on ``service`` and print its URL. A workspace whose saved session names no
-    motion yet loads ``default_motion``."""
+    motion yet loads ``default_motion``; ``environment_map``: ``RobotScene``'s."""
     if default_motion and "motion" not in service.saved_state():
         try:
             service.load_motion(default_motion)
         except AppError:
             pass
-    view = View(service, host=host, port=port)
+    view = View(service, host=host, port=port, environment_map=environment_map)
     shown = f"[{host}]" if ":" in host else host
     print(f"counterbalance view: http://{shown}:{view.port}", flush=True)
     return view

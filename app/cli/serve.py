@@ -17,6 +17,10 @@ def add_parser(sub) -> None:
     serve.add_argument("--api-port", type=port, default=8000, help="API port (default 8000)")
     serve.add_argument("--view-port", type=port, default=8080,
                        help="browser view port (default 8080)")
+    serve.add_argument("--no-environment-map", dest="environment_map", action="store_false",
+                       help="light the view's scene without its environment map (an HDR image): a "
+                            "browser with no GPU then draws a new page at once instead of spending "
+                            "seconds of CPU on the map")
     serve.add_argument("--workspace", default="workspace", metavar="DIR",
                        help="where edited motions, results and the run history live "
                             "(default ./workspace)")
@@ -42,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     except AppError as exc:
         raise UsageError(str(exc)) from None
     view = None if args.no_view else {"host": args.host, "port": args.view_port,
-                                       "default_motion": Path(DEFAULT_MOTION).stem}
+                                       "default_motion": Path(DEFAULT_MOTION).stem,
+                                       "environment_map": args.environment_map}
     if args.quota_mb is not None and args.quota_mb < 0:
         raise UsageError(f"--quota-mb: must be >= 0, got {args.quota_mb}")
     app = create_app(workspace, warm=True, view=view,
