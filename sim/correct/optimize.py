@@ -213,12 +213,8 @@ def _strategy(st: SearchState, restart: int, popsize: int):
     MAX_POPULATION. Returns (the strategy, its population)."""
     import cma
 
-    best, curves = st.evaluator.best, st.curves
-    assert best is not None  # the regular run's at least
-    x0 = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
-    assert x0 is not None  # curves only widen: the best's joints are all among them
-    lam = min(MAX_POPULATION, popsize or int(4 + 3 * math.log(curves.size)))
-    es = cma.CMAEvolutionStrategy(np.clip(x0, -BOUND, BOUND), 1.0, {
+    lam = min(MAX_POPULATION, popsize or int(4 + 3 * math.log(st.curves.size)))
+    es = cma.CMAEvolutionStrategy(st.best_point(BOUND), 1.0, {
         "seed": st.settings.seed * 1000 + restart + 1, "popsize": lam, "CMA_stds": _steps(st), "bounds": [-BOUND, BOUND],
         "verbose": -9, "tolfun": 0, "tolfunhist": 0, "tolflatfitness": 10 ** 9, "tolstagnation": 10 ** 9,
         "tolx": 1e-6, "maxiter": 10 ** 9})

@@ -35,9 +35,7 @@ def pattern_search(st: SearchState, steps: np.ndarray, bound: float,
     search, curves = st.evaluator, st.curves
     best = search.best
     assert best is not None  # the regular run's at least
-    x = best.curves.carry(best.x, curves) if best.curves.joints != curves.joints else best.x
-    assert x is not None  # curves only widen: the best's joints are all among them
-    x = np.clip(np.asarray(x, dtype=float), -bound, bound)
+    x = st.best_point(bound)
     column = np.tile(np.arange(curves.knots + 1), len(curves.joints))  # each parameter's basis column
     moving = np.flatnonzero((np.asarray(steps) > 0) & np.any(curves.basis != 0.0, axis=0)[column])
     if not moving.size:

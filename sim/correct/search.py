@@ -153,6 +153,15 @@ class SearchState:
                       fzmp_count=self.evaluator.best.summary.fzmp_episodes)
 
 
+    def best_point(self, bound: float) -> np.ndarray:
+        """(size,) the best point seen, carried onto the curves searched now and clipped to
+        +-``bound`` [rad]: where a search starts."""
+        best = self.evaluator.best
+        assert best is not None  # the regular run's at least
+        x = best.curves.carry(best.x, self.curves) if best.curves.joints != self.curves.joints else best.x
+        assert x is not None  # curves only widen: the best's joints are all among them
+        return np.clip(np.asarray(x, dtype=float), -bound, bound)
+
     def record(self, evaluated: list[tuple[float, Summary]], *, sigma: float, restart: int,
                journal: Callable[[dict], None] | None) -> None:
         """One generation's batch (``Evaluator.evaluate``'s (cost, summary) each) as a
