@@ -24,12 +24,6 @@ import numpy as np  # noqa: E402
 from sim.robots import robot_spec  # noqa: E402
 
 
-def _extent(polygons, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.array([min((p[axis] for p in poly), default=np.nan) for poly in polygons])
-    hi = np.array([max((p[axis] for p in poly), default=np.nan) for poly in polygons])
-    return lo, hi
-
-
 def joints_figure(exp, path: Path) -> None:
     res = exp.result
     fig, axes = plt.subplots(len(res.joints), 1, figsize=(9, 2.2 * len(res.joints)), sharex=True, squeeze=False)
@@ -78,7 +72,7 @@ def zmp_figure(exp, path: Path) -> None:
         tr = run.trace
         for row, axis in enumerate(("x", "y")):
             ax = axes[row, col]
-            lo, hi = _extent(tr.flat_polygon, row)
+            lo, hi = tr.flat_polygon.extent()[:, 2 * row:2 * row + 2].T
             ax.fill_between(tr.t, lo, hi, color="c", alpha=0.2, lw=0, label="flat-sole polygon")
             ax.plot(tr.t, tr.com[:, row], "k", lw=0.8, label="CoM")
             ax.plot(tr.t, tr.zmp[:, row], color="purple", lw=0.6, label="ZMP")

@@ -159,6 +159,17 @@ class Polygons:
     def copy(self) -> Polygons:
         return Polygons(self.coords.copy(), self.count.copy())
 
+    def extent(self) -> np.ndarray:
+        """(n, 4): x min, x max, y min, y max [m] of each polygon (nan where it is empty)."""
+        inside = np.arange(self.coords.shape[1]) < self.count[:, None]
+        out = np.full((len(self), 4), np.nan)
+        has = self.count > 0
+        for k in range(2):
+            v = self.coords[has, :, k]
+            out[has, 2 * k] = np.where(inside[has], v, np.inf).min(axis=1)
+            out[has, 2 * k + 1] = np.where(inside[has], v, -np.inf).max(axis=1)
+        return out
+
     def __repr__(self) -> str:
         return f"Polygons({len(self)} steps)"
 

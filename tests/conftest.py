@@ -18,6 +18,15 @@ from sim.robot import Robot
 ROOT = Path(__file__).resolve().parents[1]
 MOTIONS = ROOT / "motions"
 
+# The test run caches its bytecode even where PYTHONDONTWRITEBYTECODE says not to (our
+# development machines set it): else each of the 200-odd Python processes a run starts (its
+# workers, the servers and commands the tests run, their zygotes and job workers) compiled sim,
+# app and web from source again, and each worker the tests, their asserts rewritten. Measured,
+# the suite without any cache: 630 -> 602 CPU-s. The cache is Python's own (``__pycache__``,
+# which git ignores); the installed packages have theirs from pip.
+if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None:  # the processes started from here
+    sys.dont_write_bytecode = False  # and this one
+
 WARMED = "COUNTERBALANCE_TEST_KERNELS_DONE"
 """The file that says sim's numba kernels are compiled into their on-disk cache (the
 environment variable names it for the test processes)."""
@@ -36,6 +45,15 @@ def pytest_configure(config) -> None:
     folder = Path(tempfile.mkdtemp(prefix="counterbalance-kernels-"))
     os.environ[WARMED] = str(folder / "done")  # the workers xdist starts inherit it
     config._kernels = (subprocess.Popen([sys.executable, "-c", _WARM, os.environ[WARMED]], cwd=ROOT), folder)
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """The browser tests first, in their own order, then the rest in theirs. They are the suite's
+    longest (4 tests, 70-100 s) and use a core and a half at most, waiting on pages: begun first,
+    the other worker's tests fill the cores beside them. Collected last (alphabetically), they
+    ended the run, one worker on them alone and the other done (the last 37 s of 303 s; with them
+    first, 290 s). The order is the same in every process, as pytest-xdist requires."""
+    items.sort(key=lambda item: item.get_closest_marker("browser") is None)  # sort() is stable
 
 
 def pytest_unconfigure(config) -> None:

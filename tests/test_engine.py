@@ -48,8 +48,9 @@ def test_the_rollout_engine_gives_the_per_step_engines_run(case, motions_dir):
         assert np.allclose(getattr(a, name_), getattr(b, name_), atol=1e-12, rtol=0, equal_nan=True), name_
     assert np.allclose(a.sole_tilt, b.sole_tilt, atol=1e-9, rtol=0)
     for pa, pb in ((a.polygon, b.polygon), (a.flat_polygon, b.flat_polygon)):
-        assert len(pa) == len(pb)
-        assert all(len(x) == len(y) and np.allclose(x, y, atol=1e-12, rtol=0) for x, y in zip(pa, pb))
+        assert np.array_equal(pa.count, pb.count)  # as many steps, each with as many vertices
+        inside = np.arange(pa.coords.shape[1]) < pa.count[:, None]
+        assert np.allclose(pa.coords[inside], pb.coords[inside], atol=1e-12, rtol=0)
     assert ref.summary == fast.summary
     if case in ("fall", "slope", "push"):  # the walk falls on the 0.063 rad slope (exp3's regular run)
         assert fast.summary.fell and fast.summary.steps < len(motion_steps(motion))

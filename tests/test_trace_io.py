@@ -104,6 +104,26 @@ def test_the_file_has_a_cell_for_every_column_part_in_the_tables_order(tmp_path)
     assert np.isnan(back["flat_xmin"][0]) and np.isinf(back["margin"][2]) and np.isnan(back["cop_x"][1])
 
 
+def test_the_cells_are_written_as_csv_writes_them_to_6_significant_digits(tmp_path, monkeypatch):
+    import csv
+    import io
+
+    monkeypatch.setattr(traces, "CSV_BLOCK_ROWS", 4)  # a trace of several blocks and a part
+    tr = _trace(steps=11)
+    tr.zmp[:6, 0] = [-0.0, 1e300, 5e-324, 123456.5, 999999.5, -1.5e-7]
+    tr.com[4, 2] = math.inf
+    path = tmp_path / "trace.csv"
+    traces.write_trace_csv(tr, path)
+    table = traces.cells(tr)
+    want = io.StringIO(newline="")
+    writer = csv.writer(want)
+    writer.writerow(list(table))
+    for row in np.column_stack(list(table.values())).tolist():
+        writer.writerow([format(v, ".0f" if n in traces.INT_COLUMNS else ".6g") for n, v in zip(table, row)])
+    assert path.read_bytes() == want.getvalue().encode()
+    assert path.read_text().splitlines()[1].split(",")[1] == "-0"
+
+
 def test_parquet_keeps_every_cell_at_full_precision(tmp_path):
     tr = _trace()
     path = tmp_path / "trace.parquet"

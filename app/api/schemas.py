@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model
 from app.store.storage import ACTIVE_STATES, TERMINAL_STATES
 from sim.counterbalance import CorrectionConfig
 from sim.record import Column
-from sim.runner import Summary
+from sim.summary import Summary
 from sim.trace_io import LIVE
 
 # -- errors --------------------------------------------------------------------------------------

@@ -11,11 +11,13 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sim.motion import Motion
-from sim.runner import Monitor, Summary, Trace
 from sim.spec import RunSpec
+
+if TYPE_CHECKING:  # annotations only: the API's process imports this module and needs no engine (numba)
+    from sim.runner import Monitor, Summary, Trace
 
 
 @dataclass(frozen=True)
