@@ -19,11 +19,11 @@ def slow(x: int, log_dir: str) -> int:
     """x after a minute (a cell only a stop can end early); its process id is logged at the start."""
     import time
 
+    from sim.files import atomic_write
+
     # written whole, then named: a test that sees the file reads the id (a stop can kill the
     # process between a file's creation and its write)
-    tmp = Path(log_dir) / f".{x}.pid.tmp"
-    tmp.write_text(str(os.getpid()))
-    tmp.replace(Path(log_dir) / f"{x}.pid")
+    atomic_write(Path(log_dir) / f"{x}.pid", str(os.getpid()).encode())
     time.sleep(60)
     return x
 

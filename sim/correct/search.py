@@ -152,7 +152,6 @@ class SearchState:
         self.progress(min(1.0, self.evaluator.used / self.budget), iteration=len(self.generations),
                       fzmp_count=self.evaluator.best.summary.fzmp_episodes)
 
-
     def best_point(self, bound: float) -> np.ndarray:
         """(size,) the best point seen, carried onto the curves searched now and clipped to
         +-``bound`` [rad]: where a search starts."""
